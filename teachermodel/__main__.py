@@ -1,0 +1,5 @@
+"""``python -m teachermodel``."""
+
+from teachermodel.cli import run
+
+run()
