@@ -23,6 +23,11 @@ app = typer.Typer(
 )
 
 
+@app.callback()
+def _root() -> None:
+    """Probabilistic models of human teachers for interactive RL."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; user errors become ``error: ...`` on stderr and exit status 2."""
     try:
@@ -35,13 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         print("error: aborted", file=sys.stderr)
         return 1
-    except Exception as exc:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(exc, click.ClickException):
-            print(f"error: {exc.format_message()}", file=sys.stderr)
-            return exc.exit_code
-        raise
+    except typer.TyperException as exc:  # usage errors: bad option, missing argument
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            print(exc.format_message())
+            return 0
+        print(f"error: {exc.format_message()}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -52,3 +56,11 @@ def run() -> None:
 
 # ---- commands ---------------------------------------------------------------------------
 # Each command is added below as its own function; keep them a few lines each.
+
+
+@app.command()
+def version() -> None:
+    """Print the package version."""
+    from teachermodel import __version__
+
+    print(__version__)
