@@ -1,0 +1,408 @@
+"""Log-densities of observed presses given actions under the §4b process (JAX, jit-able).
+
+Inputs are padded batches of sessions: actions ``rank``, ``t_start`` of shape [..., N] with
+``action_mask`` (valid actions a prefix of each row, strictly increasing ``t_start``), presses
+``press_time``, ``press_value`` (+1/-1) of shape [..., M] with ``press_mask`` (valid presses a
+prefix, sorted by time). Attributes, ``kappa``, ``delay_shape`` broadcast against the batch
+shape [...] (one teacher per session). Each function returns one log-likelihood per session
+(or per participant, from statistics), as the fit's ``log_likelihood`` for LOO needs.
+
+**Which action a press answers.** A press at ``tau`` can answer an action that started at
+``t_i <= tau`` (delay ``delta = tau - t_i >= 0``). Under a delay attribute D > 0 the delay is
+lognormal, so ``delta = 0`` has zero density; D = 0 is a point mass at ``delta = 0`` (log-weight
+0 for ``delta == 0``, -inf otherwise), so the perfect oracle's presses (at ``t_i`` exactly)
+answer their own action. The inclusive ``<=`` only matters for that atom.
+
+**Stray presses** (a lapse process, so several presses per action or presses before the first
+action have non-zero likelihood): presses not answering any action form a Poisson process of
+``stray_rate`` λ per second (default ``DEFAULT_STRAY_RATE`` = 1e-3/s) with sign +1 with
+probability ``stray_plus`` (default 1/2). Each stray contributes ``log λ + log P(sign)``
+(floored at ``STRAY_LOG_FLOOR`` = -1000, so λ = 0 keeps everything finite and
+differentiable), and each session ``-λ · span`` where ``span`` defaults to the observed window
+``max(last t_start, last press) - min(first t_start, first press)``. λ is fixed, not fitted, so
+the exposure term is a constant that never moves the posterior.
+
+**latest** (`log_density_latest`, `latest_statistics`, `log_density_latest_from_statistics`):
+each press answers the latest action with ``t_i <= tau``; the first press assigned to an
+action gives its outcome (+1/-1) and its delay; later presses assigned to the same action, and
+presses before the first action, are strays; actions with no press have outcome "none".
+
+**attribution** (`log_density_attribution`): the assignment press -> action marginalised
+exactly over all first-in-first-out assignments: each action is answered by at most one press,
+assignments are monotone (a later press answers a later action), a press answers only an action
+with ``t_i <= tau``, unassigned presses are strays. A forward recursion over actions (``scan``)
+holding a vector over presses, with the within-row stray recursion solved by a cumulative
+logsumexp; the path is canonical (between two answered actions the strays come before the
+silent actions) so each assignment is counted once. Cost O(N · M) per session.
+
+The latest assignment is one of the FIFO assignments, so ``attribution >= latest`` always. They
+are equal exactly when no other FIFO assignment has positive weight, e.g. with no presses at
+all, or with ``stray_rate = 0`` (weights ``e^-1000``) and exactly one press in every interval
+``[t_i, t_{i+1})``; they are close when delays are far shorter than the spacing of actions and
+strays are rare. (Independent delays in the sampler can also cross, a later action answered
+first; the FIFO sum leaves those orders out, which is negligible in the same regime.)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from teachermodel.feedback.process import Attributes
+
+__all__ = [
+    "DEFAULT_STRAY_RATE",
+    "STRAY_LOG_FLOOR",
+    "LatestStatistics",
+    "outcome_log_probabilities",
+    "delay_log_density",
+    "log_density_latest",
+    "latest_statistics",
+    "log_density_latest_from_statistics",
+    "log_density_attribution",
+]
+
+Array = Any
+
+DEFAULT_STRAY_RATE = 1e-3
+STRAY_LOG_FLOOR = -1000.0
+_NEG = -1e30  # "impossible" inside the attribution recursion (finite: no NaN gradients)
+_LOG2 = math.log(2.0)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def _log(x):
+    """log x with log 0 = -inf and a zero (not NaN) gradient there."""
+    pos = x > 0
+    return jnp.where(pos, jnp.log(jnp.where(pos, x, 1.0)), -jnp.inf)
+
+
+def _log1m(x):
+    """log(1 - x) with log 0 = -inf and a zero (not NaN) gradient there."""
+    ok = x < 1
+    return jnp.where(ok, jnp.log1p(-jnp.where(ok, x, 0.0)), -jnp.inf)
+
+
+def outcome_log_probabilities(attributes, rank, kappa, n_actions):
+    """(log p_plus, log p_minus, log p_none), computed in log space; broadcasts like
+    `outcome_probabilities`. ``kappa`` may be ``inf`` (values only; no gradient there)."""
+    f, _, s, b, a = (jnp.asarray(v, dtype=float) for v in attributes)
+    x = jnp.asarray(rank, dtype=float) - s + 0.5 / (n_actions - 1)
+    kappa = jnp.asarray(kappa, dtype=float)
+    sharp = jnp.isinf(kappa)
+    kx = jnp.where(sharp, 1.0, kappa) * x
+    half = jnp.log(0.5)
+    log_q = jnp.where(sharp, jnp.where(x > 0, 0.0, jnp.where(x < 0, -jnp.inf, half)),
+                      jax.nn.log_sigmoid(kx))
+    log_1mq = jnp.where(sharp, jnp.where(x < 0, 0.0, jnp.where(x > 0, -jnp.inf, half)),
+                        jax.nn.log_sigmoid(-kx))
+    log_a, log_1ma = _log(a), _log1m(a)
+    log_u = jnp.logaddexp(log_a + log_q, log_1ma + log_1mq)  # P(emits +1)
+    log_1mu = jnp.logaddexp(log_a + log_1mq, log_1ma + log_q)
+    log_f = _log(f)
+    log_k_plus = jnp.minimum(0.0, _LOG2 + _log(b))
+    log_k_minus = jnp.minimum(0.0, _LOG2 + _log1m(b))
+    lp_plus = log_f + log_u + log_k_plus
+    lp_minus = log_f + log_1mu + log_k_minus
+    # not kept: |1 - 2B| times P(emitting the disfavoured sign)
+    log_drop = _log(jnp.abs(1.0 - 2.0 * b)) + jnp.where(b < 0.5, log_u, log_1mu)
+    lp_none = jnp.logaddexp(_log1m(f), log_f + log_drop)
+    return lp_plus, lp_minus, lp_none
+
+
+def delay_log_density(delay, mean, shape):
+    """log density of a delay (s) under LogNormal(mean ``mean``, shape ``shape``).
+
+    ``mean == 0`` is a point mass at 0: 0 where ``delay == 0``, -inf elsewhere. A zero delay
+    under ``mean > 0`` gives -inf.
+    """
+    delay = jnp.asarray(delay, dtype=float)
+    mean = jnp.asarray(mean, dtype=float)
+    pos_d, pos_m = delay > 0, mean > 0
+    log_delay = jnp.log(jnp.where(pos_d, delay, 1.0))
+    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * shape**2
+    z = (log_delay - mu) / shape
+    lognormal = -log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2
+    atom = jnp.where(delay == 0, 0.0, -jnp.inf)
+    return jnp.where(pos_m, jnp.where(pos_d, lognormal, -jnp.inf), atom)
+
+
+def _log_stray(value, stray_rate, stray_plus):
+    stray_plus = jnp.asarray(stray_plus, dtype=float)
+    log_sign = jnp.where(value > 0, _log(stray_plus), _log1m(stray_plus))
+    return jnp.maximum(_log(jnp.asarray(stray_rate, dtype=float)) + log_sign, STRAY_LOG_FLOOR)
+
+
+def _masks(rank, press_time, action_mask, press_mask):
+    rank, press_time = jnp.asarray(rank, dtype=float), jnp.asarray(press_time, dtype=float)
+    if action_mask is None:
+        action_mask = jnp.ones(rank.shape, dtype=bool)
+    if press_mask is None:
+        press_mask = jnp.ones(press_time.shape, dtype=bool)
+    return (jnp.broadcast_to(jnp.asarray(action_mask, dtype=bool), rank.shape),
+            jnp.broadcast_to(jnp.asarray(press_mask, dtype=bool), press_time.shape))
+
+
+def _session_span(t, amask, tau, pmask):
+    """The observed window of one session (1-D arrays)."""
+    lo = jnp.minimum(jnp.min(jnp.where(amask, t, jnp.inf)), jnp.min(jnp.where(pmask, tau, jnp.inf)))
+    hi = jnp.maximum(jnp.max(jnp.where(amask, t, -jnp.inf)),
+                     jnp.max(jnp.where(pmask, tau, -jnp.inf)))
+    return jnp.where(jnp.isfinite(lo) & jnp.isfinite(hi), hi - lo, 0.0)
+
+
+def _latest_assign(t, amask, tau, phi, pmask):
+    """Latest-action assignment of one session (1-D). Returns per action the outcome index
+    (0: +1, 1: -1, 2: none) and per press (first, stray, delay)."""
+    n = t.shape[-1]
+    t_key = jnp.where(amask, t, jnp.inf)
+    tau_safe = jnp.where(pmask, tau, -jnp.inf)
+    idx = jnp.where(pmask, jnp.searchsorted(t_key, tau_safe, side="right") - 1, -1)
+    prev = jnp.concatenate([jnp.full((1,), -1), idx[:-1]])
+    first = pmask & (idx >= 0) & (idx != prev)
+    stray = pmask & ~first
+    delay = jnp.where(first, tau_safe - t[jnp.clip(idx, 0, n - 1)], 0.0)
+    outcome = jnp.full((n,), 2).at[jnp.where(first, idx, n)].set(
+        jnp.where(phi > 0, 0, 1), mode="drop")
+    return outcome, first, stray, delay
+
+
+_ASSIGN = jnp.vectorize(_latest_assign, signature="(n),(n),(m),(m),(m)->(n),(m),(m),(m)")
+_SPAN = jnp.vectorize(_session_span, signature="(n),(n),(m),(m)->()")
+
+
+def _prepare(rank, t_start, press_time, press_value, action_mask, press_mask, span):
+    amask, pmask = _masks(rank, press_time, action_mask, press_mask)
+    rank = jnp.where(amask, jnp.asarray(rank, dtype=float), 1.0)
+    t = jnp.where(amask, jnp.asarray(t_start, dtype=float), 0.0)
+    tau = jnp.where(pmask, jnp.asarray(press_time, dtype=float), 0.0)
+    phi = jnp.where(pmask, jnp.asarray(press_value), 1)
+    if span is None:
+        span = _SPAN(t, amask, tau, pmask)
+    return rank, t, amask, tau, phi, pmask, jnp.asarray(span, dtype=float)
+
+
+def _per_session(x):
+    return jnp.asarray(x, dtype=float)[..., None]
+
+
+def log_density_latest(
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    *,
+    action_mask=None,
+    press_mask=None,
+    stray_rate=DEFAULT_STRAY_RATE,
+    stray_plus=0.5,
+    span=None,
+):
+    """The `latest` log-likelihood of each session, computed from the presses: shape [...]."""
+    rank, t, amask, tau, phi, pmask, span = _prepare(
+        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
+    attrs = Attributes(*map(_per_session, attributes))
+    lp = jnp.stack(outcome_log_probabilities(attrs, rank, _per_session(kappa), n_actions), -1)
+    lp_actions = jnp.take_along_axis(lp, outcome[..., None], -1)[..., 0]
+    ll = jnp.sum(jnp.where(amask, lp_actions, 0.0), -1)
+    log_delay = delay_log_density(delay, attrs.delay, _per_session(delay_shape))
+    ll += jnp.sum(jnp.where(first, log_delay, 0.0), -1)
+    log_stray = _log_stray(phi, _per_session(stray_rate), _per_session(stray_plus))
+    ll += jnp.sum(jnp.where(stray, log_stray, 0.0), -1)
+    return ll - jnp.asarray(stray_rate, dtype=float) * span
+
+
+class LatestStatistics(NamedTuple):
+    """Sufficient statistics of the `latest` likelihood, per participant (P) — a JAX pytree.
+
+    counts: [P, L, 3] actions per rank level ``k/(L-1)`` (L = n_actions) by outcome
+        (0: +1, 1: -1, 2: none).
+    n_delay: [P] first-press delays > 0; sum_log_delay, sum_sq_log_delay: [P] their Σ log δ and
+        Σ (log δ)²; n_zero_delay: [P] first-press delays == 0 (only D = 0 explains them).
+    n_stray_plus, n_stray_minus: [P] stray presses by sign.
+    exposure: [P] Σ over the participant's sessions of the span (seconds).
+    """
+
+    counts: Array
+    n_delay: Array
+    sum_log_delay: Array
+    sum_sq_log_delay: Array
+    n_zero_delay: Array
+    n_stray_plus: Array
+    n_stray_minus: Array
+    exposure: Array
+
+
+def latest_statistics(
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    *,
+    action_mask=None,
+    press_mask=None,
+    participant=None,
+    n_participants=None,
+    span=None,
+) -> LatestStatistics:
+    """Sufficient statistics of the `latest` likelihood from sessions [S, N] / [S, M].
+
+    ``participant`` [S] (int, default ``arange(S)``) maps sessions to participants 0..P-1,
+    ``n_participants`` P (default ``max + 1``; must be given under ``jit``). Ranks must lie on
+    the grid k/(n_actions - 1) (checked when the ranks are concrete; ValueError otherwise).
+    A 1-D session is treated as [1, N].
+    """
+    rank = jnp.atleast_2d(jnp.asarray(rank, dtype=float))
+    t_start, press_time, press_value = (jnp.atleast_2d(jnp.asarray(x))
+                                        for x in (t_start, press_time, press_value))
+    if action_mask is not None:
+        action_mask = jnp.atleast_2d(action_mask)
+    if press_mask is not None:
+        press_mask = jnp.atleast_2d(press_mask)
+    if span is not None:
+        span = jnp.atleast_1d(span)
+    n_sessions = rank.shape[0]
+    rank, t, amask, tau, phi, pmask, span = _prepare(
+        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    level_f = rank * (n_actions - 1)
+    level = jnp.clip(jnp.round(level_f).astype(int), 0, n_actions - 1)
+    if not isinstance(level_f, jax.core.Tracer):
+        off = amask & (jnp.abs(level_f - jnp.round(level_f)) > 1e-6)
+        if bool(jnp.any(off)) or bool(jnp.any(amask & ((rank < 0) | (rank > 1)))):
+            raise ValueError(
+                f"ranks must lie on the grid k/{n_actions - 1} for latest_statistics")
+    if participant is None:
+        participant = jnp.arange(n_sessions)
+    participant = jnp.asarray(participant, dtype=int)
+    if n_participants is None:
+        n_participants = int(jnp.max(participant)) + 1 if n_sessions else 0
+    outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
+    p_actions = jnp.broadcast_to(participant[:, None], rank.shape)
+    counts = jnp.zeros((n_participants, n_actions, 3)).at[p_actions, level, outcome].add(
+        amask.astype(float))
+    pos = first & (delay > 0)
+    log_delay = jnp.log(jnp.where(pos, delay, 1.0))
+
+    def per_participant(x):
+        return jax.ops.segment_sum(jnp.sum(x, -1), participant, n_participants)
+
+    return LatestStatistics(
+        counts=counts,
+        n_delay=per_participant(pos.astype(float)),
+        sum_log_delay=per_participant(jnp.where(pos, log_delay, 0.0)),
+        sum_sq_log_delay=per_participant(jnp.where(pos, log_delay**2, 0.0)),
+        n_zero_delay=per_participant((first & (delay == 0)).astype(float)),
+        n_stray_plus=per_participant((stray & (phi > 0)).astype(float)),
+        n_stray_minus=per_participant((stray & (phi < 0)).astype(float)),
+        exposure=jax.ops.segment_sum(span, participant, n_participants),
+    )
+
+
+def log_density_latest_from_statistics(
+    stats: LatestStatistics,
+    attributes,
+    kappa,
+    delay_shape,
+    n_actions,
+    *,
+    stray_rate=DEFAULT_STRAY_RATE,
+    stray_plus=0.5,
+):
+    """The `latest` log-likelihood per participant [P] from `LatestStatistics`; attributes,
+    ``kappa``, ``delay_shape`` broadcast against [P]. Equals summing `log_density_latest`
+    over each participant's sessions."""
+    levels = jnp.arange(n_actions) / (n_actions - 1)
+    attrs = Attributes(*map(_per_session, attributes))
+    lp = jnp.stack(outcome_log_probabilities(attrs, levels, _per_session(kappa), n_actions), -1)
+    ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
+    mean = jnp.asarray(attrs.delay[..., 0])
+    sigma = jnp.asarray(delay_shape, dtype=float)
+    pos_m = mean > 0
+    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * sigma**2
+    n, s1, s2 = stats.n_delay, stats.sum_log_delay, stats.sum_sq_log_delay
+    lognormal = (-s1 - n * (jnp.log(sigma) + _HALF_LOG_2PI)
+                 - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2))
+    lognormal = jnp.where(stats.n_zero_delay > 0, -jnp.inf, lognormal)
+    atom = jnp.where(n > 0, -jnp.inf, 0.0)
+    ll += jnp.where(pos_m, lognormal, atom)
+    ll += stats.n_stray_plus * _log_stray(1, stray_rate, stray_plus)
+    ll += stats.n_stray_minus * _log_stray(-1, stray_rate, stray_plus)
+    return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure
+
+
+def _attribution_session(lp_plus, lp_minus, lp_none, t, amask, tau, phi, pmask, mean, sigma,
+                         log_stray):
+    """log Σ over FIFO assignments of one session (1-D actions [N], presses [M]).
+
+    Z[i, j] sums the weights of the first i actions and first j presses; three path states,
+    M (last move: a match), X (a stray press), Y (a silent action), with X never after Y:
+        M[i, j] = w[i, j] T[i-1, j-1],   Y[i, j] = p_none[i] T[i-1, j],
+        U = M + X:  U[i, j] = M[i, j] + s[j] U[i, j-1]   (cumulative logsumexp in j),
+        T = U + Y.
+    Padded actions are silent with weight 1, padded presses strays with weight 1, so the sum
+    over the padded grid equals the sum over the valid one.
+    """
+    log_s = jnp.where(pmask, log_stray, 0.0)
+    cum = jnp.concatenate([jnp.zeros((1,)), jnp.cumsum(log_s)])  # S[j], j = 0..M
+    neg = jnp.full((1,), _NEG)
+
+    def row(log_t_prev, action):
+        lp_p, lp_m, lp_0, t_i, valid_i = action
+        delta = tau - t_i
+        ok = pmask & valid_i & (delta >= 0)
+        log_delay = delay_log_density(jnp.where(ok, delta, 1.0), mean, sigma)
+        log_w = jnp.where(ok, jnp.where(phi > 0, lp_p, lp_m) + log_delay, _NEG)
+        log_w = jnp.maximum(log_w, _NEG)
+        log_m = jnp.concatenate([neg, log_w + log_t_prev[:-1]])
+        log_u = cum + jax.lax.cumlogsumexp(log_m - cum)
+        log_y = jnp.where(valid_i, jnp.maximum(lp_0, _NEG), 0.0) + log_t_prev
+        return jnp.logaddexp(log_u, log_y), None
+
+    log_t, _ = jax.lax.scan(row, cum, (lp_plus, lp_minus, lp_none, t, amask))
+    return log_t[-1]
+
+
+_ATTRIBUTION = jnp.vectorize(
+    _attribution_session, signature="(n),(n),(n),(n),(n),(m),(m),(m),(),(),(m)->()")
+
+
+def log_density_attribution(
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    *,
+    action_mask=None,
+    press_mask=None,
+    stray_rate=DEFAULT_STRAY_RATE,
+    stray_plus=0.5,
+    span=None,
+):
+    """The `attribution` log-likelihood of each session, shape [...]: the press -> action
+    assignment summed exactly over FIFO assignments (see the module docstring). Data that no
+    assignment explains give about -1e30 rather than -inf."""
+    rank, t, amask, tau, phi, pmask, span = _prepare(
+        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    attrs = Attributes(*map(_per_session, attributes))
+    lp_plus, lp_minus, lp_none = outcome_log_probabilities(
+        attrs, rank, _per_session(kappa), n_actions)
+    log_stray = _log_stray(phi, _per_session(stray_rate), _per_session(stray_plus))
+    batch = jnp.broadcast_shapes(rank.shape[:-1], tau.shape[:-1])
+    mean = jnp.broadcast_to(jnp.asarray(attributes.delay, dtype=float), batch)
+    sigma = jnp.broadcast_to(jnp.asarray(delay_shape, dtype=float), batch)
+    ll = _ATTRIBUTION(lp_plus, lp_minus, lp_none, t, amask, tau, phi, pmask, mean, sigma,
+                      log_stray)
+    return ll - jnp.asarray(stray_rate, dtype=float) * span
