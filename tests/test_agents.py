@@ -83,3 +83,14 @@ def test_catch_sphero_oracle_catches_in_at_least_90_percent():
     assert (result.returns[caught] > 0).all() and (result.returns[~caught] <= -40).all()
     # The learned greedy policy is near the exact optimum (96.8).
     assert optimal_return(env, trained.q) > 0.98 * optimal_return(env, q_star(env))
+
+
+def test_oracle_benchmark_runs_with_tiny_settings(capsys):
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "benchmarks" / "oracle.py"
+    bench = runpy.run_path(str(script), run_name="oracle_benchmark")
+    bench["main"](["--taxi-episodes", "300", "--catch-episodes", "300", "--no-write"])
+    out = capsys.readouterr().out
+    assert "### Taxi" in out and "catch rate within 40 steps" in out and "appended" not in out
