@@ -64,3 +64,35 @@ def version() -> None:
     from teachermodel import __version__
 
     print(__version__)
+
+
+@app.command("extract")
+def extract_command(
+    study_dir: str = typer.Argument(..., metavar="STUDY_DIR", help="Study directory."),
+    out: str | None = typer.Option(None, "--out", metavar="FILE.csv", help="Write a CSV here."),
+) -> None:
+    """The paper's §4.2 point estimates of the five attributes, one row per participant."""
+    import warnings
+    from pathlib import Path
+
+    from teachermodel import logs
+    from teachermodel.extract import extract
+
+    if out is not None and not Path(out).parent.is_dir():
+        raise StudyError("output directory does not exist", file=Path(out).parent)
+    study = logs.load(study_dir)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        table = extract(study)
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    if out is not None:
+        print(logs.write_table(table, out))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    view = Table(*table.columns, title=f"§4.2 attributes of {study_dir}")
+    for row in table.itertuples(index=False):
+        view.add_row(row[0], *(f"{value:.3f}" for value in row[1:]))
+    Console().print(view)
