@@ -13,7 +13,7 @@ from teachermodel import logs
 from teachermodel.errors import StudyError
 
 GOOD = Path(__file__).parent / "data" / "good_study"
-EXAMPLE = Path(__file__).parents[1] / "examples" / "tiny_study"
+EXAMPLE = Path(__file__).parents[1] / "teachermodel" / "data" / "tiny_study"
 
 
 @pytest.fixture
