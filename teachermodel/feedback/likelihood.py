@@ -46,6 +46,7 @@ first; the FIFO sum leaves those orders out, which is negligible in the same reg
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -148,9 +149,11 @@ def _masks(rank, press_time, action_mask, press_mask):
 
 def _session_span(t, amask, tau, pmask):
     """The observed window of one session (1-D arrays)."""
-    lo = jnp.minimum(jnp.min(jnp.where(amask, t, jnp.inf)), jnp.min(jnp.where(pmask, tau, jnp.inf)))
-    hi = jnp.maximum(jnp.max(jnp.where(amask, t, -jnp.inf)),
-                     jnp.max(jnp.where(pmask, tau, -jnp.inf)))
+    inf = jnp.inf
+    lo = jnp.minimum(jnp.min(jnp.where(amask, t, inf), initial=inf),
+                     jnp.min(jnp.where(pmask, tau, inf), initial=inf))
+    hi = jnp.maximum(jnp.max(jnp.where(amask, t, -inf), initial=-inf),
+                     jnp.max(jnp.where(pmask, tau, -inf), initial=-inf))
     return jnp.where(jnp.isfinite(lo) & jnp.isfinite(hi), hi - lo, 0.0)
 
 
@@ -164,7 +167,8 @@ def _latest_assign(t, amask, tau, phi, pmask):
     prev = jnp.concatenate([jnp.full((1,), -1), idx[:-1]])
     first = pmask & (idx >= 0) & (idx != prev)
     stray = pmask & ~first
-    delay = jnp.where(first, tau_safe - t[jnp.clip(idx, 0, n - 1)], 0.0)
+    t_padded = jnp.concatenate([t, jnp.zeros((1,))])  # safe to index when n == 0
+    delay = jnp.where(first, tau_safe - t_padded[jnp.clip(idx, 0, n)], 0.0)
     outcome = jnp.full((n,), 2).at[jnp.where(first, idx, n)].set(
         jnp.where(phi > 0, 0, 1), mode="drop")
     return outcome, first, stray, delay
@@ -189,6 +193,7 @@ def _per_session(x):
     return jnp.asarray(x, dtype=float)[..., None]
 
 
+@partial(jax.jit, static_argnames=("n_actions",))
 def log_density_latest(
     attributes,
     kappa,
@@ -274,7 +279,6 @@ def latest_statistics(
     rank, t, amask, tau, phi, pmask, span = _prepare(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     level_f = rank * (n_actions - 1)
-    level = jnp.clip(jnp.round(level_f).astype(int), 0, n_actions - 1)
     if not isinstance(level_f, jax.core.Tracer):
         off = amask & (jnp.abs(level_f - jnp.round(level_f)) > 1e-6)
         if bool(jnp.any(off)) or bool(jnp.any(amask & ((rank < 0) | (rank > 1)))):
@@ -285,6 +289,14 @@ def latest_statistics(
     participant = jnp.asarray(participant, dtype=int)
     if n_participants is None:
         n_participants = int(jnp.max(participant)) + 1 if n_sessions else 0
+    return _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant,
+                              n_actions, n_participants)
+
+
+@partial(jax.jit, static_argnames=("n_actions", "n_participants"))
+def _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant, n_actions,
+                       n_participants):
+    level = jnp.clip(jnp.round(rank * (n_actions - 1)).astype(int), 0, n_actions - 1)
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
     p_actions = jnp.broadcast_to(participant[:, None], rank.shape)
     counts = jnp.zeros((n_participants, n_actions, 3)).at[p_actions, level, outcome].add(
@@ -307,6 +319,7 @@ def latest_statistics(
     )
 
 
+@partial(jax.jit, static_argnames=("n_actions",))
 def log_density_latest_from_statistics(
     stats: LatestStatistics,
     attributes,
@@ -375,6 +388,7 @@ _ATTRIBUTION = jnp.vectorize(
     _attribution_session, signature="(n),(n),(n),(n),(n),(m),(m),(m),(),(),(m)->()")
 
 
+@partial(jax.jit, static_argnames=("n_actions",))
 def log_density_attribution(
     attributes,
     kappa,

@@ -20,6 +20,7 @@ run this code. Importing this module enables JAX 64-bit mode.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -158,6 +159,7 @@ def respond(noise, attributes, rank, kappa, delay_shape, n_actions, xp=jnp):
     return sign, delay
 
 
+@partial(jax.jit, static_argnames=("n_actions",))
 def sample_feedback(key, attributes, rank, kappa, delay_shape, n_actions):
     """Sample ``(sign, delay)`` per action; the shape is the broadcast of all arguments."""
     shape = jnp.broadcast_shapes(
@@ -210,11 +212,30 @@ def sample_presses(
     ``N + max_strays``, sorted by time.
     """
     rank = jnp.asarray(rank, dtype=float)
-    t_start = jnp.asarray(t_start, dtype=float)
-    n = rank.shape[-1]
     if mask is None:
         mask = jnp.ones(rank.shape, dtype=bool)
     mask = jnp.broadcast_to(jnp.asarray(mask, dtype=bool), rank.shape)
+    t_start = jnp.broadcast_to(jnp.asarray(t_start, dtype=float), rank.shape)
+    duration = jnp.broadcast_to(jnp.asarray(duration, dtype=float), rank.shape)
+    span = _span(t_start, duration, mask)
+    if max_strays is None:
+        max_strays = _default_max_strays(stray_rate, span)
+    return _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, span,
+                           stray_rate, stray_plus, n_actions, max_strays)
+
+
+def _span(t_start, duration, mask):
+    n_valid = mask.sum(-1)
+    last = jnp.maximum(n_valid - 1, 0)[..., None]
+    t_last = jnp.take_along_axis(t_start, last, -1)[..., 0]
+    d_last = jnp.take_along_axis(duration, last, -1)[..., 0]
+    return jnp.where(n_valid > 0, t_last + d_last - t_start[..., 0], 0.0)
+
+
+@partial(jax.jit, static_argnames=("n_actions", "max_strays"))
+def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, span, stray_rate,
+                    stray_plus, n_actions, max_strays):
+    n = rank.shape[-1]
     attributes = Attributes(*map(_expand, attributes))
     k_answer, k_count, k_time, k_sign = jax.random.split(key, 4)
     noise = draw_noise(k_answer, rank.shape)
@@ -224,17 +245,7 @@ def sample_presses(
     values = [jnp.where(answered, sign, 0)]
     sources = [jnp.where(answered, jnp.arange(n), -1)]
     valids = [answered]
-
-    n_valid = mask.sum(-1)
     t_first = t_start[..., 0]
-    last = jnp.maximum(n_valid - 1, 0)
-    t_last = jnp.take_along_axis(t_start, last[..., None], -1)[..., 0]
-    d_last = jnp.take_along_axis(
-        jnp.broadcast_to(jnp.asarray(duration, dtype=float), rank.shape), last[..., None], -1
-    )[..., 0]
-    span = jnp.where(n_valid > 0, t_last + d_last - t_first, 0.0)
-    if max_strays is None:
-        max_strays = _default_max_strays(stray_rate, span)
     if max_strays > 0:
         shape = (*rank.shape[:-1], max_strays)
         count = jax.random.poisson(k_count, stray_rate * span)
