@@ -96,3 +96,19 @@ def extract_command(
     for row in table.itertuples(index=False):
         view.add_row(row[0], *(f"{value:.3f}" for value in row[1:]))
     Console().print(view)
+
+
+@app.command("simulate-study")
+def simulate_study_command(
+    out_dir: str = typer.Argument(..., metavar="OUT_DIR", help="Study directory to write."),
+    participants: int = typer.Option(22, "--participants", min=1, metavar="N",
+                                     help="Number of simulated participants."),
+    seed: int = typer.Option(..., "--seed", min=0, metavar="S", help="Random seed."),
+    population: str | None = typer.Option(None, "--population", metavar="FILE.toml",
+                                          help="Population file (default: study_v1)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a non-empty OUT_DIR."),
+) -> None:
+    """A synthetic §5 study: catching task, partly trained robot, presses, self-reports."""
+    from teachermodel import simulate
+
+    print(simulate.run(out_dir, participants, seed, population, overwrite=overwrite))
