@@ -60,13 +60,13 @@ def _answer_log_weight(attributes, kappa, delay_shape, rank, t, tau, value, n_ac
 
 def log_density_latest(attributes, kappa, delay_shape, rank, t_start, press_time, press_value,
                        n_actions, stray_rate, stray_plus=0.5, span=None):
-    """One session: each press answers the latest action with t <= tau."""
+    """One session: each press answers the latest action with t < tau."""
     if span is None:
         span = default_span(t_start, press_time)
     answered = {}
     ll = 0.0
     for tau, value in zip(press_time, press_value, strict=True):
-        candidates = [i for i, t in enumerate(t_start) if t <= tau]
+        candidates = [i for i, t in enumerate(t_start) if t < tau]
         if not candidates or candidates[-1] in answered:
             ll += stray_log_weight(value, stray_rate, stray_plus)
         else:
@@ -91,7 +91,7 @@ def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press
     for k in range(min(n, m) + 1):
         for acts in itertools.combinations(range(n), k):
             for prs in itertools.combinations(range(m), k):
-                if any(t_start[i] > press_time[j] for i, j in zip(acts, prs, strict=True)):
+                if any(t_start[i] >= press_time[j] for i, j in zip(acts, prs, strict=True)):
                     continue
                 lw = sum(_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
                                             press_time[j], press_value[j], n_actions)

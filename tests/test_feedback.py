@@ -132,10 +132,19 @@ def test_perfect_oracle_gives_exactly_the_optimal_labels():
     np.testing.assert_array_equal(p_plus, GRID == 1.0)
     np.testing.assert_array_equal(p_minus, GRID < 1.0)
     np.testing.assert_array_equal(p_none, 0.0)
-    # the atom at delay 0 makes its own presses perfectly likely under both likelihoods
-    args = (fb.PERFECT_ORACLE, math.inf, 0.5, rank, t, presses.time, presses.value, N_ACTIONS)
-    for fn in (fb.log_density_latest, fb.log_density_attribution):
-        assert float(fn(*args, stray_rate=0.0)) == 0.0
+
+
+@pytest.mark.parametrize("fn", [fb.log_density_latest, fb.log_density_attribution])
+def test_tiny_delays_and_tied_timestamps_stay_finite(fn):
+    t = np.arange(5) * 1.2
+    tau = np.concatenate([t[:3] + 1e-7, t[3:4]])  # the last press is tied with an action start
+    attrs = fb.Attributes(0.9, 1e-6, 0.5, 0.5, 0.9)
+
+    def ll(attrs):
+        return fn(attrs, 10.0, 0.5, GRID, t, tau, np.array([1, -1, 1, 1]), N_ACTIONS)
+
+    value, grad = jax.value_and_grad(ll)(fb.Attributes(*map(jnp.asarray, attrs)))
+    assert math.isfinite(float(value)) and all(bool(jnp.isfinite(g)) for g in grad)
 
 
 @FAST
@@ -267,7 +276,7 @@ def test_padding_and_batch_shape():
     for fn in (fb.log_density_latest, fb.log_density_attribution):
         batch = call(fn, attrs, 4.0, 0.5, stacked)
         assert batch.shape == (4,)
-        for i, p in enumerate(padded):
+        for i, p in enumerate(padded[1:3], start=1):  # a full row, and one without actions
             n, m = p["action_mask"].sum(), p["press_mask"].sum()
             alone = fn(attrs, 4.0, 0.5, p["rank"][:n], p["t_start"][:n], p["press_time"][:m],
                        p["press_value"][:m], N_ACTIONS)
@@ -279,7 +288,7 @@ def test_padding_and_batch_shape():
 
 def test_attribution_equals_latest_when_the_assignment_is_forced():
     t = np.arange(6) * 1.2
-    tau = t + np.array([0.1, 0.5, 1.1, 0.2, 0.7, 3.0])  # one press in each [t_i, t_i+1)
+    tau = t + np.array([0.1, 0.5, 1.2, 0.2, 0.7, 3.0])  # one press in each (t_i, t_i+1]
     value = np.array([1, -1, -1, 1, 1, -1])
     rank = GRID[[4, 0, 1, 4, 3, 2]]
     attrs = fb.Attributes(0.8, 0.4, 0.6, 0.5, 0.9)

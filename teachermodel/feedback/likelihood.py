@@ -6,41 +6,49 @@ Inputs are padded batches of sessions: actions ``rank``, ``t_start`` of shape [.
 prefix, sorted by time). Attributes, ``kappa``, ``delay_shape`` broadcast against the batch
 shape [...] (one teacher per session). Each function returns one log-likelihood per session
 (or per participant, from statistics), as the fit's ``log_likelihood`` for LOO needs.
+Differentiable w.r.t. attributes, ``kappa`` (finite; ``inf`` gives values only) and
+``delay_shape``; NaN-free gradients inside the open parameter ranges (0 < F, S, B, A < 1,
+D > 0), including B = 1/2 exactly.
 
-**Which action a press answers.** A press at ``tau`` can answer an action that started at
-``t_i <= tau`` (delay ``delta = tau - t_i >= 0``). Under a delay attribute D > 0 the delay is
-lognormal, so ``delta = 0`` has zero density; D = 0 is a point mass at ``delta = 0`` (log-weight
-0 for ``delta == 0``, -inf otherwise), so the perfect oracle's presses (at ``t_i`` exactly)
-answer their own action. The inclusive ``<=`` only matters for that atom.
+**Which action a press can answer.** Only one that started strictly before it, ``t_i < tau``
+(the paper's delay definition), so every delay is ``delta = tau - t_i > 0`` and its density is
+the lognormal with mean D and shape σ_δ. The likelihoods need D > 0 (the fit's log D); tiny D
+is fine numerically. D = 0 (the sampler's exact oracle) is a point mass at delta = 0, which no
+press satisfies: every answer then has density 0. A press exactly at an action's start (tied
+timestamps) thus answers an earlier action or is a stray, never -inf on its own.
 
 **Stray presses** (a lapse process, so several presses per action or presses before the first
-action have non-zero likelihood): presses not answering any action form a Poisson process of
-``stray_rate`` λ per second (default ``DEFAULT_STRAY_RATE`` = 1e-3/s) with sign +1 with
-probability ``stray_plus`` (default 1/2). Each stray contributes ``log λ + log P(sign)``
-(floored at ``STRAY_LOG_FLOOR`` = -1000, so λ = 0 keeps everything finite and
-differentiable), and each session ``-λ · span`` where ``span`` defaults to the observed window
-``max(last t_start, last press) - min(first t_start, first press)``. λ is fixed, not fitted, so
-the exposure term is a constant that never moves the posterior.
+action have non-zero likelihood): presses that answer no action form a Poisson process of
+``stray_rate`` λ per second (default ``DEFAULT_STRAY_RATE`` = 1e-3/s; the sampler's default is
+0), each +1 with probability ``stray_plus`` (default 1/2). Each stray contributes
+``log λ + log P(sign)``, floored at ``STRAY_LOG_FLOOR`` = -1000 (so λ = 0 stays finite and
+differentiable: a stray then costs e^-1000), and each session ``-λ · span``, where ``span``
+defaults to the observed window ``max(last t_start, last press) - min(first t_start, first
+press)``. λ is fixed, not fitted, so the exposure term is a constant that never moves the
+posterior.
 
 **latest** (`log_density_latest`, `latest_statistics`, `log_density_latest_from_statistics`):
-each press answers the latest action with ``t_i <= tau``; the first press assigned to an
-action gives its outcome (+1/-1) and its delay; later presses assigned to the same action, and
-presses before the first action, are strays; actions with no press have outcome "none".
+each press answers the latest action with ``t_i < tau``; the first press assigned to an action
+gives its outcome (+1/-1) and its delay; later presses assigned to the same action, and presses
+before (or at) the first action's start, are strays; actions with no press have outcome "none".
 
 **attribution** (`log_density_attribution`): the assignment press -> action marginalised
 exactly over all first-in-first-out assignments: each action is answered by at most one press,
 assignments are monotone (a later press answers a later action), a press answers only an action
-with ``t_i <= tau``, unassigned presses are strays. A forward recursion over actions (``scan``)
-holding a vector over presses, with the within-row stray recursion solved by a cumulative
-logsumexp; the path is canonical (between two answered actions the strays come before the
-silent actions) so each assignment is counted once. Cost O(N · M) per session.
+with ``t_i < tau``, unassigned presses are strays. A forward recursion over actions (``scan``)
+holding a vector over presses, in log space, with the within-row stray recursion solved by a
+cumulative logsumexp (an associative scan); the path is canonical (between two answered actions
+the strays come before the silent actions) so each assignment is counted once. Cost O(N · M)
+per session (memory O(N · M) for the match weights and the gradient).
 
 The latest assignment is one of the FIFO assignments, so ``attribution >= latest`` always. They
 are equal exactly when no other FIFO assignment has positive weight, e.g. with no presses at
-all, or with ``stray_rate = 0`` (weights ``e^-1000``) and exactly one press in every interval
-``[t_i, t_{i+1})``; they are close when delays are far shorter than the spacing of actions and
-strays are rare. (Independent delays in the sampler can also cross, a later action answered
-first; the FIFO sum leaves those orders out, which is negligible in the same regime.)
+all, or with ``stray_rate = 0`` (strays cost e^-1000, i.e. 0 in float64) and exactly one press
+in every interval ``(t_i, t_{i+1}]`` (then the only full matching is the latest one). They are
+close when delays are far shorter than the spacing of actions and strays are rare: the
+difference is the log of one plus the other assignments' weight relative to the latest one.
+(Independent delays in the sampler can also cross, a later action answered first; the FIFO sum
+leaves those orders out, which is negligible in the same regime.)
 """
 
 from __future__ import annotations
@@ -115,9 +123,10 @@ def outcome_log_probabilities(attributes, rank, kappa, n_actions):
 
 
 def delay_log_density(delay, mean, shape):
-    """log density of a delay (s) under LogNormal(mean ``mean``, shape ``shape``).
+    """log density of a delay (s) under LogNormal(mean ``mean``, shape ``shape``):
+    ``log delay ~ Normal(log mean - shape²/2, shape)``.
 
-    ``mean == 0`` is a point mass at 0: 0 where ``delay == 0``, -inf elsewhere. A zero delay
+    ``mean == 0`` is a point mass at 0 (0 where ``delay == 0``, -inf elsewhere); a delay <= 0
     under ``mean > 0`` gives -inf.
     """
     delay = jnp.asarray(delay, dtype=float)
@@ -163,7 +172,7 @@ def _latest_assign(t, amask, tau, phi, pmask):
     n = t.shape[-1]
     t_key = jnp.where(amask, t, jnp.inf)
     tau_safe = jnp.where(pmask, tau, -jnp.inf)
-    idx = jnp.where(pmask, jnp.searchsorted(t_key, tau_safe, side="right") - 1, -1)
+    idx = jnp.where(pmask, jnp.searchsorted(t_key, tau_safe, side="left") - 1, -1)
     prev = jnp.concatenate([jnp.full((1,), -1), idx[:-1]])
     first = pmask & (idx >= 0) & (idx != prev)
     stray = pmask & ~first
@@ -230,8 +239,8 @@ class LatestStatistics(NamedTuple):
 
     counts: [P, L, 3] actions per rank level ``k/(L-1)`` (L = n_actions) by outcome
         (0: +1, 1: -1, 2: none).
-    n_delay: [P] first-press delays > 0; sum_log_delay, sum_sq_log_delay: [P] their Σ log δ and
-        Σ (log δ)²; n_zero_delay: [P] first-press delays == 0 (only D = 0 explains them).
+    n_delay: [P] answered actions (each has one delay δ > 0, from its first press);
+        sum_log_delay, sum_sq_log_delay: [P] their Σ log δ and Σ (log δ)².
     n_stray_plus, n_stray_minus: [P] stray presses by sign.
     exposure: [P] Σ over the participant's sessions of the span (seconds).
     """
@@ -240,7 +249,6 @@ class LatestStatistics(NamedTuple):
     n_delay: Array
     sum_log_delay: Array
     sum_sq_log_delay: Array
-    n_zero_delay: Array
     n_stray_plus: Array
     n_stray_minus: Array
     exposure: Array
@@ -301,7 +309,7 @@ def _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant, n_act
     p_actions = jnp.broadcast_to(participant[:, None], rank.shape)
     counts = jnp.zeros((n_participants, n_actions, 3)).at[p_actions, level, outcome].add(
         amask.astype(float))
-    pos = first & (delay > 0)
+    pos = first  # delays are > 0 by the t_i < tau rule
     log_delay = jnp.log(jnp.where(pos, delay, 1.0))
 
     def per_participant(x):
@@ -312,7 +320,6 @@ def _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant, n_act
         n_delay=per_participant(pos.astype(float)),
         sum_log_delay=per_participant(jnp.where(pos, log_delay, 0.0)),
         sum_sq_log_delay=per_participant(jnp.where(pos, log_delay**2, 0.0)),
-        n_zero_delay=per_participant((first & (delay == 0)).astype(float)),
         n_stray_plus=per_participant((stray & (phi > 0)).astype(float)),
         n_stray_minus=per_participant((stray & (phi < 0)).astype(float)),
         exposure=jax.ops.segment_sum(span, participant, n_participants),
@@ -344,7 +351,6 @@ def log_density_latest_from_statistics(
     n, s1, s2 = stats.n_delay, stats.sum_log_delay, stats.sum_sq_log_delay
     lognormal = (-s1 - n * (jnp.log(sigma) + _HALF_LOG_2PI)
                  - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2))
-    lognormal = jnp.where(stats.n_zero_delay > 0, -jnp.inf, lognormal)
     atom = jnp.where(n > 0, -jnp.inf, 0.0)
     ll += jnp.where(pos_m, lognormal, atom)
     ll += stats.n_stray_plus * _log_stray(1, stray_rate, stray_plus)
@@ -352,40 +358,31 @@ def log_density_latest_from_statistics(
     return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure
 
 
-def _attribution_session(lp_plus, lp_minus, lp_none, t, amask, tau, phi, pmask, mean, sigma,
-                         log_stray):
-    """log Σ over FIFO assignments of one session (1-D actions [N], presses [M]).
+def _attribution(lw, lp0, log_s):
+    """log Σ over FIFO assignments, batched: match log-weights lw [..., N, M], silent-action
+    log-weights lp0 [..., N], stray log-weights log_s [..., M] (all finite).
 
     Z[i, j] sums the weights of the first i actions and first j presses; three path states,
     M (last move: a match), X (a stray press), Y (a silent action), with X never after Y:
         M[i, j] = w[i, j] T[i-1, j-1],   Y[i, j] = p_none[i] T[i-1, j],
-        U = M + X:  U[i, j] = M[i, j] + s[j] U[i, j-1]   (cumulative logsumexp in j),
-        T = U + Y.
-    Padded actions are silent with weight 1, padded presses strays with weight 1, so the sum
-    over the padded grid equals the sum over the valid one.
+        U = M + X:  U[i, j] = M[i, j] + s[j] U[i, j-1],   T = U + Y,
+    with T[0, j] = s[1] ... s[j]. In log space U[i, j] = S[j] + logcumsumexp_k<=j(M[i, k] - S[k])
+    with S[j] = Σ_{l<=j} log s[l] (an associative scan: O(M) work per row on any backend;
+    `lax.cumlogsumexp` lowers to an O(M²) reduce-window on CPU).
     """
-    log_s = jnp.where(pmask, log_stray, 0.0)
-    cum = jnp.concatenate([jnp.zeros((1,)), jnp.cumsum(log_s)])  # S[j], j = 0..M
-    neg = jnp.full((1,), _NEG)
+    cum = jnp.concatenate([jnp.zeros((*log_s.shape[:-1], 1)), jnp.cumsum(log_s, -1)], -1)
+    lw_rel = lw - cum[..., None, 1:]  # M[i, j] - S[j] = lw[i, j] - S[j] + T[i-1, j-1]
+    first = jnp.full((*lw.shape[:-2], 1), _NEG)
+    axis = cum.ndim - 1
 
-    def row(log_t_prev, action):
-        lp_p, lp_m, lp_0, t_i, valid_i = action
-        delta = tau - t_i
-        ok = pmask & valid_i & (delta >= 0)
-        log_delay = delay_log_density(jnp.where(ok, delta, 1.0), mean, sigma)
-        log_w = jnp.where(ok, jnp.where(phi > 0, lp_p, lp_m) + log_delay, _NEG)
-        log_w = jnp.maximum(log_w, _NEG)
-        log_m = jnp.concatenate([neg, log_w + log_t_prev[:-1]])
-        log_u = cum + jax.lax.cumlogsumexp(log_m - cum)
-        log_y = jnp.where(valid_i, jnp.maximum(lp_0, _NEG), 0.0) + log_t_prev
-        return jnp.logaddexp(log_u, log_y), None
+    def row(log_t, action):
+        lw_i, lp0_i = action
+        x = jnp.concatenate([first, lw_i + log_t[..., :-1]], -1)
+        log_u = cum + jax.lax.associative_scan(jnp.logaddexp, x, axis=axis)
+        return jnp.logaddexp(log_u, lp0_i[..., None] + log_t), None
 
-    log_t, _ = jax.lax.scan(row, cum, (lp_plus, lp_minus, lp_none, t, amask))
-    return log_t[-1]
-
-
-_ATTRIBUTION = jnp.vectorize(
-    _attribution_session, signature="(n),(n),(n),(n),(n),(m),(m),(m),(),(),(m)->()")
+    log_t, _ = jax.lax.scan(row, cum, (jnp.moveaxis(lw_rel, -2, 0), jnp.moveaxis(lp0, -1, 0)))
+    return log_t[..., -1]
 
 
 @partial(jax.jit, static_argnames=("n_actions",))
@@ -413,10 +410,15 @@ def log_density_attribution(
     attrs = Attributes(*map(_per_session, attributes))
     lp_plus, lp_minus, lp_none = outcome_log_probabilities(
         attrs, rank, _per_session(kappa), n_actions)
-    log_stray = _log_stray(phi, _per_session(stray_rate), _per_session(stray_plus))
-    batch = jnp.broadcast_shapes(rank.shape[:-1], tau.shape[:-1])
-    mean = jnp.broadcast_to(jnp.asarray(attributes.delay, dtype=float), batch)
-    sigma = jnp.broadcast_to(jnp.asarray(delay_shape, dtype=float), batch)
-    ll = _ATTRIBUTION(lp_plus, lp_minus, lp_none, t, amask, tau, phi, pmask, mean, sigma,
-                      log_stray)
+    log_s = jnp.where(pmask, _log_stray(phi, _per_session(stray_rate),
+                                        _per_session(stray_plus)), 0.0)
+    delta = tau[..., None, :] - t[..., :, None]  # [..., N, M]
+    ok = amask[..., :, None] & pmask[..., None, :] & (delta > 0)
+    log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None],
+                                  _per_session(delay_shape)[..., None])
+    lp = jnp.where(phi[..., None, :] > 0, lp_plus[..., :, None], lp_minus[..., :, None])
+    # padded actions: silent with weight 1; padded presses: strays with weight 1
+    lw = jnp.maximum(jnp.where(ok, lp + log_delay, _NEG), _NEG)
+    lp0 = jnp.where(amask, jnp.maximum(lp_none, _NEG), 0.0)
+    ll = _attribution(lw, lp0, log_s)
     return ll - jnp.asarray(stray_rate, dtype=float) * span
