@@ -208,8 +208,75 @@ class SimulatedTeacher:
             name=name,
         )
 
-    # (A constructor from a posterior file, for one fitted participant or a new person from
-    # the population, belongs here once `teachermodel.posterior` can read fits.)
+    @classmethod
+    def from_posterior(
+        cls,
+        path_or_tree,
+        participant: str | None = None,
+        *,
+        seed: int | np.random.Generator,
+        n_actions: int | None = None,
+    ) -> SimulatedTeacher:
+        """One posterior draw of a fitted participant, or a new person from the population.
+
+        Parameters:
+            path_or_tree: a posterior file (``teachermodel fit``) or its `xarray.DataTree`.
+            participant: a fitted participant's id: their ``attributes``, ``kappa`` and the
+                shared ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
+                — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``
+                and ``kappa_z`` through the model itself (θ = μ + diag(τ)·L·z, the bounded
+                κ; `teachermodel.summary.new_participant`).  For a ``self-report`` fit the
+                population parameters are informed only by participants without reports.
+            seed: ``numpy.random.default_rng(seed)`` picks the draw (uniform over chains ×
+                draws) and, for a new person, seeds its ``z``; same seed ⇒ same teacher.
+            n_actions: the task's action count; default the fitted study's
+                (``constant_data.n_actions``).  Another value moves the rank grid and so
+                the approval threshold ``c/2`` (DESIGN §4b).
+
+        The name records where the teacher came from: ``"<participant>@<chain>.<draw>"``
+        (``"new@<chain>.<draw>"`` for a new person).
+
+        Raises:
+            StudyError: the file is not a readable posterior file, or ``participant`` is not
+                one of its participants (the message lists them).
+        """
+        from teachermodel import posterior, summary
+
+        if isinstance(path_or_tree, (str, Path)):
+            tree = posterior.load(path_or_tree)
+        else:
+            tree = path_or_tree
+            posterior.validate(tree)
+        rng = np.random.default_rng(seed)
+        post = tree["posterior"]
+        n_chains, n_draws = int(post.sizes["chain"]), int(post.sizes["draw"])
+        flat = int(rng.integers(n_chains * n_draws))
+        chain, draw = divmod(flat, n_draws)
+        n_actions = summary.n_actions(tree) if n_actions is None else n_actions
+        if participant is None:
+            new = summary.new_participant(tree, rng, draws=[flat])
+            values, kappa = new["attributes"][0], float(new["kappa"][0])
+            delay_shape = float(new["delay_shape"][0])
+            label = "new"
+        else:
+            ids = [str(p) for p in post["participant"].values]
+            if str(participant) not in ids:
+                raise StudyError(
+                    f"unknown participant {participant!r}; the fit has {', '.join(ids)}"
+                )
+            at = {"chain": chain, "draw": draw, "participant": ids.index(str(participant))}
+            values = post["attributes"].isel(at).sel(
+                attribute=list(feedback.Attributes._fields)).values
+            kappa = float(post["kappa"].isel(at).values)
+            delay_shape = float(post["delay_shape"].isel(chain=chain, draw=draw).values)
+            label = str(participant)
+        return cls(
+            attributes=feedback.Attributes(*(float(v) for v in values)),
+            n_actions=n_actions,
+            kappa=kappa,
+            delay_shape=delay_shape,
+            name=f"{label}@{chain}.{draw}",
+        )
 
     def replace(self, **changes) -> SimulatedTeacher:
         """A copy with some fields or attributes changed, e.g. ``t.replace(delay=3.0, kappa=5)``.

@@ -1,0 +1,167 @@
+"""Convergence diagnostics of a posterior file (``teachermodel diagnose``).
+
+`check` computes, with ArviZ (`arviz_stats`), for every variable of the ``posterior`` group
+the worst value over its elements of
+
+- **R-hat**, rank-normalised split R-hat (``arviz_stats.rhat(method="rank")``, Vehtari et
+  al. 2021: the larger of the bulk and the folded/tail R-hat);
+- **bulk ESS** and **tail ESS** (``arviz_stats.ess(method="bulk")``, ``method="tail"``;
+  tail = the smaller of the ESS of the 5% and 95% quantiles);
+
+and from ``sample_stats`` the number of **divergent** transitions and the **E-BFMI** of each
+chain (``arviz_stats.bfmi`` of ``energy``).
+
+Thresholds (`Thresholds`, the defaults of ``diagnose``):
+
+==================  ===========================================================
+R-hat               ≤ 1.01 for every element
+bulk and tail ESS   ≥ 100 per chain (400 for the usual 4 chains; Vehtari et al.)
+divergences         none (0)
+E-BFMI              ≥ 0.3 in every chain
+==================  ===========================================================
+
+Elements that are constant over all draws (the upper triangle and the first entry of the
+Cholesky factor ``L``, the diagonal of ``corr``) have no R-hat or ESS; they are left out
+(a variable made only of them shows ``nan`` and passes).  A non-finite R-hat or ESS of a
+varying element (e.g. a stuck chain) counts as missed.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["Diagnostics", "Thresholds", "check"]
+
+SAMPLE_DIMS = ("chain", "draw")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """What ``diagnose`` calls converged.
+
+    ``ess_per_chain`` scales the ESS bound with the number of chains (the bound is
+    ``ess_per_chain × chains``), so 4 chains need ESS ≥ 400.
+    """
+
+    rhat_max: float = 1.01
+    ess_per_chain: int = 100
+    max_divergences: int = 0
+    bfmi_min: float = 0.3
+
+    def ess_min(self, n_chains: int) -> int:
+        return self.ess_per_chain * n_chains
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Result of `check`.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per posterior variable: ``variable, size`` (elements checked), ``rhat``
+        (largest), ``ess_bulk``, ``ess_tail`` (smallest), ``ok`` (bool).
+    divergences : int
+        Divergent transitions over all chains (``sample_stats.diverging``).
+    bfmi : tuple of float
+        E-BFMI of each chain.
+    n_chains, n_draws : int
+    thresholds : Thresholds
+    problems : tuple of str
+        One line per missed threshold (empty when converged).
+    passed : bool
+        Every threshold met.
+    """
+
+    table: pd.DataFrame
+    divergences: int
+    bfmi: tuple[float, ...]
+    n_chains: int
+    n_draws: int
+    thresholds: Thresholds
+    problems: tuple[str, ...] = field(default=())
+
+    @property
+    def passed(self) -> bool:
+        return not self.problems
+
+    @property
+    def ess_min(self) -> int:
+        """The ESS bound this fit had to meet (``ess_per_chain × n_chains``)."""
+        return self.thresholds.ess_min(self.n_chains)
+
+
+def _varying(da):
+    """``da`` with its non-sample dims stacked into ``element``, constant elements dropped."""
+    other = [d for d in da.dims if d not in SAMPLE_DIMS]
+    flat = da.stack(element=other) if other else da.expand_dims(element=[0], axis=-1)
+    values = flat.transpose(*SAMPLE_DIMS, "element").values
+    keep = ~np.all(values == values[:1, :1], axis=(0, 1))
+    return flat.isel(element=np.flatnonzero(keep))
+
+
+def _worst(stat, reduce):
+    values = np.asarray(stat, dtype=float)
+    if values.size == 0:
+        return math.nan
+    if not np.all(np.isfinite(values)):
+        return math.inf if reduce is np.max else 0.0
+    return float(reduce(values))
+
+
+def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
+    """Convergence diagnostics of a fit (see the module docstring for the rules).
+
+    Parameters
+    ----------
+    tree
+        A posterior `xarray.DataTree` (`teachermodel.posterior.load`, or `fit.run`).
+    thresholds
+        Defaults: R-hat ≤ 1.01, bulk/tail ESS ≥ 100 per chain, no divergences, E-BFMI ≥ 0.3.
+    """
+    import arviz_stats as azs
+
+    thresholds = Thresholds() if thresholds is None else thresholds
+    posterior = tree["posterior"].to_dataset()
+    n_chains, n_draws = int(posterior.sizes["chain"]), int(posterior.sizes["draw"])
+    ess_min = thresholds.ess_min(n_chains)
+    rows, problems = [], []
+    for name in posterior.data_vars:
+        da = _varying(posterior[name])
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            # a stuck chain (zero within-chain variance) divides by zero; it shows as inf
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rhat = _worst(azs.rhat(da, sample_dims=SAMPLE_DIMS, method="rank"), np.max)
+            bulk = _worst(azs.ess(da, sample_dims=SAMPLE_DIMS, method="bulk"), np.min)
+            tail = _worst(azs.ess(da, sample_dims=SAMPLE_DIMS, method="tail"), np.min)
+        size = int(da.sizes["element"])
+        ok = size == 0 or (rhat <= thresholds.rhat_max and bulk >= ess_min and tail >= ess_min)
+        rows.append({"variable": name, "size": size, "rhat": rhat, "ess_bulk": bulk,
+                     "ess_tail": tail, "ok": bool(ok)})
+        if not ok:
+            problems.append(f"{name}: R-hat {rhat:.3f} (≤ {thresholds.rhat_max}), "
+                            f"ESS bulk {bulk:.0f} / tail {tail:.0f} (≥ {ess_min})")
+    table = pd.DataFrame(rows, columns=["variable", "size", "rhat", "ess_bulk", "ess_tail", "ok"])
+
+    stats = tree["sample_stats"].to_dataset()
+    divergences = int(stats["diverging"].sum()) if "diverging" in stats else 0
+    if divergences > thresholds.max_divergences:
+        problems.append(f"{divergences} divergent transition(s) of {n_chains * n_draws} "
+                        f"(≤ {thresholds.max_divergences})")
+    bfmi: tuple[float, ...] = ()
+    if "energy" in stats:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            values = azs.bfmi(stats["energy"], sample_dims=SAMPLE_DIMS)
+        bfmi = tuple(float(v) for v in np.atleast_1d(np.asarray(values)))
+        low = [f"chain {c}: {v:.2f}" for c, v in enumerate(bfmi)
+               if not v >= thresholds.bfmi_min]
+        if low:
+            problems.append(f"E-BFMI below {thresholds.bfmi_min} ({', '.join(low)})")
+    return Diagnostics(table=table, divergences=divergences, bfmi=bfmi, n_chains=n_chains,
+                       n_draws=n_draws, thresholds=thresholds, problems=tuple(problems))

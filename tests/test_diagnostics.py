@@ -1,0 +1,120 @@
+"""`teachermodel.diagnostics.check` and ``teachermodel diagnose`` on a tiny real fit."""
+
+from __future__ import annotations
+
+import fitted
+import numpy as np
+import pytest
+import xarray as xr
+
+from teachermodel import diagnostics, posterior
+
+slow = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def fit(tmp_path_factory):
+    return fitted.fit(tmp_path_factory)
+
+
+def _iid(tree, chains=4, draws=250, seed=0):
+    """``tree`` with the posterior and sample stats replaced by well-mixed iid draws."""
+    rng = np.random.default_rng(seed)
+    post = tree["posterior"].to_dataset()
+    shape = (chains, draws)
+    fresh = {}
+    for name, da in post.data_vars.items():
+        extra = da.shape[2:]
+        values = rng.normal(size=shape + extra)
+        if name == "L":  # keep the constant elements of a Cholesky factor
+            values = np.tril(values)
+            values[..., 0, 0] = 1.0
+        fresh[name] = (da.dims, values)
+    coords = {k: v for k, v in post.coords.items() if k not in ("chain", "draw")}
+    coords.update(chain=np.arange(chains), draw=np.arange(draws))
+    stats = xr.Dataset({"diverging": (("chain", "draw"), np.zeros(shape, bool)),
+                        "energy": (("chain", "draw"), rng.normal(size=shape))},
+                       coords={"chain": np.arange(chains), "draw": np.arange(draws)})
+    return fitted.replace_groups(tree, posterior=xr.Dataset(fresh, coords=coords),
+                                 sample_stats=stats)
+
+
+@slow
+def test_table_has_one_row_per_variable(fit):
+    result = diagnostics.check(fit.tree)
+    assert list(result.table.columns) == ["variable", "size", "rhat", "ess_bulk", "ess_tail",
+                                          "ok"]
+    assert set(result.table["variable"]) == set(fit.tree["posterior"].data_vars)
+    assert result.n_chains == 2 and result.n_draws == 50
+    assert result.ess_min == 200  # 100 per chain
+    # the 11 constant elements of the 5×5 Cholesky factor are left out
+    assert result.table.set_index("variable").loc["L", "size"] == 25 - 11
+
+
+@slow
+def test_iid_draws_pass(fit):
+    result = diagnostics.check(_iid(fit.tree))
+    assert result.passed, result.problems
+    assert result.table["ok"].all()
+    assert len(result.bfmi) == 4 and min(result.bfmi) > 0.3
+
+
+@slow
+def test_divergence_and_low_bfmi_fail(fit):
+    tree = _iid(fit.tree)
+    stats = tree["sample_stats"].to_dataset()
+    stats["diverging"][0, 3] = True
+    stats["energy"] = stats["energy"].cumsum("draw")  # a random walk: E-BFMI ≈ 0
+    result = diagnostics.check(fitted.replace_groups(tree, sample_stats=stats))
+    assert not result.passed
+    assert result.divergences == 1
+    assert any("divergent" in p for p in result.problems)
+    assert any("E-BFMI" in p for p in result.problems)
+
+
+@slow
+def test_stuck_chain_fails(fit):
+    tree = _iid(fit.tree, chains=2)
+    post = tree["posterior"].to_dataset()
+    post["mu"][1] = 0.25  # chain 1 never moves
+    result = diagnostics.check(fitted.replace_groups(tree, posterior=post))
+    row = result.table.set_index("variable").loc["mu"]
+    assert not row["ok"] and row["rhat"] > 1.01
+
+
+@slow
+def test_short_fit_fails_diagnose_strict(fit, tmp_path, cli):
+    short = fit.tree.isel(chain=[0], draw=slice(0, 10), missing_dims="ignore")
+    path = posterior.save(short, tmp_path / "short.nc")
+    code, out, err = cli("diagnose", path, "--strict")
+    assert code == 1, err
+    assert "NOT converged" in out and "R-hat <= 1.01" in out
+    code, out, _ = cli("diagnose", path)  # without --strict: the report, status 0
+    assert code == 0 and "NOT converged" in out
+
+
+@slow
+def test_converged_file_passes_diagnose_strict(fit, tmp_path, cli):
+    path = posterior.save(_iid(fit.tree), tmp_path / "iid.nc")
+    code, out, err = cli("diagnose", path, "--strict")
+    assert code == 0, out + err
+    assert "converged" in out and "NOT" not in out
+
+
+def test_missing_file_exits_2(tmp_path, cli):
+    code, out, err = cli("diagnose", tmp_path / "nope.nc")
+    assert code == 2 and out == ""
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert "nope.nc" in err
+
+
+@pytest.mark.parametrize("content", ["csv", "netcdf"])
+def test_not_a_posterior_file_exits_2(tmp_path, cli, content):
+    path = tmp_path / "bad.nc"
+    if content == "csv":
+        path.write_text("participant,frequency\np01,0.5\n")
+    else:
+        xr.Dataset({"x": ("a", [1.0, 2.0])}).to_netcdf(path, engine="h5netcdf")
+    code, _, err = cli("diagnose", path, "--strict")
+    assert code == 2
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
