@@ -31,7 +31,8 @@ def _root() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; user errors become ``error: ...`` on stderr and exit status 2."""
     try:
-        app(args=argv, standalone_mode=False)
+        # with standalone_mode=False click returns the code of a `typer.Exit` instead of raising
+        code = app(args=argv, standalone_mode=False)
     except StudyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         print(f"error: {exc.format_message()}", file=sys.stderr)
         return 2
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 def run() -> None:
@@ -112,3 +113,120 @@ def simulate_study_command(
     from teachermodel import simulate
 
     print(simulate.run(out_dir, participants, seed, population, overwrite=overwrite))
+
+
+# ---- diagnose, summary, compare (posterior files) ---------------------------------------
+
+
+def _print_frame(frame, title: str, digits: int = 3) -> None:
+    """Print a DataFrame as a rich table (floats to ``digits`` decimals, NaN as ``-``)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    view = Table(*map(str, frame.columns), title=title)
+    for row in frame.itertuples(index=False):
+        view.add_row(*("-" if isinstance(v, float) and v != v else
+                       f"{v:.{digits}f}" if isinstance(v, float) else str(v) for v in row))
+    Console(width=200).print(view)
+
+
+@app.command("diagnose")
+def diagnose_command(
+    file: str = typer.Argument(..., metavar="FILE.nc", help="Posterior file."),
+    strict: bool = typer.Option(False, "--strict", help="Exit 1 when a threshold is missed."),
+) -> None:
+    """Convergence table: R-hat (rank-normalised) <= 1.01, bulk and tail ESS >= 100 per chain,
+    no divergences, E-BFMI >= 0.3 per chain.  --strict: exit status 1 when any is missed."""
+    from teachermodel import diagnostics, posterior
+
+    result = diagnostics.check(posterior.load(file))
+    t = result.thresholds
+    _print_frame(result.table, f"convergence of {file} ({result.n_chains} chains x "
+                 f"{result.n_draws} draws)", digits=3)
+    bfmi = ", ".join(f"{v:.2f}" for v in result.bfmi) or "not recorded (no energy)"
+    print(f"thresholds: R-hat <= {t.rhat_max}, ESS bulk/tail >= {result.ess_min} "
+          f"({t.ess_per_chain} per chain), divergences <= {t.max_divergences}, "
+          f"E-BFMI >= {t.bfmi_min}")
+    print(f"divergences: {result.divergences}; E-BFMI per chain: {bfmi}")
+    print("converged" if result.passed else f"NOT converged ({len(result.problems)} problems)")
+    for problem in result.problems:
+        print(f"  {problem}")
+    if strict and not result.passed:
+        raise typer.Exit(1)
+
+
+@app.command("summary")
+def summary_command(
+    file: str = typer.Argument(..., metavar="FILE.nc", help="Posterior file."),
+    out: str | None = typer.Option(None, "--out", metavar="FILE.csv", help="Write a CSV here."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the new_participant row."),
+) -> None:
+    """Posterior mean and 90% equal-tailed interval of each participant's attributes, plus
+    the population median and a new participant (columns as in extract, *_lo/*_hi)."""
+    from pathlib import Path
+
+    from teachermodel import logs, posterior, summary
+
+    if out is not None and not Path(out).parent.is_dir():
+        raise StudyError("output directory does not exist", file=Path(out).parent)
+    table = summary.participants(posterior.load(file), seed=seed)
+    if out is not None:
+        print(logs.write_table(table, out))
+        return
+    from teachermodel.priors import ATTRIBUTES
+
+    cells = table[["participant"]].copy()
+    for a in ATTRIBUTES:
+        cells[a] = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
+                    for m, lo, hi in zip(table[a], table[f"{a}_lo"], table[f"{a}_hi"],
+                                         strict=True)]
+    _print_frame(cells, f"posterior mean [90% interval] of {file}")
+
+
+@app.command("compare")
+def compare_command(
+    files: list[str] = typer.Argument(  # noqa: B008 (typer's declaration style)
+        ..., metavar="FILE.nc...", help="Posterior files."),
+    study_dir: str | None = typer.Option(None, "--study", metavar="DIR",
+                                         help="The fitted study: adds the Spearman table."),
+    out_dir: str | None = typer.Option(None, "--out-dir", metavar="DIR",
+                                       help="Write elpd/shift/spearman/self_knowledge CSVs."),
+) -> None:
+    """LOO/ELPD of the fits, prior->posterior shift, Spearman table of self-reports (paper
+    §6.2.3, with --study) and self-knowledge parameters of calibrated fits."""
+    import warnings
+    from pathlib import Path
+
+    from teachermodel import compare, logs, posterior
+
+    if out_dir is not None and not Path(out_dir).is_dir():
+        raise StudyError("output directory does not exist", file=out_dir)
+    stems = [Path(f).stem for f in files]
+    names = [s if stems.count(s) == 1 else f for s, f in zip(stems, files, strict=True)]
+    trees = {n: posterior.load(f) for n, f in zip(names, files, strict=True)}
+    study = None if study_dir is None else logs.load(study_dir)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = compare.fits(trees, study)
+    for note in [*result.notes, *(str(w.message) for w in caught)]:
+        print(f"warning: {note}", file=sys.stderr)
+    tables = {"elpd": result.elpd, "shift": result.shift, "spearman": result.spearman,
+              "self_knowledge": result.self_knowledge}
+    if out_dir is not None:
+        for name, table in tables.items():
+            if table is not None:
+                print(logs.write_table(table, Path(out_dir) / f"{name}.csv"))
+        return
+    _print_frame(result.elpd, "PSIS-LOO per participant (best first)")
+    for name in names:
+        shift = result.shift[result.shift["fit"] == name]
+        cell = [f"{a:+.3f} ({b:.2f})" for a, b in zip(shift["shift"], shift["sd_ratio"],
+                                                       strict=True)]
+        wide = shift.assign(cell=cell).pivot(index="participant", columns="attribute",
+                                             values="cell")
+        _print_frame(wide[list(dict.fromkeys(shift["attribute"]))].reset_index(),
+                     f"{name}: posterior - prior mean (posterior/prior sd)")
+    if result.spearman is not None:
+        _print_frame(result.spearman, "Spearman: self-report vs fitted / extracted (§6.2.3)")
+    if result.self_knowledge is not None:
+        _print_frame(result.self_knowledge, "self-knowledge (calibrated): 90% intervals")
