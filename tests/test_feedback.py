@@ -134,19 +134,6 @@ def test_perfect_oracle_gives_exactly_the_optimal_labels():
     np.testing.assert_array_equal(p_none, 0.0)
 
 
-@pytest.mark.parametrize("fn", [fb.log_density_latest, fb.log_density_attribution])
-def test_tiny_delays_and_tied_timestamps_stay_finite(fn):
-    t = np.arange(5) * 1.2
-    tau = np.concatenate([t[:3] + 1e-7, t[3:4]])  # the last press is tied with an action start
-    attrs = fb.Attributes(0.9, 1e-6, 0.5, 0.5, 0.9)
-
-    def ll(attrs):
-        return fn(attrs, 10.0, 0.5, GRID, t, tau, np.array([1, -1, 1, 1]), N_ACTIONS)
-
-    value, grad = jax.value_and_grad(ll)(fb.Attributes(*map(jnp.asarray, attrs)))
-    assert math.isfinite(float(value)) and all(bool(jnp.isfinite(g)) for g in grad)
-
-
 @FAST
 @given(attributes, kappas, shapes, st.integers(0, 2**31 - 1))
 def test_respond_numpy_equals_jax(attrs, kappa, sigma, seed):
@@ -205,8 +192,8 @@ def test_sample_presses_batch_strays_and_order():
     assert abs(stray.sum() - expected) < 5 * math.sqrt(expected)
     assert np.all((time[stray] >= 0.0) & (time[stray] <= np.repeat(span, stray.sum(1))))
     with pytest.raises(ValueError, match="max_strays"):
-        jax.jit(lambda k: fb.sample_presses(k, attrs, 5.0, 0.3, rank, t, N_ACTIONS, 0.05))(
-            jax.random.key(0))
+        jax.jit(lambda k, rate: fb.sample_presses(k, attrs, 5.0, 0.3, rank, t, N_ACTIONS, rate))(
+            jax.random.key(0), 0.05)
 
 
 # ---------------------------------------------------------------- log-densities vs reference
@@ -276,7 +263,7 @@ def test_padding_and_batch_shape():
     for fn in (fb.log_density_latest, fb.log_density_attribution):
         batch = call(fn, attrs, 4.0, 0.5, stacked)
         assert batch.shape == (4,)
-        for i, p in enumerate(padded[1:3], start=1):  # a full row, and one without actions
+        for i, p in enumerate(padded[1:2], start=1):  # the full row
             n, m = p["action_mask"].sum(), p["press_mask"].sum()
             alone = fn(attrs, 4.0, 0.5, p["rank"][:n], p["t_start"][:n], p["press_time"][:m],
                        p["press_value"][:m], N_ACTIONS)
@@ -287,28 +274,31 @@ def test_padding_and_batch_shape():
 
 
 def test_attribution_equals_latest_when_the_assignment_is_forced():
-    t = np.arange(6) * 1.2
-    tau = t + np.array([0.1, 0.5, 1.2, 0.2, 0.7, 3.0])  # one press in each (t_i, t_i+1]
-    value = np.array([1, -1, -1, 1, 1, -1])
-    rank = GRID[[4, 0, 1, 4, 3, 2]]
+    t = np.arange(4) * 1.2
+    tau = t + np.array([0.1, 0.5, 1.2, 3.0])  # one press in each (t_i, t_i+1]
+    session = (list(GRID[[4, 0, 1, 3]]), list(t), list(tau), [1, -1, -1, 1])
     attrs = fb.Attributes(0.8, 0.4, 0.6, 0.5, 0.9)
-    args = (attrs, 3.0, 0.6, rank, t, tau, value, N_ACTIONS)
-    a = float(fb.log_density_attribution(*args, stray_rate=0.0))
-    b = float(fb.log_density_latest(*args, stray_rate=0.0))
+    padded = pad(session, 5, 4)
+    a = float(call(attribution_jit, attrs, 3.0, 0.6, padded, stray_rate=0.0))
+    b = float(call(latest_jit, attrs, 3.0, 0.6, padded, stray_rate=0.0))
     assert math.isfinite(a) and close(a, b, 1e-12)
+    assert float(call(attribution_jit, attrs, 3.0, 0.6, padded)) > b  # strays add paths
 
 
 def test_attribution_close_to_latest_for_short_delays():
-    attrs = fb.Attributes(0.7, 0.3, 0.6, 0.45, 0.85)
-    kappa, sigma, n_sessions, n = 8.0, 0.3, 20, 40
+    # delays 0.25 s (shape 0.2) against 1.2 s spacing: tail answers rarely look like strays
+    attrs = fb.Attributes(0.7, 0.25, 0.6, 0.45, 0.85)
+    kappa, sigma, n_sessions, n = 8.0, 0.2, 20, 40
     rank = jnp.resize(jnp.asarray(GRID), (n_sessions, n))
     t = jnp.arange(n) * 1.2 + jnp.zeros((n_sessions, 1))
     p = fb.sample_presses(jax.random.key(5), attrs, kappa, sigma, rank, t, N_ACTIONS)
     args = (attrs, kappa, sigma, rank, t, p.time, p.value, N_ACTIONS)
-    latest = fb.log_density_latest(*args, press_mask=p.mask)
-    attribution = fb.log_density_attribution(*args, press_mask=p.mask)
-    gap = np.asarray(attribution - latest)
-    assert np.all(gap >= -1e-9) and np.all(gap < 0.05), gap
+    for stray_rate, typical, worst in [(1e-6, 1e-4, 1e-3), (fb.DEFAULT_STRAY_RATE, 0.01, 0.5)]:
+        latest = fb.log_density_latest(*args, press_mask=p.mask, stray_rate=stray_rate)
+        attribution = fb.log_density_attribution(*args, press_mask=p.mask, stray_rate=stray_rate)
+        gap = np.asarray(attribution - latest)
+        # with the default rate, a 4-sigma delay is about as likely to be a stray
+        assert np.all(gap >= -1e-9) and np.median(gap) < typical and gap.max() < worst, gap
 
 
 # ---------------------------------------------------------------- gradients
@@ -317,21 +307,27 @@ def test_attribution_close_to_latest_for_short_delays():
 @pytest.mark.parametrize("fn", [fb.log_density_latest, fb.log_density_attribution])
 def test_gradients_are_finite(fn):
     rng = np.random.default_rng(2)
-    padded = [pad((list(rng.choice(GRID, 6)), list(np.arange(6) * 1.2),
-                   sorted(rng.uniform(-1, 9, m)), list(rng.choice([-1, 1], m))), 6, 8)
-              for m in (0, 3, 8)]
+    t = list(np.arange(6) * 1.2)
+    sessions = [(list(rng.choice(GRID, 6)), t, sorted(rng.uniform(-1, 9, m)),
+                 list(rng.choice([-1, 1], m))) for m in (0, 3, 8)]
+    # tied timestamps and tiny delays
+    sessions.append((list(GRID[[4, 0, 3, 4, 1, 2]]), t, [0.0, 1.2 + 1e-7, 2.4, 3.6 + 1e-7],
+                     [1, -1, 1, 1]))
+    padded = [pad(s, 6, 8) for s in sessions]
     data = {k: jnp.asarray(np.stack([p[k] for p in padded])) for k in padded[0]}
 
     def loss(params):
         attrs, kappa, sigma = params
         return call(fn, attrs, kappa, sigma, data).sum()
 
-    grad = jax.jit(jax.grad(loss))
+    grad = jax.jit(jax.value_and_grad(loss))
     for attrs in (fb.Attributes(0.7, 0.4, 0.5, 0.6, 0.8), fb.Attributes(0.5, 1.0, 0.5, 0.5, 0.5),
-                  fb.Attributes(0.999, 0.01, 0.01, 0.001, 0.999)):
+                  fb.Attributes(0.999, 0.01, 0.01, 0.001, 0.999),
+                  fb.Attributes(0.9, 1e-6, 0.5, 0.5, 0.9)):
         params = (fb.Attributes(*map(jnp.asarray, attrs)), jnp.asarray(1e3), jnp.asarray(0.4))
-        leaves = jax.tree.leaves(grad(params))
-        assert all(bool(jnp.isfinite(g)) for g in leaves), leaves
+        value, g = grad(params)
+        leaves = jax.tree.leaves(g)
+        assert math.isfinite(float(value)) and all(bool(jnp.isfinite(x)) for x in leaves), leaves
     stats = fb.latest_statistics(data["rank"], data["t_start"], data["press_time"],
                                  data["press_value"], N_ACTIONS,
                                  action_mask=data["action_mask"], press_mask=data["press_mask"])

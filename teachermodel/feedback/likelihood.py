@@ -59,6 +59,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from teachermodel.feedback.process import Attributes
 
@@ -274,36 +275,41 @@ def latest_statistics(
     the grid k/(n_actions - 1) (checked when the ranks are concrete; ValueError otherwise).
     A 1-D session is treated as [1, N].
     """
-    rank = jnp.atleast_2d(jnp.asarray(rank, dtype=float))
-    t_start, press_time, press_value = (jnp.atleast_2d(jnp.asarray(x))
-                                        for x in (t_start, press_time, press_value))
-    if action_mask is not None:
-        action_mask = jnp.atleast_2d(action_mask)
-    if press_mask is not None:
-        press_mask = jnp.atleast_2d(press_mask)
-    if span is not None:
-        span = jnp.atleast_1d(span)
-    n_sessions = rank.shape[0]
-    rank, t, amask, tau, phi, pmask, span = _prepare(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
-    level_f = rank * (n_actions - 1)
-    if not isinstance(level_f, jax.core.Tracer):
-        off = amask & (jnp.abs(level_f - jnp.round(level_f)) > 1e-6)
-        if bool(jnp.any(off)) or bool(jnp.any(amask & ((rank < 0) | (rank > 1)))):
+    arrays = [rank, t_start, press_time, press_value, action_mask, press_mask]
+    if any(isinstance(x, jax.core.Tracer) for x in [*arrays, participant]):
+        if n_participants is None:
+            raise ValueError("latest_statistics under jit needs n_participants")
+    else:  # validate on the host
+        arrays = [None if x is None else np.atleast_2d(np.asarray(x)) for x in arrays]
+        rank_np, amask_np = arrays[0].astype(float), arrays[4]
+        amask_np = np.ones(rank_np.shape, bool) if amask_np is None else amask_np.astype(bool)
+        level = rank_np * (n_actions - 1)
+        off = amask_np & ~(np.abs(level - np.round(level)) <= 1e-6)
+        if off.any() or (amask_np & ((rank_np < 0) | (rank_np > 1))).any():
             raise ValueError(
                 f"ranks must lie on the grid k/{n_actions - 1} for latest_statistics")
-    if participant is None:
-        participant = jnp.arange(n_sessions)
-    participant = jnp.asarray(participant, dtype=int)
-    if n_participants is None:
-        n_participants = int(jnp.max(participant)) + 1 if n_sessions else 0
-    return _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant,
-                              n_actions, n_participants)
+        if participant is None:
+            participant = np.arange(rank_np.shape[0])
+        participant = np.asarray(participant, dtype=int)
+        if n_participants is None:
+            n_participants = int(participant.max()) + 1 if participant.size else 0
+    if span is not None:
+        span = jnp.atleast_1d(span)
+    return _latest_statistics(*arrays, span, participant, n_actions, n_participants)
 
 
 @partial(jax.jit, static_argnames=("n_actions", "n_participants"))
-def _latest_statistics(rank, t, amask, tau, phi, pmask, span, participant, n_actions,
-                       n_participants):
+def _latest_statistics(rank, t_start, press_time, press_value, action_mask, press_mask, span,
+                       participant, n_actions, n_participants):
+    rank, t_start, press_time, press_value = map(
+        jnp.atleast_2d, (rank, t_start, press_time, press_value))
+    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
+                               for m in (action_mask, press_mask))
+    rank, t, amask, tau, phi, pmask, span = _prepare(
+        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    if participant is None:
+        participant = jnp.arange(rank.shape[0])
+    participant = jnp.asarray(participant, dtype=int)
     level = jnp.clip(jnp.round(rank * (n_actions - 1)).astype(int), 0, n_actions - 1)
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
     p_actions = jnp.broadcast_to(participant[:, None], rank.shape)

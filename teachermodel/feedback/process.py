@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import jax.scipy.special
 import numpy as np
 
 jax.config.update("jax_enable_x64", True)
@@ -109,7 +110,8 @@ def outcome_probabilities(attributes, rank, kappa, n_actions, xp=jnp):
 
 
 class Noise(NamedTuple):
-    """All the randomness of one teacher response per action (uniforms in [0, 1), normal z)."""
+    """All the randomness of one teacher response per action: uniforms in [0, 1) (JAX: (0, 1))
+    for respond / approve / accurate / keep, and a standard normal ``delay_z``."""
 
     respond: Array
     approve: Array
@@ -128,10 +130,9 @@ def draw_noise(key, shape=()) -> Noise:
     if isinstance(key, np.random.Generator):
         u = key.random((4, *shape))
         z = key.standard_normal(shape)
-    else:
-        k_u, k_z = jax.random.split(key)
-        u = jax.random.uniform(k_u, (4, *shape))
-        z = jax.random.normal(k_z, shape)
+    else:  # one uniform draw (one threefry to compile); z by the inverse normal CDF
+        u = jax.random.uniform(key, (5, *shape), minval=np.finfo(np.float64).tiny)
+        z = jax.scipy.special.ndtri(u[4])
     return Noise(u[0], u[1], u[2], u[3], z)
 
 
@@ -208,36 +209,42 @@ def sample_presses(
     session span is ``[t_start[first], t_start[last] + duration[last]]``. Stray presses are a
     Poisson process of ``stray_rate`` per second over the span, sign +1 with probability
     ``stray_plus``; at most ``max_strays`` per session are kept (static; default: 0 when
-    ``stray_rate`` is 0, else the 1e-9 upper quantile of the count). Returns ``Presses`` of width
-    ``N + max_strays``, sorted by time.
+    ``stray_rate`` is 0, else about the 1e-9 upper quantile of the count; must be given under
+    ``jit`` when ``stray_rate > 0``). Returns ``Presses`` of width ``N + max_strays``, sorted by
+    time. With ``delay = 0`` presses fall exactly on their action's start (the perfect oracle);
+    the likelihoods, where a press answers only an earlier-started action, need ``delay > 0``.
     """
-    rank = jnp.asarray(rank, dtype=float)
-    if mask is None:
-        mask = jnp.ones(rank.shape, dtype=bool)
-    mask = jnp.broadcast_to(jnp.asarray(mask, dtype=bool), rank.shape)
-    t_start = jnp.broadcast_to(jnp.asarray(t_start, dtype=float), rank.shape)
-    duration = jnp.broadcast_to(jnp.asarray(duration, dtype=float), rank.shape)
-    span = _span(t_start, duration, mask)
     if max_strays is None:
-        max_strays = _default_max_strays(stray_rate, span)
-    return _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, span,
+        max_strays = _default_max_strays(stray_rate, rank, t_start, mask, duration)
+    return _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, duration,
                            stray_rate, stray_plus, n_actions, max_strays)
 
 
-def _span(t_start, duration, mask):
+def _span(t_start, duration, mask, xp):
+    """Per session: t_start[last valid] + duration[last valid] - t_start[0] (0 if none)."""
     n_valid = mask.sum(-1)
-    last = jnp.maximum(n_valid - 1, 0)[..., None]
-    t_last = jnp.take_along_axis(t_start, last, -1)[..., 0]
-    d_last = jnp.take_along_axis(duration, last, -1)[..., 0]
-    return jnp.where(n_valid > 0, t_last + d_last - t_start[..., 0], 0.0)
+    last = xp.maximum(n_valid - 1, 0)[..., None]
+    t_last = xp.take_along_axis(t_start, last, -1)[..., 0]
+    d_last = xp.take_along_axis(duration, last, -1)[..., 0]
+    return xp.where(n_valid > 0, t_last + d_last - t_start[..., 0], 0.0)
+
+
+def _session_arrays(rank, t_start, mask, duration, xp):
+    rank = xp.asarray(rank, dtype=float)
+    mask = xp.ones(rank.shape, dtype=bool) if mask is None else xp.asarray(mask, dtype=bool)
+    mask = xp.broadcast_to(mask, rank.shape)
+    t_start = xp.broadcast_to(xp.asarray(t_start, dtype=float), rank.shape)
+    duration = xp.broadcast_to(xp.asarray(duration, dtype=float), rank.shape)
+    return rank, t_start, mask, _span(t_start, duration, mask, xp)
 
 
 @partial(jax.jit, static_argnames=("n_actions", "max_strays"))
-def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, span, stray_rate,
-                    stray_plus, n_actions, max_strays):
+def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, duration,
+                    stray_rate, stray_plus, n_actions, max_strays):
+    rank, t_start, mask, span = _session_arrays(rank, t_start, mask, duration, jnp)
     n = rank.shape[-1]
     attributes = Attributes(*map(_expand, attributes))
-    k_answer, k_count, k_time, k_sign = jax.random.split(key, 4)
+    k_answer, k_stray = jax.random.split(key)
     noise = draw_noise(k_answer, rank.shape)
     sign, delay = respond(noise, attributes, rank, _expand(kappa), _expand(delay_shape), n_actions)
     answered = mask & (sign != 0)
@@ -248,11 +255,14 @@ def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, sp
     t_first = t_start[..., 0]
     if max_strays > 0:
         shape = (*rank.shape[:-1], max_strays)
-        count = jax.random.poisson(k_count, stray_rate * span)
-        is_stray = jnp.arange(max_strays) < count[..., None]
-        times.append(jnp.where(is_stray, t_first[..., None] + span[..., None] *
-                               jax.random.uniform(k_time, shape), jnp.inf))
-        plus = jax.random.uniform(k_sign, shape) < stray_plus
+        # the first max_strays arrivals of the Poisson process (exponential gaps), in the span
+        rate = jnp.asarray(stray_rate, dtype=float)[..., None]
+        u = jax.random.uniform(k_stray, (2, *shape), minval=np.finfo(np.float64).tiny)
+        gaps = -jnp.log(u[0]) / jnp.where(rate > 0, rate, 1.0)
+        arrival = jnp.cumsum(gaps, -1)
+        is_stray = (rate > 0) & (arrival <= span[..., None])
+        times.append(jnp.where(is_stray, t_first[..., None] + arrival, jnp.inf))
+        plus = u[1] < stray_plus
         values.append(jnp.where(is_stray, jnp.where(plus, 1, -1), 0))
         sources.append(jnp.full(shape, -1))
         valids.append(is_stray)
@@ -262,13 +272,18 @@ def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, sp
     return Presses(pick(time), pick(value), pick(valid), pick(source))
 
 
-def _default_max_strays(stray_rate, span) -> int:
+def _default_max_strays(stray_rate, rank, t_start, mask, duration) -> int:
+    """About the 1 - 1e-9 quantile of the stray count of the longest session (host NumPy)."""
     try:
         rate = float(stray_rate)
-        longest = float(jnp.max(span)) if jnp.size(span) else 0.0
+        if rate <= 0.0:
+            return 0
+        span = _session_arrays(np.asarray(rank), np.asarray(t_start),
+                               None if mask is None else np.asarray(mask),
+                               np.asarray(duration), np)[3]
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError) as err:
         raise ValueError("sample_presses under jit needs an explicit max_strays") from err
-    mean = rate * longest
+    mean = rate * (float(span.max()) if span.size else 0.0)
     if mean <= 0.0:
         return 0
     return int(math.ceil(mean + 6.0 * math.sqrt(mean) + 12.0))
