@@ -25,7 +25,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import jax.scipy.special
 import numpy as np
 
 jax.config.update("jax_enable_x64", True)
@@ -110,8 +109,8 @@ def outcome_probabilities(attributes, rank, kappa, n_actions, xp=jnp):
 
 
 class Noise(NamedTuple):
-    """All the randomness of one teacher response per action: uniforms in [0, 1) (JAX: (0, 1))
-    for respond / approve / accurate / keep, and a standard normal ``delay_z``."""
+    """All the randomness of one teacher response per action: uniforms in [0, 1) for respond /
+    approve / accurate / keep, and a standard normal ``delay_z``."""
 
     respond: Array
     approve: Array
@@ -130,9 +129,10 @@ def draw_noise(key, shape=()) -> Noise:
     if isinstance(key, np.random.Generator):
         u = key.random((4, *shape))
         z = key.standard_normal(shape)
-    else:  # one uniform draw (one threefry to compile); z by the inverse normal CDF
-        u = jax.random.uniform(key, (5, *shape), minval=np.finfo(np.float64).tiny)
-        z = jax.scipy.special.ndtri(u[4])
+    else:  # (this stream is relied on by the bundled study: change it only together)
+        k_u, k_z = jax.random.split(key)
+        u = jax.random.uniform(k_u, (4, *shape))
+        z = jax.random.normal(k_z, shape)
     return Noise(u[0], u[1], u[2], u[3], z)
 
 
@@ -244,7 +244,7 @@ def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, du
     rank, t_start, mask, span = _session_arrays(rank, t_start, mask, duration, jnp)
     n = rank.shape[-1]
     attributes = Attributes(*map(_expand, attributes))
-    k_answer, k_stray = jax.random.split(key)
+    k_answer, k_count, k_time, k_sign = jax.random.split(key, 4)
     noise = draw_noise(k_answer, rank.shape)
     sign, delay = respond(noise, attributes, rank, _expand(kappa), _expand(delay_shape), n_actions)
     answered = mask & (sign != 0)
@@ -255,14 +255,11 @@ def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, du
     t_first = t_start[..., 0]
     if max_strays > 0:
         shape = (*rank.shape[:-1], max_strays)
-        # the first max_strays arrivals of the Poisson process (exponential gaps), in the span
-        rate = jnp.asarray(stray_rate, dtype=float)[..., None]
-        u = jax.random.uniform(k_stray, (2, *shape), minval=np.finfo(np.float64).tiny)
-        gaps = -jnp.log(u[0]) / jnp.where(rate > 0, rate, 1.0)
-        arrival = jnp.cumsum(gaps, -1)
-        is_stray = (rate > 0) & (arrival <= span[..., None])
-        times.append(jnp.where(is_stray, t_first[..., None] + arrival, jnp.inf))
-        plus = u[1] < stray_plus
+        count = jax.random.poisson(k_count, stray_rate * span)  # truncated at max_strays
+        is_stray = jnp.arange(max_strays) < count[..., None]
+        times.append(jnp.where(is_stray, t_first[..., None] + span[..., None] *
+                               jax.random.uniform(k_time, shape), jnp.inf))
+        plus = jax.random.uniform(k_sign, shape) < stray_plus
         values.append(jnp.where(is_stray, jnp.where(plus, 1, -1), 0))
         sources.append(jnp.full(shape, -1))
         valids.append(is_stray)
