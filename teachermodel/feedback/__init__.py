@@ -2,7 +2,14 @@
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the log-densities of observed presses (`latest`, from presses or from
-sufficient statistics, and `attribution`). See each module's docstring for the semantics.
+sufficient statistics, and `attribution`). Modelling choices (details in each docstring):
+
+- a press answers only an action that started strictly before it (t_i < tau, delay > 0);
+  the likelihoods need D > 0, the sampler also takes D = 0 (presses exactly at t_i);
+- presses that answer no action are *strays*: Poisson at ``stray_rate`` per second (likelihood
+  default 1e-3/s, sampler default 0), sign +1 with probability ``stray_plus`` (1/2);
+- `latest`: each press answers the latest earlier action, the first one per action counts;
+  `attribution`: exact sum over first-in-first-out assignments (attribution >= latest).
 """
 
 from teachermodel.feedback.likelihood import (
