@@ -5,25 +5,39 @@
 - :func:`train_oracle`: the paper's §4.3 oracle, a fully trained vanilla Q-learner.
 - :func:`evaluate`: greedy rollouts of a Q table; :func:`best_window_mean`: the paper's
   "best average reward of 100 consecutive episodes".
+- :class:`QTamer` with :class:`QTamerConfig`: Q-learning plus a TAMER model of the teacher's
+  feedback (Knox & Stone's TAMER+RL), the agent of the paper's §4.3; :func:`credit_weights`
+  is its credit-assignment kernel.
 
-Agents that learn from a teacher (Q-TAMER) build on :class:`QLearner`: they override
-:meth:`QLearner.action_values` (what the policy maximises) and add their own updates.
-NumPy only: the vectorised engine lives elsewhere.
+NumPy only. The reference loop of :class:`QTamer` over ``env.step`` is
+:func:`teachermodel.reference.train`; the vectorised JAX engine with the same semantics is
+:mod:`teachermodel.engine`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import gymnasium as gym
 import numpy as np
 
+if TYPE_CHECKING:
+    from teachermodel.teacher import SimulatedTeacher
+
 __all__ = [
+    "CREDITS",
+    "RULES",
     "Evaluation",
     "QLearner",
+    "QTamer",
+    "QTamerConfig",
     "Training",
     "best_window_mean",
+    "credit_weights",
     "evaluate",
     "linear_epsilon",
     "train_oracle",
@@ -203,3 +217,225 @@ def evaluate(env: gym.Env, q: np.ndarray, episodes: int, seed: int) -> Evaluatio
             ended[episode] = terminated
             done = terminated or truncated
     return Evaluation(returns, lengths, ended)
+
+
+# ---- Q-TAMER ------------------------------------------------------------------------------
+
+RULES = ("shaping", "biasing", "sharing")
+"""Q-TAMER's combination rules of Q and H (Knox & Stone's TAMER+RL names)."""
+
+CREDITS = ("window", "delay")
+"""Q-TAMER's credit-assignment kernels (see :func:`credit_weights`)."""
+
+
+@dataclass(frozen=True)
+class QTamerConfig:
+    """The hyper-parameters of :class:`QTamer` (both engines read the same record).
+
+    - ``rule``: how H enters, one of :data:`RULES` (default ``"shaping"``):
+      ``"shaping"``: Q learns from ``r + beta * H(s, a)``;
+      ``"biasing"``: the policy maximises ``Q(s, .) + beta * H(s, .)``, Q learns from ``r``;
+      ``"sharing"``: with probability ``share`` the policy follows ``argmax H(s, .)``.
+    - ``beta``: weight of H in shaping and biasing (default 5).
+    - ``share``: control-sharing probability ``p`` (default 0.5; only for ``"sharing"``).
+    - ``alpha``, ``gamma``, ``epsilon``, ``q0``: Q-learning's step size (0.1), discount
+      (0.99), exploration rate (0.1, constant) and initial value (0).
+    - ``h_alpha``: step size of H towards a feedback value (default 0.3: H averages over
+      the last few presses, so a slip or a misattributed press does not flip it).
+    - ``credit``: ``"window"`` or ``"delay"`` (:func:`credit_weights`); ``window``: how many
+      steps before the arrival step are credited, ``w`` (default 1: the arrival step and the
+      one before, half each — a press arrives in its action's step or, after a delay of more
+      than one step's duration, in the next).
+
+    The defaults reproduce the paper's §4.3 findings best among the rules and settings we
+    measured (``benchmarks/RESULTS.md``, "Figure 3").
+    """
+
+    rule: Literal["shaping", "biasing", "sharing"] = "shaping"
+    beta: float = 5.0
+    share: float = 0.5
+    alpha: float = 0.1
+    gamma: float = 0.99
+    epsilon: float = 0.1
+    q0: float = 0.0
+    h_alpha: float = 0.3
+    credit: Literal["window", "delay"] = "window"
+    window: int = 1
+
+    def __post_init__(self):
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        if self.credit not in CREDITS:
+            raise ValueError(f"credit must be one of {CREDITS}, got {self.credit!r}")
+        for name in ("alpha", "gamma", "epsilon", "share", "h_alpha"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        if not (math.isfinite(self.beta) and math.isfinite(self.q0)):
+            raise ValueError("beta and q0 must be finite")
+        if int(self.window) != self.window or self.window < 0:
+            raise ValueError(f"window must be an integer >= 0, got {self.window}")
+
+    @property
+    def coefficients(self) -> tuple[float, float, float]:
+        """``(shaping beta, biasing beta, sharing p)``: the active rule's, 0 for the others."""
+        return (
+            self.beta if self.rule == "shaping" else 0.0,
+            self.beta if self.rule == "biasing" else 0.0,
+            self.share if self.rule == "sharing" else 0.0,
+        )
+
+
+def _lag_probabilities(delay: float, shape: float, step_seconds: float, n: int) -> np.ndarray:
+    """``P(floor(delta / step_seconds) = d)``, d = 0..n-1, for the teacher's log-normal delay."""
+    if delay == 0.0:
+        return np.eye(n)[0]
+    edges = step_seconds * np.arange(n + 1)
+    if shape == 0.0:
+        cdf = (edges > delay).astype(float)  # a point mass at ``delay``
+    else:
+        mu = math.log(delay) - 0.5 * shape**2
+        cdf = np.array([0.0] + [
+            0.5 * (1.0 + math.erf((math.log(x) - mu) / (shape * math.sqrt(2.0))))
+            for x in edges[1:]
+        ])
+    return np.diff(cdf)
+
+
+def credit_weights(
+    config: QTamerConfig,
+    teacher: SimulatedTeacher | None = None,
+    step_seconds: float = 1.2,
+) -> np.ndarray:
+    """The credit kernel ``c[d]``, d = 0..w: the share of a feedback arriving at step ``t``
+    that goes to the action of step ``t - d`` (``w = config.window``). Sums to 1.
+
+    - ``"window"``: uniform, ``c[d] = 1 / (w + 1)`` — the teacher's delay is unknown, every
+      step of the window is an equally likely target (TAMER's uniform delay window).
+    - ``"delay"``: the teacher's own delay distribution, ``c[d] ∝ P(floor(δ / step_seconds)
+      = d)``, δ log-normal with mean ``teacher.attributes.delay`` and shape
+      ``teacher.delay_shape`` (the wrapper's delay→steps rule), truncated to the window and
+      renormalised. Needs a teacher; raises ``ValueError`` when the window holds none of the
+      teacher's delay mass (make ``window`` longer).
+    """
+    n = int(config.window) + 1
+    if config.credit == "window":
+        return np.full(n, 1.0 / n)
+    if teacher is None:
+        raise ValueError("credit='delay' needs the teacher's delay distribution")
+    p = _lag_probabilities(
+        float(teacher.attributes.delay), float(teacher.delay_shape), step_seconds, n
+    )
+    if p.sum() < 1e-6:
+        raise ValueError(
+            f"a window of {config.window} steps holds none of the teacher's delays "
+            f"(mean {teacher.attributes.delay} s); use a longer window"
+        )
+    return p / p.sum()
+
+
+class QTamer(QLearner):
+    """Q-TAMER: tabular Q-learning on the env reward plus a TAMER model ``H(s, a)`` of the
+    teacher's feedback (Knox & Stone 2010/2012, TAMER+RL), the agent of paper §4.3.
+
+    ## Parameters
+    - ``n_states``, ``n_actions``: table sizes; ``rng``: the agent's generator.
+    - ``config``: a :class:`QTamerConfig` (rule, beta, share, alpha, gamma, epsilon, q0,
+      h_alpha, credit, window).
+    - ``credit``: the kernel ``c[0..w]`` (default :func:`credit_weights` ``(config)``; pass
+      ``credit_weights(config, teacher)`` for ``credit="delay"``).
+
+    ## Combination rules (``config.rule``; β = ``beta``, p = ``share``)
+    - **reward shaping** (default): Q learns from ``r + β·H(s, a)``, the policy is
+      ε-greedy in Q. Only this rule lets the teacher change what Q converges to, so a lenient
+      teacher's +1s for poor actions (or a b = 1 teacher's missing −1s) make wandering pay
+      and can stop the agent from finishing the task, as the paper's §4.3 found.
+    - **action biasing**: Q learns from ``r``; the policy is ε-greedy in ``Q + β·H``.
+    - **control sharing**: Q learns from ``r``; the non-exploring policy follows
+      ``argmax H(s, ·)`` with probability p, ``argmax Q(s, ·)`` otherwise.
+
+    ## Feedback semantics
+    The agent sees the presses delivered at step ``t`` (``info["feedback"]`` of
+    :class:`teachermodel.wrappers.FeedbackWrapper`: a press made δ s after its action
+    arrives ``floor(δ / step_seconds)`` steps later; presses pending at the episode's end
+    arrive with its final step). It does not know which action a press answers (nor uses
+    the event's ``step``): presses arriving at step ``t`` — their net value ``f̄``, the mean
+    of their signs — credit the actions of steps ``t - w … t`` of the current episode with
+    the kernel ``c``: for d = 0, 1, …, w in this order (skipping steps before the episode's
+    start), ``H(s_{t-d}, a_{t-d}) += h_alpha · c[d] · (f̄ − H(s_{t-d}, a_{t-d}))``.
+    H starts at 0. Then Q is updated for step ``t`` (shaping uses the updated H):
+    ``Q(s,a) += alpha·(r + β_shaping·H(s,a) + γ·max Q(s',·) − Q(s,a))``, no bootstrap on
+    termination (truncation bootstraps).
+
+    ## Randomness
+    :meth:`act` draws exactly four uniforms per step from ``rng`` — explore ``u_e``,
+    random action ``u_a``, tie ``u_t``, sharing ``u_s`` — whatever it decides: explore iff
+    ``u_e < ε`` (action ``floor(u_a·|A|)``); else follow H iff ``u_s < p``; ties among the
+    maxima are broken by taking the ``floor(u_t·n_ties)``-th of them. The JAX engine makes the
+    same decisions from the same four numbers (its tests replay this agent bit for bit).
+
+    ## Version History
+    - v1: initial version (three rules, window and delay kernels, mean-of-arrivals update).
+    """
+
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        rng: np.random.Generator,
+        config: QTamerConfig | None = None,
+        credit: Sequence[float] | None = None,
+    ):
+        config = QTamerConfig() if config is None else config
+        super().__init__(
+            n_states, n_actions, rng, alpha=config.alpha, gamma=config.gamma, q0=config.q0
+        )
+        self.config = config
+        self.h = np.zeros((n_states, n_actions))
+        credit = credit_weights(config) if credit is None else np.asarray(credit, dtype=float)
+        if credit.ndim != 1 or credit.size < 1:
+            raise ValueError("credit must be a 1-d kernel c[0..w]")
+        self.credit = credit
+        self._step_size = config.h_alpha * credit  # h_alpha * c[d], as the JAX engine
+        self._shaping, self._biasing, self._sharing = config.coefficients
+        self._recent: deque[tuple[int, int]] = deque(maxlen=credit.size)  # newest first
+
+    def action_values(self, state: int) -> np.ndarray:
+        return self.q[state] + self._biasing * self.h[state]
+
+    def act(self, state: int, epsilon: float = 0.0) -> int:
+        n_actions = self.q.shape[1]
+        u_explore, u_action, u_tie, u_share = self.rng.random(4)
+        if u_explore < epsilon:
+            return int(u_action * n_actions)
+        values = self.h[state] if u_share < self._sharing else self.action_values(state)
+        best = np.flatnonzero(values == values.max())
+        return int(best[int(u_tie * best.size)])
+
+    def begin_episode(self) -> None:
+        """Forget the steps of the previous episode (feedback never credits across episodes)."""
+        self._recent.clear()
+
+    def learn_feedback(self, values: Sequence[int]) -> None:
+        """Credit the presses arriving now (signs ``values``) to the recent steps."""
+        if len(values) == 0:
+            return
+        net = float(sum(int(v) for v in values)) / len(values)
+        for (state, action), step in zip(self._recent, self._step_size, strict=False):
+            h = self.h[state, action]
+            self.h[state, action] = h + step * (net - h)
+
+    def observe(
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        next_state: int,
+        terminated: bool,
+        feedback: Sequence[int] = (),
+    ) -> float:
+        """One step: credit the presses delivered with it, then the Q update; the TD error."""
+        self._recent.appendleft((state, action))
+        self.learn_feedback(feedback)
+        shaped = reward + self._shaping * self.h[state, action]
+        return self.update(state, action, shaped, next_state, terminated)

@@ -1,4 +1,4 @@
-"""Tabular Q-learning, the reference training loop and the §4.3 oracle (teachermodel.agents)."""
+"""Tabular Q-learning, the §4.3 oracle and Q-TAMER (teachermodel.agents)."""
 
 from __future__ import annotations
 
@@ -6,15 +6,20 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from teachermodel import feedback
 from teachermodel.agents import (
     QLearner,
+    QTamer,
+    QTamerConfig,
     best_window_mean,
+    credit_weights,
     evaluate,
     linear_epsilon,
     train_oracle,
     train_q_learning,
 )
 from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star
+from teachermodel.teacher import SimulatedTeacher
 
 
 def test_update_is_the_q_learning_rule(rng):
@@ -94,3 +99,97 @@ def test_oracle_benchmark_runs_with_tiny_settings(capsys):
     bench["main"](["--taxi-episodes", "300", "--catch-episodes", "300", "--no-write"])
     out = capsys.readouterr().out
     assert "### Taxi" in out and "catch rate within 40 steps" in out and "appended" not in out
+
+
+# ---- Q-TAMER ------------------------------------------------------------------------------
+
+
+def oracle(n_actions, **changes):
+    teacher = SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions)
+    return teacher.replace(**changes) if changes else teacher
+
+
+def test_qtamer_config_defaults_and_validation():
+    config = QTamerConfig()
+    assert (config.rule, config.beta, config.window, config.credit) == ("shaping", 5.0, 1,
+                                                                        "window")
+    assert config.coefficients == (5.0, 0.0, 0.0)
+    assert QTamerConfig(rule="biasing", beta=2.0).coefficients == (0.0, 2.0, 0.0)
+    assert QTamerConfig(rule="sharing", share=0.3).coefficients == (0.0, 0.0, 0.3)
+    for bad in ({"rule": "mixing"}, {"credit": "gamma"}, {"epsilon": 1.5}, {"window": -1},
+                {"window": 1.5}, {"beta": float("inf")}, {"h_alpha": -0.1}):
+        with pytest.raises(ValueError):
+            QTamerConfig(**bad)
+
+
+def test_credit_weights_window_and_delay_kernels():
+    np.testing.assert_allclose(credit_weights(QTamerConfig(window=3)), [0.25] * 4)
+    np.testing.assert_allclose(credit_weights(QTamerConfig(window=0)), [1.0])
+    delay = QTamerConfig(credit="delay", window=4)
+    # A fixed delay of 3 s at 1.2 s per step: every press is exactly 2 steps late.
+    np.testing.assert_allclose(credit_weights(delay, oracle(6, delay=3.0)), [0, 0, 1, 0, 0])
+    np.testing.assert_allclose(credit_weights(delay, oracle(6)), [1, 0, 0, 0, 0])  # no delay
+    spread = credit_weights(delay, oracle(6, delay=1.8, delay_shape=0.3))
+    assert spread.sum() == pytest.approx(1.0) and spread.argmax() == 1 and spread[0] > 0
+    with pytest.raises(ValueError, match="teacher"):
+        credit_weights(delay)
+    with pytest.raises(ValueError, match="longer window"):
+        credit_weights(QTamerConfig(credit="delay", window=1), oracle(6, delay=6.0))
+
+
+def test_qtamer_act_draws_four_uniforms_and_breaks_ties_with_the_third():
+    agent = QTamer(2, 4, np.random.default_rng(5), QTamerConfig(epsilon=0.0))
+    agent.q[0] = [1.0, 0.0, 1.0, 1.0]
+    twin = np.random.default_rng(5)
+    for _ in range(50):
+        _, _, u_tie, _ = twin.random(4)
+        assert agent.act(0, epsilon=0.0) == [0, 2, 3][int(u_tie * 3)]
+    explore = QTamer(2, 4, np.random.default_rng(6))
+    twin = np.random.default_rng(6)
+    for _ in range(50):
+        _, u_action, _, _ = twin.random(4)
+        assert explore.act(1, epsilon=1.0) == int(u_action * 4)
+
+
+def test_rules_biasing_and_sharing_change_what_the_policy_maximises():
+    biasing = QTamer(1, 3, np.random.default_rng(0), QTamerConfig(rule="biasing", beta=2.0))
+    biasing.q[0], biasing.h[0] = [1.0, 0.0, 0.0], [0.0, 1.0, -1.0]
+    assert all(biasing.act(0) == 1 for _ in range(20))  # Q + 2 H = [1, 2, -2]
+    always = QTamer(1, 3, np.random.default_rng(0), QTamerConfig(rule="sharing", share=1.0))
+    always.q[0], always.h[0] = [1.0, 0.0, 0.0], [0.0, 0.0, 0.5]
+    assert all(always.act(0) == 2 for _ in range(20))  # follows argmax H
+    never = QTamer(1, 3, np.random.default_rng(0), QTamerConfig(rule="sharing", share=0.0))
+    never.q[0], never.h[0] = [1.0, 0.0, 0.0], [0.0, 0.0, 0.5]
+    assert all(never.act(0) == 0 for _ in range(20))
+
+
+def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
+    config = QTamerConfig(window=1, h_alpha=0.5, beta=2.0, alpha=1.0, gamma=0.5)
+    agent = QTamer(4, 2, np.random.default_rng(0), config)
+    agent.begin_episode()
+    agent.observe(0, 1, -1.0, 1, False, feedback=[])  # no press yet: H unchanged
+    assert not agent.h.any() and agent.q[0, 1] == -1.0
+    # Two presses arrive at step 1 (net (+1 - 1 + 1) / 3): both steps get half of it.
+    agent.observe(1, 0, -1.0, 2, False, feedback=[1, -1, 1])
+    c = 0.5 * 0.5  # h_alpha * c[d], c = (1/2, 1/2)
+    assert agent.h[1, 0] == pytest.approx(c * (1 / 3)) and agent.h[0, 1] == pytest.approx(
+        c * (1 / 3))
+    # Shaping: the target is r + beta * H(s, a) (+ gamma max Q(s')), with H already updated.
+    assert agent.q[1, 0] == pytest.approx(-1.0 + 2.0 * agent.h[1, 0])
+    agent.begin_episode()  # feedback never credits the previous episode's steps
+    agent.observe(3, 1, 0.0, 3, True, feedback=[-1])
+    assert agent.h[3, 1] == pytest.approx(-c) and agent.h[1, 0] == pytest.approx(c / 3)
+
+
+def test_perfect_oracle_teaches_taxi_faster_than_no_teacher():
+    from teachermodel import envs, reference
+
+    taxi = envs.taxi_id()
+    q = envs.q_star(taxi)
+    taught = [reference.train(taxi, oracle(6), 25, seed=s, q=q) for s in range(2)]
+    alone = [reference.train(taxi, None, 25, seed=s, q=q) for s in range(2)]
+    for with_teacher, without in zip(taught, alone, strict=True):
+        assert with_teacher.returns.mean() > without.returns.mean() + 50
+        assert with_teacher.steps.sum() < 0.5 * without.steps.sum()
+        assert (with_teacher.presses == with_teacher.steps).all()  # one press per action
+        assert without.presses.sum() == 0 and not without.h.any()
