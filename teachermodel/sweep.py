@@ -1,0 +1,447 @@
+"""Attribute sweeps: grids of teachers × seeds, resumable runs, tidy learning curves.
+
+A :class:`Sweep` is a list of :class:`Condition` (a teacher, or none) crossed with seeds, on
+one env, with one :class:`~teachermodel.agents.QTamerConfig`. :func:`run` trains every run
+(the JAX engine by default), stores each finished run as its own chunk under
+``OUT/runs/`` (so an interrupted sweep resumes where it stopped) and assembles the tidy curves
+``OUT/curves.parquet`` — one row per run and episode, columns :data:`CURVE_COLUMNS` — written
+atomically at the end. :func:`figure3` is the paper's §4.3 grid; :func:`summarize` turns curves
+into the numbers the paper's claims are checked with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from teachermodel import feedback
+from teachermodel.agents import QTamerConfig
+from teachermodel.errors import StudyError
+from teachermodel.teacher import SimulatedTeacher
+
+__all__ = [
+    "ATTRIBUTES",
+    "CURVE_COLUMNS",
+    "FIGURE3_DELAY_SHAPE",
+    "FIGURE3_VALUES",
+    "Condition",
+    "Sweep",
+    "attribute_sweep",
+    "env_id",
+    "figure3",
+    "moving_average",
+    "n_actions",
+    "parse_settings",
+    "parse_values",
+    "run",
+    "summarize",
+    "teacher",
+]
+
+ATTRIBUTES = feedback.Attributes._fields
+"""The five teacher attributes, in the paper's order."""
+
+FIGURE3_VALUES = {
+    "frequency": (0.1, 0.3, 0.5, 0.7, 0.9),
+    "delay": (0.6, 1.2, 1.8, 2.4, 3.0),  # seconds: 0.5 to 2.5 steps of 1.2 s
+    "strictness": (0.0, 0.2, 0.4, 0.6, 0.8),
+    "bias": (0.0, 0.25, 0.75, 0.9, 1.0),
+    "accuracy": (0.5, 0.6, 0.7, 0.8, 0.9),
+}
+"""The values of Figure 3's grid: each attribute varied alone from the perfect oracle."""
+
+FIGURE3_DELAY_SHAPE = 0.3
+"""The log-normal spread of the delayed teachers of Figure 3 (a human-like spread of
+reaction times, as the ``slow`` preset; the perfect oracle's delay 0 has none)."""
+
+CURVE_COLUMNS = ("condition", "attribute", "value", "seed", "episode", "return", "steps",
+                 "presses")
+"""Columns of the tidy curves: ``attribute``/``value`` are null for the perfect oracle and
+the no-teacher baseline (conditions ``"perfect"`` and ``"none"``)."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One teacher of a sweep: ``name`` (unique in the sweep), the ``attribute`` varied and its
+    ``value`` (``None`` for a reference teacher), and the teacher (``None``: no teacher)."""
+
+    name: str
+    teacher: SimulatedTeacher | None
+    attribute: str | None = None
+    value: float | None = None
+
+
+def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None):
+    """A teacher from the command line's ``--teacher`` word: ``"none"`` (no teacher) or a
+    preset name (``models/teachers``), with attribute or field ``changes`` applied.
+
+    This is where further teacher sources (posterior files) plug in.
+    """
+    if spec == "none":
+        if changes:
+            raise StudyError("--set needs a teacher; 'none' has no attributes")
+        return None
+    base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
+    if not changes:
+        return base
+    try:
+        return base.replace(name=f"{spec}*", **changes)
+    except (TypeError, ValueError) as err:
+        raise StudyError(f"bad teacher setting: {err}") from err
+
+
+def env_id(name: str | None) -> str:
+    """``name`` checked against gymnasium's registry; ``None``: Taxi (:func:`envs.taxi_id`)."""
+    import gymnasium as gym
+
+    from teachermodel import envs
+
+    if name is None:
+        return envs.taxi_id()
+    if name not in gym.registry:
+        raise StudyError(f"unknown environment {name!r} (not registered with gymnasium)")
+    return name
+
+
+def n_actions(env_id: str) -> int:
+    """The action count of a registered env with ``Discrete`` actions."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    try:
+        if not isinstance(env.action_space, gym.spaces.Discrete):
+            raise StudyError(f"{env_id} has no Discrete action space (tabular agents need one)")
+        return int(env.action_space.n)
+    finally:
+        env.close()
+
+
+def parse_values(text: str | None) -> list[float]:
+    """``"0.1,0.5,0.9"`` → ``[0.1, 0.5, 0.9]`` (the CLI's ``--values``)."""
+    try:
+        values = [float(v) for v in (text or "").split(",") if v.strip()]
+    except ValueError:
+        raise StudyError(f"--values expects numbers separated by commas, got {text!r}") from None
+    if not values:
+        raise StudyError("--values needs at least one number")
+    return values
+
+
+def parse_settings(items: Sequence[str]) -> dict[str, float]:
+    """``["delay=2", "kappa=5"]`` → ``{"delay": 2.0, "kappa": 5.0}`` (the CLI's ``--set``)."""
+    settings = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            settings[name.strip()] = float(value)
+        except ValueError:
+            raise StudyError(f"--set expects NAME=NUMBER, got {item!r}") from None
+    return settings
+
+
+def figure3(n_actions: int, values: dict[str, Sequence[float]] | None = None) -> list[Condition]:
+    """The paper's Figure-3 conditions: the perfect oracle, no teacher, and each attribute of
+    ``values`` (default :data:`FIGURE3_VALUES`) varied alone from the perfect oracle."""
+    values = FIGURE3_VALUES if values is None else values
+    perfect = SimulatedTeacher(
+        attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect"
+    )
+    conditions = [Condition("perfect", perfect), Condition("none", None)]
+    for attribute, vals in values.items():
+        extra = {"delay_shape": FIGURE3_DELAY_SHAPE} if attribute == "delay" else {}
+        conditions += [
+            Condition(f"{attribute}={v:g}", perfect.replace(**{attribute: v}, **extra),
+                      attribute, float(v))
+            for v in vals
+        ]
+    return conditions
+
+
+def attribute_sweep(
+    base: SimulatedTeacher | None, attribute: str, values: Sequence[float]
+) -> list[Condition]:
+    """``base`` (as the reference condition ``"perfect"`` when it is the perfect oracle, else
+    ``"base"``), no teacher, and ``attribute`` of ``base`` set to each of ``values``."""
+    if base is None:
+        raise StudyError("an attribute sweep needs a teacher to vary, not 'none'")
+    if attribute not in ATTRIBUTES:
+        raise StudyError(f"unknown attribute {attribute!r}; one of {', '.join(ATTRIBUTES)}")
+    ref = "perfect" if tuple(base.attributes) == tuple(feedback.PERFECT_ORACLE) else "base"
+    conditions = [Condition(ref, base), Condition("none", None)]
+    try:
+        conditions += [
+            Condition(f"{attribute}={v:g}", base.replace(**{attribute: v}), attribute, float(v))
+            for v in values
+        ]
+    except ValueError as err:
+        raise StudyError(f"bad value of {attribute}: {err}") from err
+    return conditions
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """Conditions × seeds on ``env_id`` for ``episodes`` episodes each."""
+
+    env_id: str
+    conditions: tuple[Condition, ...]
+    seeds: tuple[int, ...]
+    episodes: int
+    config: QTamerConfig = QTamerConfig()
+    step_seconds: float = 1.2
+
+    def __post_init__(self):
+        object.__setattr__(self, "conditions", tuple(self.conditions))
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        names = [c.name for c in self.conditions]
+        if len(set(names)) != len(names):
+            raise ValueError("condition names must be unique")
+        if self.episodes < 1 or not self.seeds or not self.conditions:
+            raise ValueError("a sweep needs >= 1 episode, seed and condition")
+
+    @property
+    def runs(self) -> list[tuple[Condition, int]]:
+        """Every (condition, seed), conditions outer."""
+        return [(c, s) for c in self.conditions for s in self.seeds]
+
+    def describe(self) -> dict:
+        """A JSON description: what makes two sweeps the same (checked on resume)."""
+        def who(t):
+            if t is None:
+                return None
+            return {"attributes": dict(t.attributes._asdict()), "kappa": repr(t.kappa),
+                    "delay_shape": t.delay_shape, "n_actions": t.n_actions}
+
+        return {
+            "env_id": self.env_id,
+            "episodes": self.episodes,
+            "seeds": list(self.seeds),
+            "config": dataclasses.asdict(self.config),
+            "step_seconds": self.step_seconds,
+            "conditions": [
+                {"name": c.name, "attribute": c.attribute, "value": c.value,
+                 "teacher": who(c.teacher)}
+                for c in self.conditions
+            ],
+        }
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]", "_", name)
+
+
+def _chunk_path(runs_dir: Path, condition: Condition, seed: int, key: str) -> Path:
+    return runs_dir / f"{_slug(condition.name)}__seed{seed}__{key}.parquet"
+
+
+def _frame(condition: Condition, seed: int, returns, steps, presses) -> pd.DataFrame:
+    n = len(returns)
+    return pd.DataFrame({
+        "condition": pd.Series([condition.name] * n, dtype="string"),
+        "attribute": pd.Series([condition.attribute] * n, dtype="string"),
+        "value": np.full(n, np.nan if condition.value is None else condition.value),
+        "seed": np.full(n, seed, dtype=np.int64),
+        "episode": np.arange(n, dtype=np.int64),
+        "return": np.asarray(returns, dtype=float),
+        "steps": np.asarray(steps, dtype=np.int64),
+        "presses": np.asarray(presses, dtype=np.int64),
+    })
+
+
+def run(
+    sweep: Sweep,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    engine: str = "jax",
+    progress: bool = True,
+    on_run: Callable[[Condition, int], None] | None = None,
+) -> Path:
+    """Train every run of ``sweep`` and write ``out_dir/curves.parquet``; return its path.
+
+    Each finished run is stored atomically as ``out_dir/runs/<condition>__seed<k>__<key>
+    .parquet`` (``key``: a hash of the sweep's :meth:`Sweep.describe`). With ``resume`` the
+    runs whose chunk exists are skipped; without it every run is trained again. The curves
+    file is assembled from the chunks at the end and replaces any old one atomically, so it
+    is always complete. ``engine``: ``"jax"`` (:mod:`teachermodel.engine`) or
+    ``"reference"`` (:func:`teachermodel.reference.train`, slow). ``progress`` shows a
+    progress bar (rich) on stderr; ``on_run(condition, seed)`` is called after each stored
+    run.
+    """
+    from teachermodel import logs
+
+    if engine not in ("jax", "reference"):
+        raise StudyError(f"engine must be 'jax' or 'reference', got {engine!r}")
+    out = Path(out_dir)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    description = sweep.describe()
+    text = json.dumps(description, indent=1, sort_keys=True)
+    key = hashlib.sha256(text.encode()).hexdigest()[:12]
+    all_runs = sweep.runs
+    paths = [_chunk_path(runs_dir, c, s, key) for c, s in all_runs]
+    todo = [i for i, p in enumerate(paths) if not (resume and p.exists())]
+    _write_text(out / "sweep.json", text)
+
+    def store(i: int, returns, steps, presses) -> None:
+        condition, seed = all_runs[i]
+        logs.write_table(_frame(condition, seed, returns, steps, presses), paths[i])
+        if on_run is not None:
+            on_run(condition, seed)
+
+    task = _task(sweep.env_id, engine) if todo else None
+    with _progress(progress, len(todo), f"{sweep.env_id}: {len(todo)} runs") as advance:
+        if todo and engine == "jax":
+            _run_jax(sweep, task, todo, store, advance)
+        elif todo:
+            _run_reference(sweep, todo, store, advance)
+    frames = [pd.read_parquet(p) for p in paths]
+    curves = pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
+    return logs.write_table(curves, out / "curves.parquet")
+
+
+def _task(env_id: str, engine: str):
+    """The engine's task of ``env_id`` (or ``None`` for the reference loop), checked: a
+    tabular env with Discrete spaces (and, for JAX, a step limit)."""
+    from teachermodel import engine as jax_engine
+    from teachermodel import envs
+
+    try:
+        if engine == "jax":
+            return jax_engine.task(env_id)
+        envs.transition_table(env_id)  # the teacher ranks actions by value iteration on P
+        return None
+    except (TypeError, ValueError) as err:
+        raise StudyError(f"{env_id} cannot be trained on: {err}") from err
+
+
+def _run_jax(sweep: Sweep, task, todo: list[int], store, advance) -> None:
+    from teachermodel import engine
+
+    all_runs = sweep.runs
+
+    def done(members, runs):
+        for j, member in enumerate(members):
+            store(todo[member], runs.returns[j], runs.steps[j], runs.presses[j])
+        advance(len(members))
+
+    engine.train(
+        task,
+        [all_runs[i][0].teacher for i in todo],
+        [all_runs[i][1] for i in todo],
+        sweep.episodes,
+        sweep.config,
+        step_seconds=sweep.step_seconds,
+        callback=done,
+    )
+
+
+def _run_reference(sweep: Sweep, todo: list[int], store, advance) -> None:
+    from teachermodel import envs, reference
+
+    all_runs = sweep.runs
+    q = envs.q_star(sweep.env_id)
+    for i in todo:
+        condition, seed = all_runs[i]
+        result = reference.train(sweep.env_id, condition.teacher, sweep.episodes, seed,
+                                 sweep.config, q=q, step_seconds=sweep.step_seconds)
+        store(i, result.returns, result.steps, result.presses)
+        advance(1)
+
+
+class _progress:
+    """A rich progress bar on stderr (or nothing); the context value advances it."""
+
+    def __init__(self, show: bool, total: int, label: str):
+        self.show, self.total, self.label = show, total, label
+
+    def __enter__(self):
+        if not self.show:
+            return lambda n: None
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+        self.bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
+                            TimeElapsedColumn(), console=Console(stderr=True))
+        self.bar.__enter__()
+        task = self.bar.add_task(self.label, total=self.total)
+        return lambda n: self.bar.advance(task, n)
+
+    def __exit__(self, *exc):
+        if self.show:
+            self.bar.__exit__(*exc)
+        return False
+
+
+def _write_text(path: Path, text: str) -> None:
+    import os
+    import uuid
+
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+# ---- reading curves -----------------------------------------------------------------------
+
+
+def moving_average(curves: pd.DataFrame, window: int = 100) -> pd.DataFrame:
+    """``curves`` with a column ``average``: per run, the mean return of the last ``window``
+    episodes (fewer at the start), the paper's Figure-3 statistic."""
+    curves = curves.sort_values(["condition", "seed", "episode"], kind="stable")
+    ret = curves["return"].to_numpy(dtype=float)
+    run = curves.groupby(["condition", "seed"], sort=False).ngroup().to_numpy()
+    start = np.r_[0, np.flatnonzero(np.diff(run)) + 1]  # first row of each run
+    first = np.repeat(start, np.diff(np.r_[start, run.size]))
+    pos = np.arange(run.size) - first  # episode position within its run
+    csum = np.cumsum(np.r_[0.0, ret])
+    lo = np.maximum(pos - window + 1, 0) + first
+    average = (csum[np.arange(run.size) + 1] - csum[lo]) / (np.arange(run.size) + 1 - lo)
+    return curves.assign(average=average)
+
+
+def summarize(curves: pd.DataFrame, level: float = 0.0, window: int = 100) -> pd.DataFrame:
+    """Per condition, mean and sd over seeds of: ``auc`` (the mean return over all episodes:
+    the area under the learning curve per episode), ``early`` (mean return of the first 250
+    episodes), ``final`` (mean of the last ``window``), and ``to_level`` (the first episode
+    whose ``window``-episode average reaches ``level``; ``reached`` counts the seeds that
+    reach it, the mean is over those)."""
+    avg = moving_average(curves, window)
+    rows = []
+    for (condition, seed), run in avg.groupby(["condition", "seed"], sort=False):
+        ret = run["return"].to_numpy()
+        full = run["average"].to_numpy()
+        hit = np.flatnonzero((full >= level) & (np.arange(ret.size) >= window - 1))
+        rows.append({
+            "condition": condition,
+            "attribute": run["attribute"].iloc[0],
+            "value": run["value"].iloc[0],
+            "seed": seed,
+            "auc": ret.mean(),
+            "early": ret[:250].mean(),
+            "final": ret[-window:].mean(),
+            "to_level": float(hit[0] + 1) if hit.size else math.nan,
+        })
+    per_run = pd.DataFrame(rows)
+    grouped = per_run.groupby("condition", sort=False)
+    out = grouped.agg(
+        attribute=("attribute", "first"), value=("value", "first"), seeds=("seed", "size"),
+        auc_mean=("auc", "mean"), auc_sd=("auc", "std"), early_mean=("early", "mean"),
+        early_sd=("early", "std"), final_mean=("final", "mean"), final_sd=("final", "std"),
+        to_level_mean=("to_level", "mean"), to_level_sd=("to_level", "std"),
+        reached=("to_level", "count"),
+    )
+    return out.reset_index()

@@ -1,0 +1,193 @@
+"""Sweeps: the Figure-3 grid, resumable runs, tidy curves, summaries, figures, the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from teachermodel import envs, feedback, plots, sweep
+from teachermodel.errors import StudyError
+
+CATCH = envs.CATCH_SPHERO_ID
+
+
+def test_figure3_grid_varies_one_attribute_at_a_time():
+    conditions = sweep.figure3(6)
+    assert [c.name for c in conditions[:2]] == ["perfect", "none"]
+    assert len(conditions) == 2 + 5 * 5 and conditions[1].teacher is None
+    perfect = dict(feedback.PERFECT_ORACLE._asdict())
+    for c in conditions[2:]:
+        changed = {k: v for k, v in c.teacher.attributes._asdict().items() if v != perfect[k]}
+        assert changed == {c.attribute: c.value}
+        assert c.teacher.delay_shape == (sweep.FIGURE3_DELAY_SHAPE if c.attribute == "delay"
+                                         else 0.0)
+        assert c.teacher.kappa == np.inf and c.teacher.n_actions == 6
+    assert {c.attribute for c in conditions[2:]} == set(sweep.ATTRIBUTES)
+
+
+def small_sweep(episodes=4):
+    conditions = sweep.attribute_sweep(sweep.teacher("perfect", 5), "delay", [1.8])
+    return sweep.Sweep(CATCH, conditions, seeds=(0, 1), episodes=episodes)
+
+
+def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
+    sw = small_sweep()
+    path = sweep.run(sw, tmp_path, progress=False)
+    curves = pd.read_parquet(path)
+    assert tuple(curves.columns) == sweep.CURVE_COLUMNS
+    assert len(curves) == 3 * 2 * 4
+    assert set(curves["condition"]) == {"perfect", "none", "delay=1.8"}
+    row = curves[curves["condition"] == "delay=1.8"].iloc[0]
+    assert row["attribute"] == "delay" and row["value"] == 1.8
+    assert curves.loc[curves["condition"] == "none", "attribute"].isna().all()
+    assert (curves.loc[curves["condition"] == "none", "presses"] == 0).all()
+    assert (curves.loc[curves["condition"] == "perfect", "presses"]
+            == curves.loc[curves["condition"] == "perfect", "steps"]).all()
+    chunks = sorted((tmp_path / "runs").glob("*.parquet"))
+    assert len(chunks) == 6 and not list(tmp_path.rglob("*.tmp*"))
+
+    chunks[0].unlink()
+    trained = []
+    again = sweep.run(sw, tmp_path, resume=True, progress=False,
+                      on_run=lambda c, s: trained.append((c.name, s)))
+    assert len(trained) == 1
+    pd.testing.assert_frame_equal(pd.read_parquet(again), curves)  # same seeds, same runs
+    trained.clear()
+    sweep.run(sw, tmp_path, resume=True, progress=False, on_run=lambda c, s: trained.append(s))
+    assert trained == []  # all finished: nothing to train
+
+
+def test_an_interrupted_sweep_keeps_its_finished_runs_and_the_old_curves(tmp_path):
+    sw = small_sweep()
+    old = pd.read_parquet(sweep.run(sw, tmp_path, progress=False))
+    for chunk in (tmp_path / "runs").glob("*.parquet"):
+        chunk.unlink()
+
+    def crash(condition, seed):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run(sw, tmp_path, progress=False, on_run=crash)
+    assert len(list((tmp_path / "runs").glob("*.parquet"))) == 1  # stored before the crash
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "curves.parquet"), old)
+    assert not list(tmp_path.rglob("*.tmp*"))
+    done = []
+    sweep.run(sw, tmp_path, resume=True, progress=False, on_run=lambda c, s: done.append(s))
+    assert len(done) == 5
+
+
+def test_another_sweep_in_the_same_directory_does_not_reuse_runs(tmp_path):
+    sweep.run(small_sweep(episodes=4), tmp_path, progress=False)
+    trained = []
+    curves = sweep.run(small_sweep(episodes=5), tmp_path, resume=True, progress=False,
+                       on_run=lambda c, s: trained.append(s))
+    assert len(trained) == 6 and len(pd.read_parquet(curves)) == 3 * 2 * 5
+
+
+def test_reference_engine_writes_the_same_curves_format(tmp_path):
+    sw = sweep.Sweep(CATCH, sweep.attribute_sweep(sweep.teacher("perfect", 5), "bias", [1.0]),
+                     seeds=(0,), episodes=3)
+    curves = pd.read_parquet(sweep.run(sw, tmp_path, engine="reference", progress=False))
+    assert tuple(curves.columns) == sweep.CURVE_COLUMNS and len(curves) == 9
+
+
+def synthetic_curves():
+    rows = []
+    for seed in (0, 1):
+        for episode in range(300):
+            rows.append(("perfect", None, np.nan, seed, episode, min(episode, 100) - 50.0))
+            rows.append(("none", None, np.nan, seed, episode, -50.0))
+            rows.append(("bias=1", "bias", 1.0, seed, episode, 10.0 * seed))
+    curves = pd.DataFrame(rows, columns=["condition", "attribute", "value", "seed",
+                                         "episode", "return"])
+    return curves.assign(steps=1, presses=1)
+
+
+def test_moving_average_and_summary():
+    curves = synthetic_curves()
+    avg = sweep.moving_average(curves, window=100)
+    perfect = avg[(avg["condition"] == "perfect") & (avg["seed"] == 0)]["average"].to_numpy()
+    ret = np.minimum(np.arange(300), 100) - 50.0
+    expected = [ret[max(0, i - 99):i + 1].mean() for i in range(300)]
+    np.testing.assert_allclose(perfect, expected)
+    table = sweep.summarize(curves, level=0.0, window=100).set_index("condition")
+    assert table.loc["none", "reached"] == 0 and np.isnan(table.loc["none", "to_level_mean"])
+    assert table.loc["perfect", "final_mean"] == 50.0 and table.loc["perfect", "reached"] == 2
+    assert table.loc["perfect", "to_level_mean"] == float(np.argmax(np.array(expected) >= 0)
+                                                          + 1)
+    assert table.loc["bias=1", "auc_mean"] == 5.0 and table.loc["bias=1", "auc_sd"] == (
+        pytest.approx(np.std([0.0, 10.0], ddof=1)))
+    assert table.loc["bias=1", "attribute"] == "bias"
+
+
+def test_learning_curves_png_with_panels_or_one_panel(tmp_path):
+    curves = synthetic_curves()
+    panels = plots.learning_curves(curves, tmp_path / "panels.png", window=10)
+    single = plots.learning_curves(curves[curves["attribute"].isna()], tmp_path / "one.png")
+    for path in (panels, single):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+def test_teacher_words_and_settings():
+    assert sweep.teacher("none", 6) is None
+    slow = sweep.teacher("perfect", 6, {"delay": 2.0, "delay_shape": 0.2})
+    assert slow.attributes.delay == 2.0 and slow.delay_shape == 0.2
+    assert sweep.parse_settings(["delay=2", " kappa = 5"]) == {"delay": 2.0, "kappa": 5.0}
+    assert sweep.parse_values("0.1, 0.5") == [0.1, 0.5]
+    for bad in (lambda: sweep.parse_settings(["delay"]), lambda: sweep.parse_values("a,b"),
+                lambda: sweep.teacher("nope", 6), lambda: sweep.teacher("none", 6, {"d": 1}),
+                lambda: sweep.teacher("perfect", 6, {"frequency": 2.0}),
+                lambda: sweep.teacher("perfect", 6, {"colour": 1.0}),
+                lambda: sweep.attribute_sweep(None, "delay", [1.0]),
+                lambda: sweep.attribute_sweep(sweep.teacher("perfect", 6), "mood", [1.0]),
+                lambda: sweep.env_id("NoSuchEnv-v0")):
+        with pytest.raises(StudyError):
+            bad()
+
+
+# ---- CLI ----------------------------------------------------------------------------------
+
+
+def test_cli_train_writes_curves_and_png(cli, tmp_path):
+    out = tmp_path / "train"
+    code, stdout, err = cli("train", "--env", CATCH, "--teacher", "slow", "--set", "delay=1",
+                            "--episodes", 3, "--seeds", 2, "--out", out)
+    assert code == 0, err
+    assert stdout.split() == [str(out / "curves.parquet"), str(out / "curves.png")]
+    curves = pd.read_parquet(out / "curves.parquet")
+    assert set(curves["condition"]) == {"slow(delay=1)"} and len(curves) == 6
+
+
+def test_cli_sweep_figure3_and_resume(cli, tmp_path):
+    out = tmp_path / "fig3"
+    code, stdout, err = cli("sweep", "--figure3", "--env", CATCH, "--episodes", 2, "--seeds", 1,
+                            "--out", out)
+    assert code == 0, err
+    assert stdout.split() == [str(out / "curves.parquet"), str(out / "figure3.png")]
+    assert len(pd.read_parquet(out / "curves.parquet")) == 27 * 2
+    code, _, err = cli("sweep", "--figure3", "--env", CATCH, "--episodes", 2, "--seeds", 1,
+                       "--out", out, "--resume")
+    assert code == 0 and "0/0" in err  # nothing left to train
+    code, stdout, _ = cli("sweep", "--attribute", "accuracy", "--values", "0.5,0.9", "--env",
+                          CATCH, "--episodes", 2, "--seeds", 1, "--out", tmp_path / "acc")
+    assert code == 0 and stdout.split()[1].endswith("accuracy.png")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["train", "--teacher", "nope"],
+        ["train", "--set", "delay"],
+        ["train", "--rule", "mixing"],
+        ["train", "--env", "CartPole-v1"],
+        ["train", "--env", "NoSuchEnv-v0"],
+        ["sweep"],
+        ["sweep", "--figure3", "--attribute", "delay", "--values", "1"],
+        ["sweep", "--attribute", "delay", "--values", "x"],
+    ],
+)
+def test_cli_train_and_sweep_bad_input_exit_2(cli, tmp_path, args):
+    code, _, err = cli(*args, "--episodes", 1, "--seeds", 1, "--out", tmp_path / "x")
+    assert code == 2 and err.startswith("error:") and "Traceback" not in err
