@@ -230,3 +230,111 @@ def compare_command(
         _print_frame(result.spearman, "Spearman: self-report vs fitted / extracted (§6.2.3)")
     if result.self_knowledge is not None:
         _print_frame(result.self_knowledge, "self-knowledge (calibrated): 90% intervals")
+
+
+# ---- Q-TAMER training and attribute sweeps (teachermodel.sweep, engine, plots) ----------
+
+
+def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str) -> None:
+    """Run a sweep (JAX on every CPU core), write its curves and figure, print both paths."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from teachermodel import engine as jax_engine
+    from teachermodel import plots, sweep
+
+    jax_engine.use_cpu_cores()
+    curves = sweep.run(sw, out, resume=resume, engine=engine)
+    print(curves)
+    print(plots.learning_curves(pd.read_parquet(curves), Path(out) / png, title=sw.env_id))
+
+
+from typing import Annotated  # noqa: E402  (the training commands' list option)
+
+
+def _qtamer(rule: str):
+    from teachermodel.agents import RULES, QTamerConfig
+
+    if rule not in RULES:
+        raise StudyError(f"--rule must be one of {', '.join(RULES)}, got {rule!r}")
+    return QTamerConfig(rule=rule)
+
+
+@app.command("train")
+def train_command(
+    env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
+    teacher: str = typer.Option("perfect", "--teacher", help="Teacher preset, or 'none'."),
+    settings: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
+    )] = None,
+    rule: str = typer.Option("shaping", "--rule", help="shaping, biasing or sharing."),
+    episodes: int = typer.Option(2000, "--episodes", min=1),
+    seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
+    out: str = typer.Option("train", "--out", metavar="DIR"),
+    engine: str = typer.Option("jax", "--engine", help="jax, or reference (slow)."),
+) -> None:
+    """Train Q-TAMER with one teacher: OUT/curves.parquet and OUT/curves.png."""
+    from teachermodel import sweep
+
+    env_id = sweep.env_id(env)
+    settings = settings or []
+    who = sweep.teacher(teacher, sweep.n_actions(env_id), sweep.parse_settings(settings))
+    name = teacher if not settings else f"{teacher}({', '.join(settings)})"
+    sw = sweep.Sweep(env_id, [sweep.Condition(name, who)], range(seeds), episodes,
+                     _qtamer(rule))
+    _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png")
+
+
+@app.command("sweep")
+def sweep_command(
+    figure3: bool = typer.Option(False, "--figure3", help="The paper's Figure-3 grid."),
+    attribute: str | None = typer.Option(None, "--attribute",
+                                         help="Instead: vary this attribute of --teacher."),
+    values: str | None = typer.Option(None, "--values", metavar="V1,V2,...",
+                                      help="The values of --attribute."),
+    teacher: str = typer.Option("perfect", "--teacher", help="Base preset for --attribute."),
+    env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
+    rule: str = typer.Option("shaping", "--rule", help="shaping, biasing or sharing."),
+    episodes: int = typer.Option(2000, "--episodes", min=1),
+    seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
+    out: str = typer.Option("figure3", "--out", metavar="DIR"),
+    resume: bool = typer.Option(False, "--resume", help="Skip the runs already in OUT."),
+) -> None:
+    """Attribute sweep of Q-TAMER teachers: OUT/curves.parquet and OUT/figure3.png."""
+    from teachermodel import sweep
+
+    if figure3 == (attribute is not None):
+        raise StudyError("give either --figure3 or --attribute NAME --values V1,V2,...")
+    env_id = sweep.env_id(env)
+    n_actions = sweep.n_actions(env_id)
+    if figure3:
+        conditions, png = sweep.figure3(n_actions), "figure3.png"
+    else:
+        base = sweep.teacher(teacher, n_actions)
+        conditions = sweep.attribute_sweep(base, attribute, sweep.parse_values(values))
+        png = f"{attribute}.png"
+    sw = sweep.Sweep(env_id, conditions, range(seeds), episodes, _qtamer(rule))
+    _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png)
+
+
+# ---- demo: the whole pipeline on the bundled study (teachermodel.demo) ------------------
+
+
+@app.command("demo")
+def demo_command(
+    out: str = typer.Option("runs/demo", "--out", metavar="DIR",
+                            help="Tables, figures and training curves go here."),
+    fits: str = typer.Option("fits", "--fits", metavar="DIR", help="Posterior files go here."),
+    quick: bool = typer.Option(False, "--quick", help="Tiny settings (a smoke test)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
+) -> None:
+    """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
+    and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""
+    from teachermodel import demo
+
+    result = demo.run(out, fits, quick=quick, seed=seed)
+    steps = ", ".join(f"{name} {s:.0f} s" for name, s in result.seconds.items())
+    print(f"made ({result.settings.describe()}; {steps}):", file=sys.stderr)
+    for path in result.artifacts:
+        print(path)
