@@ -1,4 +1,4 @@
-"""``teachermodel.simulate``: the synthetic §5 study, its invariants and the bundled copy."""
+"""``teachermodel.simulate`` and ``teachermodel.population``: the synthetic §5 study."""
 
 from __future__ import annotations
 
@@ -16,13 +16,14 @@ from teachermodel import logs, simulate
 from teachermodel.errors import StudyError
 from teachermodel.extract import ExtractionWarning, extract
 from teachermodel.feedback import PERFECT_ORACLE
+from teachermodel.population import POPULATION_FILE, TRUTH_COLUMNS, Population, load_population
 
 TABLES = ("actions", "presses", "self_reports", "truth")
 
 
 @pytest.fixture(scope="module")
 def population():
-    return simulate.load_population()
+    return load_population()
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +143,7 @@ def test_presses_come_from_the_sampler_with_the_true_attributes(small):
 
 
 def test_truth_and_self_reports_have_one_row_per_participant(small):
-    assert list(small.truth.columns) == list(simulate.TRUTH_COLUMNS)
+    assert list(small.truth.columns) == list(TRUTH_COLUMNS)
     assert list(small.truth["participant"]) == ["P01", "P02", "P03", "P04"]
     assert list(small.self_reports["participant"]) == ["P01", "P02", "P03", "P04"]
     reports = small.self_reports
@@ -169,7 +170,7 @@ def test_written_study_loads_and_validates(small, population, tmp_path):
                                   small.truth, check_exact=False, rtol=1e-15)
     recorded = tomllib.loads((out / "simulation.toml").read_text())
     assert recorded["seed"] == 11 and recorded["participants"] == 4
-    assert simulate.Population.model_validate(recorded["population"]) == population
+    assert Population.model_validate(recorded["population"]) == population
 
 
 def test_write_refuses_a_non_empty_directory_unless_overwrite(small, tmp_path):
@@ -245,8 +246,7 @@ def test_bundled_study_equals_a_fresh_simulation(bundled):
     pd.testing.assert_frame_equal(truth, fresh.truth, check_exact=False, rtol=1e-12)
     recorded = tomllib.loads((path / "simulation.toml").read_text())
     assert (recorded["seed"], recorded["participants"]) == (0, 22)
-    assert simulate.Population.model_validate(recorded["population"]) == \
-        simulate.load_population()
+    assert Population.model_validate(recorded["population"]) == load_population()
     assert bundled.config.n_actions == 5 and bundled.config.action_duration == 1.2
 
 
@@ -288,16 +288,16 @@ def test_bundled_self_reports_look_like_section_6_2_2(bundled):
 
 
 def test_population_file_errors_name_the_key(tmp_path):
-    text = simulate.POPULATION_FILE.read_text()
+    text = POPULATION_FILE.read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("trials = 10", "trails = 10"))
     with pytest.raises(StudyError, match="bad.toml.*design.trails"):
-        simulate.load_population(bad)
+        load_population(bad)
     bad.write_text(re.sub(r"^weight = 0\.5\b", "weight = 0.4", text, count=1, flags=re.M))
     with pytest.raises(StudyError, match="weights sum"):
-        simulate.load_population(bad)
+        load_population(bad)
     with pytest.raises(StudyError, match="no such population file"):
-        simulate.load_population(tmp_path / "missing.toml")
+        load_population(tmp_path / "missing.toml")
 
 
 def test_cli_writes_the_study_and_prints_its_path(cli, tmp_path, small):
