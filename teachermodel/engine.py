@@ -193,8 +193,11 @@ def _capacity(episodes: int) -> int:
 
 
 def _tables(t: Task):
+    rank_index = np.rint(t.rank * (t.n_actions - 1)).astype(np.int64)
+    if not np.array_equal(t.rank, np.arange(t.n_actions)[rank_index] / (t.n_actions - 1)):
+        raise ValueError("task ranks must lie on the grid k / (n_actions - 1)")
     return (jnp.asarray(t.cum_prob), jnp.asarray(t.next_state), jnp.asarray(t.reward),
-            jnp.asarray(t.terminated), jnp.asarray(t.init_cum), jnp.asarray(t.rank))
+            jnp.asarray(t.terminated), jnp.asarray(t.init_cum), jnp.asarray(rank_index))
 
 
 def _stack(items: Sequence[kernel.Params]) -> kernel.Params:
@@ -237,6 +240,8 @@ def train(
                              f"{t.n_actions}")
     width = max(int(c.window) for c in configs) + 1
     built = [_params(tc, c, width, step_seconds) for tc, c in zip(teachers, configs, strict=True)]
+    if t.limit >= 4095 and any(delayed for _, delayed in built):
+        raise ValueError("delayed teachers need an episode step limit below 4095")
     static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit, width=width,
                   capacity=_capacity(episodes), step_seconds=float(step_seconds),
                   chunk=int(chunk))
@@ -311,9 +316,11 @@ def replay(
     def run(tables, params, initial, xs):
         s0 = kernel.first_above(tables[4], initial)
         carry = kernel.initial_carry(tables, params, s0, **static)
-        step = kernel.make_step(tables, params, step_seconds=float(step_seconds), trace=True,
-                                n_actions=t.n_actions, limit=t.limit, width=width,
-                                delayed=delayed, episodes=int(episodes))
+        step = kernel.make_step(tables, params, trace=True, n_actions=t.n_actions,
+                                limit=t.limit, width=width, delayed=delayed,
+                                episodes=int(episodes))
+        xs = kernel.prepare(tables, params, *xs, n_actions=t.n_actions, limit=t.limit,
+                            step_seconds=float(step_seconds))
         return lax.scan(step, carry, xs)
 
     carry, trace = run(tables, params, jnp.asarray(noise.initial), xs)

@@ -17,7 +17,7 @@ from jax import lax
 
 from teachermodel import feedback
 
-__all__ = ["Params", "draw", "first_above", "group", "initial_carry", "make_step"]
+__all__ = ["Params", "draw", "first_above", "group", "initial_carry", "make_step", "prepare"]
 
 
 class Params(NamedTuple):
@@ -59,19 +59,44 @@ def tie_pick(values, u):
     return jnp.argmax(jnp.cumsum(best) > k)
 
 
-def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episodes,
-               step_seconds, trace):
-    """The scan body of one run (closes over the env tables and the run's parameters)."""
-    cum_prob, next_state, reward, terminated, init_cum, rank = tables
+def prepare(tables, params: Params, u_agent, u_env, noise, *, n_actions, limit, step_seconds):
+    """The scan inputs of ``n`` steps, computed in bulk from their noise: everything that
+    does not depend on what the agent does.
+
+    - the agent's four uniforms ``[n, 4]`` and the env outcome uniform ``[n]``;
+    - the state a reset after this step would draw (``[n]``, as ``categorical_sample``);
+    - the teacher's sign for each possible rank ``k / (|A| - 1)`` of the acted action,
+      ``[n, |A|]`` (:func:`teachermodel.feedback.respond` on all ranks at once: the step only
+      looks its rank's column up), and the lag of a press, ``floor(delay / step_seconds)``
+      clipped to ``limit`` (any lag past the episode's end means "at the end").
+    """
+    init_cum = tables[4]
+    grid = jnp.arange(n_actions) / (n_actions - 1)
+    wide = feedback.Noise(*(x[:, None] for x in noise))
+    sign, delay = feedback.respond(wide, params.attributes, grid[None, :], params.kappa,
+                                   params.delay_shape, n_actions)
+    lag = jnp.floor(jnp.minimum(delay.max(axis=1) / step_seconds, limit)).astype(jnp.int64)
+    reset = jax.vmap(first_above, in_axes=(None, 0))(init_cum, u_env[:, 1])
+    return u_agent, u_env[:, 0], reset, sign.astype(jnp.int64), lag
+
+
+_PLUS, _COUNT, _KEY = 0, 12, 24  # bit fields of a ring-buffer slot (see `make_step`)
+
+
+def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace):
+    """The scan body of one run (closes over the env tables and the run's parameters); its
+    inputs per step are those of :func:`prepare`."""
+    cum_prob, next_state, reward, terminated, _, rank_index = tables
     n_out = cum_prob.shape[1]
     a_n = n_actions
     ring = limit + 1  # slots: any pending arrival lies within [t, t + limit]
     key_base = 2 * limit  # unique key per (episode, arrival step <= 2 * limit - 1)
+    field = (1 << _COUNT) - 1
     p = params
     zero = p.zero
 
     def step(carry, x):
-        u_agent, u_env, noise = x
+        u_agent, u_outcome, s_reset, signs, lag = x
         c = dict(carry)
         q, h, s, t, e = c["q"], c["h"], c["s"], c["t"], c["e"]
         active = e < episodes
@@ -85,32 +110,35 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
             tie_pick(values, u_agent[2]),
         )
         i = row + a
-        k = 0 if n_out == 1 else first_above(cum_prob[i], u_env[0])
+        k = 0 if n_out == 1 else first_above(cum_prob[i], u_outcome)
         s2, r, term = next_state[i, k], reward[i, k], terminated[i, k]
         done = term | (t + 1 >= limit)
-        sign, delay = feedback.respond(
-            noise, p.attributes, rank[i], p.kappa, p.delay_shape, n_actions
-        )
+        sign = signs[rank_index[i]]
         pressed = sign != 0
         hist = jnp.concatenate([i[None], c["hist"][:-1]]) if width > 1 else i[None]
         if delayed:
-            lag = jnp.floor(jnp.minimum(delay / step_seconds, limit)).astype(jnp.int64)
+            # A slot packs (arrival key, presses, +1 presses) of one arrival step.
+            buffer = c["ring"]
+            now = buffer[t % ring]  # what arrives now from earlier steps
+            here = (now >> _KEY) == e * key_base + t
+            instant = pressed & (lag == 0)  # this step's own press, arriving at once
+            arr_cnt = jnp.where(here, (now >> _COUNT) & field, 0) + instant
+            arr_plus = jnp.where(here, now & field, 0) + (instant & (sign > 0))
             arrival = t + lag
             slot, key = arrival % ring, e * key_base + arrival
-            rk, rs, rc = c["ring_key"], c["ring_sum"], c["ring_cnt"]
-            same = rk[slot] == key
-            rs = rs.at[slot].set(jnp.where(pressed, jnp.where(same, rs[slot], 0) + sign, rs[slot]))
-            rc = rc.at[slot].set(jnp.where(pressed, jnp.where(same, rc[slot], 0) + 1, rc[slot]))
-            rk = rk.at[slot].set(jnp.where(pressed, key, rk[slot]))
-            pend_sum = c["pend_sum"] + sign
+            old = buffer[slot]
+            same = (old >> _KEY) == key
+            count = jnp.where(same, (old >> _COUNT) & field, 0) + 1
+            plus = jnp.where(same, old & field, 0) + (sign > 0)
+            packed = (key << _KEY) | (count << _COUNT) | plus
+            c["ring"] = buffer.at[slot].set(jnp.where(pressed & (lag > 0), packed, old))
             pend_cnt = c["pend_cnt"] + pressed
-            now_slot = t % ring
-            now = rk[now_slot] == e * key_base + t
-            arr_sum = jnp.where(done, pend_sum, jnp.where(now, rs[now_slot], 0))
-            arr_cnt = jnp.where(done, pend_cnt, jnp.where(now, rc[now_slot], 0))
-            c["ring_key"], c["ring_sum"], c["ring_cnt"] = rk, rs, rc
-            c["pend_sum"] = jnp.where(done, 0, pend_sum - arr_sum)
+            pend_plus = c["pend_plus"] + (sign > 0)
+            arr_cnt = jnp.where(done, pend_cnt, arr_cnt)
+            arr_plus = jnp.where(done, pend_plus, arr_plus)
+            arr_sum = 2 * arr_plus - arr_cnt
             c["pend_cnt"] = jnp.where(done, 0, pend_cnt - arr_cnt)
+            c["pend_plus"] = jnp.where(done, 0, pend_plus - arr_plus)
         else:
             arr_sum, arr_cnt = sign, pressed.astype(jnp.int64)
         net = arr_sum / jnp.maximum(arr_cnt, 1)
@@ -130,10 +158,9 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
         presses = c["presses"] + arr_cnt
         c["out"] = c["out"].at[e].set(jnp.stack([ret, (t + 1).astype(ret.dtype),
                                                  presses.astype(ret.dtype)]))
-        s_new = first_above(init_cum, u_env[1])
         c.update(
             q=q, h=h, hist=hist,
-            s=jnp.where(done, s_new, s2),
+            s=jnp.where(done, s_reset, s2),
             t=jnp.where(done, 0, t + 1),
             e=jnp.where(done & active, e + 1, e),
             ret=jnp.where(done, 0.0, ret),
@@ -160,11 +187,9 @@ def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, dela
     }
     if delayed:
         carry.update(
-            ring_key=jnp.full(limit + 1, -1, dtype=jnp.int64),
-            ring_sum=jnp.zeros(limit + 1, dtype=jnp.int64),
-            ring_cnt=jnp.zeros(limit + 1, dtype=jnp.int64),
-            pend_sum=jnp.int64(0),
+            ring=jnp.full(limit + 1, -1, dtype=jnp.int64),  # key -1: empty
             pend_cnt=jnp.int64(0),
+            pend_plus=jnp.int64(0),
         )
     return carry
 
@@ -192,13 +217,14 @@ def group(tables, params, keys, episodes, *, n_states, n_actions, limit, width, 
         k_init, k_steps = jax.random.split(key)
         s0 = first_above(tables[4], jax.random.uniform(k_init))
         carry = initial_carry(tables, run_params, s0, **static)
-        step = make_step(tables, run_params, step_seconds=step_seconds, trace=False,
-                          n_actions=n_actions, limit=limit, width=width, delayed=delayed,
-                          episodes=episodes)
+        step = make_step(tables, run_params, trace=False, n_actions=n_actions, limit=limit,
+                         width=width, delayed=delayed, episodes=episodes)
 
         def body(state):
             carry, n = state
-            carry, _ = lax.scan(step, carry, draw(jax.random.fold_in(k_steps, n), chunk))
+            xs = prepare(tables, run_params, *draw(jax.random.fold_in(k_steps, n), chunk),
+                         n_actions=n_actions, limit=limit, step_seconds=step_seconds)
+            carry, _ = lax.scan(step, carry, xs)
             return carry, n + 1
 
         carry, _ = lax.while_loop(lambda st: st[0]["e"] < episodes, body, (carry, 0))
