@@ -115,6 +115,34 @@ def simulate_study_command(
     print(simulate.run(out_dir, participants, seed, population, overwrite=overwrite))
 
 
+@app.command("fit")
+def fit_command(
+    study_dir: str = typer.Argument(..., metavar="STUDY_DIR", help="Study directory."),
+    out: str = typer.Option(..., "--out", metavar="FILE.nc", help="Posterior file to write."),
+    prior: str = typer.Option("population", "--prior",
+                              help="Prior mode: population, self-report or calibrated."),
+    likelihood: str = typer.Option("latest", "--likelihood", help="latest or attribution."),
+    chains: int = typer.Option(4, "--chains", min=1, help="NUTS chains (run in parallel)."),
+    warmup: int = typer.Option(1000, "--warmup", min=1, help="Warm-up iterations per chain."),
+    draws: int = typer.Option(1000, "--draws", min=1, help="Kept draws per chain."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
+    model: str | None = typer.Option(None, "--model", metavar="FILE.toml",
+                                     help="Fit spec replacing models/fit/teacher_v1.toml."),
+) -> None:
+    """Fit the hierarchical teacher model (NUTS) and write one posterior file."""
+    from pathlib import Path
+
+    # fit first: importing it asks XLA for host devices (parallel chains) before JAX starts
+    from teachermodel import fit, logs, posterior
+
+    if not Path(out).parent.is_dir():
+        raise StudyError("output directory does not exist", file=Path(out).parent)
+    config = fit.make_config(model, prior=prior, likelihood=likelihood, chains=chains,
+                             warmup=warmup, draws=draws)
+    study = logs.load(study_dir)
+    print(posterior.save(fit.run(study, config, seed), out))
+
+
 # ---- diagnose, summary, compare (posterior files) ---------------------------------------
 
 
@@ -331,8 +359,11 @@ def demo_command(
 ) -> None:
     """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
     and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""
+    # fit first: it asks XLA for host devices (parallel chains) before JAX starts
+    from teachermodel import fit  # noqa: F401, I001
     from teachermodel import demo
 
+    demo.use_compilation_cache()
     result = demo.run(out, fits, quick=quick, seed=seed)
     steps = ", ".join(f"{name} {s:.0f} s" for name, s in result.seconds.items())
     print(f"made ({result.settings.describe()}; {steps}):", file=sys.stderr)

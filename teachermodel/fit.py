@@ -1,0 +1,335 @@
+"""Fit `teacher_v1` to a study with NUTS: ``fit.run(study, config, seed) -> DataTree``.
+
+One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
+
+1. NUTS (`numpyro.infer.MCMC`), ``chains`` chains from dispersed starting points
+   (`init_to_uniform`: every unconstrained coordinate uniform in [−2, 2]), with the NumPyro
+   progress bar;
+2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``
+   (variable ``feedback``, dims chain, draw, participant: the log-likelihood of each
+   participant's feedback, for LOO);
+3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
+4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
+   strictness, bias, accuracy per participant) of presses simulated with
+   `teachermodel.feedback.sample_presses` on the study's own action sequences, for
+   ``predictive_draws`` posterior draws (evenly spaced in each chain; the ``draw``
+   coordinate holds their indices) and ``prior_draws`` prior draws;
+5. ``observed_data``: the same §4a statistics of the observed presses, the `latest`
+   sufficient statistics, the padded presses and (when present) the self-reports;
+   ``constant_data``: the padded action sequences (rank, optimal, times) and session ids;
+6. root attributes (see `teachermodel.posterior`).
+
+Same study + same config + same seed ⇒ identical draws.
+
+Parallel chains.  NumPyro runs chains in parallel on CPU only when XLA exposes several host
+devices, which must be requested before JAX first touches a device.  Importing this module
+therefore calls `configure_host_devices` (``max(4, cpu count)`` devices) unless JAX is
+already initialised or ``XLA_FLAGS`` already sets the count; the CLI imports it first thing in
+``teachermodel fit``.  When fewer devices than chains exist, `run` draws the chains
+sequentially (same draws, slower) and records ``chain_method`` in the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from datetime import UTC, datetime
+from functools import partial
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from teachermodel.errors import StudyError
+from teachermodel.priors import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.priors import load as load_priors
+
+__all__ = ["FitConfig", "configure_host_devices", "make_config", "run"]
+
+_DEVICE_FLAG = "xla_force_host_platform_device_count"
+#: NUTS statistics kept in ``sample_stats`` (ArviZ renames them: lp, step_size, n_steps, …)
+_EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
+                 "adapt_state.step_size")
+
+
+def configure_host_devices(n: int | None = None) -> bool:
+    """Ask XLA for ``n`` host (CPU) devices so chains can run in parallel.
+
+    Effective only before JAX initialises its backends; a count already set in
+    ``XLA_FLAGS`` is respected.  Returns whether the request was made.
+    """
+    from jax._src.xla_bridge import backends_are_initialized
+
+    if backends_are_initialized() or _DEVICE_FLAG in os.environ.get("XLA_FLAGS", ""):
+        return False
+    import numpyro
+
+    numpyro.set_host_device_count(n or max(4, os.cpu_count() or 1))
+    return True
+
+
+configure_host_devices()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import numpyro  # noqa: E402
+from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform, log_likelihood  # noqa: E402
+
+from teachermodel import __version__, feedback, studydata  # noqa: E402
+from teachermodel.model import DIMS, STRAY_PLUS, teacher_v1  # noqa: E402
+
+
+class FitConfig(BaseModel):
+    """Everything that determines a fit besides the study and the seed (recorded in the file).
+
+    ``model`` defaults to ``models/fit/teacher_v1.toml``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    prior: Literal["population", "self-report", "calibrated"] = "population"
+    likelihood: Literal["latest", "attribution"] = "latest"
+    chains: int = Field(4, ge=1)
+    warmup: int = Field(1000, ge=1)
+    draws: int = Field(1000, ge=1)
+    target_accept: float = Field(0.9, gt=0.0, lt=1.0)
+    max_tree_depth: int = Field(10, ge=1, le=15)
+    predictive_draws: int = Field(200, ge=1, description="posterior draws simulated for PPC")
+    prior_draws: int = Field(500, ge=1)
+    model: ModelConfig = Field(default_factory=load_priors)
+
+
+def make_config(model_file=None, **settings) -> FitConfig:
+    """A `FitConfig` from keyword settings and an optional model spec file; bad values
+    raise `StudyError`."""
+    try:
+        return FitConfig(model=load_priors(model_file), **settings)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = ".".join(str(p) for p in err["loc"])
+        raise StudyError(f"fit setting '{key}': {err['msg']}") from None
+
+
+def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: bool = True):
+    """Fit `teacher_v1` to ``study``; returns an `xarray.DataTree` (see the module docstring).
+
+    Parameters
+    ----------
+    study
+        A validated `teachermodel.logs.Study`.
+    config
+        `FitConfig` (default: population prior, latest likelihood, 4 × 1000 draws).
+    seed
+        The one seed of the fit.
+    progress_bar
+        Show NumPyro's progress bar.
+
+    Raises
+    ------
+    StudyError
+        The prior mode needs self-reports the study lacks, or the data cannot be fitted.
+    """
+    import arviz_base
+
+    config = FitConfig() if config is None else config
+    if config.prior != "population" and study.self_reports is None:
+        raise StudyError(f"prior mode '{config.prior}' needs self-reports; the study has none",
+                         file=study.path)
+    data = studydata.from_study(study)
+    design, observed = data.design, data.observations(config.likelihood)
+    model = partial(teacher_v1, config=config.model, prior=config.prior,
+                    likelihood=config.likelihood)
+    k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
+
+    chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
+    kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
+                  target_accept_prob=config.target_accept, max_tree_depth=config.max_tree_depth)
+    mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
+                num_chains=config.chains, chain_method=chain_method, progress_bar=progress_bar)
+    mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
+
+    coords = _coords(design)
+    # ArviZ's converter would trace the model once with values drawn from the prior (to
+    # find observed sites), which compiles NumPyro's LKJ sampler (≈ 8 s CPU) for nothing:
+    # we hand it an adapter without the model and add the log-likelihood ourselves.
+    from arviz_base.io_numpyro import MCMCAdapter
+
+    adapter = MCMCAdapter(mcmc)
+    adapter.model = None
+    tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
+    samples = mcmc.get_samples(group_by_chain=True)
+    loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
+
+    prior = _prior_draws(model, k_prior, design, config.prior_draws, list(samples))
+    per_chain = max(1, min(config.draws, math.ceil(config.predictive_draws / config.chains)))
+    picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
+    posterior_picks = {k: np.asarray(v)[:, picks] for k, v in samples.items()}
+    max_strays = _max_strays(design, prior["stray_rate"], posterior_picks["stray_rate"])
+    prior_pc = _predictive_statistics(k_prior_pc, design, prior, np.arange(config.prior_draws),
+                                      max_strays)
+    post_pc = _predictive_statistics(k_post_pc, design, posterior_picks, picks, max_strays)
+
+    def dataset(values, sample_dims=None, **kw):
+        return arviz_base.dict_to_dataset(
+            values, coords=coords, dims=DIMS, inference_library=numpyro,
+            sample_dims=sample_dims, **kw)
+
+    groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
+    groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"])},
+                                       skip_event_dims=True)
+    groups["prior"] = dataset(prior)
+    groups["prior_predictive"] = prior_pc
+    groups["posterior_predictive"] = post_pc
+    groups["observed_data"] = _observed_data(data, coords)
+    groups["constant_data"] = _constant_data(design, coords)
+
+    import xarray as xr
+
+    out = xr.DataTree.from_dict(groups)
+    out.attrs = {
+        "teachermodel_version": __version__,
+        "model_name": MODEL_NAME,
+        "model_version": MODEL_VERSION,
+        "prior_mode": config.prior,
+        "likelihood": config.likelihood,
+        "data_sha256": study.sha256,
+        "config": json.dumps(config.model_dump(mode="json"), sort_keys=True),
+        "seed": int(seed),
+        "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        "study": str(study.path),
+        "chain_method": chain_method,
+        "divergences": int(np.asarray(tree["sample_stats"]["diverging"]).sum()),
+    }
+    return out
+
+
+def _coords(design) -> dict:
+    n = design.n_actions
+    return {
+        "participant": list(design.participants),
+        "attribute": list(ATTRIBUTES),
+        "attribute2": list(ATTRIBUTES),
+        "session": np.arange(len(design.sessions)),
+        "action": np.arange(design.rank.shape[-1]),
+        "rank_level": np.arange(n) / (n - 1),
+        "outcome": ["+1", "-1", "none"],
+    }
+
+
+_CHUNK = 64  # draws simulated per call of the compiled simulator (one compile per study)
+
+
+@partial(jax.jit, static_argnames=("max_strays",))
+def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, max_strays):
+    """§4a statistics of presses simulated for a chunk of draws ([B] leading axis)."""
+    sp = design.session_participant
+
+    def one(key, attributes, kappa, delay_shape, stray_rate):
+        a = feedback.Attributes(*(attributes[sp, k] for k in range(len(ATTRIBUTES))))
+        presses = feedback.sample_presses(
+            key, a, kappa[sp], delay_shape, design.rank, design.t_start, design.n_actions,
+            stray_rate, mask=design.action_mask, duration=design.duration,
+            stray_plus=STRAY_PLUS, max_strays=max_strays)
+        return studydata.section4a_statistics(design, presses.time, presses.value,
+                                              presses.mask)
+
+    # lax.map, not vmap: the batched sampler takes 2–3× longer to compile, and compile
+    # time, not run time, dominates here
+    return jax.lax.map(lambda x: one(*x), (keys, attributes, kappa, delay_shape, stray_rate))
+
+
+def _max_strays(design, *stray_rates) -> int:
+    """Static room for stray presses per session: the 1e-9 upper quantile of the Poisson
+    count at the largest rate drawn (as `feedback.sample_presses` does by default)."""
+    amask = np.asarray(design.action_mask)
+    t = np.asarray(design.t_start)
+    last = np.maximum(amask.sum(-1) - 1, 0)
+    rows = np.arange(t.shape[0])
+    span = t[rows, last] + np.asarray(design.duration)[rows, last] - t[:, 0]
+    mean = float(max(np.max(r) for r in stray_rates) * np.max(span))
+    bound = int(math.ceil(mean + 6.0 * math.sqrt(mean) + 12.0))
+    return 16 * math.ceil(bound / 16)  # round up: fewer distinct compiles
+
+
+def _predictive_statistics(key, design, draws: dict, draw_index, max_strays: int):
+    """Posterior/prior predictive §4a statistics for every (chain, draw) in ``draws``.
+
+    Presses are simulated with `feedback.sample_presses` on the study's own action
+    sequences, one independent key per draw, in fixed-size chunks so that the simulator
+    compiles once per study (prior and posterior share it).
+    """
+    import xarray as xr
+
+    shape = np.shape(draws["attributes"])[:2]
+    names = ("attributes", "kappa", "delay_shape", "stray_rate")
+    flat = [np.asarray(draws[k]).reshape(-1, *np.shape(draws[k])[2:]) for k in names]
+    n = flat[0].shape[0]
+    keys = jax.random.split(key, n)
+    pad = -n % _CHUNK
+    flat = [np.concatenate([x, np.repeat(x[-1:], pad, 0)]) for x in flat]
+    keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, 0)])
+    parts = [_simulate_chunk(keys[i:i + _CHUNK], *(x[i:i + _CHUNK] for x in flat), design,
+                             max_strays=max_strays) for i in range(0, n + pad, _CHUNK)]
+    stats = {name: np.concatenate([np.asarray(p[name]) for p in parts])[:n]
+             for name in parts[0]}
+    data_vars = {name: (("chain", "draw", "participant"), v.reshape(*shape, -1))
+                 for name, v in stats.items()}
+    return xr.Dataset(data_vars, coords={"chain": np.arange(shape[0]),
+                                         "draw": np.asarray(draw_index),
+                                         "participant": list(design.participants)})
+
+
+def _prior_draws(model, key, design, n: int, names) -> dict:
+    """``n`` prior draws of the sites ``names``, shaped [1, n, ...].
+
+    ``parallel=True`` runs the model under `jax.vmap` without an outer ``jit``, so the
+    costly compile of NumPyro's LKJ sampler is a cached primitive, reused by later fits in
+    the same process (the default ``lax.map`` recompiles the whole model every call).
+    """
+    draws = Predictive(model, num_samples=n, parallel=True)(key, design)
+    return {name: np.asarray(draws[name])[None] for name in names}
+
+
+def _observed_data(data, coords) -> object:
+    import xarray as xr
+
+    design, presses, latest = data.design, data.presses, data.latest
+    stats = studydata.section4a_statistics(design, presses.time, presses.value, presses.mask)
+    p = ("participant",)
+    data_vars = {name: (p, np.asarray(v)) for name, v in stats.items()}
+    data_vars["latest_counts"] = (("participant", "rank_level", "outcome"),
+                                  np.asarray(latest.counts))
+    for field in latest._fields[1:]:
+        data_vars[f"latest_{field}"] = (p, np.asarray(getattr(latest, field)))
+    data_vars["press_time"] = (("session", "press"), np.asarray(presses.time))
+    data_vars["press_value"] = (("session", "press"), np.asarray(presses.value))
+    data_vars["press_mask"] = (("session", "press"), np.asarray(presses.mask))
+    if design.has_reports:
+        reports = np.where(np.asarray(design.report_observed),
+                           np.asarray(design.report_value), np.nan)
+        data_vars["self_report"] = (("participant", "attribute"), reports)
+    keep = {k: coords[k] for k in ("participant", "attribute", "session", "rank_level",
+                                   "outcome")}
+    return xr.Dataset(data_vars, coords=keep)
+
+
+def _constant_data(design, coords) -> object:
+    import xarray as xr
+
+    sa = ("session", "action")
+    participants = np.asarray(design.participants, dtype=object)
+    data_vars = {
+        "rank": (sa, np.asarray(design.rank)),
+        "optimal": (sa, np.asarray(design.optimal)),
+        "t_start": (sa, np.asarray(design.t_start)),
+        "duration": (sa, np.asarray(design.duration)),
+        "action_mask": (sa, np.asarray(design.action_mask)),
+        "session_participant": (("session",),
+                                participants[np.asarray(design.session_participant)]),
+        "session_id": (("session",), np.asarray(design.sessions, dtype=object)),
+        "n_actions": ((), design.n_actions),
+    }
+    keep = {k: coords[k] for k in ("session", "action")}
+    return xr.Dataset(data_vars, coords=keep)
+

@@ -1,0 +1,223 @@
+"""`teacher_v1`: the hierarchical Bayesian model of human teachers (DESIGN §4b, §5).
+
+A plain NumPyro model function: no classes, no state, no I/O.  The observed feedback is an
+optional argument (``feedback=None`` gives the prior), so the same function serves `MCMC`,
+`Predictive` and `numpyro.infer.log_likelihood`.  The likelihood is the one §4b process of
+`teachermodel.feedback` (never re-implemented here).
+
+Per participant p (plate ``participant``), attributes on their link scale (plate
+``attribute``: frequency, delay, strictness, bias, accuracy)::
+
+    θ_p = (logit F, log D, logit S, logit B, logit A) = mu + tau ⊙ (L z_p),  z_p ~ N(0, I)
+    mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky(η)
+    log κ_p = log κ_max − softplus(log κ_max − η_p),  η_p = kappa_mean + kappa_sd · kappa_z_p
+    kappa_mean ~ Normal, kappa_sd ~ HalfNormal, kappa_z_p ~ N(0, 1)
+    delay_shape σ_δ ~ LogNormal,  stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
+
+κ is smoothly bounded above by ``kappa.max`` (DESIGN §11: a sharp threshold near the rank
+grid makes the posterior of strictness a step function and NUTS diverges).
+
+Prior modes (``prior``):
+
+- ``"population"``: the hierarchy above;
+- ``"self-report"``: θ_pk = m_pk + w_k z_pk where participant p reported attribute k,
+  m_pk = link(clip(report_pk)) and w_k = ``report_width``; no pooling of the location.
+  Missing reports fall back to the population prior (the hierarchy is still sampled);
+- ``"calibrated"``: the population hierarchy plus the measurement model
+  ``report_pk ~ Normal(alpha_k + beta_k θ_pk, omega_k)`` on the link scale; a report at or
+  beyond a slider bound (``report_lower``/``report_upper``) is censored there (its term is
+  the Normal CDF / survival function at the bound).
+
+Sites (the public interface; they become variables in the posterior file):
+
+==================  =============================  =========================================
+site                dims                           meaning
+==================  =============================  =========================================
+mu, tau             attribute                      population mean / sd (link scale)
+L                   attribute, attribute2          Cholesky factor of the correlation
+corr                attribute, attribute2          correlation of θ across people
+z                   participant, attribute         standardised θ (non-centred)
+theta               participant, attribute         θ on the link scale
+attributes          participant, attribute         θ on the natural scale (F, D [s], S, B, A)
+kappa_mean/sd/z     — / — / participant            hierarchy of log κ
+kappa               participant                    decision sharpness
+delay_shape         —                              σ_δ of the LogNormal delay
+stray_rate          —                              stray presses per second
+report_alpha/beta/  attribute                      calibrated mode only
+report_omega
+feedback            participant                    log-likelihood of the feedback (factor)
+self_report         participant                    calibrated mode: log-likelihood of reports
+==================  =============================  =========================================
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpyro
+import numpyro.distributions as dist
+from jax.scipy.special import log_ndtr
+
+from teachermodel import feedback as fb
+from teachermodel.errors import StudyError
+from teachermodel.priors import ATTRIBUTES, LINKS, MODEL_NAME, MODEL_VERSION, ModelConfig
+
+__all__ = [
+    "LIKELIHOODS",
+    "MODEL_NAME",
+    "MODEL_VERSION",
+    "PRIOR_MODES",
+    "DIMS",
+    "report_link",
+    "teacher_v1",
+    "to_natural",
+]
+
+PRIOR_MODES = ("population", "self-report", "calibrated")
+LIKELIHOODS = ("latest", "attribution")
+STRAY_PLUS = 0.5  # stray presses are +1 or −1 with equal probability (not fitted)
+
+#: dims of every site beyond (chain, draw), for `arviz_base.from_numpyro`
+DIMS = {
+    "mu": ["attribute"],
+    "tau": ["attribute"],
+    "L": ["attribute", "attribute2"],
+    "corr": ["attribute", "attribute2"],
+    "z": ["participant", "attribute"],
+    "theta": ["participant", "attribute"],
+    "attributes": ["participant", "attribute"],
+    "kappa_z": ["participant"],
+    "kappa": ["participant"],
+    "report_alpha": ["attribute"],
+    "report_beta": ["attribute"],
+    "report_omega": ["attribute"],
+    "feedback": ["participant"],
+    "self_report": ["participant"],
+}
+
+_LOGIT = np.array([LINKS[a] == "logit" for a in ATTRIBUTES])  # NumPy: no JAX device at import
+
+
+def to_natural(theta):
+    """Link scale → natural scale along the last axis (sigmoid; exp for delay)."""
+    return jnp.where(_LOGIT, jax.nn.sigmoid(theta), jnp.exp(theta))
+
+
+def report_link(value, config: ModelConfig):
+    """Self-reports [..., 5] (natural scale) → link scale, clipped away from 0/1 (and delays
+    to at least ``self_report.delay_floor`` seconds) so the link is finite."""
+    eps, floor = config.self_report.clip, config.self_report.delay_floor
+    logit = jax.scipy.special.logit(jnp.clip(value, eps, 1.0 - eps))
+    log = jnp.log(jnp.maximum(value, floor))
+    return jnp.where(_LOGIT, logit, log)
+
+
+def _vector(values):
+    return jnp.asarray(values, dtype=float)
+
+
+def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "population",
+               likelihood: str = "latest"):
+    """The `teacher_v1` NumPyro model.
+
+    Parameters
+    ----------
+    design
+        `teachermodel.studydata.Design` (ranks, times, self-reports).
+    feedback
+        The observations for ``likelihood``: `teachermodel.feedback.LatestStatistics`
+        (``"latest"``) or `teachermodel.studydata.SessionPresses` (``"attribution"``);
+        ``None`` samples the prior only.
+    config
+        Priors (`teachermodel.priors.ModelConfig`).
+    prior
+        ``"population"``, ``"self-report"`` or ``"calibrated"``.
+    likelihood
+        ``"latest"`` or ``"attribution"``.
+    """
+    if prior not in PRIOR_MODES:
+        raise ValueError(f"unknown prior mode {prior!r}; choose from {PRIOR_MODES}")
+    if likelihood not in LIKELIHOODS:
+        raise ValueError(f"unknown likelihood {likelihood!r}; choose from {LIKELIHOODS}")
+    if prior != "population" and not design.has_reports:
+        raise StudyError(f"prior mode '{prior}' needs self-reports; the study has none")
+    attrs_cfg = config.attributes
+    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+
+    with numpyro.plate("attribute", n_k):
+        mu = numpyro.sample("mu", dist.Normal(_vector(attrs_cfg.column("mu_loc")),
+                                              _vector(attrs_cfg.column("mu_scale"))))
+        tau = numpyro.sample("tau", dist.HalfNormal(_vector(attrs_cfg.column("tau_scale"))))
+    chol = numpyro.sample("L", dist.LKJCholesky(n_k, config.correlation.lkj_concentration))
+    numpyro.deterministic("corr", chol @ chol.T)
+
+    k_cfg = config.kappa
+    kappa_mean = numpyro.sample("kappa_mean", dist.Normal(k_cfg.mean_loc, k_cfg.mean_scale))
+    kappa_sd = numpyro.sample("kappa_sd", dist.HalfNormal(k_cfg.sd_scale))
+    delay_shape = numpyro.sample(
+        "delay_shape", dist.LogNormal(config.delay_shape.loc, config.delay_shape.scale))
+    stray_rate = numpyro.sample(
+        "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
+
+    with numpyro.plate("participant", n_p):
+        z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
+        kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
+    theta = mu + tau * (z @ chol.T)
+    if prior == "self-report":
+        centre = report_link(design.report_value, config)
+        width = _vector(attrs_cfg.column("report_width"))
+        theta = jnp.where(design.report_observed, centre + width * z, theta)
+    theta = numpyro.deterministic("theta", theta)
+    natural = numpyro.deterministic("attributes", to_natural(theta))
+    log_max = jnp.log(k_cfg.max)
+    eta = kappa_mean + kappa_sd * kappa_z
+    kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))
+
+    if prior == "calibrated":
+        c_cfg = config.calibration
+        with numpyro.plate("attribute", n_k):
+            alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
+            beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
+            omega = numpyro.sample("report_omega", dist.HalfNormal(c_cfg.omega_scale))
+        with numpyro.plate("participant", n_p):
+            numpyro.factor("self_report",
+                           _report_log_likelihood(design, theta, alpha, beta, omega, config))
+
+    if feedback is None:
+        return
+    attributes = fb.Attributes(*(natural[:, k] for k in range(n_k)))
+    if likelihood == "latest":
+        ll = fb.log_density_latest_from_statistics(
+            feedback, attributes, kappa, delay_shape, design.n_actions,
+            stray_rate=stray_rate, stray_plus=STRAY_PLUS)
+    else:
+        sp = design.session_participant
+        per_session = fb.log_density_attribution(
+            fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape,
+            design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
+            action_mask=design.action_mask, press_mask=feedback.mask,
+            stray_rate=stray_rate, stray_plus=STRAY_PLUS)
+        ll = jax.ops.segment_sum(per_session, sp, n_p)
+    with numpyro.plate("participant", n_p):
+        numpyro.factor("feedback", ll)
+
+
+def _report_log_likelihood(design, theta, alpha, beta, omega, config):
+    """Per participant Σ_k log p(report_pk | θ_pk) of the calibrated measurement model.
+
+    Reports at or beyond ``report_lower`` (``report_upper``) are left- (right-) censored at
+    that bound's link value: log Φ((c − m)/ω) (log Φ((m − c)/ω)).
+    """
+    attrs_cfg = config.attributes
+    value = design.report_value
+    y = report_link(value, config)
+    lower = report_link(_vector(attrs_cfg.column("report_lower")), config)
+    upper = report_link(_vector(attrs_cfg.column("report_upper")), config)
+    left = value <= _vector(attrs_cfg.column("report_lower"))
+    right = value >= _vector(attrs_cfg.column("report_upper"))
+    loc = alpha + beta * theta
+    exact = dist.Normal(loc, omega).log_prob(y)
+    terms = jnp.where(left, log_ndtr((lower - loc) / omega),
+                      jnp.where(right, log_ndtr((loc - upper) / omega), exact))
+    return jnp.sum(jnp.where(design.report_observed, terms, 0.0), -1)

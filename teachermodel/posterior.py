@@ -1,0 +1,138 @@
+"""Posterior files: one NetCDF file per fit (an ArviZ 1.x `xarray.DataTree`, DESIGN §6).
+
+`save` writes atomically (a temporary file in the target folder, then `os.replace`), so a
+crash or a bad tree never leaves a partial file behind.  `load` reopens a file with
+`xarray.open_datatree`, checks that it is a `teacher_v1` posterior file this version can read
+(groups, coordinates, root attributes, model name and version) and returns it fully loaded in
+memory (the file is closed again).  Anything else is a `StudyError` naming the file.
+
+File layout (written by `teachermodel.fit.run`):
+
+- root attributes `ROOT_ATTRS`: ``teachermodel_version``, ``model_name``, ``model_version``,
+  ``prior_mode``, ``likelihood``, ``data_sha256``, ``config`` (JSON), ``seed``,
+  ``created_at`` (UTC ISO 8601);
+- groups `GROUPS`, each with the coordinates ``participant`` (the original ids) and, where a
+  variable has it, ``attribute`` (frequency, delay, strictness, bias, accuracy).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from teachermodel.errors import StudyError
+from teachermodel.priors import MODEL_NAME, SUPPORTED_VERSIONS
+
+__all__ = ["GROUPS", "ROOT_ATTRS", "load", "save", "validate"]
+
+#: groups every posterior file has
+GROUPS = (
+    "posterior",
+    "sample_stats",
+    "log_likelihood",
+    "observed_data",
+    "constant_data",
+    "prior",
+    "prior_predictive",
+    "posterior_predictive",
+)
+#: attributes of the root node every posterior file has
+ROOT_ATTRS = (
+    "teachermodel_version",
+    "model_name",
+    "model_version",
+    "prior_mode",
+    "likelihood",
+    "data_sha256",
+    "config",
+    "seed",
+    "created_at",
+)
+_ENGINE = "h5netcdf"
+
+
+def validate(tree, file=None) -> None:
+    """Check that ``tree`` is a posterior file this version can read.
+
+    Raises
+    ------
+    StudyError
+        A group, root attribute or coordinate is missing, or the model name or version is not
+        one this version knows.
+    """
+    missing = [g for g in GROUPS if g not in tree.children]
+    if missing:
+        raise StudyError(
+            f"not a complete posterior file: missing group(s) {', '.join(missing)}", file=file
+        )
+    attrs = tree.attrs
+    absent = [a for a in ROOT_ATTRS if a not in attrs]
+    if absent:
+        raise StudyError(
+            f"not a teachermodel posterior file: missing attribute(s) {', '.join(absent)}",
+            file=file,
+        )
+    if attrs["model_name"] != MODEL_NAME:
+        raise StudyError(
+            f"model '{attrs['model_name']}' is not known to this teachermodel "
+            f"(it reads {MODEL_NAME})",
+            file=file,
+        )
+    try:
+        version = int(attrs["model_version"])
+    except (TypeError, ValueError):
+        version = None
+    if version not in SUPPORTED_VERSIONS:
+        raise StudyError(
+            f"{MODEL_NAME} version {attrs['model_version']!s} is not supported by this "
+            f"teachermodel (it reads version {', '.join(map(str, SUPPORTED_VERSIONS))}); "
+            "refit with this version or install the one that wrote the file",
+            file=file,
+        )
+    posterior = tree["posterior"]
+    for coord in ("participant", "attribute"):
+        if coord not in posterior.coords:
+            raise StudyError(f"posterior group lacks the '{coord}' coordinate", file=file)
+
+
+def save(tree, path: str | Path) -> Path:
+    """Write ``tree`` to ``path`` (NetCDF via h5netcdf) atomically; return the path.
+
+    The tree is validated first; the file appears only once it is complete.  A missing
+    parent folder is created.
+    """
+    path = Path(path)
+    validate(tree, file=path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        tree.to_netcdf(tmp, engine=_ENGINE)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load(path: str | Path):
+    """Read a posterior file written by `save`; returns an in-memory `xarray.DataTree`.
+
+    Raises
+    ------
+    StudyError
+        The file is missing, not NetCDF, or not a posterior file this version can read.
+    """
+    import xarray as xr
+
+    path = Path(path)
+    if not path.is_file():
+        raise StudyError("posterior file not found", file=path)
+    try:
+        with xr.open_datatree(path, engine=_ENGINE) as opened:
+            tree = opened.load()
+    except (OSError, ValueError, KeyError) as exc:
+        raise StudyError(f"not a readable NetCDF posterior file ({exc})", file=path) from None
+    validate(tree, file=path)
+    return tree

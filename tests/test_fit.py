@@ -1,0 +1,180 @@
+"""fit.run: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command."""
+
+from __future__ import annotations
+
+import json
+from functools import partial
+
+import fitdata
+import numpy as np
+import pytest
+import xarray as xr
+
+from teachermodel import fit, posterior
+from teachermodel.errors import StudyError
+
+TINY = dict(chains=2, warmup=60, draws=40, predictive_draws=10, prior_draws=20)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    return fitdata.study(tmp_path_factory.mktemp("fit") / "study")
+
+
+@pytest.fixture(scope="module")
+def tree(study):
+    return fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
+
+
+def test_tree_layout(tree, study):
+    assert set(posterior.GROUPS) <= set(tree.children)
+    post = tree["posterior"]
+    assert list(post.coords["participant"].values) == list(study.participants)
+    assert list(post.coords["attribute"].values) == [
+        "frequency", "delay", "strictness", "bias", "accuracy"]
+    assert post["attributes"].dims == ("chain", "draw", "participant", "attribute")
+    assert post["mu"].dims == ("chain", "draw", "attribute")
+    assert post["corr"].dims == ("chain", "draw", "attribute", "attribute2")
+    assert post["kappa"].dims == ("chain", "draw", "participant")
+    assert post.sizes["chain"] == 2 and post.sizes["draw"] == 40
+    assert list(tree["log_likelihood"].data_vars) == ["feedback"]
+    assert tree["log_likelihood"]["feedback"].dims == ("chain", "draw", "participant")
+    assert {"diverging", "lp", "step_size", "n_steps", "energy"} <= set(
+        tree["sample_stats"].data_vars)
+    assert set(tree["prior"].data_vars) >= {"mu", "tau", "L", "attributes", "kappa"}
+    for group in ("posterior_predictive", "prior_predictive"):
+        ds = tree[group]
+        assert set(ds.data_vars) == {"frequency", "delay", "strictness", "bias", "accuracy"}
+        assert ds["frequency"].dims == ("chain", "draw", "participant")
+    assert tree["posterior_predictive"].sizes["draw"] == 5  # 10 draws over 2 chains
+    obs = tree["observed_data"]
+    assert obs["frequency"].dims == ("participant",)
+    assert obs["latest_counts"].dims == ("participant", "rank_level", "outcome")
+    assert "self_report" in obs
+    assert tree["constant_data"]["rank"].dims == ("session", "action")
+
+
+def test_root_attributes(tree, study):
+    attrs = tree.attrs
+    assert set(posterior.ROOT_ATTRS) <= set(attrs)
+    assert attrs["model_name"] == "teacher_v1" and attrs["model_version"] == 1
+    assert attrs["prior_mode"] == "population" and attrs["likelihood"] == "latest"
+    assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == 3
+    config = json.loads(attrs["config"])
+    assert config["chains"] == 2 and config["model"]["model"] == "teacher_v1"
+    assert attrs["created_at"].endswith("+00:00")
+
+
+def test_draws_are_finite_and_in_range(tree):
+    a = tree["posterior"]["attributes"].values
+    assert np.all(np.isfinite(a)) and np.all(a > 0)
+    assert np.all(a[..., [0, 2, 3, 4]] < 1)
+    assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
+
+
+def test_same_seed_same_draws(tree, study):
+    again = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
+    for group in posterior.GROUPS:
+        xr.testing.assert_equal(tree[group].to_dataset(), again[group].to_dataset())
+    # the chains start apart and stay distinct draws
+    mu = tree["posterior"]["mu"].values
+    assert not np.allclose(mu[0], mu[1])
+
+
+def test_save_load_round_trip(tree, tmp_path):
+    path = posterior.save(tree, tmp_path / "fit.nc")
+    with xr.open_datatree(path, engine="h5netcdf") as raw:
+        assert set(posterior.GROUPS) <= set(raw.children)
+    back = posterior.load(path)
+    for group in posterior.GROUPS:
+        xr.testing.assert_allclose(back[group].to_dataset(), tree[group].to_dataset())
+    assert back.attrs["data_sha256"] == tree.attrs["data_sha256"]
+    assert list(back["posterior"].coords["participant"].values) == list(
+        tree["posterior"].coords["participant"].values)
+
+
+@pytest.mark.parametrize("prior", ["self-report", "calibrated"])
+def test_report_modes_without_reports_are_study_errors(tmp_path, prior):
+    bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
+    with pytest.raises(StudyError, match="needs self-reports"):
+        fit.run(bare, fit.make_config(prior=prior, **TINY), seed=0, progress_bar=False)
+
+
+def test_make_config_rejects_bad_settings(tmp_path):
+    with pytest.raises(StudyError, match="chains"):
+        fit.make_config(chains=0)
+    with pytest.raises(StudyError, match="prior"):
+        fit.make_config(prior="nonsense")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(fitdata_default().replace("lkj_concentration", "lkj_concentraton"))
+    with pytest.raises(StudyError, match="lkj_concentraton"):
+        fit.make_config(bad)
+
+
+def fitdata_default() -> str:
+    from teachermodel import priors
+
+    return priors.default_path().read_text()
+
+
+def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_path,
+                                                                monkeypatch):
+    # few predictive draws (the CLI has no option for them): the same compiled simulator
+    monkeypatch.setattr(fit, "make_config", partial(fit.make_config, predictive_draws=10,
+                                                    prior_draws=20))
+    out = tmp_path / "fit.nc"
+    code, stdout, stderr = cli("fit", study.path, "--out", out, "--chains", 2, "--warmup", 30,
+                               "--draws", 20, "--seed", 1, "--prior", "calibrated",
+                               "--likelihood", "attribution")
+    assert code == 0, stderr
+    assert stdout.strip().endswith(str(out))
+    assert [p.name for p in tmp_path.iterdir()] == ["fit.nc"]  # no temporary file left
+    tree = posterior.load(out)
+    assert tree.attrs["prior_mode"] == "calibrated" and tree.attrs["seed"] == 1
+    assert tree.attrs["likelihood"] == "attribution"
+    for name in ("report_alpha", "report_beta", "report_omega"):
+        assert tree["posterior"][name].dims == ("chain", "draw", "attribute")
+    assert list(tree["log_likelihood"].data_vars) == ["feedback"]
+    assert tree["posterior"].sizes["draw"] == 20
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--prior", "sideways"], "prior"),
+        (["--likelihood", "nearest"], "likelihood"),
+        (["--chains", "0"], "chains"),
+        (["--model", "missing.toml"], "missing.toml"),
+    ],
+)
+def test_cli_fit_bad_input_exits_2_without_a_file(cli, study, tmp_path, args, message):
+    out = tmp_path / "fit.nc"
+    code, _, stderr = cli("fit", study.path, "--out", out, *args)
+    assert code == 2
+    assert stderr.startswith("error: ") and message in stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_fit_missing_study_or_reports(cli, tmp_path):
+    out = tmp_path / "out" / "fit.nc"
+    out.parent.mkdir()
+    code, _, stderr = cli("fit", tmp_path / "nope", "--out", out)
+    assert code == 2 and "no such study directory" in stderr
+    bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
+    code, _, stderr = cli("fit", bare.path, "--out", out, "--prior", "calibrated")
+    assert code == 2 and "needs self-reports" in stderr
+    assert list(out.parent.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_dispersed_chains_agree_on_a_simulated_study(tmp_path):
+    """Four chains from dispersed starts find one mode (DESIGN §5): R-hat, few divergences."""
+    import arviz_stats
+
+    study = fitdata.study(tmp_path / "s", n_participants=5, n_sessions=4, n_steps=25, seed=11)
+    tree = fit.run(study, fit.make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
+                                          prior_draws=8), seed=0, progress_bar=False)
+    rhat = arviz_stats.rhat(tree, var_names=["mu", "tau", "attributes", "kappa"])
+    worst = max(float(rhat[v].max()) for v in rhat.data_vars)
+    assert worst < 1.05, worst
+    assert tree.attrs["divergences"] <= 4

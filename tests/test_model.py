@@ -1,0 +1,185 @@
+"""teacher_v1: prior predictive, log-likelihood wiring, prior modes, studydata arrays."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import fitdata
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from numpyro.infer import Predictive, log_likelihood
+from scipy import stats
+
+from teachermodel import extract, feedback, priors, studydata
+from teachermodel.errors import StudyError
+from teachermodel.model import DIMS, LIKELIHOODS, PRIOR_MODES, report_link, teacher_v1
+
+CONFIG = priors.load()
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return studydata.from_study(fitdata.study(tmp_path_factory.mktemp("m") / "study"))
+
+
+@pytest.fixture(scope="module")
+def data_no_reports(tmp_path_factory):
+    return studydata.from_study(
+        fitdata.study(tmp_path_factory.mktemp("m") / "study", reports=False))
+
+
+def _model(prior="population", likelihood="latest"):
+    return partial(teacher_v1, config=CONFIG, prior=prior, likelihood=likelihood)
+
+
+@pytest.fixture(scope="module")
+def prior_draws(data):
+    """4000 prior draws per prior mode, computed once (compiling Predictive dominates)."""
+    cache = {}
+
+    def get(prior):
+        if prior not in cache:
+            cache[prior] = {k: np.asarray(v) for k, v in Predictive(
+                _model(prior), num_samples=4000)(jax.random.key(0), data.design).items()}
+        return cache[prior]
+
+    return get
+
+
+@pytest.mark.parametrize("prior", PRIOR_MODES)
+def test_prior_predictive_runs_and_respects_ranges(data, prior_draws, prior):
+    draws = prior_draws(prior)
+    n_p = data.design.n_participants
+    assert draws["attributes"].shape == (4000, n_p, 5)
+    assert draws["theta"].shape == (4000, n_p, 5)
+    assert draws["corr"].shape == (4000, 5, 5)
+    assert draws["kappa"].shape == (4000, n_p)
+    assert "feedback" not in draws  # no observations: prior only
+    a = np.asarray(draws["attributes"])
+    probs = a[..., [0, 2, 3, 4]]
+    assert np.all((probs > 0) & (probs < 1)) and np.all(a[..., 1] > 0)
+    kappa = np.asarray(draws["kappa"])
+    assert np.all((kappa > 0) & (kappa <= CONFIG.kappa.max))
+    assert set(DIMS) >= {k for k in draws if np.ndim(draws[k]) > 1}
+    corr = np.asarray(draws["corr"])
+    np.testing.assert_allclose(np.diagonal(corr, axis1=1, axis2=2), 1.0, atol=1e-12)
+
+
+def test_prior_covers_plausible_teachers(prior_draws):
+    """The population prior puts mass on typical people and on near-oracles alike."""
+    a = prior_draws("population")["attributes"][:, 0]
+    freq, delay, strict, bias, acc = a.T
+    assert 0.1 < np.mean(freq > 0.95) < 0.6
+    assert np.quantile(delay, 0.05) < 0.3 and np.quantile(delay, 0.95) > 1.5
+    assert np.quantile(strict, 0.05) < 0.2 and np.quantile(strict, 0.95) > 0.85
+    assert 0.3 < np.median(bias) < 0.7
+    assert np.quantile(acc, 0.1) < 0.7 and np.quantile(acc, 0.9) > 0.95
+
+
+@pytest.mark.parametrize("likelihood", LIKELIHOODS)
+def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood):
+    model = _model(likelihood=likelihood)
+    draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design)
+    ll = log_likelihood(model, draws, data.design, data.observations(likelihood))
+    assert set(ll) == {"feedback"}
+    assert ll["feedback"].shape == (3, data.design.n_participants)
+    d, obs = data.design, data.presses
+    sp = np.asarray(d.session_participant)
+    for i in range(3):
+        attrs = feedback.Attributes(*(draws["attributes"][i, sp, k] for k in range(5)))
+        args = (attrs, draws["kappa"][i, sp], draws["delay_shape"][i], d.rank, d.t_start,
+                obs.time, obs.value, d.n_actions)
+        kw = dict(action_mask=d.action_mask, press_mask=obs.mask,
+                  stray_rate=draws["stray_rate"][i])
+        if likelihood == "latest":
+            per_session = feedback.log_density_latest(*args, **kw)
+        else:
+            per_session = feedback.log_density_attribution(*args, **kw)
+        expected = np.bincount(sp, weights=np.asarray(per_session))
+        np.testing.assert_allclose(ll["feedback"][i], expected, rtol=1e-9)
+
+
+def test_self_report_mode_centres_reported_attributes(data, prior_draws):
+    theta = prior_draws("self-report")["theta"]
+    observed = np.asarray(data.design.report_observed)
+    centre = np.asarray(report_link(data.design.report_value, CONFIG))
+    width = np.array(CONFIG.attributes.column("report_width"))
+    for p, k in zip(*np.nonzero(observed), strict=True):
+        assert abs(theta[:, p, k].mean() - centre[p, k]) < 0.1
+        assert abs(theta[:, p, k].std() / width[k] - 1.0) < 0.1
+    # the missing report (last participant's bias) falls back to the population prior
+    p, k = np.argwhere(~observed)[0]
+    mu = CONFIG.attributes.bias.mu_loc
+    assert abs(theta[:, p, k].mean() - mu) < 0.1
+    assert theta[:, p, k].std() > CONFIG.attributes.bias.mu_scale
+
+
+def test_report_link_clips_away_from_bounds():
+    value = jnp.array([[1.0, 0.0, 0.0, 1.0, 0.5]])
+    link = np.asarray(report_link(value, CONFIG))[0]
+    eps, floor = CONFIG.self_report.clip, CONFIG.self_report.delay_floor
+    np.testing.assert_allclose(link, [np.log((1 - eps) / eps), np.log(floor),
+                                      np.log(eps / (1 - eps)), np.log((1 - eps) / eps), 0.0])
+
+
+def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
+    from teachermodel.model import _report_log_likelihood
+
+    d = data.design
+    theta = jnp.zeros((d.n_participants, 5)) + 0.3
+    alpha, beta, omega = jnp.full(5, 0.2), jnp.full(5, 0.8), jnp.full(5, 0.7)
+    got = np.asarray(_report_log_likelihood(d, theta, alpha, beta, omega, CONFIG))
+    y = np.asarray(report_link(d.report_value, CONFIG))
+    loc = 0.2 + 0.8 * 0.3
+    expected = np.zeros(d.n_participants)
+    upper_acc = np.log(0.99 / 0.01)  # accuracy reports of 1.0 ≥ report_upper 0.99
+    for p in range(d.n_participants):
+        for k in range(5):
+            if not d.report_observed[p, k]:
+                continue
+            if k == 4:
+                expected[p] += stats.norm.logsf(upper_acc, loc, 0.7)
+            else:
+                expected[p] += stats.norm.logpdf(y[p, k], loc, 0.7)
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+
+
+@pytest.mark.parametrize("prior", ["self-report", "calibrated"])
+def test_report_modes_need_self_reports(data_no_reports, prior):
+    with pytest.raises(StudyError, match="needs self-reports"):
+        Predictive(_model(prior), num_samples=1)(jax.random.key(0), data_no_reports.design)
+
+
+def test_studydata_arrays(data, tmp_path):
+    d = data.design
+    assert d.participants == ("a", "b", "c", "d")
+    assert d.rank.shape == d.t_start.shape == d.action_mask.shape == (8, 15)
+    np.testing.assert_array_equal(d.session_participant, np.repeat(np.arange(4), 2))
+    assert np.all(np.isinf(np.where(data.presses.mask, np.inf, data.presses.time)))
+    assert data.latest.counts.shape == (4, 5, 3)
+    np.testing.assert_allclose(np.asarray(data.latest.counts).sum((1, 2)), 30)
+    leaves = jax.tree_util.tree_leaves(data)
+    assert all(isinstance(x, jax.Array) for x in leaves)
+
+
+def test_section4a_statistics_match_extract(tmp_path):
+    study = fitdata.study(tmp_path / "study", n_participants=3, seed=5)
+    data = studydata.from_study(study)
+    got = studydata.section4a_statistics(data.design, data.presses.time, data.presses.value,
+                                         data.presses.mask)
+    table = extract.extract(study).set_index("participant")
+    for name, values in got.items():
+        np.testing.assert_allclose(np.asarray(values), table[name].to_numpy(), rtol=1e-12,
+                                   err_msg=name)
+
+
+def test_off_grid_ranks_are_a_study_error(tmp_path):
+    from teachermodel import logs
+
+    actions, presses, _ = fitdata.tables(n_participants=1, reports=False)
+    actions.loc[3, "rank"] = 0.3
+    logs.write(tmp_path / "s", actions, presses, config=logs.StudyConfig(n_actions=5))
+    with pytest.raises(StudyError, match="grid"):
+        studydata.from_study(logs.load(tmp_path / "s"))
