@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CREDITS",
+    "DELAY_COVERAGE",
+    "MAX_LAG",
     "RULES",
     "Evaluation",
     "QLearner",
@@ -236,30 +238,30 @@ class QTamerConfig:
       ``"shaping"``: Q learns from ``r + beta * H(s, a)``;
       ``"biasing"``: the policy maximises ``Q(s, .) + beta * H(s, .)``, Q learns from ``r``;
       ``"sharing"``: with probability ``share`` the policy follows ``argmax H(s, .)``.
-    - ``beta``: weight of H in shaping and biasing (default 5).
+    - ``beta``: weight of H in shaping and biasing (default 10: a verdict outweighs the
+      step cost of 1, so the teacher's ±1 dominates what Q learns early).
     - ``share``: control-sharing probability ``p`` (default 0.5; only for ``"sharing"``).
     - ``alpha``, ``gamma``, ``epsilon``, ``q0``: Q-learning's step size (0.1), discount
       (0.99), exploration rate (0.1, constant) and initial value (0).
-    - ``h_alpha``: step size of H towards a feedback value (default 0.3: H averages over
-      the last few presses, so a slip or a misattributed press does not flip it).
-    - ``credit``: ``"window"`` or ``"delay"`` (:func:`credit_weights`); ``window``: how many
-      steps before the arrival step are credited, ``w`` (default 1: the arrival step and the
-      one before, half each — a press arrives in its action's step or, after a delay of more
-      than one step's duration, in the next).
+    - ``h_alpha``: step size of H towards a feedback value (default 1: an entry credited
+      with all of a press takes its value, H is the teacher's latest verdict).
+    - ``credit``: the credit-assignment kernel (:func:`credit_weights`), ``"delay"``
+      (default: TAMER's credit by the teacher's delay distribution) or ``"window"``
+      (uniform over the arrival step and the ``window`` steps before it, default 1).
 
     The defaults reproduce the paper's §4.3 findings best among the rules and settings we
     measured (``benchmarks/RESULTS.md``, "Figure 3").
     """
 
     rule: Literal["shaping", "biasing", "sharing"] = "shaping"
-    beta: float = 5.0
+    beta: float = 10.0
     share: float = 0.5
     alpha: float = 0.1
     gamma: float = 0.99
     epsilon: float = 0.1
     q0: float = 0.0
-    h_alpha: float = 0.3
-    credit: Literal["window", "delay"] = "window"
+    h_alpha: float = 1.0
+    credit: Literal["window", "delay"] = "delay"
     window: int = 1
 
     def __post_init__(self):
@@ -286,20 +288,23 @@ class QTamerConfig:
         )
 
 
-def _lag_probabilities(delay: float, shape: float, step_seconds: float, n: int) -> np.ndarray:
-    """``P(floor(delta / step_seconds) = d)``, d = 0..n-1, for the teacher's log-normal delay."""
+DELAY_COVERAGE = 0.999
+"""The share of the teacher's delay distribution a ``"delay"`` kernel spans."""
+
+MAX_LAG = 256
+"""The longest ``"delay"`` kernel, in steps."""
+
+
+def _lag_cdf(delay: float, shape: float, step_seconds: float, lags: np.ndarray) -> np.ndarray:
+    """``P(floor(delta / step_seconds) <= d)`` for the lags ``d``, δ the teacher's delay."""
+    edges = step_seconds * (lags + 1.0)
     if delay == 0.0:
-        return np.eye(n)[0]
-    edges = step_seconds * np.arange(n + 1)
+        return np.ones(lags.size)
     if shape == 0.0:
-        cdf = (edges > delay).astype(float)  # a point mass at ``delay``
-    else:
-        mu = math.log(delay) - 0.5 * shape**2
-        cdf = np.array([0.0] + [
-            0.5 * (1.0 + math.erf((math.log(x) - mu) / (shape * math.sqrt(2.0))))
-            for x in edges[1:]
-        ])
-    return np.diff(cdf)
+        return (edges > delay).astype(float)  # a point mass at ``delay``
+    mu = math.log(delay) - 0.5 * shape**2
+    scale = shape * math.sqrt(2.0)
+    return np.array([0.5 * (1.0 + math.erf((math.log(x) - mu) / scale)) for x in edges])
 
 
 def credit_weights(
@@ -307,30 +312,30 @@ def credit_weights(
     teacher: SimulatedTeacher | None = None,
     step_seconds: float = 1.2,
 ) -> np.ndarray:
-    """The credit kernel ``c[d]``, d = 0..w: the share of a feedback arriving at step ``t``
-    that goes to the action of step ``t - d`` (``w = config.window``). Sums to 1.
+    """The credit kernel ``c[d]``, d = 0..w: the share of a press arriving at step ``t``
+    that goes to the action of step ``t - d``. Sums to 1.
 
-    - ``"window"``: uniform, ``c[d] = 1 / (w + 1)`` — the teacher's delay is unknown, every
-      step of the window is an equally likely target (TAMER's uniform delay window).
-    - ``"delay"``: the teacher's own delay distribution, ``c[d] ∝ P(floor(δ / step_seconds)
-      = d)``, δ log-normal with mean ``teacher.attributes.delay`` and shape
-      ``teacher.delay_shape`` (the wrapper's delay→steps rule), truncated to the window and
-      renormalised. Needs a teacher; raises ``ValueError`` when the window holds none of the
-      teacher's delay mass (make ``window`` longer).
+    - ``"delay"`` (TAMER's credit assignment with the teacher's delay density):
+      ``c[d] = P(floor(δ / step_seconds) = d)``, δ log-normal with mean
+      ``teacher.attributes.delay`` and shape ``teacher.delay_shape`` (the wrapper's
+      delay→steps rule), over the lags ``0..w`` that hold :data:`DELAY_COVERAGE` of it,
+      renormalised. A teacher without delay (or no teacher) gives ``c = [1]``. ``window``
+      is not used.
+    - ``"window"``: the teacher's delay unknown, uniform ``c[d] = 1 / (w + 1)`` over
+      ``w = config.window`` steps before the arrival step.
     """
-    n = int(config.window) + 1
     if config.credit == "window":
+        n = int(config.window) + 1
         return np.full(n, 1.0 / n)
     if teacher is None:
-        raise ValueError("credit='delay' needs the teacher's delay distribution")
-    p = _lag_probabilities(
-        float(teacher.attributes.delay), float(teacher.delay_shape), step_seconds, n
-    )
-    if p.sum() < 1e-6:
-        raise ValueError(
-            f"a window of {config.window} steps holds none of the teacher's delays "
-            f"(mean {teacher.attributes.delay} s); use a longer window"
-        )
+        return np.ones(1)
+    delay, shape = float(teacher.attributes.delay), float(teacher.delay_shape)
+    cdf = _lag_cdf(delay, shape, step_seconds, np.arange(MAX_LAG, dtype=float))
+    if cdf[-1] < DELAY_COVERAGE:
+        raise ValueError(f"the teacher's delays (mean {delay} s) reach beyond {MAX_LAG} "
+                         f"steps of {step_seconds} s")
+    n = int(np.argmax(cdf >= DELAY_COVERAGE)) + 1
+    p = np.diff(np.r_[0.0, cdf[:n]])
     return p / p.sum()
 
 
@@ -342,8 +347,9 @@ class QTamer(QLearner):
     - ``n_states``, ``n_actions``: table sizes; ``rng``: the agent's generator.
     - ``config``: a :class:`QTamerConfig` (rule, beta, share, alpha, gamma, epsilon, q0,
       h_alpha, credit, window).
-    - ``credit``: the kernel ``c[0..w]`` (default :func:`credit_weights` ``(config)``; pass
-      ``credit_weights(config, teacher)`` for ``credit="delay"``).
+    - ``credit``: the kernel ``c[0..w]`` (default :func:`credit_weights` ``(config)``, which
+      for ``credit="delay"`` knows no teacher and gives ``[1]``: pass
+      ``credit_weights(config, teacher)``).
 
     ## Combination rules (``config.rule``; β = ``beta``, p = ``share``)
     - **reward shaping** (default): Q learns from ``r + β·H(s, a)``, the policy is
@@ -375,7 +381,7 @@ class QTamer(QLearner):
     same decisions from the same four numbers (its tests replay this agent bit for bit).
 
     ## Version History
-    - v1: initial version (three rules, window and delay kernels, mean-of-arrivals update).
+    - v1: initial version (three rules, delay and window kernels, mean-of-arrivals update).
     """
 
     def __init__(

@@ -28,7 +28,6 @@ distribution, and exactly under :func:`replay`.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 from collections.abc import Callable, Sequence
@@ -151,12 +150,15 @@ class Runs(NamedTuple):
 _NO_TEACHER = feedback.PERFECT_ORACLE._replace(frequency=0.0)  # never presses
 
 
+def _credit(teacher, config: QTamerConfig, step_seconds: float) -> np.ndarray:
+    """The run's credit kernel (no teacher: no presses, the kernel is irrelevant: ``[1]``)."""
+    return np.ones(1) if teacher is None else credit_weights(config, teacher, step_seconds)
+
+
 def _params(
     teacher: SimulatedTeacher | None, config: QTamerConfig, width: int, step_seconds: float
 ) -> tuple[kernel.Params, bool]:
-    if teacher is None:  # no feedback ever: plain Q-learning, the kernel is irrelevant
-        config = dataclasses.replace(config, credit="window")
-    credit = credit_weights(config, teacher, step_seconds)
+    credit = _credit(teacher, config, step_seconds)
     step_size = np.zeros(width)
     step_size[: credit.size] = config.h_alpha * credit
     if teacher is None:
@@ -238,11 +240,17 @@ def train(
         if teacher is not None and teacher.n_actions != t.n_actions:
             raise ValueError(f"a teacher for {teacher.n_actions} actions, the task has "
                              f"{t.n_actions}")
-    width = max(int(c.window) for c in configs) + 1
-    built = [_params(tc, c, width, step_seconds) for tc, c in zip(teachers, configs, strict=True)]
-    if t.limit >= 4095 and any(delayed for _, delayed in built):
+    pairs = list(zip(teachers, configs, strict=True))
+    delayed_run = [tc is not None and tc.attributes.delay > 0.0 for tc in teachers]
+    widths = {}  # per kernel: the longest credit kernel of its runs
+    for (tc, c), delayed in zip(pairs, delayed_run, strict=True):
+        n = _credit(tc, c, step_seconds).size
+        widths[delayed] = max(widths.get(delayed, 1), n)
+    built = [_params(tc, c, widths[d], step_seconds) for (tc, c), d in
+             zip(pairs, delayed_run, strict=True)]
+    if t.limit >= 4095 and any(delayed_run):
         raise ValueError("delayed teachers need an episode step limit below 4095")
-    static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit, width=width,
+    static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit,
                   capacity=_capacity(episodes), step_seconds=float(step_seconds),
                   chunk=int(chunk))
     n_episodes = jnp.asarray(int(episodes), dtype=jnp.int64)
@@ -260,7 +268,8 @@ def train(
         idx = [r for r in range(n_runs) if built[r][1] == delayed]
         if not idx:
             continue
-        fn = _sharded(mesh, tuple(sorted(dict(static, delayed=delayed).items())))
+        kind = dict(static, delayed=delayed, width=widths[delayed])
+        fn = _sharded(mesh, tuple(sorted(kind.items())))
         per_dev = [idx[d::n_dev] for d in range(n_dev)]  # interleaved, for balance
         for k in range(-(-max(map(len, per_dev)) // group)):
             slots, padded = [], []
@@ -303,7 +312,7 @@ def replay(
     per-step arrays ``(state, action, reward, sign, arrivals)``.
     """
     config = QTamerConfig() if config is None else config
-    width = int(config.window) + 1
+    width = _credit(teacher, config, step_seconds).size
     params, delayed = _params(teacher, config, width, step_seconds)
     params = jax.tree.map(jnp.asarray, params)
     tables = _tables(t)

@@ -78,7 +78,7 @@ def learning_curves(
             for value, color in zip(values, colors, strict=True):
                 _band(ax, part[part["value"] == value], f"{value:g}", color)
             _references(ax, avg, refs)
-            ax.set_title(attribute)
+            ax.set_title(f"{attribute} (s)" if attribute == "delay" else attribute)
             ax.legend(fontsize=7, loc="lower right", ncol=2)
         for ax in axes[:, 0]:
             ax.set_ylabel(f"return, mean of last {window} episodes")

@@ -61,7 +61,7 @@ def train(
         env = FeedbackWrapper(env, teacher, q=q, step_seconds=step_seconds)
     env_seed, rng = _seeds(seed)
     if teacher is None:  # no teacher: plain Q-learning, whatever the rule
-        config = dataclasses.replace(config, beta=0.0, share=0.0, credit="window")
+        config = dataclasses.replace(config, beta=0.0, share=0.0)
     agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds))
     returns, steps = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
     presses = np.zeros(episodes, dtype=np.int64)

@@ -111,9 +111,9 @@ def oracle(n_actions, **changes):
 
 def test_qtamer_config_defaults_and_validation():
     config = QTamerConfig()
-    assert (config.rule, config.beta, config.window, config.credit) == ("shaping", 5.0, 1,
-                                                                        "window")
-    assert config.coefficients == (5.0, 0.0, 0.0)
+    assert (config.rule, config.beta, config.h_alpha, config.credit) == ("shaping", 10.0, 1.0,
+                                                                         "delay")
+    assert config.coefficients == (10.0, 0.0, 0.0)
     assert QTamerConfig(rule="biasing", beta=2.0).coefficients == (0.0, 2.0, 0.0)
     assert QTamerConfig(rule="sharing", share=0.3).coefficients == (0.0, 0.0, 0.3)
     for bad in ({"rule": "mixing"}, {"credit": "gamma"}, {"epsilon": 1.5}, {"window": -1},
@@ -123,18 +123,19 @@ def test_qtamer_config_defaults_and_validation():
 
 
 def test_credit_weights_window_and_delay_kernels():
-    np.testing.assert_allclose(credit_weights(QTamerConfig(window=3)), [0.25] * 4)
-    np.testing.assert_allclose(credit_weights(QTamerConfig(window=0)), [1.0])
-    delay = QTamerConfig(credit="delay", window=4)
+    window = QTamerConfig(credit="window", window=3)
+    np.testing.assert_allclose(credit_weights(window), [0.25] * 4)
+    np.testing.assert_allclose(credit_weights(QTamerConfig(credit="window", window=0)), [1.0])
+    delay = QTamerConfig(credit="delay")
     # A fixed delay of 3 s at 1.2 s per step: every press is exactly 2 steps late.
-    np.testing.assert_allclose(credit_weights(delay, oracle(6, delay=3.0)), [0, 0, 1, 0, 0])
-    np.testing.assert_allclose(credit_weights(delay, oracle(6)), [1, 0, 0, 0, 0])  # no delay
+    np.testing.assert_allclose(credit_weights(delay, oracle(6, delay=3.0)), [0, 0, 1])
+    np.testing.assert_allclose(credit_weights(delay, oracle(6)), [1])  # no delay
+    np.testing.assert_allclose(credit_weights(delay), [1])  # no teacher, no presses
     spread = credit_weights(delay, oracle(6, delay=1.8, delay_shape=0.3))
     assert spread.sum() == pytest.approx(1.0) and spread.argmax() == 1 and spread[0] > 0
-    with pytest.raises(ValueError, match="teacher"):
-        credit_weights(delay)
-    with pytest.raises(ValueError, match="longer window"):
-        credit_weights(QTamerConfig(credit="delay", window=1), oracle(6, delay=6.0))
+    assert spread.size == 4  # 99.9% of a log-normal with mean 1.5 steps lies below 4 steps
+    with pytest.raises(ValueError, match="beyond"):
+        credit_weights(delay, oracle(6, delay=600.0))
 
 
 def test_qtamer_act_draws_four_uniforms_and_breaks_ties_with_the_third():
@@ -164,7 +165,8 @@ def test_rules_biasing_and_sharing_change_what_the_policy_maximises():
 
 
 def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
-    config = QTamerConfig(window=1, h_alpha=0.5, beta=2.0, alpha=1.0, gamma=0.5)
+    config = QTamerConfig(credit="window", window=1, h_alpha=0.5, beta=2.0, alpha=1.0,
+                          gamma=0.5)
     agent = QTamer(4, 2, np.random.default_rng(0), config)
     agent.begin_episode()
     agent.observe(0, 1, -1.0, 1, False, feedback=[])  # no press yet: H unchanged

@@ -76,10 +76,10 @@ def test_random_action_sequences_give_the_env_transitions(env_id, tasks):
 CASES = [
     (envs.taxi_id(), None, QTamerConfig()),
     (envs.taxi_id(), "perfect", QTamerConfig()),
-    (envs.taxi_id(), "slow", QTamerConfig(rule="biasing", window=2)),
-    (envs.taxi_id(), "typical", QTamerConfig(rule="sharing", credit="delay", window=2)),
-    (CATCH, "error_prone", QTamerConfig(window=0, h_alpha=1.0)),
-    (CATCH, "slow", QTamerConfig(credit="delay", window=3)),
+    (envs.taxi_id(), "slow", QTamerConfig(rule="biasing", credit="window", window=2)),
+    (envs.taxi_id(), "typical", QTamerConfig(rule="sharing", h_alpha=0.3)),
+    (CATCH, "error_prone", QTamerConfig(credit="window", window=0, beta=5.0)),
+    (CATCH, "slow", QTamerConfig()),
 ]
 
 

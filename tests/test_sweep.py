@@ -191,3 +191,27 @@ def test_cli_sweep_figure3_and_resume(cli, tmp_path):
 def test_cli_train_and_sweep_bad_input_exit_2(cli, tmp_path, args):
     code, _, err = cli(*args, "--episodes", 1, "--seeds", 1, "--out", tmp_path / "x")
     assert code == 2 and err.startswith("error:") and "Traceback" not in err
+
+
+# ---- benchmarks (smoke runs with tiny settings) --------------------------------------------
+
+
+def run_benchmark(name, args):
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    return runpy.run_path(str(script), run_name=f"{name}_benchmark")["main"](args)
+
+
+def test_engine_speed_benchmark_runs_with_tiny_settings():
+    report = run_benchmark("engine_speed", ["--episodes", "2", "--seeds", "1", "--big-seeds",
+                                            "2", "--repeats", "1", "--no-figure3", "--no-write"])
+    assert "agent-steps/s" in report and "Ratio on the same work" in report
+
+
+def test_figure3_benchmark_runs_with_tiny_settings(tmp_path):
+    report = run_benchmark("figure3", ["--episodes", "3", "--seeds", "2", "--figure",
+                                       str(tmp_path / "f.png"), "--no-write"])
+    assert "The paper's claims" in report and (tmp_path / "f.png").exists()
+    assert report.count("| strictness=") == 5

@@ -1,0 +1,149 @@
+"""Q-TAMER engine speed: the JAX engine against the reference loop over ``env.step``.
+
+Same work for both: Taxi, four teachers (perfect oracle, a delayed one, the ``typical``
+preset, none) × seeds, the same episodes, the default Q-TAMER. Agent-steps per second of
+each engine (the JAX one warm, its compile timed apart), their ratio (goal >= 200x); the
+JAX engine again on a batch large enough to keep both cores busy; and the wall time of the
+whole Figure-3 sweep (``teachermodel sweep --figure3``: 27 conditions x 5 seeds x 2000
+episodes, goal < 60 s on 2 cores), compile and writing the curves included.
+
+Timings are medians of ``--repeats`` runs (the machine may be shared). Prints a report and
+appends it as a dated section to ``benchmarks/RESULTS.md``.
+Run: ``.venv/bin/python benchmarks/engine_speed.py [--episodes N] [--no-figure3] [--no-write]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import date
+from pathlib import Path
+
+from teachermodel import engine
+
+CORES = engine.use_cpu_cores()  # before JAX starts: one CPU device per core
+
+import gymnasium as gym  # noqa: E402
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from teachermodel import envs, feedback, reference  # noqa: E402
+from teachermodel.teacher import SimulatedTeacher  # noqa: E402
+
+RESULTS = Path(__file__).parent / "RESULTS.md"
+MACHINE = "2 CPU cores, 24 GiB"
+
+
+def teachers(n_actions: int):
+    perfect = SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions,
+                               name="perfect")
+    return [perfect, perfect.replace(delay=1.8, delay_shape=0.3),
+            SimulatedTeacher.from_preset("typical", n_actions=n_actions), None]
+
+
+def median_time(fn, repeats: int):
+    times, result = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), result
+
+
+def main(argv=None) -> str:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--big-seeds", type=int, default=64)
+    parser.add_argument("--no-figure3", action="store_true")
+    parser.add_argument("--no-write", action="store_true")
+    args = parser.parse_args(argv)
+
+    taxi = envs.taxi_id()
+    task = engine.task(taxi)
+    q = envs.q_star(taxi)
+    who = [t for t in teachers(task.n_actions) for _ in range(args.seeds)]
+    seeds = [s for _ in teachers(task.n_actions) for s in range(args.seeds)]
+
+    def ref():
+        return [reference.train(taxi, t, args.episodes, s, q=q)
+                for t, s in zip(who, seeds, strict=True)]
+
+    ref_s, ref_runs = median_time(ref, args.repeats)
+    ref_steps = int(sum(r.steps.sum() for r in ref_runs))
+
+    t0 = time.perf_counter()
+    engine.train(task, who, seeds, args.episodes)
+    first_s = time.perf_counter() - t0
+    jax_s, jax_runs = median_time(lambda: engine.train(task, who, seeds, args.episodes),
+                                  args.repeats)
+    jax_steps = int(jax_runs.steps.sum())
+
+    big_who = [t for t in teachers(task.n_actions) for _ in range(args.big_seeds)]
+    big_seeds = [s for _ in teachers(task.n_actions) for s in range(args.big_seeds)]
+    engine.train(task, big_who, big_seeds, args.episodes)  # compile this batch shape
+    big_s, big_runs = median_time(
+        lambda: engine.train(task, big_who, big_seeds, args.episodes), args.repeats)
+    big_steps = int(big_runs.steps.sum())
+
+    ref_rate, jax_rate, big_rate = ref_steps / ref_s, jax_steps / jax_s, big_steps / big_s
+    lines = [
+        f"## Q-TAMER engine speed ({date.today().isoformat()}, {MACHINE})",
+        "",
+        f"`benchmarks/engine_speed.py`: Python {platform.python_version()}, jax "
+        f"{jax.__version__}, numpy {np.__version__}, gymnasium {gym.__version__}; "
+        f"{CORES} CPU devices; medians of {args.repeats} runs.",
+        "",
+        f"Same work: {taxi}, teachers perfect / delayed (1.8 s, σ 0.3) / typical / none × "
+        f"{args.seeds} seeds, {args.episodes} episodes each, default Q-TAMER.",
+        "",
+        "| engine | agent-steps | seconds | agent-steps/s |",
+        "|---|---|---|---|",
+        f"| reference loop over `env.step` + FeedbackWrapper | {ref_steps} | {ref_s:.2f} | "
+        f"{ref_rate:,.0f} |",
+        f"| JAX engine, warm | {jax_steps} | {jax_s:.3f} | {jax_rate:,.0f} |",
+        f"| JAX engine, first call (compiles 2 kernels) | {jax_steps} | {first_s:.2f} | "
+        f"{jax_steps / first_s:,.0f} |",
+        f"| JAX engine, warm, {4 * args.big_seeds} runs | {big_steps} | {big_s:.2f} | "
+        f"{big_rate:,.0f} |",
+        "",
+        f"Ratio on the same work (warm JAX / reference): **{jax_rate / ref_rate:,.0f}x** "
+        f"(goal >= 200x); with a batch that fills both cores: "
+        f"**{big_rate / ref_rate:,.0f}x**.",
+    ]
+    if not args.no_figure3:
+        times, steps = [], 0
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory() as out:
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "teachermodel", "sweep", "--figure3",
+                                "--out", out], check=True, capture_output=True)
+                times.append(time.perf_counter() - t0)
+                import pandas as pd
+
+                steps = int(pd.read_parquet(Path(out) / "curves.parquet")["steps"].sum())
+        lines += [
+            "",
+            f"Full Figure-3 sweep, `teachermodel sweep --figure3` in a fresh process (27 "
+            f"conditions × 5 seeds × 2000 episodes = {steps:,} agent-steps; imports, compiling, "
+            f"the Parquet curves and the PNG included): median "
+            f"**{statistics.median(times):.1f} s** (runs: "
+            f"{', '.join(f'{t:.1f}' for t in times)} s; goal < 60 s on 2 cores).",
+        ]
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if not args.no_write:
+        with RESULTS.open("a") as fh:
+            fh.write("\n" + report)
+        print(f"appended to {RESULTS}")
+    return report
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
