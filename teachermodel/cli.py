@@ -292,7 +292,10 @@ def _qtamer(rule: str):
 @app.command("train")
 def train_command(
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
-    teacher: str = typer.Option("perfect", "--teacher", help="Teacher preset, or 'none'."),
+    teacher: str = typer.Option(
+        "perfect", "--teacher", help="Teacher preset, 'none', or a posterior file "
+        "FILE.nc[:PARTICIPANT] (one draw; without PARTICIPANT a new person)."),
+    draw_seed: int = typer.Option(0, "--draw-seed", help="Picks the posterior draw."),
     settings: Annotated[list[str] | None, typer.Option(
         "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
     )] = None,
@@ -307,8 +310,10 @@ def train_command(
 
     env_id = sweep.env_id(env)
     settings = settings or []
-    who = sweep.teacher(teacher, sweep.n_actions(env_id), sweep.parse_settings(settings))
-    name = teacher if not settings else f"{teacher}({', '.join(settings)})"
+    who = sweep.teacher(teacher, sweep.n_actions(env_id), sweep.parse_settings(settings),
+                        draw_seed=draw_seed)
+    name = who.name.rstrip("*") if who is not None and "@" in who.name else teacher  # a draw
+    name = name if not settings else f"{name}({', '.join(settings)})"
     sw = sweep.Sweep(env_id, [sweep.Condition(name, who)], range(seeds), episodes,
                      _qtamer(rule))
     _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png")

@@ -80,21 +80,33 @@ class Condition:
     value: float | None = None
 
 
-def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None):
-    """A teacher from the command line's ``--teacher`` word: ``"none"`` (no teacher) or a
-    preset name (``models/teachers``), with attribute or field ``changes`` applied.
+def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None, *,
+            draw_seed: int = 0):
+    """A teacher from the command line's ``--teacher`` word, with attribute or field
+    ``changes`` applied:
 
-    This is where further teacher sources (posterior files) plug in.
+    - ``"none"``: no teacher;
+    - a preset name (``models/teachers``);
+    - a posterior file ``FILE.nc`` (a new person from the fitted population) or
+      ``FILE.nc:PARTICIPANT`` (that fitted participant): one posterior draw, picked by
+      ``draw_seed`` (:meth:`SimulatedTeacher.from_posterior`).
     """
     if spec == "none":
         if changes:
             raise StudyError("--set needs a teacher; 'none' has no attributes")
         return None
-    base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
+    path, sep, participant = spec.rpartition(":")
+    if not (sep and path.endswith(".nc")):
+        path, participant = spec, ""
+    if path.endswith(".nc"):
+        base = SimulatedTeacher.from_posterior(path, participant or None, seed=draw_seed,
+                                               n_actions=n_actions)
+    else:
+        base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
     if not changes:
         return base
     try:
-        return base.replace(name=f"{spec}*", **changes)
+        return base.replace(name=f"{base.name}*", **changes)
     except (TypeError, ValueError) as err:
         raise StudyError(f"bad teacher setting: {err}") from err
 

@@ -215,3 +215,23 @@ def test_figure3_benchmark_runs_with_tiny_settings(tmp_path):
                                        str(tmp_path / "f.png"), "--no-write"])
     assert "The paper's claims" in report and (tmp_path / "f.png").exists()
     assert report.count("| strictness=") == 5
+
+
+@pytest.mark.slow
+def test_posterior_file_teachers(cli, tmp_path, tmp_path_factory):
+    import fitted
+
+    from teachermodel.teacher import SimulatedTeacher
+
+    fit = fitted.fit(tmp_path_factory)
+    who = fit.study.participants[0]
+    person = sweep.teacher(f"{fit.path}:{who}", 5, draw_seed=3)
+    assert person == SimulatedTeacher.from_posterior(fit.path, who, seed=3, n_actions=5)
+    new = sweep.teacher(str(fit.path), 5, {"delay": 0.5})
+    assert new.name.startswith("new@") and new.attributes.delay == 0.5
+    with pytest.raises(StudyError):
+        sweep.teacher(f"{fit.path}:nobody", 5)
+    code, _, err = cli("train", "--env", CATCH, "--teacher", f"{fit.path}:{who}",
+                       "--draw-seed", 3, "--episodes", 2, "--seeds", 1, "--out", tmp_path)
+    assert code == 0, err
+    assert set(pd.read_parquet(tmp_path / "curves.parquet")["condition"]) == {person.name}
