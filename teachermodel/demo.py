@@ -1,0 +1,260 @@
+"""The whole pipeline on the bundled study (``teachermodel demo``, ``make demo``).
+
+A thin sequence of library calls, nothing else; every step is what a user would type:
+
+1. load the bundled 22-participant catching study (`teachermodel.simulate.bundled_study_path`)
+   and extract the paper's §4.2 values (`teachermodel.extract.extract`);
+2. fit `teacher_v1` with the ``population`` and the ``calibrated`` prior
+   (`teachermodel.fit.run`, NUTS with progress bars) and write both posterior files to
+   ``FITS/catch_study_<prior>.nc`` (`teachermodel.posterior.save`);
+3. diagnose both (`teachermodel.diagnostics.check`), summarise both
+   (`teachermodel.summary.participants`) and compare them (`teachermodel.compare.fits`:
+   LOO, prior → posterior shift, the §6.2.3 Spearman table, self-knowledge);
+4. draw the figures (`teachermodel.figures`): trace and rank plots, the forest plot of the
+   attributes, the paper's Figure 5, posterior predictive checks, self-report calibration;
+5. train Q-TAMER on the study's task (`teachermodel.sweep.run`, the JAX engine) with four
+   teachers — the perfect oracle, no teacher, one fitted participant and one new person
+   drawn from the population (`teachermodel.teacher.SimulatedTeacher.from_posterior`) —
+   and plot the learning curves (`teachermodel.plots.learning_curves`, Figure-3 style).
+
+Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run`
+returns the paths it made; the CLI prints them, one per line.
+
+Settings (`Settings`): the full demo fits 4 chains × 500 warm-up × 500 draws with the
+``latest`` likelihood (a few minutes per fit on 2 cores; enough for the figures, not for a
+publication — `diagnose` says how far from its thresholds the fit is) and trains 300
+episodes × 3 seeds per teacher; ``--quick`` (`QUICK`) shrinks both to a smoke test.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["FULL", "PRIORS", "QUICK", "Demo", "Settings", "run", "training_conditions",
+           "use_compilation_cache"]
+
+PRIORS = ("population", "calibrated")
+"""The prior modes the demo fits (DESIGN §5)."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How long the demo works: NUTS settings of both fits, and the training run."""
+
+    chains: int = 4
+    warmup: int = 500
+    draws: int = 500
+    likelihood: str = "latest"
+    max_tree_depth: int = 10
+    predictive_draws: int = 200
+    prior_draws: int = 500
+    episodes: int = 300
+    seeds: int = 3
+
+    def describe(self) -> str:
+        return (f"NUTS {self.chains} chains × {self.warmup} warm-up × {self.draws} draws, "
+                f"{self.likelihood} likelihood; Q-TAMER {self.episodes} episodes × "
+                f"{self.seeds} seeds per teacher")
+
+
+FULL = Settings()
+"""``make demo``."""
+
+QUICK = Settings(chains=2, warmup=25, draws=25, max_tree_depth=4, predictive_draws=4,
+                 prior_draws=20, episodes=20, seeds=1)
+"""``teachermodel demo --quick``: a smoke test of every step (nothing converges)."""
+
+
+@dataclass(frozen=True)
+class Demo:
+    """What `run` made: every path (posterior files first), and its wall time per step."""
+
+    artifacts: tuple[Path, ...]
+    seconds: dict[str, float]
+    settings: Settings
+
+
+def use_compilation_cache(path=None) -> Path | None:
+    """Keep JAX's compiled programs on disk so the next run skips most compilation.
+
+    Most of a small fit's time is XLA compiling (a tiny demo fit: ≈ 12 s with the cache,
+    ≈ 75 s without).  ``path`` defaults to ``$JAX_COMPILATION_CACHE_DIR`` when set, else
+    ``$XDG_CACHE_HOME/teachermodel/jax`` (``~/.cache/teachermodel/jax``).  Every program is
+    cached, however short its compilation.  Returns the folder, or None when JAX refused
+    (it has compiled already in this process with another setting).
+    """
+    import os
+
+    import jax
+
+    if path is None:
+        path = os.environ.get("JAX_COMPILATION_CACHE_DIR") or (
+            Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+            / "teachermodel" / "jax")
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(path))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    except (OSError, RuntimeError, ValueError):
+        return None
+    return path
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _notes(step: str, notes) -> None:
+    for note in dict.fromkeys(" ".join(str(n).split()) for n in notes):
+        _say(f"warning ({step}): {note}")
+
+
+def training_conditions(tree, participant: str | None = None, *, seed: int = 0,
+                        n_actions: int | None = None):
+    """The demo's four teachers as `teachermodel.sweep.Condition` s: the perfect oracle
+    (``"perfect"``), no teacher (``"none"``), one posterior draw of a fitted participant
+    (default the first) and one new person from the population, both from ``tree`` with
+    ``seed`` (`SimulatedTeacher.from_posterior`)."""
+    from teachermodel import feedback, summary, sweep
+    from teachermodel.teacher import SimulatedTeacher
+
+    n_actions = summary.n_actions(tree) if n_actions is None else n_actions
+    if participant is None:
+        participant = str(tree["posterior"]["participant"].values[0])
+    perfect = SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+    fitted = SimulatedTeacher.from_posterior(tree, participant, seed=seed, n_actions=n_actions)
+    new = SimulatedTeacher.from_posterior(tree, None, seed=seed, n_actions=n_actions)
+    return [
+        sweep.Condition("perfect", perfect),
+        sweep.Condition("none", None),
+        sweep.Condition(f"fitted {participant}", fitted),
+        sweep.Condition("new person (population)", new),
+    ]
+
+
+def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
+        settings: Settings | None = None, study_dir=None, progress: bool = True) -> Demo:
+    """Run the demo (see the module docstring); returns the `Demo` record of what it made.
+
+    Parameters
+    ----------
+    out
+        Folder of everything but the posterior files (created).
+    fits
+        Folder of the two posterior files (created).
+    quick
+        Use `QUICK` instead of `FULL` (ignored when ``settings`` is given).
+    seed
+        The one seed: of both fits, of the teachers drawn from the posterior, and the first
+        of the training seeds.
+    study_dir
+        Another study directory instead of the bundled one.
+    progress
+        NUTS and training progress bars (stderr).
+    """
+    # fit first: it asks XLA for host devices (parallel chains) before JAX starts
+    from teachermodel import fit  # noqa: I001
+    import pandas as pd
+
+    from teachermodel import (compare, diagnostics, extract, figures, logs, posterior,
+                              simulate, summary, sweep)
+    from teachermodel.agents import QTamerConfig
+
+    settings = settings or (QUICK if quick else FULL)
+    out, fits = Path(out), Path(fits)
+    figs = out / "figures"
+    for folder in (out, fits, figs):
+        folder.mkdir(parents=True, exist_ok=True)
+    made: list[Path] = []
+    seconds: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def step(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        seconds[name] = now - clock
+        clock = now
+
+    _say(f"demo: {settings.describe()}")
+    study = logs.load(study_dir or simulate.bundled_study_path())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        extracted = extract.extract(study)
+    _notes("extract", [w.message for w in caught])
+    made.append(logs.write_table(extracted, out / "extract.csv"))
+    truth_file = Path(study.path) / "truth.csv"
+    truth = pd.read_csv(truth_file) if truth_file.is_file() else None
+    step("extract")
+
+    trees, summaries = {}, {}
+    for prior in PRIORS:
+        _say(f"demo: fitting the {prior} prior ({len(study.participants)} participants)")
+        config = fit.make_config(
+            prior=prior, likelihood=settings.likelihood, chains=settings.chains,
+            warmup=settings.warmup, draws=settings.draws,
+            max_tree_depth=settings.max_tree_depth,
+            predictive_draws=settings.predictive_draws, prior_draws=settings.prior_draws)
+        path = posterior.save(fit.run(study, config, seed, progress_bar=progress),
+                              fits / f"catch_study_{prior}.nc")
+        made.insert(len(trees), path)
+        trees[prior] = posterior.load(path)
+        step(f"fit {prior}")
+
+    for prior, tree in trees.items():
+        result = diagnostics.check(tree)
+        verdict = ("converged" if result.passed else
+                   f"NOT converged ({len(result.problems)} thresholds missed; first: "
+                   f"{result.problems[0]}; see diagnostics_{prior}.csv)")
+        _say(f"demo: diagnose {prior}: {verdict}")
+        made.append(logs.write_table(result.table, out / f"diagnostics_{prior}.csv"))
+        summaries[prior] = summary.participants(tree, seed=seed)
+        made.append(logs.write_table(summaries[prior], out / f"summary_{prior}.csv"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        comparison = compare.fits(trees, study)
+    _notes("compare", [*comparison.notes, *(w.message for w in caught)])
+    (out / "compare").mkdir(exist_ok=True)
+    for name in ("elpd", "shift", "spearman", "self_knowledge"):
+        table = getattr(comparison, name)
+        if table is not None:
+            made.append(logs.write_table(table, out / "compare" / f"{name}.csv"))
+    step("diagnose, summary, compare")
+
+    _say("demo: figures")
+    for prior, tree in trees.items():
+        made.append(figures.trace(tree, figs / f"trace_{prior}.png"))
+        made.append(figures.rank(tree, figs / f"rank_{prior}.png"))
+        made.append(figures.ppc(tree, figs / f"ppc_{prior}.png"))
+    made.append(figures.forest(summaries, figs / "forest.png", extracted=extracted,
+                               truth=truth))
+    made.append(figures.figure5(extracted, summaries["population"], study.self_reports,
+                                figs / "figure5.png"))
+    made.append(figures.calibration(trees["calibrated"], figs / "calibration.png",
+                                    summary=summaries["calibrated"]))
+    step("figures")
+
+    env_id = sweep.env_id(study.config.env_id)
+    _say(f"demo: training Q-TAMER on {env_id}")
+    conditions = training_conditions(trees["population"], seed=seed,
+                                     n_actions=sweep.n_actions(env_id))
+    plan = sweep.Sweep(env_id, conditions, range(seed, seed + settings.seeds),
+                       settings.episodes, QTamerConfig())
+    curves_path = sweep.run(plan, out / "training", progress=progress)
+    curves = pd.read_parquet(curves_path)
+    window = min(100, max(1, settings.episodes // 5))
+    made.append(curves_path)
+    made.append(logs.write_table(sweep.summarize(curves, window=window),
+                                 out / "training" / "summary.csv"))
+    made.append(figures.learning_curves(
+        curves, figs / "learning_curves.png", window=window,
+        title=f"Q-TAMER on {env_id} with teachers fitted to the study "
+              f"({settings.seeds} seeds, mean ± sd)"))
+    step("training")
+    return Demo(artifacts=tuple(made), seconds=seconds, settings=settings)
+
