@@ -15,6 +15,7 @@ Run: ``.venv/bin/python benchmarks/engine_speed.py [--episodes N] [--no-figure3]
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import subprocess
@@ -47,12 +48,14 @@ def teachers(n_actions: int):
 
 
 def median_time(fn, repeats: int):
-    times, result = [], None
+    """Median wall and CPU seconds (all of the process's threads) of ``repeats`` calls."""
+    walls, cpus, result = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), result
 
 
 def main(argv=None) -> str:
@@ -64,6 +67,7 @@ def main(argv=None) -> str:
     parser.add_argument("--no-figure3", action="store_true")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(argv)
+    load = os.getloadavg()[0]
 
     taxi = envs.taxi_id()
     task = engine.task(taxi)
@@ -75,20 +79,20 @@ def main(argv=None) -> str:
         return [reference.train(taxi, t, args.episodes, s, q=q)
                 for t, s in zip(who, seeds, strict=True)]
 
-    ref_s, ref_runs = median_time(ref, args.repeats)
+    ref_s, ref_cpu, ref_runs = median_time(ref, args.repeats)
     ref_steps = int(sum(r.steps.sum() for r in ref_runs))
 
     t0 = time.perf_counter()
     engine.train(task, who, seeds, args.episodes)
     first_s = time.perf_counter() - t0
-    jax_s, jax_runs = median_time(lambda: engine.train(task, who, seeds, args.episodes),
+    jax_s, jax_cpu, jax_runs = median_time(lambda: engine.train(task, who, seeds, args.episodes),
                                   args.repeats)
     jax_steps = int(jax_runs.steps.sum())
 
     big_who = [t for t in teachers(task.n_actions) for _ in range(args.big_seeds)]
     big_seeds = [s for _ in teachers(task.n_actions) for s in range(args.big_seeds)]
     engine.train(task, big_who, big_seeds, args.episodes)  # compile this batch shape
-    big_s, big_runs = median_time(
+    big_s, big_cpu, big_runs = median_time(
         lambda: engine.train(task, big_who, big_seeds, args.episodes), args.repeats)
     big_steps = int(big_runs.steps.sum())
 
@@ -103,19 +107,23 @@ def main(argv=None) -> str:
         f"Same work: {taxi}, teachers perfect / delayed (1.8 s, σ 0.3) / typical / none × "
         f"{args.seeds} seeds, {args.episodes} episodes each, default Q-TAMER.",
         "",
-        "| engine | agent-steps | seconds | agent-steps/s |",
-        "|---|---|---|---|",
+        "| engine | agent-steps | seconds | agent-steps/s | agent-steps per CPU-second |",
+        "|---|---|---|---|---|",
         f"| reference loop over `env.step` + FeedbackWrapper | {ref_steps} | {ref_s:.2f} | "
-        f"{ref_rate:,.0f} |",
-        f"| JAX engine, warm | {jax_steps} | {jax_s:.3f} | {jax_rate:,.0f} |",
+        f"{ref_rate:,.0f} | {ref_steps / ref_cpu:,.0f} |",
+        f"| JAX engine, warm | {jax_steps} | {jax_s:.3f} | {jax_rate:,.0f} | "
+        f"{jax_steps / jax_cpu:,.0f} |",
         f"| JAX engine, first call (compiles 2 kernels) | {jax_steps} | {first_s:.2f} | "
-        f"{jax_steps / first_s:,.0f} |",
+        f"{jax_steps / first_s:,.0f} | |",
         f"| JAX engine, warm, {4 * args.big_seeds} runs | {big_steps} | {big_s:.2f} | "
-        f"{big_rate:,.0f} |",
+        f"{big_rate:,.0f} | {big_steps / big_cpu:,.0f} |",
         "",
         f"Ratio on the same work (warm JAX / reference): **{jax_rate / ref_rate:,.0f}x** "
         f"(goal >= 200x); with a batch that fills both cores: "
-        f"**{big_rate / ref_rate:,.0f}x**.",
+        f"**{big_rate / ref_rate:,.0f}x**. Per CPU-second (less sensitive to other "
+        f"processes on the machine): {(jax_steps / jax_cpu) / (ref_steps / ref_cpu):,.0f}x "
+        f"and {(big_steps / big_cpu) / (ref_steps / ref_cpu):,.0f}x. Machine load average at "
+        f"the start: {load:.1f} (2 cores).",
     ]
     if not args.no_figure3:
         times, steps = [], 0

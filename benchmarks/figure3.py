@@ -29,7 +29,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from teachermodel import envs, plots, sweep  # noqa: E402
-from teachermodel.agents import RULES, QTamerConfig  # noqa: E402
+from teachermodel.agents import QTamerConfig  # noqa: E402
+from teachermodel.curves import summarize  # noqa: E402
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "RESULTS.md"
@@ -140,23 +141,33 @@ def run_sweep(taxi: str, config: QTamerConfig, seeds: int, episodes: int, out: P
             shutil.rmtree(where, ignore_errors=True)
 
 
-RULE_ROWS = ("perfect", "none", "frequency=0.1", "delay=3", "strictness=0.8", "strictness=0",
-             "bias=0", "bias=1", "accuracy=0.6")
+COMPARED_ROWS = ("perfect", "none", "frequency=0.1", "delay=1.8", "delay=3",
+                 "strictness=0.8", "strictness=0", "bias=0", "bias=1", "accuracy=0.6")
+
+VARIANTS = {  # the default with one choice changed
+    "default (shaping)": QTamerConfig(),
+    "action biasing": QTamerConfig(rule="biasing"),
+    "control sharing": QTamerConfig(rule="sharing"),
+    "shaping, β 1": QTamerConfig(beta=1.0),
+    "window kernel w 1": QTamerConfig(credit="window", window=1),
+    "arrival step only (w 0)": QTamerConfig(credit="window", window=0),
+}
 
 
-def rule_comparison(taxi: str, seeds: int, episodes: int, default: pd.DataFrame) -> list[str]:
-    """The key conditions under each combination rule (the other settings as the default)."""
-    summaries = {QTamerConfig().rule: default}
-    for rule in RULES:
-        if rule not in summaries:
-            curves, _ = run_sweep(taxi, QTamerConfig(rule=rule), seeds, episodes, None)
-            summaries[rule] = sweep.summarize(curves)
-    head = "| condition | " + " | ".join(f"{r}: auc / final" for r in RULES) + " |"
-    rows = [head, "|---|" + "---|" * len(RULES)]
-    for condition in RULE_ROWS:
+def comparison(taxi: str, seeds: int, episodes: int, default: pd.DataFrame) -> list[str]:
+    """The key conditions under other combination rules and credit kernels."""
+    summaries = {}
+    for name, config in VARIANTS.items():
+        if config == QTamerConfig():
+            summaries[name] = default
+        else:
+            curves, _ = run_sweep(taxi, config, seeds, episodes, None)
+            summaries[name] = summarize(curves)
+    rows = ["| condition | " + " | ".join(VARIANTS) + " |", "|---|" + "---|" * len(VARIANTS)]
+    for condition in COMPARED_ROWS:
         cells = []
-        for rule in RULES:
-            r = summaries[rule].set_index("condition").loc[condition]
+        for name in VARIANTS:
+            r = summaries[name].set_index("condition").loc[condition]
             cells.append(f"{r.auc_mean:.1f} / {r.final_mean:.1f}")
         rows.append(f"| {condition} | " + " | ".join(cells) + " |")
     return rows
@@ -168,8 +179,8 @@ def main(argv=None) -> str:
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--figure", default=str(FIGURE))
-    parser.add_argument("--compare-rules", action="store_true",
-                        help="also run the grid under the other combination rules")
+    parser.add_argument("--compare", action="store_true",
+                        help="also run the grid under other rules and credit kernels")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(argv)
 
@@ -182,7 +193,7 @@ def main(argv=None) -> str:
         curves, args.figure,
         title=f"Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
               f"({args.seeds} seeds, mean ± sd)"))
-    summary = sweep.summarize(curves, level=0.0, window=100)
+    summary = summarize(curves, level=0.0, window=100)
     credit = ("the teacher's delay distribution" if config.credit == "delay"
               else f"a uniform window of {config.window + 1} steps")
     grid = ", ".join(f"{a} {list(v)}" for a, v in sweep.FIGURE3_VALUES.items())
@@ -207,9 +218,9 @@ def main(argv=None) -> str:
         "",
         *claims(summary),
     ]
-    if args.compare_rules:
-        lines += ["", "The combination rules on the same grid (mean over seeds):", "",
-                  *rule_comparison(taxi, args.seeds, args.episodes, summary)]
+    if args.compare:
+        lines += ["", "Other rules and credit kernels on the same grid (auc / final, mean over "
+                  "seeds):", "", *comparison(taxi, args.seeds, args.episodes, summary)]
     report = "\n".join(lines) + "\n"
     print(report)
     if not args.no_write:

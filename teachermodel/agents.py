@@ -353,9 +353,12 @@ class QTamer(QLearner):
 
     ## Combination rules (``config.rule``; β = ``beta``, p = ``share``)
     - **reward shaping** (default): Q learns from ``r + β·H(s, a)``, the policy is
-      ε-greedy in Q. Only this rule lets the teacher change what Q converges to, so a lenient
-      teacher's +1s for poor actions (or a b = 1 teacher's missing −1s) make wandering pay
-      and can stop the agent from finishing the task, as the paper's §4.3 found.
+      ε-greedy in Q. Only this rule lets the teacher change what Q converges to: a lenient
+      teacher's +1 for a poor action (Taxi: bumping into a wall, rank 0.8) pays β − 1 per
+      step of a loop, and a b = 1 teacher, who never says −1, pays β − 2 for each step away
+      and back, more than delivering the passenger — so both stop the agent from learning the
+      task, as the paper's §4.3 found, while biasing and sharing recover (measured in
+      ``benchmarks/RESULTS.md``).
     - **action biasing**: Q learns from ``r``; the policy is ε-greedy in ``Q + β·H``.
     - **control sharing**: Q learns from ``r``; the non-exploring policy follows
       ``argmax H(s, ·)`` with probability p, ``argmax Q(s, ·)`` otherwise.

@@ -8,7 +8,10 @@ teacher answers by :func:`teachermodel.feedback.respond` on the action's rank, a
 delay δ arrives ``floor(δ / step_seconds)`` steps later, presses pending at an episode's end
 arrive with its final step, and the agent decides from four uniforms per step. Given the
 reference's random numbers the engine reproduces its run exactly (:func:`replay`, used by
-the tests).
+the tests): products that enter sums are rounded as NumPy rounds them
+(:func:`teachermodel.kernel.rounded`); only the teacher's delay, computed by ``respond`` in
+XLA, may differ from NumPy's in its last bit, which moves a press to another step only when
+δ / step_seconds lies within that bit of an integer.
 
 How it is fast (DESIGN §7; the kernel is :mod:`teachermodel.kernel`). One run is a
 ``lax.while_loop`` over chunks of ``chunk`` steps, each a ``lax.scan`` whose inputs are all the

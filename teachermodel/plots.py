@@ -58,7 +58,8 @@ def learning_curves(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from teachermodel.sweep import ATTRIBUTES, moving_average
+    from teachermodel.curves import moving_average
+    from teachermodel.sweep import ATTRIBUTES
 
     avg = moving_average(curves, window)
     attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna())]

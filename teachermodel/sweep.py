@@ -5,8 +5,8 @@ one env, with one :class:`~teachermodel.agents.QTamerConfig`. :func:`run` trains
 (the JAX engine by default), stores each finished run as its own chunk under
 ``OUT/runs/`` (so an interrupted sweep resumes where it stopped) and assembles the tidy curves
 ``OUT/curves.parquet`` — one row per run and episode, columns :data:`CURVE_COLUMNS` — written
-atomically at the end. :func:`figure3` is the paper's §4.3 grid; :func:`summarize` turns curves
-into the numbers the paper's claims are checked with.
+atomically at the end. :func:`figure3` is the paper's §4.3 grid; :mod:`teachermodel.curves`
+turns curves into the numbers the paper's claims are checked with.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -38,12 +37,10 @@ __all__ = [
     "attribute_sweep",
     "env_id",
     "figure3",
-    "moving_average",
     "n_actions",
     "parse_settings",
     "parse_values",
     "run",
-    "summarize",
     "teacher",
 ]
 
@@ -405,55 +402,3 @@ def _write_text(path: Path, text: str) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-
-
-# ---- reading curves -----------------------------------------------------------------------
-
-
-def moving_average(curves: pd.DataFrame, window: int = 100) -> pd.DataFrame:
-    """``curves`` with a column ``average``: per run, the mean return of the last ``window``
-    episodes (fewer at the start), the paper's Figure-3 statistic."""
-    curves = curves.sort_values(["condition", "seed", "episode"], kind="stable")
-    ret = curves["return"].to_numpy(dtype=float)
-    run = curves.groupby(["condition", "seed"], sort=False).ngroup().to_numpy()
-    start = np.r_[0, np.flatnonzero(np.diff(run)) + 1]  # first row of each run
-    first = np.repeat(start, np.diff(np.r_[start, run.size]))
-    pos = np.arange(run.size) - first  # episode position within its run
-    csum = np.cumsum(np.r_[0.0, ret])
-    lo = np.maximum(pos - window + 1, 0) + first
-    average = (csum[np.arange(run.size) + 1] - csum[lo]) / (np.arange(run.size) + 1 - lo)
-    return curves.assign(average=average)
-
-
-def summarize(curves: pd.DataFrame, level: float = 0.0, window: int = 100) -> pd.DataFrame:
-    """Per condition, mean and sd over seeds of: ``auc`` (the mean return over all episodes:
-    the area under the learning curve per episode), ``early`` (mean return of the first 250
-    episodes), ``final`` (mean of the last ``window``), and ``to_level`` (the first episode
-    whose ``window``-episode average reaches ``level``; ``reached`` counts the seeds that
-    reach it, the mean is over those)."""
-    avg = moving_average(curves, window)
-    rows = []
-    for (condition, seed), run in avg.groupby(["condition", "seed"], sort=False):
-        ret = run["return"].to_numpy()
-        full = run["average"].to_numpy()
-        hit = np.flatnonzero((full >= level) & (np.arange(ret.size) >= window - 1))
-        rows.append({
-            "condition": condition,
-            "attribute": run["attribute"].iloc[0],
-            "value": run["value"].iloc[0],
-            "seed": seed,
-            "auc": ret.mean(),
-            "early": ret[:250].mean(),
-            "final": ret[-window:].mean(),
-            "to_level": float(hit[0] + 1) if hit.size else math.nan,
-        })
-    per_run = pd.DataFrame(rows)
-    grouped = per_run.groupby("condition", sort=False)
-    out = grouped.agg(
-        attribute=("attribute", "first"), value=("value", "first"), seeds=("seed", "size"),
-        auc_mean=("auc", "mean"), auc_sd=("auc", "std"), early_mean=("early", "mean"),
-        early_sd=("early", "std"), final_mean=("final", "mean"), final_sd=("final", "std"),
-        to_level_mean=("to_level", "mean"), to_level_sd=("to_level", "std"),
-        reached=("to_level", "count"),
-    )
-    return out.reset_index()

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from teachermodel import envs, feedback, plots, sweep
+from teachermodel.curves import moving_average, summarize
 from teachermodel.errors import StudyError
 
 CATCH = envs.CATCH_SPHERO_ID
@@ -106,12 +107,12 @@ def synthetic_curves():
 
 def test_moving_average_and_summary():
     curves = synthetic_curves()
-    avg = sweep.moving_average(curves, window=100)
+    avg = moving_average(curves, window=100)
     perfect = avg[(avg["condition"] == "perfect") & (avg["seed"] == 0)]["average"].to_numpy()
     ret = np.minimum(np.arange(300), 100) - 50.0
     expected = [ret[max(0, i - 99):i + 1].mean() for i in range(300)]
     np.testing.assert_allclose(perfect, expected)
-    table = sweep.summarize(curves, level=0.0, window=100).set_index("condition")
+    table = summarize(curves, level=0.0, window=100).set_index("condition")
     assert table.loc["none", "reached"] == 0 and np.isnan(table.loc["none", "to_level_mean"])
     assert table.loc["perfect", "final_mean"] == 50.0 and table.loc["perfect", "reached"] == 2
     assert table.loc["perfect", "to_level_mean"] == float(np.argmax(np.array(expected) >= 0)
