@@ -29,8 +29,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from teachermodel import envs, plots, sweep  # noqa: E402
-from teachermodel.agents import QTamerConfig  # noqa: E402
 from teachermodel.curves import summarize  # noqa: E402
+from teachermodel.qtamer import QTamerConfig  # noqa: E402
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "RESULTS.md"

@@ -282,7 +282,7 @@ from typing import Annotated  # noqa: E402  (the training commands' list option)
 
 
 def _qtamer(rule: str):
-    from teachermodel.agents import RULES, QTamerConfig
+    from teachermodel.qtamer import RULES, QTamerConfig
 
     if rule not in RULES:
         raise StudyError(f"--rule must be one of {', '.join(RULES)}, got {rule!r}")

@@ -164,7 +164,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
 
     from teachermodel import (compare, diagnostics, extract, figures, logs, posterior,
                               simulate, summary, sweep)
-    from teachermodel.agents import QTamerConfig
+    from teachermodel.qtamer import QTamerConfig
 
     settings = settings or (QUICK if quick else FULL)
     out, fits = Path(out), Path(fits)

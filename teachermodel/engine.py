@@ -1,7 +1,7 @@
 """The vectorised Q-TAMER engine: many training runs in one jitted JAX computation.
 
 Same semantics as the reference loop (:func:`teachermodel.reference.train`, agent
-:class:`teachermodel.agents.QTamer`, teacher :class:`teachermodel.wrappers.FeedbackWrapper`),
+:class:`teachermodel.qtamer.QTamer`, teacher :class:`teachermodel.wrappers.FeedbackWrapper`),
 step for step: the env moves by its transition table (:func:`teachermodel.envs.transition_table`,
 an outcome drawn as ``categorical_sample`` does, one uniform per step and one per reset), the
 teacher answers by :func:`teachermodel.feedback.respond` on the action's rank, a press of
@@ -44,7 +44,7 @@ import numpy as np
 from jax import lax
 
 from teachermodel import feedback, kernel
-from teachermodel.agents import QTamerConfig, credit_weights
+from teachermodel.qtamer import QTamerConfig, credit_weights
 from teachermodel.teacher import SimulatedTeacher
 
 __all__ = [

@@ -3,7 +3,7 @@
 ``group`` trains a group of runs one after another (``lax.map``); each run is a
 ``lax.while_loop`` over chunks of steps, each chunk a ``lax.scan`` of ``make_step`` over
 bulk-drawn, agent-independent noise (``draw``). The semantics are those of
-:class:`teachermodel.agents.QTamer` in :func:`teachermodel.reference.train`; the engine's
+:class:`teachermodel.qtamer.QTamer` in :func:`teachermodel.reference.train`; the engine's
 docstring says how they are kept identical.
 """
 

@@ -2,7 +2,7 @@
 
 Works for any gymnasium env with ``Discrete`` observations and actions. The teacher's
 feedback comes from :class:`teachermodel.wrappers.FeedbackWrapper` (delays in steps, pending
-presses delivered at the episode's end), the agent is :class:`teachermodel.agents.QTamer`.
+presses delivered at the episode's end), the agent is :class:`teachermodel.qtamer.QTamer`.
 It is slow (one Python call per step) and obviously right; :mod:`teachermodel.engine` runs
 the same semantics vectorised in JAX, and the tests hold the two against each other.
 """
@@ -15,8 +15,9 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from teachermodel.agents import QTamer, QTamerConfig, _discrete_sizes, _seeds, credit_weights
+from teachermodel.agents import _discrete_sizes, _seeds
 from teachermodel.envs.tables import make_env
+from teachermodel.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.teacher import SimulatedTeacher
 from teachermodel.wrappers import FeedbackWrapper
 

@@ -1,7 +1,7 @@
 """Attribute sweeps: grids of teachers × seeds, resumable runs, tidy learning curves.
 
 A :class:`Sweep` is a list of :class:`Condition` (a teacher, or none) crossed with seeds, on
-one env, with one :class:`~teachermodel.agents.QTamerConfig`. :func:`run` trains every run
+one env, with one :class:`~teachermodel.qtamer.QTamerConfig`. :func:`run` trains every run
 (the JAX engine by default), stores each finished run as its own chunk under
 ``OUT/runs/`` (so an interrupted sweep resumes where it stopped) and assembles the tidy curves
 ``OUT/curves.parquet`` — one row per run and episode, columns :data:`CURVE_COLUMNS` — written
@@ -23,8 +23,8 @@ import numpy as np
 import pandas as pd
 
 from teachermodel import feedback
-from teachermodel.agents import QTamerConfig
 from teachermodel.errors import StudyError
+from teachermodel.qtamer import QTamerConfig
 from teachermodel.teacher import SimulatedTeacher
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""Tabular Q-learning, the §4.3 oracle and Q-TAMER (teachermodel.agents)."""
+"""Tabular Q-learning, the §4.3 oracle (teachermodel.agents) and Q-TAMER (teachermodel.qtamer)."""
 
 from __future__ import annotations
 
@@ -9,16 +9,14 @@ import pytest
 from teachermodel import feedback
 from teachermodel.agents import (
     QLearner,
-    QTamer,
-    QTamerConfig,
     best_window_mean,
-    credit_weights,
     evaluate,
     linear_epsilon,
     train_oracle,
     train_q_learning,
 )
 from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star
+from teachermodel.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.teacher import SimulatedTeacher
 
 

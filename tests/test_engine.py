@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 from scipy import stats
 
 from teachermodel import agents, engine, envs, feedback, reference
-from teachermodel.agents import QTamerConfig
+from teachermodel.qtamer import QTamerConfig
 from teachermodel.teacher import SimulatedTeacher
 from teachermodel.wrappers import teacher_rng
 
