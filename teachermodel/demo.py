@@ -15,15 +15,16 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 5. train Q-TAMER on the study's task (`teachermodel.sweep.run`, the JAX engine) with four
    teachers — the perfect oracle, no teacher, one fitted participant and one new person
    drawn from the population (`teachermodel.teacher.SimulatedTeacher.from_posterior`) —
-   and plot the learning curves (`teachermodel.plots.learning_curves`, Figure-3 style).
+   and plot the learning curves (`teachermodel.plots.learning_curves`, Figure-3 style; numbers by
+   `teachermodel.curves.summarize`).
 
 Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run`
 returns the paths it made; the CLI prints them, one per line.
 
 Settings (`Settings`): the full demo fits 4 chains × 500 warm-up × 500 draws with the
 ``latest`` likelihood (a few minutes per fit on 2 cores; enough for the figures, not for a
-publication — `diagnose` says how far from its thresholds the fit is) and trains 300
-episodes × 3 seeds per teacher; ``--quick`` (`QUICK`) shrinks both to a smoke test.
+publication — `diagnose` says how far from its thresholds the fit is) and trains 400
+episodes × 5 seeds per teacher; ``--quick`` (`QUICK`) shrinks both to a smoke test.
 """
 
 from __future__ import annotations
@@ -52,8 +53,8 @@ class Settings:
     max_tree_depth: int = 10
     predictive_draws: int = 200
     prior_draws: int = 500
-    episodes: int = 300
-    seeds: int = 3
+    episodes: int = 400
+    seeds: int = 5
 
     def describe(self) -> str:
         return (f"NUTS {self.chains} chains × {self.warmup} warm-up × {self.draws} draws, "
@@ -162,7 +163,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     from teachermodel import fit  # noqa: I001
     import pandas as pd
 
-    from teachermodel import (compare, diagnostics, extract, figures, logs, posterior,
+    from teachermodel import (compare, curves, diagnostics, extract, figures, logs, posterior,
                               simulate, summary, sweep)
     from teachermodel.qtamer import QTamerConfig
 
@@ -246,15 +247,15 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     plan = sweep.Sweep(env_id, conditions, range(seed, seed + settings.seeds),
                        settings.episodes, QTamerConfig())
     curves_path = sweep.run(plan, out / "training", progress=progress)
-    curves = pd.read_parquet(curves_path)
-    window = min(100, max(1, settings.episodes // 5))
+    tidy = pd.read_parquet(curves_path)
+    window = min(100, max(1, settings.episodes // 8))  # the paper: 100 of 2000 episodes
     made.append(curves_path)
-    made.append(logs.write_table(sweep.summarize(curves, window=window),
+    made.append(logs.write_table(curves.summarize(tidy, window=window),
                                  out / "training" / "summary.csv"))
     made.append(figures.learning_curves(
-        curves, figs / "learning_curves.png", window=window,
-        title=f"Q-TAMER on {env_id} with teachers fitted to the study "
-              f"({settings.seeds} seeds, mean ± sd)"))
+        tidy, figs / "learning_curves.png", window=window,
+        title=f"Q-TAMER on {env_id.split('/')[-1]} with teachers from the fit\n"
+              f"({settings.seeds} seeds: mean ± 1 sd over seeds)"))
     step("training")
     return Demo(artifacts=tuple(made), seconds=seconds, settings=settings)
 

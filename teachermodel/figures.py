@@ -52,8 +52,8 @@ PERFECT_ORACLE = {"frequency": 1.0, "delay": 0.0, "strictness": 1.0, "bias": 0.5
 """The perfect oracle's attributes (DESIGN §2), the reference line of every attribute panel."""
 
 UNITS = {"frequency": "responses per action", "delay": "mean delay (s)",
-         "strictness": "approval threshold on the rank (0 worst … 1 optimal)",
-         "bias": "0 negative … 1 positive", "accuracy": "probability"}
+         "strictness": "rank threshold (1 = optimal only)",
+         "bias": "0 negative … 0.5 none … 1 positive", "accuracy": "P(intended sign)"}
 """Axis units of the five attributes (natural scale)."""
 
 _VARIABLE_UNITS = {
@@ -121,7 +121,7 @@ def _figure(pc):
     return pc.viz["figure"].item()
 
 
-def _chain_legend(fig, pc, variables, y=0.995, visual="trace", attributes=True):
+def _chain_legend(fig, pc, variables, y=0.995, visual="trace", attributes=True, divergent=0):
     """One legend for the colours (attributes) and line styles (chains) of a trace plot, or
     (``attributes=False``) for the chain colours of a rank plot."""
     from matplotlib.lines import Line2D
@@ -143,6 +143,9 @@ def _chain_legend(fig, pc, variables, y=0.995, visual="trace", attributes=True):
         color = "0.3" if attributes else line.get_color()
         handles.append(Line2D([], [], color=color, ls=line.get_linestyle(), lw=1.5))
         labels.append(f"chain {c}")
+    if divergent:
+        handles.append(Line2D([], [], ls="none", marker="|", color="black", ms=9, mew=1.5))
+        labels.append(f"divergent transition ({divergent})")
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
                frameon=False, bbox_to_anchor=(0.5, y))
 
@@ -177,7 +180,8 @@ def trace(tree, path, *, var_names=None) -> Path:
             ax.set_xlabel("draw (after warm-up)")
     fig.suptitle(f"Trace and posterior density per chain\n{_fit_label(tree)}", y=0.998,
                  fontsize=11)
-    _chain_legend(fig, pc, variables, y=0.975)
+    _chain_legend(fig, pc, variables, y=0.975,
+                  divergent=int(tree["sample_stats"]["diverging"].sum()))
     fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
     fig.subplots_adjust(top=0.92, bottom=0.06, hspace=0.75)
     return _save(fig, path)
