@@ -1,0 +1,149 @@
+"""Parameter recovery: fit simulated studies and compare the posterior with the truth.
+
+For each seed: `teachermodel.simulate.simulate_study` (default population,
+``models/population/study_v1.toml``), written to a temporary directory with
+`teachermodel.simulate.write_study` (through `teachermodel.logs.write`), loaded back with
+`teachermodel.logs.load`, fitted with `teachermodel.fit.run` (population prior), and
+`teachermodel.summary.participants` (posterior mean, 90% equal-tailed interval) compared with
+``truth``:
+
+- coverage: share of (participant, attribute) pairs whose true value lies in the 90% interval,
+  overall and per attribute (nominal 0.90; acceptable 0.85–0.95). Attributes whose true value
+  sits on a bound (F = 1 exactly for half the population) count as covered only when the
+  interval reaches the bound within 1e-6 — the logit-normal model puts no mass at F = 1, so
+  frequency coverage is also reported over the participants with a true F < 1 alone;
+- Pearson correlation of the posterior means with the truth, per attribute (NaN when the
+  truth is constant);
+- max rank-normalised R-hat over mu, tau, attributes and kappa, and divergences, per fit.
+
+Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
+
+    python benchmarks/recovery.py [--seeds 3] [--participants 22]
+        [--chains 4 --warmup 500 --draws 500] [--likelihood latest] [--no-write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from teachermodel import fit  # first: host devices for parallel chains
+
+HERE = Path(__file__).parent
+ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
+
+
+def _one(seed: int, args) -> dict:
+    import arviz_stats as azs
+    import numpy as np
+
+    from teachermodel import logs, simulate, summary
+
+    sim = simulate.simulate_study(args.participants, seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = simulate.write_study(Path(tmp) / "study", sim, seed=seed)
+        study = logs.load(path)
+        config = fit.make_config(chains=args.chains, warmup=args.warmup, draws=args.draws,
+                                 likelihood=args.likelihood)
+        start = time.perf_counter()
+        tree = fit.run(study, config, seed=seed, progress_bar=False)
+        fit_s = time.perf_counter() - start
+    table = summary.participants(tree).set_index("participant")
+    truth = sim.truth.set_index("participant")
+    table = table.loc[truth.index]
+    covered, corr = {}, {}
+    for a in ATTRS:
+        t = truth[a].to_numpy(float)
+        lo, hi = table[f"{a}_lo"].to_numpy(float), table[f"{a}_hi"].to_numpy(float)
+        covered[a] = (t >= lo - 1e-6) & (t <= hi + 1e-6)
+        m = table[a].to_numpy(float)
+        corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
+            else float("nan")
+    post = tree["posterior"].to_dataset()
+    rhat = max(float(np.nanmax(np.asarray(
+        azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank"))))
+        for v in ("mu", "tau", "attributes", "kappa") if v in post)
+    inner = truth["frequency"].to_numpy(float) < 1.0
+    covered_f_inner = covered["frequency"][inner]
+    return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr, "rhat": rhat,
+            "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s,
+            "n_actions": len(sim.actions), "n_presses": len(sim.presses),
+            "chain_method": tree.attrs["chain_method"]}
+
+
+def main(argv=None) -> None:
+    import numpy as np
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--participants", type=int, default=22)
+    parser.add_argument("--chains", type=int, default=4)
+    parser.add_argument("--warmup", type=int, default=500)
+    parser.add_argument("--draws", type=int, default=500)
+    parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args(argv)
+
+    start = time.perf_counter()
+    results = []
+    for seed in range(args.seeds):
+        r = _one(seed, args)
+        print({k: v for k, v in r.items() if not k.startswith("covered")},
+              "F<1 coverage", float(r["covered_f_inner"].mean()),
+              {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)
+        results.append(r)
+    wall = time.perf_counter() - start
+
+    head = ("| seed | actions | presses | coverage all | "
+            + " | ".join(f"cov {a}" for a in ATTRS) + " | "
+            + "cov frequency (true F < 1) | "
+            + " | ".join(f"r {a}" for a in ATTRS) + " | max R-hat | divergences | fit s |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+
+    def row(label, cov, inner, corr, rhat, div, fit_s, na, npr):
+        allc = np.concatenate([cov[a] for a in ATTRS]).mean()
+        return (f"| {label} | {na} | {npr} | {allc:.3f} | "
+                + " | ".join(f"{cov[a].mean():.2f}" for a in ATTRS) + " | "
+                + f"{inner.mean():.2f} ({inner.size}) | "
+                + " | ".join(f"{corr[a]:.2f}" for a in ATTRS)
+                + f" | {rhat} | {div} | {fit_s} |")
+
+    for r in results:
+        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"], r["corr"], f"{r['rhat']:.3f}",
+                         r["divergences"], f"{r['fit_s']:.0f}", r["n_actions"], r["n_presses"]))
+    pooled = {a: np.concatenate([r["covered"][a] for r in results]) for a in ATTRS}
+    mean_corr = {a: float(np.nanmean([r["corr"][a] for r in results])) for a in ATTRS}
+    inner = np.concatenate([r["covered_f_inner"] for r in results])
+    lines.append(row("**all**", pooled, inner, mean_corr,
+                     f"{max(r['rhat'] for r in results):.3f}",
+                     sum(r["divergences"] for r in results),
+                     f"{sum(r['fit_s'] for r in results):.0f}", "", ""))
+    table = "\n".join(lines)
+    load = os.getloadavg()[0]
+    text = (
+        f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
+        f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
+        f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
+        f"--likelihood {args.likelihood}`: per seed `simulate_study` (default population "
+        f"study_v1), written and re-loaded through `logs.write`/`logs.load`, `fit.run` "
+        f"(population prior, chain method {results[0]['chain_method']}), "
+        f"`summary.participants` vs `truth`. Coverage = share of true per-participant "
+        f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 counts "
+        f"as covered only when the interval reaches 1 within 1e-6, which a logit-normal "
+        f"posterior never does, hence the extra column over participants with true F < 1 "
+        f"(their count in brackets)); r = Pearson correlation of "
+        f"posterior means with the truth (**all** row: coverage pooled over seeds, r "
+        f"averaged). Wall time {wall:.0f} s in all; load average at the end {load:.1f} "
+        f"(shared machine).\n\n" + table + "\n")
+    print(text)
+    if not args.no_write:
+        with open(HERE / "RESULTS.md", "a") as f:
+            f.write(text)
+
+
+if __name__ == "__main__":
+    main()
