@@ -1,0 +1,185 @@
+"""Fit scaling of the ``latest`` likelihood: sampling time and peak memory vs. log length.
+
+``latest`` is fitted on sufficient statistics (counts per participant × rank cell), so a
+longer log should not make a fit slower.  Cases (default population study_v1, seed 0):
+
+- 1×, 10×, 100× the actions per participant: 22 participants with ``trials`` = 10, 100,
+  1000 sessions each (the design's ``trials`` changed in memory; ≈ 218, 2,180, 21,800
+  actions per participant);
+- 1,000 participants with the design's 10 sessions each.
+
+Each case is simulated here (`simulate_study`), written with `simulate.write_study`, and
+fitted in a **fresh subprocess** that loads it (`logs.load`), builds the model input
+(`studydata.from_study`), runs a 1-warm-up + 1-draw NUTS run (compilation), then the timed
+run (population prior, ``--chains`` × (``--warmup`` + ``--draws``)); sampling = full −
+compile.  The subprocess reports its own peak resident memory (``ru_maxrss``; XLA's buffers
+are invisible to tracemalloc) and the leapfrog steps, so time per leapfrog step (one gradient)
+separates the cost of the likelihood from the sampler's path length.
+
+Usage::
+
+    python benchmarks/fit_scaling.py [--chains 2 --warmup 200 --draws 200]
+        [--big-warmup 100 --big-draws 100] [--cases 1x 10x 100x 1000p] [--no-write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+HERE = Path(__file__).parent
+CASES = {"1x": (22, 10), "10x": (22, 100), "100x": (22, 1000), "1000p": (1000, 10)}
+
+
+def _child(path: str, chains: int, warmup: int, draws: int) -> None:
+    import resource
+    from functools import partial
+
+    from teachermodel import fit  # noqa: F401  (host devices for parallel chains)
+
+    import jax
+    import numpy as np
+    from numpyro.infer import MCMC, NUTS, init_to_uniform
+
+    from teachermodel import logs, studydata
+    from teachermodel.model import teacher_v1
+
+    t0 = time.perf_counter()
+    study = logs.load(path)
+    data = studydata.from_study(study)
+    obs = data.observations("latest")
+    prep_s = time.perf_counter() - t0
+    config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
+    model = partial(teacher_v1, config=config.model, prior="population", likelihood="latest")
+    method = "parallel" if jax.local_device_count() >= chains else "sequential"
+
+    def run(n_warmup, n_draws):
+        kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
+                      target_accept_prob=config.target_accept)
+        mcmc = MCMC(kernel, num_warmup=n_warmup, num_samples=n_draws, num_chains=chains,
+                    chain_method=method, progress_bar=False)
+        start = time.perf_counter()
+        mcmc.run(jax.random.key(0), data.design, obs,
+                 extra_fields=("num_steps", "diverging"))
+        jax.block_until_ready(mcmc.get_samples())
+        return mcmc, time.perf_counter() - start
+
+    # the cost of one leapfrog step without the sampler: a jitted gradient of the potential
+    from numpyro.infer.util import initialize_model
+
+    info = initialize_model(jax.random.key(1), model, model_args=(data.design, obs),
+                            init_strategy=init_to_uniform(radius=2.0))
+    grad = jax.jit(jax.value_and_grad(info.potential_fn))
+    params = info.param_info.z
+    jax.block_until_ready(grad(params))
+    n_grad, g0 = 0, time.perf_counter()
+    while n_grad < 20 or time.perf_counter() - g0 < 2.0:
+        jax.block_until_ready(grad(params))
+        n_grad += 1
+    grad_ms = 1e3 * (time.perf_counter() - g0) / n_grad
+
+    _, compile_s = run(1, 1)
+    mcmc, full_s = run(warmup, draws)
+    steps = np.asarray(mcmc.get_extra_fields()["num_steps"])
+    print(json.dumps({
+        "participants": len(study.participants), "actions": len(study.actions),
+        "presses": len(study.presses), "prep_s": prep_s, "grad_ms": grad_ms, "compile_s": compile_s,
+        "full_s": full_s, "sampling_s": max(full_s - compile_s, 1e-9),
+        "draw_steps": int(steps.sum()), "steps_mean": float(steps.mean()),
+        "divergences": int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum()),
+        "chain_method": method,
+        "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }), flush=True)
+
+
+def _simulate(out: Path, participants: int, trials: int) -> float:
+    from teachermodel import simulate
+    from teachermodel.population import load_population
+
+    pop = load_population(None)
+    pop = pop.model_copy(update={"design": pop.design.model_copy(update={"trials": trials})})
+    start = time.perf_counter()
+    sim = simulate.simulate_study(participants, 0, pop)
+    simulate.write_study(out, sim, seed=0, population=pop)
+    return time.perf_counter() - start
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--chains", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument("--draws", type=int, default=200)
+    parser.add_argument("--big-warmup", type=int, default=100, help="for 1000 participants")
+    parser.add_argument("--big-draws", type=int, default=100, help="for 1000 participants")
+    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        path, c, w, d = args.child
+        return _child(path, int(c), int(w), int(d))
+
+    start = time.perf_counter()
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.cases:
+            n_p, trials = CASES[name]
+            path = Path(tmp) / name
+            sim_s = _simulate(path, n_p, trials)
+            warmup, draws = ((args.big_warmup, args.big_draws) if name == "1000p"
+                             else (args.warmup, args.draws))
+            proc = subprocess.run(
+                [sys.executable, __file__, "--child", str(path), str(args.chains),
+                 str(warmup), str(draws)], capture_output=True, text=True, check=True)
+            r = json.loads(proc.stdout.strip().splitlines()[-1])
+            r.update(case=name, trials=trials, sim_s=sim_s, warmup=warmup, draws=draws)
+            r["per_iter_ms"] = 1e3 * r["sampling_s"] / (args.chains * (warmup + draws))
+            print(r, flush=True)
+            rows[name] = r
+    wall = time.perf_counter() - start
+
+    base = rows.get("1x")
+    lines = ["| case | participants | sessions each | actions | presses | warm-up + draws | "
+             "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
+             "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
+             "divergences |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in rows.items():
+        ratio = f"{r['sampling_s'] / base['sampling_s']:.2f}" if base else ""
+        iratio = f"{r['per_iter_ms'] / base['per_iter_ms']:.2f}" if base else ""
+        gratio = f"{r['grad_ms'] / base['grad_ms']:.2f}" if base else ""
+        lines.append(
+            f"| {name} | {r['participants']} | {r['trials']} | {r['actions']} | "
+            f"{r['presses']} | {r['warmup']} + {r['draws']} | {r['grad_ms']:.3f} | {gratio} | "
+            f"{r['compile_s']:.1f} | "
+            f"{r['sampling_s']:.1f} | {r['per_iter_ms']:.1f} | {r['steps_mean']:.1f} | "
+            f"{ratio} | {iratio} | {r['maxrss_mib']:.0f} | {r['divergences']} |")
+    load = os.getloadavg()[0]
+    text = (
+        f"\n## Fit scaling of the `latest` likelihood ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
+        f"2 CPU cores, 24 GiB)\n\n"
+        f"`benchmarks/fit_scaling.py --chains {args.chains} --warmup {args.warmup} --draws "
+        f"{args.draws} --big-warmup {args.big_warmup} --big-draws {args.big_draws}`: default "
+        f"population study_v1 simulated with seed 0 and the design's `trials` set to 10 / 100 / "
+        f"1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 participants "
+        f"× 10 sessions; each fit in a fresh subprocess (population prior, NUTS only, no "
+        f"predictive checks); gradient = one jitted value-and-gradient of the potential (the cost "
+        f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, sampling = full run − compile; peak RSS = "
+        f"the subprocess's `ru_maxrss` (includes loading the study and building the "
+        f"sufficient statistics). Wall time {wall:.0f} s in all; load average at the end "
+        f"{load:.1f} (shared machine: times are upper bounds).\n\n" + "\n".join(lines) + "\n")
+    print(text)
+    if not args.no_write:
+        with open(HERE / "RESULTS.md", "a") as f:
+            f.write(text)
+
+
+if __name__ == "__main__":
+    main()
