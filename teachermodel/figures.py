@@ -201,8 +201,11 @@ def rank(tree, path, *, var_names=None) -> Path:
                               if d not in SAMPLE_DIMS] or [1])) for v in variables)
     cols = 5
     rows = int(np.ceil(panels / cols))
-    pc = azp.plot_rank(tree, var_names=variables, backend="matplotlib", col_wrap=cols,
-                       figure_kwargs={"figsize": (15, 2.3 * rows + 1.2)})
+    with warnings.catch_warnings():
+        # arviz-plots 1.3 calls Dataset.to_array, deprecated from xarray 2026.12: not ours.
+        warnings.filterwarnings("ignore", "Dataset.to_array is deprecated", FutureWarning)
+        pc = azp.plot_rank(tree, var_names=variables, backend="matplotlib", col_wrap=cols,
+                           figure_kwargs={"figsize": (15, 2.3 * rows + 1.2)})
     fig = _figure(pc)
     for ax in fig.axes:
         ax.title.set_fontsize(9)
