@@ -42,13 +42,15 @@ def _child(path: str, chains: int, warmup: int, draws: int) -> None:
     import resource
     from functools import partial
 
-    from teachermodel import fit  # noqa: F401  (host devices for parallel chains)
-
     import jax
     import numpy as np
     from numpyro.infer import MCMC, NUTS, init_to_uniform
 
-    from teachermodel import logs, studydata
+    from teachermodel import (
+        fit,  # noqa: F401  (host devices for parallel chains)
+        logs,
+        studydata,
+    )
     from teachermodel.model import teacher_v1
 
     t0 = time.perf_counter()
@@ -171,7 +173,8 @@ def main(argv=None) -> None:
         f"1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 participants "
         f"× 10 sessions; each fit in a fresh subprocess (population prior, NUTS only, no "
         f"predictive checks); gradient = one jitted value-and-gradient of the potential (the cost "
-        f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, sampling = full run − compile; peak RSS = "
+        f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, "
+        f"sampling = full run − compile; peak RSS = "
         f"the subprocess's `ru_maxrss` (includes loading the study and building the "
         f"sufficient statistics). Wall time {wall:.0f} s in all; load average at the end "
         f"{load:.1f} (shared machine: times are upper bounds).\n\n" + "\n".join(lines) + "\n")

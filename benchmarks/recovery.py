@@ -69,7 +69,8 @@ def _one(seed: int, args) -> dict:
         for v in ("mu", "tau", "attributes", "kappa") if v in post)
     inner = truth["frequency"].to_numpy(float) < 1.0
     covered_f_inner = covered["frequency"][inner]
-    return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr, "rhat": rhat,
+    return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
+            "rhat": rhat,
             "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s,
             "n_actions": len(sim.actions), "n_presses": len(sim.presses),
             "chain_method": tree.attrs["chain_method"]}
@@ -113,7 +114,8 @@ def main(argv=None) -> None:
                 + f" | {rhat} | {div} | {fit_s} |")
 
     for r in results:
-        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"], r["corr"], f"{r['rhat']:.3f}",
+        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"], r["corr"],
+                         f"{r['rhat']:.3f}",
                          r["divergences"], f"{r['fit_s']:.0f}", r["n_actions"], r["n_presses"]))
     pooled = {a: np.concatenate([r["covered"][a] for r in results]) for a in ATTRS}
     mean_corr = {a: float(np.nanmean([r["corr"][a] for r in results])) for a in ATTRS}
