@@ -25,14 +25,13 @@ function                    what it shows
 
 from __future__ import annotations
 
-import os
-import uuid
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from teachermodel.plots import save_figure
 from teachermodel.priors import ATTRIBUTES
 
 __all__ = [
@@ -85,21 +84,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _save(fig, path: str | Path) -> Path:
-    """Write ``fig`` as PNG atomically (temporary file, then rename) and close it."""
-    plt = _pyplot()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-        plt.close(fig)
-    return path
 
 
 def _fit_label(tree) -> str:
@@ -184,7 +168,7 @@ def trace(tree, path, *, var_names=None) -> Path:
                   divergent=int(tree["sample_stats"]["diverging"].sum()))
     fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
     fig.subplots_adjust(top=0.92, bottom=0.06, hspace=0.75)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def rank(tree, path, *, var_names=None) -> Path:
@@ -219,7 +203,7 @@ def rank(tree, path, *, var_names=None) -> Path:
     fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
     fig.subplots_adjust(top=1 - 1.5 / (2.3 * rows + 1.2), bottom=0.07, hspace=1.1,
                         wspace=0.25)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---- attributes per participant ----------------------------------------------------------
@@ -291,7 +275,7 @@ def forest(summaries, path, *, extracted: pd.DataFrame | None = None,
     fig.suptitle(title or "Fitted attributes per participant (posterior mean and 90% "
                  "equal-tailed interval)", fontsize=12)
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _blobs(ax, values, y, color, label, scale=28.0):
@@ -358,7 +342,7 @@ def figure5(extracted: pd.DataFrame, fitted: pd.DataFrame | None = None,
     fig.suptitle(title or f"Extracted, fitted and self-reported attributes ({n} participants;"
                  " blob area = participants within 0.01)", fontsize=11)
     fig.tight_layout(rect=(0, 0.05, 1, 0.98))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---- posterior predictive checks --------------------------------------------------------
@@ -408,7 +392,7 @@ def ppc(tree, path, *, group: str = "posterior_predictive") -> Path:
     fig.suptitle(f"{_KIND[group].capitalize()} check of the §4a statistics ({n} simulated "
                  f"studies)\n{_fit_label(tree)}", fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / height))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---- self-reports -----------------------------------------------------------------------
@@ -488,7 +472,7 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
                  f"(β: slope on the link scale, mean [90% interval])\n{_fit_label(tree)}",
                  fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.93))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---- training ---------------------------------------------------------------------------

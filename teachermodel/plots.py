@@ -1,6 +1,7 @@
 """Figures (matplotlib, Agg). Each function draws one figure from library results and writes
 one PNG atomically; none computes anything a notebook could not get from the library.
 
+- :func:`save_figure`: the atomic PNG write every figure of the package goes through;
 - :func:`learning_curves`: Q-TAMER learning curves from tidy sweep curves
   (:mod:`teachermodel.sweep`), the paper's Figure 3 when given its grid.
 """
@@ -14,20 +15,43 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["learning_curves"]
+__all__ = ["learning_curves", "save_figure"]
 
 PERFECT_COLOR = "tab:red"
 NONE_COLOR = "0.35"
 
 
-def _save(fig, path: str | Path) -> Path:
+def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` as PNG atomically and close it.
+
+    The figure is drawn to a hidden temporary file in the target folder (created when
+    missing), then renamed over ``path``, so a failed draw never leaves a partial PNG.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure; closed afterwards, also on failure.
+    path : str or Path
+        The PNG to write.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import matplotlib.pyplot as plt
+
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.tmp.png")
     try:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, dpi=dpi)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+        plt.close(fig)
     return path
 
 
@@ -103,10 +127,7 @@ def learning_curves(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    try:
-        return _save(fig, path)
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=120)
 
 
 def _references(ax, avg: pd.DataFrame, refs: list[str]) -> None:
