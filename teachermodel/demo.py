@@ -10,8 +10,9 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 3. diagnose both (`teachermodel.diagnostics.check`), summarise both
    (`teachermodel.summary.participants`) and compare them (`teachermodel.compare.fits`:
    LOO, prior → posterior shift, the §6.2.3 Spearman table, self-knowledge);
-4. draw the figures (`teachermodel.figures`): trace and rank plots, the forest plot of the
-   attributes, the paper's Figure 5, posterior predictive checks, self-report calibration;
+4. draw the figures (`teachermodel.convergenceplots`, `teachermodel.attributeplots`): trace
+   and rank plots, the forest plot of the attributes, the paper's Figure 5, posterior
+   predictive checks, self-report calibration;
 5. train Q-TAMER on the study's task (`teachermodel.sweep.run`, the JAX engine) with four
    teachers — the perfect oracle, no teacher, one fitted participant and one new person
    drawn from the population (`teachermodel.teacher.SimulatedTeacher.from_posterior`) —
@@ -163,8 +164,8 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     from teachermodel import fit  # noqa: I001
     import pandas as pd
 
-    from teachermodel import (compare, curves, diagnostics, extract, figures, logs, posterior,
-                              simulate, summary, sweep)
+    from teachermodel import (attributeplots, compare, convergenceplots, curves, diagnostics,
+                              extract, logs, plots, posterior, simulate, summary, sweep)
     from teachermodel.qtamer import QTamerConfig
 
     settings = settings or (QUICK if quick else FULL)
@@ -229,15 +230,15 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
 
     _say("demo: figures")
     for prior, tree in trees.items():
-        made.append(figures.trace(tree, figs / f"trace_{prior}.png"))
-        made.append(figures.rank(tree, figs / f"rank_{prior}.png"))
-        made.append(figures.ppc(tree, figs / f"ppc_{prior}.png"))
-    made.append(figures.forest(summaries, figs / "forest.png", extracted=extracted,
-                               truth=truth))
-    made.append(figures.figure5(extracted, summaries["population"], study.self_reports,
-                                figs / "figure5.png"))
-    made.append(figures.calibration(trees["calibrated"], figs / "calibration.png",
-                                    summary=summaries["calibrated"]))
+        made.append(convergenceplots.trace(tree, figs / f"trace_{prior}.png"))
+        made.append(convergenceplots.rank(tree, figs / f"rank_{prior}.png"))
+        made.append(attributeplots.ppc(tree, figs / f"ppc_{prior}.png"))
+    made.append(attributeplots.forest(summaries, figs / "forest.png", extracted=extracted,
+                                      truth=truth))
+    made.append(attributeplots.figure5(extracted, summaries["population"], study.self_reports,
+                                       figs / "figure5.png"))
+    made.append(attributeplots.calibration(trees["calibrated"], figs / "calibration.png",
+                                           summary=summaries["calibrated"]))
     step("figures")
 
     env_id = sweep.env_id(study.config.env_id)
@@ -252,7 +253,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     made.append(curves_path)
     made.append(logs.write_table(curves.summarize(tidy, window=window),
                                  out / "training" / "summary.csv"))
-    made.append(figures.learning_curves(
+    made.append(plots.learning_curves(
         tidy, figs / "learning_curves.png", window=window,
         title=f"Q-TAMER on {env_id.split('/')[-1]} with teachers from the fit\n"
               f"({settings.seeds} seeds: mean ± 1 sd over seeds)"))

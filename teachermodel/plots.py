@@ -2,6 +2,9 @@
 one PNG atomically; none computes anything a notebook could not get from the library.
 
 - :func:`save_figure`: the atomic PNG write every figure of the package goes through;
+  :func:`pyplot` (matplotlib on the Agg backend) and :func:`fit_label` (a posterior file's
+  settings, for titles), shared with :mod:`teachermodel.convergenceplots` and
+  :mod:`teachermodel.attributeplots`;
 - :func:`learning_curves`: Q-TAMER learning curves from tidy sweep curves
   (:mod:`teachermodel.sweep`), the paper's Figure 3 when given its grid.
 """
@@ -15,10 +18,27 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["learning_curves", "save_figure"]
+__all__ = ["fit_label", "learning_curves", "pyplot", "save_figure"]
 
 PERFECT_COLOR = "tab:red"
 NONE_COLOR = "0.35"
+
+
+def pyplot():
+    """`matplotlib.pyplot` on the non-interactive Agg backend (imported on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fit_label(tree) -> str:
+    """One line naming a posterior file's prior, likelihood, chains and draws (for titles)."""
+    post = tree["posterior"]
+    return (f"{tree.attrs.get('prior_mode', '?')} prior, {tree.attrs.get('likelihood', '?')} "
+            f"likelihood, {post.sizes['chain']} chains × {post.sizes['draw']} draws")
 
 
 def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
@@ -41,8 +61,7 @@ def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
     Path
         ``path``.
     """
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.tmp.png")
@@ -79,12 +98,10 @@ def learning_curves(
     """
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from teachermodel.curves import moving_average
     from teachermodel.sweep import ATTRIBUTES
 
+    plt = pyplot()
     avg = moving_average(curves, window)
     attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna())]
     refs = [c for c in ("perfect", "none") if c in set(avg["condition"])]

@@ -1,25 +1,22 @@
-"""Figures of posterior files (PNG).  Each function draws one figure from library objects
-(a posterior `xarray.DataTree`, the tables of `teachermodel.extract` and
-`teachermodel.summary`, sweep curves), writes it atomically to ``path`` and returns the path.
-Nothing here computes what the library does not already give: intervals come from
-`teachermodel.summary` (ArviZ equal-tailed intervals), link functions from
-`teachermodel.model`, learning curves are drawn by `teachermodel.plots`.
+"""Figures of the fitted attributes (PNG): per participant against the §4a extraction, the
+truth of a simulated study, the data (posterior predictive checks) and the self-reports.
+Each function draws one figure from library objects (a posterior `xarray.DataTree`, the
+tables of `teachermodel.extract` and `teachermodel.summary`), writes it atomically to
+``path`` (`plots.save_figure`) and returns the path.  Nothing here computes what the library
+does not already give: intervals come from `teachermodel.summary` (ArviZ equal-tailed
+intervals), link functions from `teachermodel.model`.
 
 ==========================  ===================================================================
 function                    what it shows
 ==========================  ===================================================================
-`trace`                     trace and marginal density per chain of the population parameters
-                            (`arviz_plots.plot_trace_dist`)
-`rank`                      rank Δ-ECDF plots per chain of the same (`arviz_plots.plot_rank`)
 `forest`                    posterior mean and 90% interval of the five attributes per
                             participant, one panel per attribute, the perfect oracle marked
 `figure5`                   the paper's Figure 5: extracted (§4a), fitted and self-reported
                             values per attribute, blob area ∝ participants within 0.01
-`ppc`                       posterior predictive check of the §4a statistics per participant
-                            (`arviz_plots.plot_ppc_interval`)
+`ppc`                       posterior (or prior) predictive check of the §4a statistics per
+                            participant
 `calibration`               self-report vs fitted value with the calibrated model's median
                             report ``link⁻¹(α + β·θ)``
-`learning_curves`           Q-TAMER learning curves (`teachermodel.plots.learning_curves`)
 ==========================  ===================================================================
 """
 
@@ -31,20 +28,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from teachermodel.plots import save_figure
+from teachermodel.plots import fit_label, pyplot, save_figure
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = [
-    "PERFECT_ORACLE",
-    "calibration",
-    "figure5",
-    "forest",
-    "learning_curves",
-    "population_variables",
-    "ppc",
-    "rank",
-    "trace",
-]
+__all__ = ["PERFECT_ORACLE", "UNITS", "calibration", "figure5", "forest", "ppc"]
 
 PERFECT_ORACLE = {"frequency": 1.0, "delay": 0.0, "strictness": 1.0, "bias": 0.5,
                   "accuracy": 1.0}
@@ -55,158 +42,11 @@ UNITS = {"frequency": "responses per action", "delay": "mean delay (s)",
          "bias": "0 negative … 0.5 none … 1 positive", "accuracy": "P(intended sign)"}
 """Axis units of the five attributes (natural scale)."""
 
-_VARIABLE_UNITS = {
-    "mu": "population mean of θ (link scale)",
-    "tau": "population sd of θ (link scale)",
-    "kappa_mean": "mean of log κ",
-    "kappa_sd": "sd of log κ",
-    "delay_shape": "σ of log delay",
-    "stray_rate": "stray presses per s",
-    "report_alpha": "report intercept α (link)",
-    "report_beta": "report slope β",
-    "report_omega": "report scatter ω (link)",
-}
 _SHORT_UNITS = {"frequency": "per action", "delay": "s", "strictness": "rank",
                 "bias": "0 … 1", "accuracy": "probability"}
 _KIND = {"posterior_predictive": "posterior predictive", "prior_predictive": "prior predictive"}
-_LINK_NOTE = ("link scale: logit of frequency, strictness, bias, accuracy; log of delay [s]")
 _ORACLE_STYLE = dict(color="black", lw=1.2, zorder=1)
 SAMPLE_DIMS = ("chain", "draw")
-
-
-# ---- helpers ----------------------------------------------------------------------------
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _fit_label(tree) -> str:
-    post = tree["posterior"]
-    return (f"{tree.attrs.get('prior_mode', '?')} prior, {tree.attrs.get('likelihood', '?')} "
-            f"likelihood, {post.sizes['chain']} chains × {post.sizes['draw']} draws")
-
-
-def population_variables(tree) -> list[str]:
-    """The posterior variables without a ``participant`` dimension worth a trace plot:
-    ``mu, tau, kappa_mean, kappa_sd, delay_shape, stray_rate`` and, in a calibrated fit,
-    ``report_alpha, report_beta, report_omega`` (not the correlation matrix ``L``/``corr``,
-    whose 25 elements drown the rest)."""
-    post = tree["posterior"]
-    return [name for name in _VARIABLE_UNITS if name in post.data_vars]
-
-
-def _figure(pc):
-    return pc.viz["figure"].item()
-
-
-def _chain_legend(fig, pc, variables, y=0.995, visual="trace", attributes=True, divergent=0):
-    """One legend for the colours (attributes) and line styles (chains) of a trace plot, or
-    (``attributes=False``) for the chain colours of a rank plot."""
-    from matplotlib.lines import Line2D
-
-    lines = pc.viz[visual]
-    handles, labels = [], []
-    vector = next((v for v in variables if "attribute" in lines[v].dims), None)
-    if vector is not None and attributes:
-        for a in ATTRIBUTES:
-            line = lines[vector].sel(chain=lines[vector]["chain"][0], attribute=a).item()
-            handles.append(Line2D([], [], color=line.get_color(), lw=2))
-            labels.append(a)
-    first = lines[variables[0]]
-    for c in first["chain"].values:
-        sel = {"chain": c}
-        if "attribute" in first.dims:
-            sel["attribute"] = ATTRIBUTES[0]
-        line = first.sel(sel).item()
-        color = "0.3" if attributes else line.get_color()
-        handles.append(Line2D([], [], color=color, ls=line.get_linestyle(), lw=1.5))
-        labels.append(f"chain {c}")
-    if divergent:
-        handles.append(Line2D([], [], ls="none", marker="|", color="black", ms=9, mew=1.5))
-        labels.append(f"divergent transition ({divergent})")
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
-               frameon=False, bbox_to_anchor=(0.5, y))
-
-
-# ---- convergence ------------------------------------------------------------------------
-
-
-def trace(tree, path, *, var_names=None) -> Path:
-    """Trace (right) and marginal density (left) of each chain for the population-level
-    parameters (default `population_variables`); colour = attribute, line style = chain.
-
-    Chains that agree overlap; a chain stuck elsewhere stands out in both columns.
-    """
-    import arviz_plots as azp
-
-    _pyplot()
-    variables = list(var_names or population_variables(tree))
-    pc = azp.plot_trace_dist(
-        tree, var_names=variables, backend="matplotlib", compact=True,
-        aes={"color": ["attribute"], "linestyle": ["chain"]},
-        figure_kwargs={"figsize": (12.5, 1.75 * len(variables) + 1.4)},
-    )
-    fig = _figure(pc)
-    for v in variables:
-        for ax in np.ravel(pc.viz["plot"][v].values):
-            if ax.get_ylabel() == v:
-                ax.set_ylabel(v, fontsize=9)
-        dist_ax = np.ravel(pc.viz["plot"][v].values)[0]
-        dist_ax.set_title(f"{v}: {_VARIABLE_UNITS.get(v, '')}", fontsize=9, loc="left")
-    for ax in fig.axes:
-        if ax.get_xlabel() == "Draw":
-            ax.set_xlabel("draw (after warm-up)")
-    fig.suptitle(f"Trace and posterior density per chain\n{_fit_label(tree)}", y=0.998,
-                 fontsize=11)
-    _chain_legend(fig, pc, variables, y=0.975,
-                  divergent=int(tree["sample_stats"]["diverging"].sum()))
-    fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
-    fig.subplots_adjust(top=0.92, bottom=0.06, hspace=0.75)
-    return save_figure(fig, path)
-
-
-def rank(tree, path, *, var_names=None) -> Path:
-    """Fractional-rank Δ-ECDF of each chain (`arviz_plots.plot_rank`) for the
-    population-level parameters (default `population_variables`): when the chains sample the
-    same distribution every curve stays near 0; black dots mark where a chain leaves the
-    simultaneous 99% envelope, ``p`` is arviz-plots' test of uniform ranks."""
-    import arviz_plots as azp
-
-    _pyplot()
-    variables = list(var_names or population_variables(tree))
-    post = tree["posterior"]
-    panels = sum(int(np.prod([post[v].sizes[d] for d in post[v].dims
-                              if d not in SAMPLE_DIMS] or [1])) for v in variables)
-    cols = 5
-    rows = int(np.ceil(panels / cols))
-    with warnings.catch_warnings():
-        # arviz-plots 1.3 calls Dataset.to_array, deprecated from xarray 2026.12: not ours.
-        warnings.filterwarnings("ignore", "Dataset.to_array is deprecated", FutureWarning)
-        pc = azp.plot_rank(tree, var_names=variables, backend="matplotlib", col_wrap=cols,
-                           figure_kwargs={"figsize": (15, 2.3 * rows + 1.2)})
-    fig = _figure(pc)
-    for ax in fig.axes:
-        ax.title.set_fontsize(9)
-        if ax.get_xlabel():
-            ax.set_xlabel("fractional rank over all chains", fontsize=8)
-    fig.suptitle("Rank plots: Δ-ECDF of each chain's fractional ranks (near 0 = chains agree; "
-                 "black dots: outside the simultaneous 99% envelope; p: uniformity test)\n"
-                 f"{_fit_label(tree)}", fontsize=11)
-    _chain_legend(fig, pc, variables, y=1 - 0.62 / (2.3 * rows + 1.2), visual="ecdf_lines",
-                  attributes=False)
-    fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
-    fig.subplots_adjust(top=1 - 1.5 / (2.3 * rows + 1.2), bottom=0.07, hspace=1.1,
-                        wspace=0.25)
-    return save_figure(fig, path)
-
-
-# ---- attributes per participant ----------------------------------------------------------
 
 
 def _rows(table: pd.DataFrame) -> pd.DataFrame:
@@ -229,7 +69,7 @@ def forest(summaries, path, *, extracted: pd.DataFrame | None = None,
     truth
         Optional true attributes (a simulated study's ``truth.csv``; red diamonds).
     """
-    plt = _pyplot()
+    plt = pyplot()
     if isinstance(summaries, pd.DataFrame):
         summaries = {"posterior": summaries}
     summaries = {name: _rows(t) for name, t in summaries.items()}
@@ -309,7 +149,7 @@ def figure5(extracted: pd.DataFrame, fitted: pd.DataFrame | None = None,
     """
     if path is None:
         raise TypeError("figure5() needs a path")
-    plt = _pyplot()
+    plt = pyplot()
     groups = [("extracted (§4a)", extracted, "tab:blue"),
               ("fitted (posterior mean)", fitted, "tab:orange"),
               ("self-reported", reports, "tab:green")]
@@ -359,7 +199,7 @@ def ppc(tree, path, *, group: str = "posterior_predictive") -> Path:
     A simulated statistic can be undefined (NaN: e.g. strictness when a simulated teacher
     gave no −1); intervals are over the defined draws (the file's draws, not a fit).
     """
-    plt = _pyplot()
+    plt = pyplot()
     predictive = tree[group].to_dataset()
     observed = tree["observed_data"].to_dataset()
     variables = [a for a in ATTRIBUTES if a in predictive.data_vars]
@@ -390,7 +230,7 @@ def ppc(tree, path, *, group: str = "posterior_predictive") -> Path:
                       ncol=4, loc="lower left", bbox_to_anchor=(0, 1.0), frameon=False)
     n = predictive.sizes["chain"] * predictive.sizes["draw"]
     fig.suptitle(f"{_KIND[group].capitalize()} check of the §4a statistics ({n} simulated "
-                 f"studies)\n{_fit_label(tree)}", fontsize=11)
+                 f"studies)\n{fit_label(tree)}", fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / height))
     return save_figure(fig, path)
 
@@ -418,7 +258,7 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
     if "report_beta" not in post.data_vars:
         raise StudyError("the calibration figure needs a calibrated fit (--prior calibrated); "
                          f"this one is '{tree.attrs.get('prior_mode')}'")
-    plt = _pyplot()
+    plt = pyplot()
     table = _rows(summaries.participants(tree) if summary is None else summary)
     config = summaries.model_config(tree)
     reports = tree["observed_data"]["self_report"].sel(attribute=list(ATTRIBUTES))
@@ -469,20 +309,7 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=4, fontsize=9, frameon=False)
     fig.suptitle("How well people know their own feedback: self-report vs fitted value "
-                 f"(β: slope on the link scale, mean [90% interval])\n{_fit_label(tree)}",
+                 f"(β: slope on the link scale, mean [90% interval])\n{fit_label(tree)}",
                  fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     return save_figure(fig, path)
-
-
-# ---- training ---------------------------------------------------------------------------
-
-
-def learning_curves(curves: pd.DataFrame, path, *, window: int = 100,
-                    title: str | None = None) -> Path:
-    """Q-TAMER learning curves of sweep curves (`teachermodel.sweep.run`): drawn by
-    `teachermodel.plots.learning_curves` (one figure style for every learning curve)."""
-    from teachermodel import plots
-
-    return plots.learning_curves(curves, path, window=window, title=title)
-

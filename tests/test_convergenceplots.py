@@ -1,0 +1,32 @@
+"""Trace and rank plots of `teachermodel.convergenceplots` from the shared tiny fit."""
+
+from __future__ import annotations
+
+import fitted
+import pytest
+from pngs import assert_png
+
+from teachermodel import convergenceplots
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return fitted.fit(tmp_path_factory)
+
+
+def test_population_variables(tiny):
+    names = convergenceplots.population_variables(tiny.tree)
+    assert names[:6] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape", "stray_rate"]
+    assert {"report_alpha", "report_beta", "report_omega"} <= set(names)  # calibrated fit
+
+
+@pytest.mark.parametrize("kind", ["trace", "rank"])
+def test_convergence_figures(kind, tiny, tmp_path):
+    path = getattr(convergenceplots, kind)(tiny.tree, tmp_path / f"{kind}.png")
+    assert path == tmp_path / f"{kind}.png"
+    assert_png(path)
+
+
+def test_trace_of_chosen_variables(tiny, tmp_path):
+    assert_png(convergenceplots.trace(tiny.tree, tmp_path / "t.png",
+                                      var_names=["mu", "delay_shape"]))
