@@ -28,7 +28,7 @@ engine.use_cpu_cores()  # before JAX starts
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from teachermodel import envs, plots, sweep  # noqa: E402
+from teachermodel import conditions, envs, plots, sweep  # noqa: E402
 from teachermodel.curves import summarize  # noqa: E402
 from teachermodel.qtamer import QTamerConfig  # noqa: E402
 
@@ -47,7 +47,7 @@ def fmt(mean, sd, digits=1):
 def table(summary: pd.DataFrame) -> list[str]:
     rows = ["| condition | auc | early (1-250) | final (last 100) | to 0 | n |",
             "|---|---|---|---|---|---|"]
-    for attribute in [None, *sweep.ATTRIBUTES]:
+    for attribute in [None, *conditions.ATTRIBUTES]:
         part = (summary[summary["attribute"].isna()] if attribute is None
                 else summary[summary["attribute"] == attribute].sort_values("value"))
         for r in part.itertuples():
@@ -130,7 +130,7 @@ def _pairs(values, numbers, digits=1) -> str:
 
 def run_sweep(taxi: str, config: QTamerConfig, seeds: int, episodes: int, out: Path | None):
     """The Figure-3 sweep with ``config``: (curves, seconds)."""
-    sw = sweep.Sweep(taxi, sweep.figure3(6), range(seeds), episodes, config)
+    sw = sweep.Sweep(taxi, conditions.figure3(6), range(seeds), episodes, config)
     where = out if out is not None else Path(tempfile.mkdtemp(prefix="figure3-"))
     try:
         t0 = time.perf_counter()
@@ -196,7 +196,7 @@ def main(argv=None) -> str:
     summary = summarize(curves, level=0.0, window=100)
     credit = ("the teacher's delay distribution" if config.credit == "delay"
               else f"a uniform window of {config.window + 1} steps")
-    grid = ", ".join(f"{a} {list(v)}" for a, v in sweep.FIGURE3_VALUES.items())
+    grid = ", ".join(f"{a} {list(v)}" for a, v in conditions.FIGURE3_VALUES.items())
     lines = [
         f"## Figure 3: Q-TAMER with one-attribute teachers ({date.today().isoformat()}, "
         f"{MACHINE})",
@@ -206,7 +206,7 @@ def main(argv=None) -> str:
         f"agent-steps in {seconds:.1f} s. Q-TAMER defaults: {config.rule}, β "
         f"{config.beta:g}, H step {config.h_alpha:g}, credit by {credit}, α {config.alpha:g}, "
         f"γ {config.gamma:g}, ε {config.epsilon:g}. Grid: {grid} (delays in seconds, "
-        f"log-normal σ {sweep.FIGURE3_DELAY_SHAPE}; steps of 1.2 s).",
+        f"log-normal σ {conditions.FIGURE3_DELAY_SHAPE}; steps of 1.2 s).",
         "",
         f"![Figure 3]({png.relative_to(HERE) if png.is_relative_to(HERE) else png})",
         "",

@@ -260,7 +260,7 @@ def compare_command(
         _print_frame(result.self_knowledge, "self-knowledge (calibrated): 90% intervals")
 
 
-# ---- Q-TAMER training and attribute sweeps (teachermodel.sweep, engine, plots) ----------
+# ---- Q-TAMER training and sweeps (teachermodel.conditions, sweep, engine, plots) --------
 
 
 def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str) -> None:
@@ -294,8 +294,9 @@ def train_command(
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
     teacher: str = typer.Option(
         "perfect", "--teacher", help="Teacher preset, 'none', or a posterior file "
-        "FILE.nc[:PARTICIPANT] (one draw; without PARTICIPANT a new person)."),
-    draw_seed: int = typer.Option(0, "--draw-seed", help="Picks the posterior draw."),
+        "FILE.nc[:PARTICIPANT] (one draw per seed; without PARTICIPANT a new person)."),
+    draw_seed: int = typer.Option(0, "--draw-seed", min=0,
+                                  help="With each run's seed, picks its posterior draw."),
     settings: Annotated[list[str] | None, typer.Option(
         "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
     )] = None,
@@ -306,15 +307,15 @@ def train_command(
     engine: str = typer.Option("jax", "--engine", help="jax, or reference (slow)."),
 ) -> None:
     """Train Q-TAMER with one teacher: OUT/curves.parquet and OUT/curves.png."""
-    from teachermodel import sweep
+    from teachermodel import conditions, sweep
 
     env_id = sweep.env_id(env)
     settings = settings or []
-    who = sweep.teacher(teacher, sweep.n_actions(env_id), sweep.parse_settings(settings),
-                        draw_seed=draw_seed)
-    name = who.name.rstrip("*") if who is not None and "@" in who.name else teacher  # a draw
+    who = conditions.teacher(teacher, sweep.n_actions(env_id),
+                             conditions.parse_settings(settings), draw_seed=draw_seed)
+    name = who.name if isinstance(who, conditions.PosteriorTeacher) else teacher
     name = name if not settings else f"{name}({', '.join(settings)})"
-    sw = sweep.Sweep(env_id, [sweep.Condition(name, who)], range(seeds), episodes,
+    sw = sweep.Sweep(env_id, [conditions.Condition(name, who)], range(seeds), episodes,
                      _qtamer(rule))
     _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png")
 
@@ -326,7 +327,8 @@ def sweep_command(
                                          help="Instead: vary this attribute of --teacher."),
     values: str | None = typer.Option(None, "--values", metavar="V1,V2,...",
                                       help="The values of --attribute."),
-    teacher: str = typer.Option("perfect", "--teacher", help="Base preset for --attribute."),
+    teacher: str = typer.Option(
+        "perfect", "--teacher", help="Base of --attribute: a preset or FILE.nc[:PARTICIPANT]."),
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
     rule: str = typer.Option("shaping", "--rule", help="shaping, biasing or sharing."),
     episodes: int = typer.Option(2000, "--episodes", min=1),
@@ -335,19 +337,19 @@ def sweep_command(
     resume: bool = typer.Option(False, "--resume", help="Skip the runs already in OUT."),
 ) -> None:
     """Attribute sweep of Q-TAMER teachers: OUT/curves.parquet and OUT/figure3.png."""
-    from teachermodel import sweep
+    from teachermodel import conditions, sweep
 
     if figure3 == (attribute is not None):
         raise StudyError("give either --figure3 or --attribute NAME --values V1,V2,...")
     env_id = sweep.env_id(env)
     n_actions = sweep.n_actions(env_id)
     if figure3:
-        conditions, png = sweep.figure3(n_actions), "figure3.png"
+        grid, png = conditions.figure3(n_actions), "figure3.png"
     else:
-        base = sweep.teacher(teacher, n_actions)
-        conditions = sweep.attribute_sweep(base, attribute, sweep.parse_values(values))
+        base = conditions.teacher(teacher, n_actions)
+        grid = conditions.attribute_sweep(base, attribute, conditions.parse_values(values))
         png = f"{attribute}.png"
-    sw = sweep.Sweep(env_id, conditions, range(seeds), episodes, _qtamer(rule))
+    sw = sweep.Sweep(env_id, grid, range(seeds), episodes, _qtamer(rule))
     _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png)
 
 

@@ -14,9 +14,10 @@ A thin sequence of library calls, nothing else; every step is what a user would 
    and rank plots, the forest plot of the attributes, the paper's Figure 5, posterior
    predictive checks, self-report calibration;
 5. train Q-TAMER on the study's task (`teachermodel.sweep.run`, the JAX engine) with four
-   teachers — the perfect oracle, no teacher, one fitted participant and one new person
-   drawn from the population (`teachermodel.teacher.SimulatedTeacher.from_posterior`) —
-   and plot the learning curves (`teachermodel.plots.learning_curves`, Figure-3 style; numbers by
+   teachers — the perfect oracle, no teacher, one fitted participant and new people from
+   the population, the last two drawn anew for every seed
+   (`teachermodel.conditions.PosteriorTeacher`) — and plot the learning curves
+   (`teachermodel.plots.learning_curves`, Figure-3 style; numbers by
    `teachermodel.curves.summarize`).
 
 Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run`
@@ -117,26 +118,28 @@ def _notes(step: str, notes) -> None:
         _say(f"warning ({step}): {note}")
 
 
-def training_conditions(tree, participant: str | None = None, *, seed: int = 0,
+def training_conditions(tree, participant: str | None = None, *,
                         n_actions: int | None = None):
-    """The demo's four teachers as `teachermodel.sweep.Condition` s: the perfect oracle
-    (``"perfect"``), no teacher (``"none"``), one posterior draw of a fitted participant
-    (default the first) and one new person from the population, both from ``tree`` with
-    ``seed`` (`SimulatedTeacher.from_posterior`)."""
-    from teachermodel import feedback, summary, sweep
+    """The demo's four teachers as `teachermodel.conditions.Condition` s.
+
+    The perfect oracle (``"perfect"``), no teacher (``"none"``), a fitted participant of
+    ``tree`` (default the first) and new people from its population; the last two are
+    `teachermodel.conditions.PosteriorTeacher` s, one posterior draw per run.  ``n_actions``:
+    the task's action count (default the fitted study's).
+    """
+    from teachermodel import feedback, summary
+    from teachermodel.conditions import Condition, PosteriorTeacher
     from teachermodel.teacher import SimulatedTeacher
 
     n_actions = summary.n_actions(tree) if n_actions is None else n_actions
     if participant is None:
         participant = str(tree["posterior"]["participant"].values[0])
     perfect = SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
-    fitted = SimulatedTeacher.from_posterior(tree, participant, seed=seed, n_actions=n_actions)
-    new = SimulatedTeacher.from_posterior(tree, None, seed=seed, n_actions=n_actions)
     return [
-        sweep.Condition("perfect", perfect),
-        sweep.Condition("none", None),
-        sweep.Condition(f"fitted {participant}", fitted),
-        sweep.Condition("new person (population)", new),
+        Condition("perfect", perfect),
+        Condition("none", None),
+        Condition(f"fitted {participant}", PosteriorTeacher(tree, participant, n_actions)),
+        Condition("new person (population)", PosteriorTeacher(tree, None, n_actions)),
     ]
 
 
@@ -153,8 +156,8 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     quick
         Use `QUICK` instead of `FULL` (ignored when ``settings`` is given).
     seed
-        The one seed: of both fits, of the teachers drawn from the posterior, and the first
-        of the training seeds.
+        The one seed: of both fits, and the first of the training seeds (each run's seed
+        also picks its teacher's posterior draw).
     study_dir
         Another study directory instead of the bundled one.
     progress
@@ -243,8 +246,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
 
     env_id = sweep.env_id(study.config.env_id)
     _say(f"demo: training Q-TAMER on {env_id}")
-    conditions = training_conditions(trees["population"], seed=seed,
-                                     n_actions=sweep.n_actions(env_id))
+    conditions = training_conditions(trees["population"], n_actions=sweep.n_actions(env_id))
     plan = sweep.Sweep(env_id, conditions, range(seed, seed + settings.seeds),
                        settings.episodes, QTamerConfig())
     curves_path = sweep.run(plan, out / "training", progress=progress)

@@ -1,111 +1,47 @@
 """Attribute sweeps: grids of teachers × seeds, resumable runs, tidy learning curves.
 
-A :class:`Sweep` is a list of :class:`Condition` (a teacher, or none) crossed with seeds, on
-one env, with one :class:`~teachermodel.qtamer.QTamerConfig`. :func:`run` trains every run
-(the JAX engine by default), stores each finished run as its own chunk under
+A :class:`Sweep` is a list of :class:`~teachermodel.conditions.Condition` (a teacher, a
+teacher drawn from a posterior file for each run, or none) crossed with seeds, on one env,
+with one :class:`~teachermodel.qtamer.QTamerConfig`; :mod:`teachermodel.conditions` builds
+them (the paper's §4.3 grid is :func:`~teachermodel.conditions.figure3`). :func:`run` trains
+every run (the JAX engine by default), stores each finished run as its own chunk under
 ``OUT/runs/`` (so an interrupted sweep resumes where it stopped) and assembles the tidy curves
 ``OUT/curves.parquet`` — one row per run and episode, columns :data:`CURVE_COLUMNS` — written
-atomically at the end. :func:`figure3` is the paper's §4.3 grid; :mod:`teachermodel.curves`
-turns curves into the numbers the paper's claims are checked with.
+atomically at the end; :mod:`teachermodel.curves` turns curves into the numbers the paper's
+claims are checked with.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from teachermodel import feedback
+from teachermodel.conditions import (
+    ATTRIBUTES,  # noqa: F401  (teachermodel.plots imports it)
+    Condition,
+    PosteriorTeacher,
+)
 from teachermodel.errors import StudyError
 from teachermodel.qtamer import QTamerConfig
 from teachermodel.teacher import SimulatedTeacher
 
-__all__ = [
-    "ATTRIBUTES",
-    "CURVE_COLUMNS",
-    "FIGURE3_DELAY_SHAPE",
-    "FIGURE3_VALUES",
-    "Condition",
-    "Sweep",
-    "attribute_sweep",
-    "env_id",
-    "figure3",
-    "n_actions",
-    "parse_settings",
-    "parse_values",
-    "run",
-    "teacher",
-]
-
-ATTRIBUTES = feedback.Attributes._fields
-"""The five teacher attributes, in the paper's order."""
-
-FIGURE3_VALUES = {
-    "frequency": (0.1, 0.3, 0.5, 0.7, 0.9),
-    "delay": (0.6, 1.2, 1.8, 2.4, 3.0),  # seconds: 0.5 to 2.5 steps of 1.2 s
-    "strictness": (0.0, 0.2, 0.4, 0.6, 0.8),
-    "bias": (0.0, 0.25, 0.75, 0.9, 1.0),
-    "accuracy": (0.5, 0.6, 0.7, 0.8, 0.9),
-}
-"""The values of Figure 3's grid: each attribute varied alone from the perfect oracle."""
-
-FIGURE3_DELAY_SHAPE = 0.3
-"""The log-normal spread of the delayed teachers of Figure 3 (a human-like spread of
-reaction times, as the ``slow`` preset; the perfect oracle's delay 0 has none)."""
+__all__ = ["CURVE_COLUMNS", "Sweep", "env_id", "n_actions", "run"]
 
 CURVE_COLUMNS = ("condition", "attribute", "value", "seed", "episode", "return", "steps",
-                 "presses")
+                 "presses", "teacher")
 """Columns of the tidy curves: ``attribute``/``value`` are null for the perfect oracle and
-the no-teacher baseline (conditions ``"perfect"`` and ``"none"``)."""
-
-
-@dataclass(frozen=True)
-class Condition:
-    """One teacher of a sweep: ``name`` (unique in the sweep), the ``attribute`` varied and its
-    ``value`` (``None`` for a reference teacher), and the teacher (``None``: no teacher)."""
-
-    name: str
-    teacher: SimulatedTeacher | None
-    attribute: str | None = None
-    value: float | None = None
-
-
-def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None, *,
-            draw_seed: int = 0):
-    """A teacher from the command line's ``--teacher`` word, with attribute or field
-    ``changes`` applied:
-
-    - ``"none"``: no teacher;
-    - a preset name (``models/teachers``);
-    - a posterior file ``FILE.nc`` (a new person from the fitted population) or
-      ``FILE.nc:PARTICIPANT`` (that fitted participant): one posterior draw, picked by
-      ``draw_seed`` (:meth:`SimulatedTeacher.from_posterior`).
-    """
-    if spec == "none":
-        if changes:
-            raise StudyError("--set needs a teacher; 'none' has no attributes")
-        return None
-    path, sep, participant = spec.rpartition(":")
-    if not (sep and path.endswith(".nc")):
-        path, participant = spec, ""
-    if path.endswith(".nc"):
-        base = SimulatedTeacher.from_posterior(path, participant or None, seed=draw_seed,
-                                               n_actions=n_actions)
-    else:
-        base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
-    if not changes:
-        return base
-    try:
-        return base.replace(name=f"{base.name}*", **changes)
-    except (TypeError, ValueError) as err:
-        raise StudyError(f"bad teacher setting: {err}") from err
+the no-teacher baseline (conditions ``"perfect"`` and ``"none"``); ``teacher`` is the name
+of the run's teacher (for a posterior condition its draw, e.g. ``"P03@1.27"``; null without
+a teacher)."""
 
 
 def env_id(name: str | None) -> str:
@@ -134,70 +70,6 @@ def n_actions(env_id: str) -> int:
         env.close()
 
 
-def parse_values(text: str | None) -> list[float]:
-    """``"0.1,0.5,0.9"`` → ``[0.1, 0.5, 0.9]`` (the CLI's ``--values``)."""
-    try:
-        values = [float(v) for v in (text or "").split(",") if v.strip()]
-    except ValueError:
-        raise StudyError(f"--values expects numbers separated by commas, got {text!r}") from None
-    if not values:
-        raise StudyError("--values needs at least one number")
-    return values
-
-
-def parse_settings(items: Sequence[str]) -> dict[str, float]:
-    """``["delay=2", "kappa=5"]`` → ``{"delay": 2.0, "kappa": 5.0}`` (the CLI's ``--set``)."""
-    settings = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            settings[name.strip()] = float(value)
-        except ValueError:
-            raise StudyError(f"--set expects NAME=NUMBER, got {item!r}") from None
-    return settings
-
-
-def figure3(n_actions: int, values: dict[str, Sequence[float]] | None = None) -> list[Condition]:
-    """The paper's Figure-3 conditions: the perfect oracle, no teacher, and each attribute of
-    ``values`` (default :data:`FIGURE3_VALUES`) varied alone from the perfect oracle."""
-    values = FIGURE3_VALUES if values is None else values
-    perfect = SimulatedTeacher(
-        attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect"
-    )
-    conditions = [Condition("perfect", perfect), Condition("none", None)]
-    for attribute, vals in values.items():
-        extra = {"delay_shape": FIGURE3_DELAY_SHAPE} if attribute == "delay" else {}
-        conditions += [
-            Condition(f"{attribute}={v:g}", perfect.replace(**{attribute: v}, **extra),
-                      attribute, float(v))
-            for v in vals
-        ]
-    return conditions
-
-
-def attribute_sweep(
-    base: SimulatedTeacher | None, attribute: str, values: Sequence[float]
-) -> list[Condition]:
-    """``base`` (as the reference condition ``"perfect"`` when it is the perfect oracle, else
-    ``"base"``), no teacher, and ``attribute`` of ``base`` set to each of ``values``."""
-    if base is None:
-        raise StudyError("an attribute sweep needs a teacher to vary, not 'none'")
-    if attribute not in ATTRIBUTES:
-        raise StudyError(f"unknown attribute {attribute!r}; one of {', '.join(ATTRIBUTES)}")
-    ref = "perfect" if tuple(base.attributes) == tuple(feedback.PERFECT_ORACLE) else "base"
-    conditions = [Condition(ref, base), Condition("none", None)]
-    try:
-        conditions += [
-            Condition(f"{attribute}={v:g}", base.replace(**{attribute: v}), attribute, float(v))
-            for v in values
-        ]
-    except ValueError as err:
-        raise StudyError(f"bad value of {attribute}: {err}") from err
-    return conditions
-
-
 @dataclass(frozen=True)
 class Sweep:
     """Conditions × seeds on ``env_id`` for ``episodes`` episodes each."""
@@ -223,15 +95,31 @@ class Sweep:
         """Every (condition, seed), conditions outer."""
         return [(c, s) for c in self.conditions for s in self.seeds]
 
+    @functools.cached_property
+    def teachers(self) -> list[SimulatedTeacher | None]:
+        """The teacher of each of :attr:`runs` (a posterior condition's draw for its seed)."""
+        return [c.teacher_for(s) for c, s in self.runs]
+
     def describe(self) -> dict:
-        """A JSON description: what makes two sweeps the same (checked on resume)."""
+        """A JSON description: what makes two sweeps the same (checked on resume); a
+        posterior condition lists the teacher drawn for each seed."""
         def who(t):
             if t is None:
                 return None
-            return {"attributes": dict(t.attributes._asdict()), "kappa": repr(t.kappa),
-                    "delay_shape": t.delay_shape, "n_actions": t.n_actions}
+            return {"name": t.name, "attributes": dict(t.attributes._asdict()),
+                    "kappa": repr(t.kappa), "delay_shape": t.delay_shape,
+                    "n_actions": t.n_actions}
+
+        drawn = dict(zip(((c.name, s) for c, s in self.runs), self.teachers, strict=True))
+
+        def teacher(c):
+            if not isinstance(c.teacher, PosteriorTeacher):
+                return who(c.teacher)
+            return {"posterior": c.teacher.describe(),
+                    "draws": {str(s): who(drawn[c.name, s]) for s in self.seeds}}
 
         return {
+            "columns": list(CURVE_COLUMNS),
             "env_id": self.env_id,
             "episodes": self.episodes,
             "seeds": list(self.seeds),
@@ -239,7 +127,7 @@ class Sweep:
             "step_seconds": self.step_seconds,
             "conditions": [
                 {"name": c.name, "attribute": c.attribute, "value": c.value,
-                 "teacher": who(c.teacher)}
+                 "teacher": teacher(c)}
                 for c in self.conditions
             ],
         }
@@ -253,7 +141,7 @@ def _chunk_path(runs_dir: Path, condition: Condition, seed: int, key: str) -> Pa
     return runs_dir / f"{_slug(condition.name)}__seed{seed}__{key}.parquet"
 
 
-def _frame(condition: Condition, seed: int, returns, steps, presses) -> pd.DataFrame:
+def _frame(condition: Condition, seed: int, teacher, returns, steps, presses) -> pd.DataFrame:
     n = len(returns)
     return pd.DataFrame({
         "condition": pd.Series([condition.name] * n, dtype="string"),
@@ -264,6 +152,7 @@ def _frame(condition: Condition, seed: int, returns, steps, presses) -> pd.DataF
         "return": np.asarray(returns, dtype=float),
         "steps": np.asarray(steps, dtype=np.int64),
         "presses": np.asarray(presses, dtype=np.int64),
+        "teacher": pd.Series([None if teacher is None else teacher.name] * n, dtype="string"),
     })
 
 
@@ -279,8 +168,10 @@ def run(
     """Train every run of ``sweep`` and write ``out_dir/curves.parquet``; return its path.
 
     Each finished run is stored atomically as ``out_dir/runs/<condition>__seed<k>__<key>
-    .parquet`` (``key``: a hash of the sweep's :meth:`Sweep.describe`). With ``resume`` the
-    runs whose chunk exists are skipped; without it every run is trained again. The curves
+    .parquet`` (``key``: a hash of the sweep's :meth:`Sweep.describe`, also written to
+    ``out_dir/sweep.json``). With ``resume`` the runs whose chunk exists are skipped;
+    without it every run is trained again. Both engines train each run with its teacher of
+    :attr:`Sweep.teachers`. The curves
     file is assembled from the chunks at the end and replaces any old one atomically, so it
     is always complete. ``engine``: ``"jax"`` (:mod:`teachermodel.engine`) or
     ``"reference"`` (:func:`teachermodel.reference.train`, slow). ``progress`` shows a
@@ -304,7 +195,8 @@ def run(
 
     def store(i: int, returns, steps, presses) -> None:
         condition, seed = all_runs[i]
-        logs.write_table(_frame(condition, seed, returns, steps, presses), paths[i])
+        logs.write_table(_frame(condition, seed, sweep.teachers[i], returns, steps, presses),
+                         paths[i])
         if on_run is not None:
             on_run(condition, seed)
 
@@ -346,7 +238,7 @@ def _run_jax(sweep: Sweep, task, todo: list[int], store, advance) -> None:
 
     engine.train(
         task,
-        [all_runs[i][0].teacher for i in todo],
+        [sweep.teachers[i] for i in todo],
         [all_runs[i][1] for i in todo],
         sweep.episodes,
         sweep.config,
@@ -361,9 +253,9 @@ def _run_reference(sweep: Sweep, todo: list[int], store, advance) -> None:
     all_runs = sweep.runs
     q = envs.q_star(sweep.env_id)
     for i in todo:
-        condition, seed = all_runs[i]
-        result = reference.train(sweep.env_id, condition.teacher, sweep.episodes, seed,
-                                 sweep.config, q=q, step_seconds=sweep.step_seconds)
+        result = reference.train(sweep.env_id, sweep.teachers[i], sweep.episodes,
+                                 all_runs[i][1], sweep.config, q=q,
+                                 step_seconds=sweep.step_seconds)
         store(i, result.returns, result.steps, result.presses)
         advance(1)
 

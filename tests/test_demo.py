@@ -78,13 +78,13 @@ def tiny(tmp_path_factory):
 def test_training_conditions_from_a_fit(tiny):
     from teachermodel import demo, feedback
 
-    conditions = demo.training_conditions(tiny.tree, seed=3)
+    conditions = demo.training_conditions(tiny.tree)
     names = [c.name for c in conditions]
     first = str(tiny.tree["posterior"]["participant"].values[0])
     assert names == ["perfect", "none", f"fitted {first}", "new person (population)"]
     perfect, none, person, new = (c.teacher for c in conditions)
     assert none is None and perfect.attributes == feedback.PERFECT_ORACLE
-    assert person.name.startswith(f"{first}@") and new.name.startswith("new@")
-    again = demo.training_conditions(tiny.tree, first, seed=3)
-    assert [c.teacher for c in again] == [c.teacher for c in conditions]  # seeded
-    assert demo.training_conditions(tiny.tree, seed=3, n_actions=6)[2].teacher.n_actions == 6
+    assert person.participant == first and new.participant is None  # one draw per run
+    assert person.draw(3).name.startswith(f"{first}@") and new.draw(3).name.startswith("new@")
+    assert person.draw(3) == demo.training_conditions(tiny.tree, first)[2].teacher_for(3)
+    assert demo.training_conditions(tiny.tree, n_actions=6)[2].teacher.draw(0).n_actions == 6

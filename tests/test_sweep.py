@@ -1,4 +1,4 @@
-"""Sweeps: the Figure-3 grid, resumable runs, tidy curves, summaries, figures, the CLI."""
+"""Sweeps: resumable runs, tidy curves, posterior teachers per run, summaries, figures, the CLI."""
 
 from __future__ import annotations
 
@@ -6,30 +6,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from teachermodel import envs, feedback, plots, sweep
+from teachermodel import conditions, envs, plots, sweep
 from teachermodel.curves import moving_average, summarize
 from teachermodel.errors import StudyError
 
 CATCH = envs.CATCH_SPHERO_ID
 
 
-def test_figure3_grid_varies_one_attribute_at_a_time():
-    conditions = sweep.figure3(6)
-    assert [c.name for c in conditions[:2]] == ["perfect", "none"]
-    assert len(conditions) == 2 + 5 * 5 and conditions[1].teacher is None
-    perfect = dict(feedback.PERFECT_ORACLE._asdict())
-    for c in conditions[2:]:
-        changed = {k: v for k, v in c.teacher.attributes._asdict().items() if v != perfect[k]}
-        assert changed == {c.attribute: c.value}
-        assert c.teacher.delay_shape == (sweep.FIGURE3_DELAY_SHAPE if c.attribute == "delay"
-                                         else 0.0)
-        assert c.teacher.kappa == np.inf and c.teacher.n_actions == 6
-    assert {c.attribute for c in conditions[2:]} == set(sweep.ATTRIBUTES)
-
-
 def small_sweep(episodes=4):
-    conditions = sweep.attribute_sweep(sweep.teacher("perfect", 5), "delay", [1.8])
-    return sweep.Sweep(CATCH, conditions, seeds=(0, 1), episodes=episodes)
+    grid = conditions.attribute_sweep(conditions.teacher("perfect", 5), "delay", [1.8])
+    return sweep.Sweep(CATCH, grid, seeds=(0, 1), episodes=episodes)
 
 
 def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
@@ -43,6 +29,8 @@ def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
     assert row["attribute"] == "delay" and row["value"] == 1.8
     assert curves.loc[curves["condition"] == "none", "attribute"].isna().all()
     assert (curves.loc[curves["condition"] == "none", "presses"] == 0).all()
+    assert curves.loc[curves["condition"] == "none", "teacher"].isna().all()
+    assert (curves.loc[curves["condition"] == "perfect", "teacher"] == "perfect").all()
     assert (curves.loc[curves["condition"] == "perfect", "presses"]
             == curves.loc[curves["condition"] == "perfect", "steps"]).all()
     chunks = sorted((tmp_path / "runs").glob("*.parquet"))
@@ -87,8 +75,8 @@ def test_another_sweep_in_the_same_directory_does_not_reuse_runs(tmp_path):
 
 
 def test_reference_engine_writes_the_same_curves_format(tmp_path):
-    sw = sweep.Sweep(CATCH, sweep.attribute_sweep(sweep.teacher("perfect", 5), "bias", [1.0]),
-                     seeds=(0,), episodes=3)
+    grid = conditions.attribute_sweep(conditions.teacher("perfect", 5), "bias", [1.0])
+    sw = sweep.Sweep(CATCH, grid, seeds=(0,), episodes=3)
     curves = pd.read_parquet(sweep.run(sw, tmp_path, engine="reference", progress=False))
     assert tuple(curves.columns) == sweep.CURVE_COLUMNS and len(curves) == 9
 
@@ -129,23 +117,6 @@ def test_learning_curves_png_with_panels_or_one_panel(tmp_path):
     for path in (panels, single):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob("*.tmp*"))
-
-
-def test_teacher_words_and_settings():
-    assert sweep.teacher("none", 6) is None
-    slow = sweep.teacher("perfect", 6, {"delay": 2.0, "delay_shape": 0.2})
-    assert slow.attributes.delay == 2.0 and slow.delay_shape == 0.2
-    assert sweep.parse_settings(["delay=2", " kappa = 5"]) == {"delay": 2.0, "kappa": 5.0}
-    assert sweep.parse_values("0.1, 0.5") == [0.1, 0.5]
-    for bad in (lambda: sweep.parse_settings(["delay"]), lambda: sweep.parse_values("a,b"),
-                lambda: sweep.teacher("nope", 6), lambda: sweep.teacher("none", 6, {"d": 1}),
-                lambda: sweep.teacher("perfect", 6, {"frequency": 2.0}),
-                lambda: sweep.teacher("perfect", 6, {"colour": 1.0}),
-                lambda: sweep.attribute_sweep(None, "delay", [1.0]),
-                lambda: sweep.attribute_sweep(sweep.teacher("perfect", 6), "mood", [1.0]),
-                lambda: sweep.env_id("NoSuchEnv-v0")):
-        with pytest.raises(StudyError):
-            bad()
 
 
 # ---- CLI ----------------------------------------------------------------------------------
@@ -218,21 +189,91 @@ def test_figure3_benchmark_runs_with_tiny_settings(tmp_path):
     assert report.count("| strictness=") == 5
 
 
-@pytest.mark.slow
-def test_posterior_file_teachers(cli, tmp_path, tmp_path_factory):
+# ---- teachers from a posterior file: one draw per run ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
     import fitted
 
+    return fitted.fit(tmp_path_factory)
+
+
+def posterior_sweep(source, who, seeds=(0, 1)):
+    grid = [conditions.Condition("fitted", conditions.teacher(f"{source}:{who}", 5)),
+            conditions.Condition("new", conditions.teacher(str(source), 5)),
+            conditions.Condition("none", None)]
+    return sweep.Sweep(CATCH, grid, seeds, episodes=2)
+
+
+@pytest.mark.slow
+def test_posterior_conditions_draw_one_teacher_per_run_in_both_engines(tiny, tmp_path,
+                                                                       monkeypatch):
+    from teachermodel import engine, reference
+
+    used = {"jax": [], "reference": []}
+    jax_train, reference_train = engine.train, reference.train
+
+    def spy_jax(task, teachers, seeds, *args, **kwargs):
+        used["jax"] += list(zip(seeds, teachers, strict=True))
+        return jax_train(task, teachers, seeds, *args, **kwargs)
+
+    def spy_reference(env, teacher, episodes, seed, *args, **kwargs):
+        used["reference"].append((seed, teacher))
+        return reference_train(env, teacher, episodes, seed, *args, **kwargs)
+
+    monkeypatch.setattr(engine, "train", spy_jax)
+    monkeypatch.setattr(reference, "train", spy_reference)
+    who = tiny.study.participants[0]
+    curves = {}
+    for name in used:
+        sw = posterior_sweep(tiny.path, who)
+        curves[name] = pd.read_parquet(sweep.run(sw, tmp_path / name, engine=name,
+                                                 progress=False))
+        assert used[name] == [(s, t) for (_, s), t in zip(sw.runs, sw.teachers, strict=True)]
+    assert used["jax"] == used["reference"]  # both engines train the same teachers
+    fitted_, new = (dict(used["jax"][i:i + 2]) for i in (0, 2))
+    assert fitted_[0] != fitted_[1] and new[0] != new[1]  # two seeds, two posterior draws
+    assert fitted_[0].name.startswith(f"{who}@") and new[0].name.startswith("new@")
+    assert fitted_[0] == conditions.teacher(f"{tiny.path}:{who}", 5).draw(0)  # seeded
+    runs = curves["jax"].groupby(["condition", "seed"])["teacher"].unique()
+    assert runs["fitted", 1].tolist() == [fitted_[1].name] and runs["none", 0].isna().all()
+    pd.testing.assert_series_equal(curves["jax"]["teacher"], curves["reference"]["teacher"])
+    described = sw.describe()["conditions"][1]["teacher"]  # recorded in OUT/sweep.json
+    assert described["draws"]["1"]["name"] == new[1].name
+
+
+@pytest.mark.slow
+def test_resuming_a_posterior_sweep_redraws_the_same_teachers(tiny, tmp_path):
+    who = tiny.study.participants[1]
+    curves = pd.read_parquet(sweep.run(posterior_sweep(tiny.path, who), tmp_path,
+                                       progress=False))
+    next(iter((tmp_path / "runs").glob("fitted__seed1__*.parquet"))).unlink()
+    trained = []
+    again = sweep.run(posterior_sweep(tiny.path, who), tmp_path, resume=True, progress=False,
+                      on_run=lambda c, s: trained.append((c.name, s)))
+    assert trained == [("fitted", 1)]
+    pd.testing.assert_frame_equal(pd.read_parquet(again), curves)
+
+
+@pytest.mark.slow
+def test_posterior_file_teachers(cli, tmp_path, tiny):
     from teachermodel.teacher import SimulatedTeacher
 
-    fit = fitted.fit(tmp_path_factory)
-    who = fit.study.participants[0]
-    person = sweep.teacher(f"{fit.path}:{who}", 5, draw_seed=3)
-    assert person == SimulatedTeacher.from_posterior(fit.path, who, seed=3, n_actions=5)
-    new = sweep.teacher(str(fit.path), 5, {"delay": 0.5})
+    who = tiny.study.participants[0]
+    person = conditions.teacher(f"{tiny.path}:{who}", 5, draw_seed=3)
+    assert person.name == who and person.draw(1) == SimulatedTeacher.from_posterior(
+        tiny.path, who, seed=np.random.default_rng([3, 1]), n_actions=5)
+    new = conditions.teacher(str(tiny.path), 5, {"delay": 0.5}).draw(0)
     assert new.name.startswith("new@") and new.attributes.delay == 0.5
-    with pytest.raises(StudyError):
-        sweep.teacher(f"{fit.path}:nobody", 5)
-    code, _, err = cli("train", "--env", CATCH, "--teacher", f"{fit.path}:{who}",
-                       "--draw-seed", 3, "--episodes", 2, "--seeds", 1, "--out", tmp_path)
+    with pytest.raises(StudyError, match="unknown participant"):
+        conditions.teacher(f"{tiny.path}:nobody", 5)
+    with pytest.raises(StudyError, match="frequency"):
+        conditions.teacher(str(tiny.path), 5, {"frequency": 2.0})
+    code, _, err = cli("train", "--env", CATCH, "--teacher", f"{tiny.path}:{who}",
+                       "--draw-seed", 3, "--episodes", 2, "--seeds", 2, "--out", tmp_path)
     assert code == 0, err
-    assert set(pd.read_parquet(tmp_path / "curves.parquet")["condition"]) == {person.name}
+    curves = pd.read_parquet(tmp_path / "curves.parquet")
+    assert set(curves["condition"]) == {who}
+    assert curves.groupby("seed")["teacher"].first().tolist() == [person.draw(0).name,
+                                                                   person.draw(1).name]
