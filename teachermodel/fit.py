@@ -50,6 +50,9 @@ _DEVICE_FLAG = "xla_force_host_platform_device_count"
 #: NUTS statistics kept in ``sample_stats`` (ArviZ renames them: lp, step_size, n_steps, …)
 _EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
                  "adapt_state.step_size")
+#: sites left out of the file: the non-centred standard normals, which ``theta`` and
+#: ``kappa`` determine one-to-one given the population draws (about 20% of the file)
+_NOT_SAVED = ("z", "kappa_z")
 
 
 def configure_host_devices(n: int | None = None) -> bool:
@@ -161,7 +164,8 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     samples = mcmc.get_samples(group_by_chain=True)
     loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
 
-    prior = _prior_draws(model, k_prior, design, config.prior_draws, list(samples))
+    prior = _prior_draws(model, k_prior, design, config.prior_draws,
+                         [name for name in samples if name not in _NOT_SAVED])
     per_chain = max(1, min(config.draws, math.ceil(config.predictive_draws / config.chains)))
     picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
     posterior_picks = {k: np.asarray(v)[:, picks] for k, v in samples.items()}
@@ -176,6 +180,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
             sample_dims=sample_dims, **kw)
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
+    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED)
     groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"])},
                                        skip_event_dims=True)
     groups["prior"] = dataset(prior)

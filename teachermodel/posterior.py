@@ -1,7 +1,9 @@
 """Posterior files: one NetCDF file per fit (an ArviZ 1.x `xarray.DataTree`, DESIGN §6).
 
 `save` writes atomically (a temporary file in the target folder, then `os.replace`), so a
-crash or a bad tree never leaves a partial file behind.  `load` reopens a file with
+crash or a bad tree never leaves a partial file behind; the file gets the permissions of any
+new file (``0o666`` less the umask) and its numeric variables are compressed (zlib level
+`COMPRESSION_LEVEL`, lossless: the draws read back bit for bit).  `load` reopens a file with
 `xarray.open_datatree`, checks that it is a `teacher_v1` posterior file this version can read
 (groups, coordinates, root attributes, model name and version) and returns it fully loaded in
 memory (the file is closed again).  Anything else is a `StudyError` naming the file.
@@ -12,19 +14,22 @@ File layout (written by `teachermodel.fit.run`):
   ``prior_mode``, ``likelihood``, ``data_sha256``, ``config`` (JSON), ``seed``,
   ``created_at`` (UTC ISO 8601);
 - groups `GROUPS`, each with the coordinates ``participant`` (the original ids) and, where a
-  variable has it, ``attribute`` (frequency, delay, strictness, bias, accuracy).
+  variable has it, ``attribute`` (frequency, delay, strictness, bias, accuracy);
+- ``posterior`` and ``prior`` hold every site of `teacher_v1` but the non-centred standard
+  normals ``z`` and ``kappa_z``: ``theta`` (link scale) and ``attributes`` (natural scale)
+  are the participants' attributes, ``kappa`` their sharpness.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
+import uuid
 from pathlib import Path
 
 from teachermodel.errors import StudyError
 from teachermodel.priors import MODEL_NAME, SUPPORTED_VERSIONS
 
-__all__ = ["GROUPS", "ROOT_ATTRS", "load", "save", "validate"]
+__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "load", "save", "validate"]
 
 #: groups every posterior file has
 GROUPS = (
@@ -49,6 +54,9 @@ ROOT_ATTRS = (
     "seed",
     "created_at",
 )
+#: zlib level of every numeric variable (posterior draws are near-incompressible doubles;
+#: level 9 saved under 1% more at twice the write time)
+COMPRESSION_LEVEL = 4
 _ENGINE = "h5netcdf"
 
 
@@ -97,23 +105,44 @@ def validate(tree, file=None) -> None:
 
 
 def save(tree, path: str | Path) -> Path:
-    """Write ``tree`` to ``path`` (NetCDF via h5netcdf) atomically; return the path.
+    """Write ``tree`` to ``path`` (compressed NetCDF via h5netcdf) atomically.
 
-    The tree is validated first; the file appears only once it is complete.  A missing
-    parent folder is created.
+    The tree is validated first; the file appears only once it is complete (a hidden
+    temporary file in the same folder, then `os.replace`), with the permissions of any new
+    file (``0o666`` less the umask).  A missing parent folder is created.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     path = Path(path)
     validate(tree, file=path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    # created exclusively, so never someone else's file or link; the mode obeys the umask
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
-        tree.to_netcdf(tmp, engine=_ENGINE)
+        tree.to_netcdf(tmp, engine=_ENGINE, encoding=_compression(tree))
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _compression(tree) -> dict:
+    """`DataTree.to_netcdf` encoding: zlib for every numeric variable that has dimensions
+    (strings and scalars are stored as they are)."""
+    encoding = {}
+    for node in tree.subtree:
+        own = node.to_dataset(inherit=False)
+        numeric = [name for name, var in own.variables.items()
+                   if var.dtype.kind in "biuf" and var.ndim > 0]
+        if numeric:
+            encoding[node.path] = {name: {"zlib": True, "complevel": COMPRESSION_LEVEL}
+                                   for name in numeric}
+    return encoding
 
 
 def load(path: str | Path):

@@ -17,8 +17,9 @@ def fit(tmp_path_factory):
     return fitted.fit(tmp_path_factory)
 
 
-def _iid(tree, chains=4, draws=250, seed=0):
-    """``tree`` with the posterior and sample stats replaced by well-mixed iid draws."""
+def _iid(tree, chains=4, draws=1000, seed=0):
+    """``tree`` with the posterior and sample stats replaced by well-mixed iid draws (enough
+    of them that no element's R-hat exceeds 1.01 by chance)."""
     rng = np.random.default_rng(seed)
     post = tree["posterior"].to_dataset()
     shape = (chains, draws)

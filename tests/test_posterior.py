@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import stat
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -130,3 +133,28 @@ def test_failed_write_leaves_no_file_and_keeps_the_old_one(tmp_path):
     with pytest.raises(TypeError):
         posterior.save(bad, tmp_path / "new.nc")
     assert list(tmp_path.iterdir()) == [path]
+
+
+def test_file_mode_follows_the_umask(tmp_path):
+    old = os.umask(0o027)
+    try:
+        path = posterior.save(make_tree(), tmp_path / "fit.nc")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640
+    path = posterior.save(make_tree(), tmp_path / "fit.nc")  # replaced: the umask of now
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~old
+
+
+def test_numeric_variables_are_compressed_losslessly(tmp_path):
+    import h5py
+
+    tree = make_tree()
+    path = posterior.save(tree, tmp_path / "fit.nc")
+    with h5py.File(path) as f:
+        assert f["posterior/attributes"].compression == "gzip"
+        assert f["posterior/attributes"].compression_opts == posterior.COMPRESSION_LEVEL
+        assert f["sample_stats/diverging"].compression == "gzip"
+    back = posterior.load(path)
+    np.testing.assert_array_equal(back["posterior"]["attributes"].values,
+                                  tree["posterior"]["attributes"].values)
