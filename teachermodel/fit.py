@@ -141,8 +141,14 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
                          file=study.path)
     data = studydata.from_study(study)
     design, observed = data.design, data.observations(config.likelihood)
+    band = None
+    if config.likelihood == "attribution":
+        band = feedback.attribution_band(design.t_start, data.presses.time,
+                                         action_mask=design.action_mask,
+                                         press_mask=data.presses.mask,
+                                         max_delay=config.model.attribution.max_delay)
     model = partial(teacher_v1, config=config.model, prior=config.prior,
-                    likelihood=config.likelihood)
+                    likelihood=config.likelihood, band=band)
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
 
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"

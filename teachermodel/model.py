@@ -118,7 +118,7 @@ def _vector(values):
 
 
 def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "population",
-               likelihood: str = "latest"):
+               likelihood: str = "latest", band: int | None = None):
     """The `teacher_v1` NumPyro model.
 
     Parameters
@@ -135,6 +135,10 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         ``"population"``, ``"self-report"`` or ``"calibrated"``.
     likelihood
         ``"latest"`` or ``"attribution"``.
+    band
+        The `attribution` recursion's band: `teachermodel.feedback.attribution_band` of the
+        data for ``config.attribution.max_delay`` (``None`` computes it, which needs concrete
+        arrays, not tracers).
     """
     if prior not in PRIOR_MODES:
         raise ValueError(f"unknown prior mode {prior!r}; choose from {PRIOR_MODES}")
@@ -197,7 +201,8 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape,
             design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
             action_mask=design.action_mask, press_mask=feedback.mask,
-            stray_rate=stray_rate, stray_plus=STRAY_PLUS)
+            stray_rate=stray_rate, stray_plus=STRAY_PLUS,
+            max_delay=config.attribution.max_delay, band=band)
         ll = jax.ops.segment_sum(per_session, sp, n_p)
     with numpyro.plate("participant", n_p):
         numpyro.factor("feedback", ll)

@@ -105,6 +105,12 @@ class Calibration(_Strict):
     omega_scale: PositiveFloat
 
 
+class Attribution(_Strict):
+    max_delay: PositiveFloat = Field(
+        8.0, description="seconds: a press answers only an action started at most this long "
+        "before it (the band of the attribution recursion); older ones leave it a stray")
+
+
 class ModelConfig(_Strict):
     """A complete fit specification (one TOML file)."""
 
@@ -117,6 +123,7 @@ class ModelConfig(_Strict):
     stray: Stray
     self_report: SelfReport
     calibration: Calibration
+    attribution: Attribution = Attribution()
 
     @model_validator(mode="after")
     def _known_version(self):
@@ -129,8 +136,10 @@ class ModelConfig(_Strict):
 
 
 def default_path() -> Path:
-    """``models/fit/teacher_v1.toml`` of this checkout."""
-    return Path(__file__).resolve().parents[1] / "models" / "fit" / f"{MODEL_NAME}.toml"
+    """``models/fit/teacher_v1.toml`` of the model zoo (`teachermodel.zoo`)."""
+    from teachermodel import zoo
+
+    return zoo.path("fit", f"{MODEL_NAME}.toml")
 
 
 def load(path: str | Path | None = None) -> ModelConfig:

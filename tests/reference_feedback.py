@@ -81,8 +81,10 @@ def log_density_latest(attributes, kappa, delay_shape, rank, t_start, press_time
 
 
 def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
-                            press_value, n_actions, stray_rate, stray_plus=0.5, span=None):
-    """One tiny session: log of the sum over every monotone partial matching."""
+                            press_value, n_actions, stray_rate, stray_plus=0.5, span=None,
+                            max_delay=math.inf):
+    """One tiny session: log of the sum over every monotone partial matching whose delays
+    are at most ``max_delay``."""
     if span is None:
         span = default_span(t_start, press_time)
     n, m = len(t_start), len(press_time)
@@ -91,7 +93,8 @@ def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press
     for k in range(min(n, m) + 1):
         for acts in itertools.combinations(range(n), k):
             for prs in itertools.combinations(range(m), k):
-                if any(t_start[i] >= press_time[j] for i, j in zip(acts, prs, strict=True)):
+                if any(not 0 < press_time[j] - t_start[i] <= max_delay
+                       for i, j in zip(acts, prs, strict=True)):
                     continue
                 lw = sum(_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
                                             press_time[j], press_value[j], n_actions)

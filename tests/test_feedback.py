@@ -77,7 +77,7 @@ def call(fn, attrs, kappa, sigma, padded, **kw):
 
 
 latest_jit = jax.jit(fb.log_density_latest, static_argnames=("n_actions",))
-attribution_jit = jax.jit(fb.log_density_attribution, static_argnames=("n_actions",))
+attribution_jit = jax.jit(fb.log_density_attribution, static_argnames=("n_actions", "band"))
 
 
 def close(a, b, tol=1e-9):
@@ -219,10 +219,38 @@ def test_attribution_matches_brute_force(attrs, kappa, sigma, session, stray_rat
     expected = ref.log_density_attribution(attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS,
                                            stray_rate)
     padded = pad(session, 5, 4)
-    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate))
+    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate,
+                     band=5))
     assert close(got, expected), (got, expected)
     latest = float(call(latest_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate))
     assert got >= latest - 1e-9 * max(1.0, abs(latest))
+
+
+@FAST
+@given(attributes, finite_kappas, shapes, sessions(6, 5, grid=False),
+       st.sampled_from([0.7, 1.5, 3.0]))
+def test_banded_attribution_matches_brute_force_with_a_maximum_delay(attrs, kappa, sigma,
+                                                                      session, max_delay):
+    # a band narrower than the session: only actions up to max_delay before a press count
+    rank, t, tau, value = session
+    expected = ref.log_density_attribution(attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS,
+                                           0.05, max_delay=max_delay)
+    padded = pad(session, 6, 5)
+    band = fb.attribution_band(padded["t_start"], padded["press_time"],
+                               action_mask=padded["action_mask"],
+                               press_mask=padded["press_mask"], max_delay=max_delay)
+    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=0.05,
+                     max_delay=max_delay, band=band))
+    assert close(got, expected), (got, expected)
+    assert close(got, float(call(fb.log_density_attribution, attrs, kappa, sigma, padded,
+                                 stray_rate=0.05, max_delay=max_delay)))
+
+
+def test_attribution_under_jit_needs_a_band():
+    padded = pad(([0.5], [0.0], [0.3], [1]), 2, 2)
+    with pytest.raises(ValueError, match="band"):
+        jax.jit(lambda t: call(fb.log_density_attribution, fb.Attributes(.5, .5, .5, .5, .5),
+                               3.0, 0.5, {**padded, "t_start": t}))(padded["t_start"])
 
 
 @settings(max_examples=10, deadline=None)
@@ -279,10 +307,10 @@ def test_attribution_equals_latest_when_the_assignment_is_forced():
     session = (list(GRID[[4, 0, 1, 3]]), list(t), list(tau), [1, -1, -1, 1])
     attrs = fb.Attributes(0.8, 0.4, 0.6, 0.5, 0.9)
     padded = pad(session, 5, 4)
-    a = float(call(attribution_jit, attrs, 3.0, 0.6, padded, stray_rate=0.0))
+    a = float(call(attribution_jit, attrs, 3.0, 0.6, padded, stray_rate=0.0, band=5))
     b = float(call(latest_jit, attrs, 3.0, 0.6, padded, stray_rate=0.0))
     assert math.isfinite(a) and close(a, b, 1e-12)
-    assert float(call(attribution_jit, attrs, 3.0, 0.6, padded)) > b  # strays add paths
+    assert float(call(attribution_jit, attrs, 3.0, 0.6, padded, band=5)) > b  # strays add paths
 
 
 def test_attribution_close_to_latest_for_short_delays():

@@ -96,7 +96,8 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
         if likelihood == "latest":
             per_session = feedback.log_density_latest(*args, **kw)
         else:
-            per_session = feedback.log_density_attribution(*args, **kw)
+            per_session = feedback.log_density_attribution(
+                *args, max_delay=CONFIG.attribution.max_delay, **kw)
         expected = np.bincount(sp, weights=np.asarray(per_session))
         np.testing.assert_allclose(ll["feedback"][i], expected, rtol=1e-9)
 

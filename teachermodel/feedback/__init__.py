@@ -1,24 +1,25 @@
 """The one implementation of the DESIGN §4b teacher process (JAX; 64-bit enabled on import).
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
-samplers; `likelihood` the log-densities of observed presses (`latest`, from presses or from
-sufficient statistics, and `attribution`). Modelling choices (details in each docstring):
+samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from
+sufficient statistics); `attribution` the banded sum over press → action assignments. Modelling choices (details in each docstring):
 
 - a press answers only an action that started strictly before it (t_i < tau, delay > 0);
   the likelihoods need D > 0, the sampler also takes D = 0 (presses exactly at t_i);
 - presses that answer no action are *strays*: Poisson at ``stray_rate`` per second (likelihood
   default 1e-3/s, sampler default 0), sign +1 with probability ``stray_plus`` (1/2);
 - `latest`: each press answers the latest earlier action, the first one per action counts;
-  `attribution`: exact sum over first-in-first-out assignments (attribution >= latest).
+  `attribution`: exact sum over first-in-first-out assignments with delays up to
+  ``max_delay`` (attribution >= latest when the latest delays are within it).
 """
 
+from teachermodel.feedback.attribution import attribution_band, log_density_attribution
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     STRAY_LOG_FLOOR,
     LatestStatistics,
     delay_log_density,
     latest_statistics,
-    log_density_attribution,
     log_density_latest,
     log_density_latest_from_statistics,
     outcome_log_probabilities,
@@ -56,4 +57,5 @@ __all__ = [
     "latest_statistics",
     "log_density_latest_from_statistics",
     "log_density_attribution",
+    "attribution_band",
 ]

@@ -32,23 +32,7 @@ each press answers the latest action with ``t_i < tau``; the first press assigne
 gives its outcome (+1/-1) and its delay; later presses assigned to the same action, and presses
 before (or at) the first action's start, are strays; actions with no press have outcome "none".
 
-**attribution** (`log_density_attribution`): the assignment press -> action marginalised
-exactly over all first-in-first-out assignments: each action is answered by at most one press,
-assignments are monotone (a later press answers a later action), a press answers only an action
-with ``t_i < tau``, unassigned presses are strays. A forward recursion over actions (``scan``)
-holding a vector over presses, in log space, with the within-row stray recursion solved by a
-cumulative logsumexp (an associative scan); the path is canonical (between two answered actions
-the strays come before the silent actions) so each assignment is counted once. Cost O(N · M)
-per session (memory O(N · M) for the match weights and the gradient).
-
-The latest assignment is one of the FIFO assignments, so ``attribution >= latest`` always. They
-are equal exactly when no other FIFO assignment has positive weight, e.g. with no presses at
-all, or with ``stray_rate = 0`` (strays cost e^-1000, i.e. 0 in float64) and exactly one press
-in every interval ``(t_i, t_{i+1}]`` (then the only full matching is the latest one). They are
-close when delays are far shorter than the spacing of actions and strays are rare: the
-difference is the log of one plus the other assignments' weight relative to the latest one.
-(Independent delays in the sampler can also cross, a later action answered first; the FIFO sum
-leaves those orders out, which is negligible in the same regime.)
+`teachermodel.feedback.attribution` holds the other likelihood, summed over assignments.
 """
 
 from __future__ import annotations
@@ -72,14 +56,12 @@ __all__ = [
     "log_density_latest",
     "latest_statistics",
     "log_density_latest_from_statistics",
-    "log_density_attribution",
 ]
 
 Array = Any
 
 DEFAULT_STRAY_RATE = 1e-3
 STRAY_LOG_FLOOR = -1000.0
-_NEG = -1e30  # "impossible" inside the attribution recursion (finite: no NaN gradients)
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -362,69 +344,3 @@ def log_density_latest_from_statistics(
     ll += stats.n_stray_plus * _log_stray(1, stray_rate, stray_plus)
     ll += stats.n_stray_minus * _log_stray(-1, stray_rate, stray_plus)
     return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure
-
-
-def _attribution(lw, lp0, log_s):
-    """log Σ over FIFO assignments, batched: match log-weights lw [..., N, M], silent-action
-    log-weights lp0 [..., N], stray log-weights log_s [..., M] (all finite).
-
-    Z[i, j] sums the weights of the first i actions and first j presses; three path states,
-    M (last move: a match), X (a stray press), Y (a silent action), with X never after Y:
-        M[i, j] = w[i, j] T[i-1, j-1],   Y[i, j] = p_none[i] T[i-1, j],
-        U = M + X:  U[i, j] = M[i, j] + s[j] U[i, j-1],   T = U + Y,
-    with T[0, j] = s[1] ... s[j]. In log space U[i, j] = S[j] + logcumsumexp_k<=j(M[i, k] - S[k])
-    with S[j] = Σ_{l<=j} log s[l] (an associative scan: O(M) work per row on any backend;
-    `lax.cumlogsumexp` lowers to an O(M²) reduce-window on CPU).
-    """
-    cum = jnp.concatenate([jnp.zeros((*log_s.shape[:-1], 1)), jnp.cumsum(log_s, -1)], -1)
-    lw_rel = lw - cum[..., None, 1:]  # M[i, j] - S[j] = lw[i, j] - S[j] + T[i-1, j-1]
-    first = jnp.full((*lw.shape[:-2], 1), _NEG)
-    axis = cum.ndim - 1
-
-    def row(log_t, action):
-        lw_i, lp0_i = action
-        x = jnp.concatenate([first, lw_i + log_t[..., :-1]], -1)
-        log_u = cum + jax.lax.associative_scan(jnp.logaddexp, x, axis=axis)
-        return jnp.logaddexp(log_u, lp0_i[..., None] + log_t), None
-
-    log_t, _ = jax.lax.scan(row, cum, (jnp.moveaxis(lw_rel, -2, 0), jnp.moveaxis(lp0, -1, 0)))
-    return log_t[..., -1]
-
-
-@partial(jax.jit, static_argnames=("n_actions",))
-def log_density_attribution(
-    attributes,
-    kappa,
-    delay_shape,
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    n_actions,
-    *,
-    action_mask=None,
-    press_mask=None,
-    stray_rate=DEFAULT_STRAY_RATE,
-    stray_plus=0.5,
-    span=None,
-):
-    """The `attribution` log-likelihood of each session, shape [...]: the press -> action
-    assignment summed exactly over FIFO assignments (see the module docstring). Data that no
-    assignment explains give about -1e30 rather than -inf."""
-    rank, t, amask, tau, phi, pmask, span = _prepare(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
-    attrs = Attributes(*map(_per_session, attributes))
-    lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, rank, _per_session(kappa), n_actions)
-    log_s = jnp.where(pmask, _log_stray(phi, _per_session(stray_rate),
-                                        _per_session(stray_plus)), 0.0)
-    delta = tau[..., None, :] - t[..., :, None]  # [..., N, M]
-    ok = amask[..., :, None] & pmask[..., None, :] & (delta > 0)
-    log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None],
-                                  _per_session(delay_shape)[..., None])
-    lp = jnp.where(phi[..., None, :] > 0, lp_plus[..., :, None], lp_minus[..., :, None])
-    # padded actions: silent with weight 1; padded presses: strays with weight 1
-    lw = jnp.maximum(jnp.where(ok, lp + log_delay, _NEG), _NEG)
-    lp0 = jnp.where(amask, jnp.maximum(lp_none, _NEG), 0.0)
-    ll = _attribution(lw, lp0, log_s)
-    return ll - jnp.asarray(stray_rate, dtype=float) * span
