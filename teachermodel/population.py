@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from teachermodel import zoo
 from teachermodel.errors import StudyError
 from teachermodel.schema import ATTRIBUTES
 
@@ -62,10 +63,8 @@ __all__ = [
     "load_population",
 ]
 
-POPULATION_FILE = (
-    Path(__file__).resolve().parent.parent / "models" / "population" / "study_v1.toml"
-)
-"""The default population and study design (the repository's model zoo, DESIGN §9)."""
+POPULATION_FILE = zoo.path("population", "study_v1.toml")
+"""The default population and study design (the model zoo, DESIGN §9)."""
 
 TRUTH_COLUMNS = ("participant", *ATTRIBUTES, "kappa", "delay_shape")
 """Columns of ``truth.csv``: the true process parameters of each simulated participant."""

@@ -16,6 +16,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
+from teachermodel import zoo
 from teachermodel.errors import StudyError
 
 __all__ = [
@@ -137,8 +138,6 @@ class ModelConfig(_Strict):
 
 def default_path() -> Path:
     """``models/fit/teacher_v1.toml`` of the model zoo (`teachermodel.zoo`)."""
-    from teachermodel import zoo
-
     return zoo.path("fit", f"{MODEL_NAME}.toml")
 
 
