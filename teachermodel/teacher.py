@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from teachermodel import feedback
+from teachermodel import feedback, zoo
 from teachermodel.errors import StudyError
 
 __all__ = [
@@ -32,7 +32,7 @@ __all__ = [
     "list_presets",
 ]
 
-PRESET_DIR = Path(__file__).resolve().parent.parent / "models" / "teachers"
+PRESET_DIR = zoo.path("teachers")
 """Where the bundled presets live (the repository's model zoo, DESIGN §9)."""
 
 PRESET_VERSION = 1
