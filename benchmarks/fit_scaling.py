@@ -14,12 +14,14 @@ fitted in a **fresh subprocess** that loads it (`logs.load`), builds the model i
 run (population prior, ``--chains`` × (``--warmup`` + ``--draws``)); sampling = full −
 compile.  The subprocess reports its own peak resident memory (``ru_maxrss``; XLA's buffers
 are invisible to tracemalloc) and the leapfrog steps, so time per leapfrog step (one gradient)
-separates the cost of the likelihood from the sampler's path length.
+separates the cost of the likelihood from the sampler's path length.  Every case runs once per
+hierarchy parameterization (``--parameterizations``: non-centred, centred).
 
 Usage::
 
     python benchmarks/fit_scaling.py [--chains 2 --warmup 200 --draws 200]
-        [--big-warmup 100 --big-draws 100] [--cases 1x 10x 100x 1000p] [--no-write]
+        [--big-warmup 100 --big-draws 100] [--cases 1x 10x 100x 1000p]
+        [--parameterizations non-centred centred] [--no-write]
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ HERE = Path(__file__).parent
 CASES = {"1x": (22, 10), "10x": (22, 100), "100x": (22, 1000), "1000p": (1000, 10)}
 
 
-def _child(path: str, chains: int, warmup: int, draws: int) -> None:
+def _child(path: str, chains: int, warmup: int, draws: int, parameterization: str) -> None:
     import resource
     from functools import partial
 
@@ -52,6 +54,7 @@ def _child(path: str, chains: int, warmup: int, draws: int) -> None:
         studydata,
     )
     from teachermodel.model import teacher_v1
+    from teachermodel.priors import Hierarchy
 
     t0 = time.perf_counter()
     study = logs.load(path)
@@ -59,7 +62,9 @@ def _child(path: str, chains: int, warmup: int, draws: int) -> None:
     obs = data.observations("latest")
     prep_s = time.perf_counter() - t0
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
-    model = partial(teacher_v1, config=config.model, prior="population", likelihood="latest")
+    spec = config.model.model_copy(
+        update={"hierarchy": Hierarchy(parameterization=parameterization)})
+    model = partial(teacher_v1, config=spec, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
     def run(n_warmup, n_draws):
@@ -121,12 +126,14 @@ def main(argv=None) -> None:
     parser.add_argument("--big-warmup", type=int, default=100, help="for 1000 participants")
     parser.add_argument("--big-draws", type=int, default=100, help="for 1000 participants")
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--parameterizations", nargs="+", default=["non-centred", "centred"],
+                        choices=["non-centred", "centred"])
     parser.add_argument("--no-write", action="store_true", help="print only")
-    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        path, c, w, d = args.child
-        return _child(path, int(c), int(w), int(d))
+        path, c, w, d, param = args.child
+        return _child(path, int(c), int(w), int(d), param)
 
     start = time.perf_counter()
     rows = {}
@@ -137,28 +144,32 @@ def main(argv=None) -> None:
             sim_s = _simulate(path, n_p, trials)
             warmup, draws = ((args.big_warmup, args.big_draws) if name == "1000p"
                              else (args.warmup, args.draws))
-            proc = subprocess.run(
-                [sys.executable, __file__, "--child", str(path), str(args.chains),
-                 str(warmup), str(draws)], capture_output=True, text=True, check=True)
-            r = json.loads(proc.stdout.strip().splitlines()[-1])
-            r.update(case=name, trials=trials, sim_s=sim_s, warmup=warmup, draws=draws)
-            r["per_iter_ms"] = 1e3 * r["sampling_s"] / (args.chains * (warmup + draws))
-            print(r, flush=True)
-            rows[name] = r
+            for param in args.parameterizations:
+                proc = subprocess.run(
+                    [sys.executable, __file__, "--child", str(path), str(args.chains),
+                     str(warmup), str(draws), param], capture_output=True, text=True,
+                    check=True)
+                r = json.loads(proc.stdout.strip().splitlines()[-1])
+                r.update(case=name, trials=trials, sim_s=sim_s, warmup=warmup, draws=draws,
+                         parameterization=param)
+                r["per_iter_ms"] = 1e3 * r["sampling_s"] / (args.chains * (warmup + draws))
+                print(r, flush=True)
+                rows[name, param] = r
     wall = time.perf_counter() - start
 
-    base = rows.get("1x")
-    lines = ["| case | participants | sessions each | actions | presses | warm-up + draws | "
+    lines = ["| case | hierarchy | participants | sessions each | actions | presses | "
+             "warm-up + draws | "
              "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
              "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
              "divergences |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for name, r in rows.items():
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (name, param), r in rows.items():
+        base = rows.get(("1x", param))
         ratio = f"{r['sampling_s'] / base['sampling_s']:.2f}" if base else ""
         iratio = f"{r['per_iter_ms'] / base['per_iter_ms']:.2f}" if base else ""
         gratio = f"{r['grad_ms'] / base['grad_ms']:.2f}" if base else ""
         lines.append(
-            f"| {name} | {r['participants']} | {r['trials']} | {r['actions']} | "
+            f"| {name} | {param} | {r['participants']} | {r['trials']} | {r['actions']} | "
             f"{r['presses']} | {r['warmup']} + {r['draws']} | {r['grad_ms']:.3f} | {gratio} | "
             f"{r['compile_s']:.1f} | "
             f"{r['sampling_s']:.1f} | {r['per_iter_ms']:.1f} | {r['steps_mean']:.1f} | "
@@ -168,10 +179,13 @@ def main(argv=None) -> None:
         f"\n## Fit scaling of the `latest` likelihood ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
         f"2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/fit_scaling.py --chains {args.chains} --warmup {args.warmup} --draws "
-        f"{args.draws} --big-warmup {args.big_warmup} --big-draws {args.big_draws}`: default "
+        f"{args.draws} --big-warmup {args.big_warmup} --big-draws {args.big_draws} "
+        f"--cases {' '.join(args.cases)} --parameterizations "
+        f"{' '.join(args.parameterizations)}`: default "
         f"population study_v1 simulated with seed 0 and the design's `trials` set to 10 / 100 / "
         f"1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 participants "
-        f"× 10 sessions; each fit in a fresh subprocess (population prior, NUTS only, no "
+        f"× 10 sessions; each fit in a fresh subprocess (population prior, non-centred or "
+        f"centred hierarchy, ratios against 1× of the same hierarchy, NUTS only, no "
         f"predictive checks); gradient = one jitted value-and-gradient of the potential (the cost "
         f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, "
         f"sampling = full run − compile; peak RSS = "

@@ -37,30 +37,35 @@ HERE = Path(__file__).parent
 ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 
-def _one(seed: int, args) -> dict:
+def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
+            chains: int = 4, warmup: int = 500, draws: int = 500) -> dict:
+    """Simulate one study (``population``: a population file, None for study_v1), fit it and
+    compare with the truth: coverage, correlation and mean error (posterior mean − truth) per
+    attribute, max R-hat, divergences, fit time, plus the fitted σ_δ and stray rate."""
     import arviz_stats as azs
     import numpy as np
 
     from teachermodel import logs, simulate, summary
 
-    sim = simulate.simulate_study(args.participants, seed)
+    sim = simulate.simulate_study(participants, seed, population)
     with tempfile.TemporaryDirectory() as tmp:
         path = simulate.write_study(Path(tmp) / "study", sim, seed=seed)
         study = logs.load(path)
-        config = fit.make_config(chains=args.chains, warmup=args.warmup, draws=args.draws,
-                                 likelihood=args.likelihood)
+        config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
+                                 likelihood=likelihood)
         start = time.perf_counter()
         tree = fit.run(study, config, seed=seed, progress_bar=False)
         fit_s = time.perf_counter() - start
     table = summary.participants(tree).set_index("participant")
     truth = sim.truth.set_index("participant")
     table = table.loc[truth.index]
-    covered, corr = {}, {}
+    covered, corr, error = {}, {}, {}
     for a in ATTRS:
         t = truth[a].to_numpy(float)
         lo, hi = table[f"{a}_lo"].to_numpy(float), table[f"{a}_hi"].to_numpy(float)
         covered[a] = (t >= lo - 1e-6) & (t <= hi + 1e-6)
         m = table[a].to_numpy(float)
+        error[a] = m - t
         corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
             else float("nan")
     post = tree["posterior"].to_dataset()
@@ -70,10 +75,13 @@ def _one(seed: int, args) -> dict:
     inner = truth["frequency"].to_numpy(float) < 1.0
     covered_f_inner = covered["frequency"][inner]
     return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
-            "rhat": rhat,
+            "error": error, "rhat": rhat,
             "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s,
             "n_actions": len(sim.actions), "n_presses": len(sim.presses),
-            "chain_method": tree.attrs["chain_method"]}
+            "chain_method": tree.attrs["chain_method"],
+            "delay_shape": float(post["delay_shape"].mean()),
+            "true_delay_shape": float(truth["delay_shape"].mean()),
+            "stray_rate": float(post["stray_rate"].mean())}
 
 
 def main(argv=None) -> None:
@@ -92,7 +100,8 @@ def main(argv=None) -> None:
     start = time.perf_counter()
     results = []
     for seed in range(args.seeds):
-        r = _one(seed, args)
+        r = recover(seed, args.participants, likelihood=args.likelihood, chains=args.chains,
+                    warmup=args.warmup, draws=args.draws)
         print({k: v for k, v in r.items() if not k.startswith("covered")},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
               {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)

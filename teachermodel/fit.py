@@ -52,7 +52,7 @@ _EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_
                  "adapt_state.step_size")
 #: sites left out of the file: the non-centred standard normals, which ``theta`` and
 #: ``kappa`` determine one-to-one given the population draws (about 20% of the file)
-_NOT_SAVED = ("z", "kappa_z")
+_NOT_SAVED = ("z", "kappa_z", "kappa_eta")
 
 
 def configure_host_devices(n: int | None = None) -> bool:
@@ -186,7 +186,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
             sample_dims=sample_dims, **kw)
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
-    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED)
+    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
     groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"])},
                                        skip_event_dims=True)
     groups["prior"] = dataset(prior)

@@ -14,6 +14,10 @@ Per participant p (plate ``participant``), attributes on their link scale (plate
     kappa_mean ~ Normal, kappa_sd ~ HalfNormal, kappa_z_p ~ N(0, 1)
     delay_shape σ_δ ~ LogNormal,  stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
 
+With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
+θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
+``kappa_eta``), which NUTS prefers when each person's log is long.
+
 κ is smoothly bounded above by ``kappa.max`` (DESIGN §11: a sharp threshold near the rank
 grid makes the posterior of strictness a step function and NUTS diverges).
 
@@ -28,7 +32,8 @@ Prior modes (``prior``):
   beyond a slider bound (``report_lower``/``report_upper``) is censored there (its term is
   the Normal CDF / survival function at the bound).
 
-Sites (the public interface; they become variables in the posterior file):
+Sites (the public interface; all but ``z``, ``kappa_z`` and ``kappa_eta``, which ``theta`` and
+``kappa`` determine, become variables in the posterior file):
 
 ==================  =============================  =========================================
 site                dims                           meaning
@@ -36,10 +41,10 @@ site                dims                           meaning
 mu, tau             attribute                      population mean / sd (link scale)
 L                   attribute, attribute2          Cholesky factor of the correlation
 corr                attribute, attribute2          correlation of θ across people
-z                   participant, attribute         standardised θ (non-centred)
+z                   participant, attribute         standardised θ (non-centred only)
 theta               participant, attribute         θ on the link scale
 attributes          participant, attribute         θ on the natural scale (F, D [s], S, B, A)
-kappa_mean/sd/z     — / — / participant            hierarchy of log κ
+kappa_mean/sd/z     — / — / participant            hierarchy of log κ (kappa_eta: centred)
 kappa               participant                    decision sharpness
 delay_shape         —                              σ_δ of the LogNormal delay
 stray_rate          —                              stray presses per second
@@ -88,6 +93,7 @@ DIMS = {
     "theta": ["participant", "attribute"],
     "attributes": ["participant", "attribute"],
     "kappa_z": ["participant"],
+    "kappa_eta": ["participant"],
     "kappa": ["participant"],
     "report_alpha": ["attribute"],
     "report_beta": ["attribute"],
@@ -164,18 +170,27 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     stray_rate = numpyro.sample(
         "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
 
-    with numpyro.plate("participant", n_p):
-        z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
-        kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
-    theta = mu + tau * (z @ chol.T)
-    if prior == "self-report":
-        centre = report_link(design.report_value, config)
-        width = _vector(attrs_cfg.column("report_width"))
-        theta = jnp.where(design.report_observed, centre + width * z, theta)
-    theta = numpyro.deterministic("theta", theta)
+    if config.hierarchy.parameterization == "centred":
+        if prior == "self-report":
+            raise StudyError("prior mode 'self-report' needs the non-centred hierarchy "
+                             "(hierarchy.parameterization in the fit spec)")
+        with numpyro.plate("participant", n_p):
+            theta = numpyro.sample(
+                "theta", dist.MultivariateNormal(mu, scale_tril=tau[:, None] * chol))
+            eta = numpyro.sample("kappa_eta", dist.Normal(kappa_mean, kappa_sd))
+    else:
+        with numpyro.plate("participant", n_p):
+            z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
+            kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
+        theta = mu + tau * (z @ chol.T)
+        if prior == "self-report":
+            centre = report_link(design.report_value, config)
+            width = _vector(attrs_cfg.column("report_width"))
+            theta = jnp.where(design.report_observed, centre + width * z, theta)
+        theta = numpyro.deterministic("theta", theta)
+        eta = kappa_mean + kappa_sd * kappa_z
     natural = numpyro.deterministic("attributes", to_natural(theta))
     log_max = jnp.log(k_cfg.max)
-    eta = kappa_mean + kappa_sd * kappa_z
     kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))
 
     if prior == "calibrated":
@@ -183,7 +198,8 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         with numpyro.plate("attribute", n_k):
             alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
             beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
-            omega = numpyro.sample("report_omega", dist.HalfNormal(c_cfg.omega_scale))
+            omega = numpyro.sample("report_omega",
+                                   dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
         with numpyro.plate("participant", n_p):
             numpyro.factor("self_report",
                            _report_log_likelihood(design, theta, alpha, beta, omega, config))

@@ -103,7 +103,14 @@ class Calibration(_Strict):
     alpha_scale: PositiveFloat
     beta_loc: float
     beta_scale: PositiveFloat
-    omega_scale: PositiveFloat
+    omega_shape: PositiveFloat
+    omega_rate: PositiveFloat
+
+
+class Hierarchy(_Strict):
+    parameterization: Literal["non-centred", "centred"] = Field(
+        "non-centred", description="how θ_p and log κ_p are sampled: as mu + tau·L·z_p "
+        "(weakly informed people) or directly from their population normal (long logs)")
 
 
 class Attribution(_Strict):
@@ -125,6 +132,7 @@ class ModelConfig(_Strict):
     self_report: SelfReport
     calibration: Calibration
     attribution: Attribution = Attribution()
+    hierarchy: Hierarchy = Hierarchy()
 
     @model_validator(mode="after")
     def _known_version(self):

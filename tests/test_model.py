@@ -184,3 +184,19 @@ def test_off_grid_ranks_are_a_study_error(tmp_path):
     logs.write(tmp_path / "s", actions, presses, config=logs.StudyConfig(n_actions=5))
     with pytest.raises(StudyError, match="grid"):
         studydata.from_study(logs.load(tmp_path / "s"))
+
+
+def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
+    centred = CONFIG.model_copy(
+        update={"hierarchy": priors.Hierarchy(parameterization="centred")})
+    draws = Predictive(partial(teacher_v1, config=centred), num_samples=4000)(
+        jax.random.key(1), data.design)
+    assert "z" not in draws and draws["theta"].shape == (4000, data.design.n_participants, 5)
+    for name in ("theta", "kappa"):
+        a = np.asarray(draws[name])[:, 0].reshape(4000, -1)
+        b = prior_draws("population")[name][:, 0].reshape(4000, -1)
+        for k in range(a.shape[1]):  # same marginal prior as the non-centred form
+            assert stats.ks_2samp(a[:, k], b[:, k]).pvalue > 1e-3, (name, k)
+    with pytest.raises(StudyError, match="non-centred"):
+        Predictive(partial(teacher_v1, config=centred, prior="self-report"),
+                   num_samples=2)(jax.random.key(0), data.design)
