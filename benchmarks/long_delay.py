@@ -11,8 +11,8 @@ mean − truth) per attribute, the fitted σ_δ against the true mean σ_δ, the
 
 Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
 
-    python benchmarks/long_delay.py [--seeds 2] [--participants 12]
-        [--chains 2 --warmup 300 --draws 300] [--no-write]
+    python benchmarks/long_delay.py [--seeds 1] [--participants 12]
+        [--chains 2 --warmup 300 --draws 300] [--parameterization centred] [--no-write]
 """
 
 from __future__ import annotations
@@ -38,11 +38,15 @@ def main(argv=None) -> None:
     import numpy as np
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--participants", type=int, default=12)
     parser.add_argument("--chains", type=int, default=2)
     parser.add_argument("--warmup", type=int, default=300)
     parser.add_argument("--draws", type=int, default=300)
+    parser.add_argument("--parameterization", default="centred",
+                        choices=["non-centred", "centred"],
+                        help="of the hierarchy, for both fits (centred: 1.7x fewer leapfrog "
+                        "steps here)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
     population = zoo.path("population", "long_delay_v1.toml")
@@ -52,7 +56,8 @@ def main(argv=None) -> None:
     for seed in range(args.seeds):
         for name in LIKELIHOODS:
             r = recover(seed, args.participants, population=population, likelihood=name,
-                        chains=args.chains, warmup=args.warmup, draws=args.draws)
+                        chains=args.chains, warmup=args.warmup, draws=args.draws,
+                        parameterization=args.parameterization)
             results[name].append(r)
             print(name, seed, {a: float(r["covered"][a].mean()) for a in ATTRS},
                   {a: round(float(np.mean(r["error"][a])), 3) for a in ATTRS},
@@ -84,7 +89,8 @@ def main(argv=None) -> None:
         f"\n## Long delays: attribution against latest ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
         f"2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/long_delay.py --seeds {args.seeds} --participants {args.participants} "
-        f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws}`: population "
+        f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
+        f"--parameterization {args.parameterization}`: population "
         f"long_delay_v1 (mean delays 1.2–2.7 s, actions 1.3 s apart), {n_actions} actions and "
         f"{n_presses} presses over the seeds; each study fitted with both likelihoods "
         f"(population prior, same seed). Coverage of the 90% interval (target 0.85–0.95; a "

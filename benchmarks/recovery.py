@@ -19,7 +19,8 @@ For each seed: `teachermodel.simulate.simulate_study` (default population,
 Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
-        [--chains 4 --warmup 500 --draws 500] [--likelihood latest] [--no-write]
+        [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
+        [--parameterization non-centred] [--no-write]
 """
 
 from __future__ import annotations
@@ -38,14 +39,17 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
-            chains: int = 4, warmup: int = 500, draws: int = 500) -> dict:
-    """Simulate one study (``population``: a population file, None for study_v1), fit it and
-    compare with the truth: coverage, correlation and mean error (posterior mean − truth) per
-    attribute, max R-hat, divergences, fit time, plus the fitted σ_δ and stray rate."""
+            chains: int = 4, warmup: int = 500, draws: int = 500,
+            parameterization: str = "non-centred") -> dict:
+    """Simulate one study (``population``: a population file, None for study_v1), fit it
+    (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
+    and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
+    plus the fitted σ_δ and stray rate."""
     import arviz_stats as azs
     import numpy as np
 
     from teachermodel import logs, simulate, summary
+    from teachermodel.priors import Hierarchy
 
     sim = simulate.simulate_study(participants, seed, population)
     with tempfile.TemporaryDirectory() as tmp:
@@ -53,6 +57,9 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         study = logs.load(path)
         config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
+        spec = config.model.model_copy(
+            update={"hierarchy": Hierarchy(parameterization=parameterization)})
+        config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
         tree = fit.run(study, config, seed=seed, progress_bar=False)
         fit_s = time.perf_counter() - start
@@ -94,6 +101,8 @@ def main(argv=None) -> None:
     parser.add_argument("--warmup", type=int, default=500)
     parser.add_argument("--draws", type=int, default=500)
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
+    parser.add_argument("--parameterization", default="non-centred",
+                        choices=["non-centred", "centred"])
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
@@ -101,7 +110,8 @@ def main(argv=None) -> None:
     results = []
     for seed in range(args.seeds):
         r = recover(seed, args.participants, likelihood=args.likelihood, chains=args.chains,
-                    warmup=args.warmup, draws=args.draws)
+                    warmup=args.warmup, draws=args.draws,
+                    parameterization=args.parameterization)
         print({k: v for k, v in r.items() if not k.startswith("covered")},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
               {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)
@@ -139,7 +149,8 @@ def main(argv=None) -> None:
         f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--likelihood {args.likelihood}`: per seed `simulate_study` (default population "
+        f"--likelihood {args.likelihood} --parameterization {args.parameterization}`: "
+        f"per seed `simulate_study` (default population "
         f"study_v1), written and re-loaded through `logs.write`/`logs.load`, `fit.run` "
         f"(population prior, chain method {results[0]['chain_method']}), "
         f"`summary.participants` vs `truth`. Coverage = share of true per-participant "

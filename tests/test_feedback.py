@@ -363,3 +363,23 @@ def test_gradients_are_finite(fn):
         stats, a, 5.0, 0.4, N_ACTIONS).sum())(fb.Attributes(*map(jnp.asarray,
                                                                 (0.7, 0.4, 0.5, 0.5, 0.8))))
     assert all(bool(jnp.isfinite(x)) for x in g)
+
+
+def test_attribution_finds_long_delays_that_latest_misses():
+    # mean delay 2 s against actions 1.3 s apart: most presses land after the next start
+    attrs = fb.Attributes(0.9, 2.0, 0.6, 0.5, 0.85)
+    kappa, sigma, n_sessions, n = 8.0, 0.3, 10, 40
+    rank = jnp.resize(jnp.asarray(GRID), (n_sessions, n))
+    t = jnp.arange(n) * 1.3 + jnp.zeros((n_sessions, 1))
+    p = fb.sample_presses(jax.random.key(3), attrs, kappa, sigma, rank, t, N_ACTIONS)
+    grid = np.linspace(0.5, 3.5, 31)
+
+    def best(fn, **kw):
+        ll = [float(jnp.sum(fn(attrs._replace(delay=d), kappa, sigma, rank, t, p.time, p.value,
+                                N_ACTIONS, press_mask=p.mask, **kw))) for d in grid]
+        return grid[int(np.argmax(ll))]
+
+    band = fb.attribution_band(t, p.time, press_mask=p.mask, max_delay=8.0)
+    got = best(fb.log_density_attribution, max_delay=8.0, band=band)
+    assert abs(got - 2.0) <= 0.2
+    assert best(fb.log_density_latest) < 1.2  # latest pins presses to the next action
