@@ -15,9 +15,9 @@ File layout (written by `teachermodel.fit.run`):
   ``created_at`` (UTC ISO 8601);
 - groups `GROUPS`, each with the coordinates ``participant`` (the original ids) and, where a
   variable has it, ``attribute`` (frequency, delay, strictness, bias, accuracy);
-- ``posterior`` and ``prior`` hold every site of `teacher_v1` but the non-centred standard
-  normals ``z`` and ``kappa_z``: ``theta`` (link scale) and ``attributes`` (natural scale)
-  are the participants' attributes, ``kappa`` their sharpness.
+- ``posterior`` and ``prior`` hold every site of `teacher_v1` but ``z`` and ``kappa_z`` (the
+  non-centred standard normals) and ``kappa_eta`` (centred): ``theta`` (link scale) and
+  ``attributes`` (natural scale) are the participants' attributes, ``kappa`` their sharpness.
 """
 
 from __future__ import annotations
