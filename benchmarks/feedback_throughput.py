@@ -25,6 +25,7 @@ from teachermodel import feedback as fb  # noqa: E402
 N_ACTIONS, STEPS, STEP_SECONDS = 5, 40, 1.2
 ATTRS = fb.Attributes(0.7, 0.5, 0.6, 0.45, 0.85)
 KAPPA, SIGMA = 8.0, 0.4
+MAX_DELAY = 8.0  # s: the fit spec's default attribution.max_delay
 RESULTS = Path(__file__).with_name("RESULTS.md")
 
 
@@ -63,11 +64,13 @@ def likelihoods(n_sessions, repeats):
     stats = fb.latest_statistics(rank, t, p.time, p.value, N_ACTIONS, press_mask=p.mask)
     rates = {}
 
-    def per_press(fn):
+    band = fb.attribution_band(t, p.time, press_mask=p.mask, max_delay=MAX_DELAY)
+
+    def per_press(fn, **kw):
         def loss(params):
             attrs, kappa, sigma = params
             return fn(attrs, kappa, sigma, rank, t, p.time, p.value, N_ACTIONS,
-                      press_mask=p.mask).sum()
+                      press_mask=p.mask, **kw).sum()
         return loss
 
     def from_statistics(params):
@@ -77,10 +80,11 @@ def likelihoods(n_sessions, repeats):
 
     for name, loss in [("latest", per_press(fb.log_density_latest)),
                        ("latest (statistics)", from_statistics),
-                       ("attribution", per_press(fb.log_density_attribution))]:
+                       ("attribution", per_press(fb.log_density_attribution,
+                                                 max_delay=MAX_DELAY, band=band))]:
         fn = jax.jit(jax.value_and_grad(loss))
         rates[name] = n_sessions * STEPS / median_seconds(fn, params, repeats=repeats)
-    return rates, p.time.shape[-1]
+    return rates, p.time.shape[-1], band
 
 
 def main(quick: bool) -> None:
@@ -88,8 +92,8 @@ def main(quick: bool) -> None:
     repeats = 5 if quick else 21
     rows = []
     for n_sessions in sizes:
-        rates, width = likelihoods(n_sessions, repeats)
-        rows.append((n_sessions, sampling(n_sessions, repeats), rates, width))
+        rates, width, band = likelihoods(n_sessions, repeats)
+        rows.append((n_sessions, sampling(n_sessions, repeats), rates, width, band))
         r = rows[-1]
         print(f"{n_sessions:>6} sessions: sample {r[1]:.3g}  "
               + "  ".join(f"{k} {v:.3g}" for k, v in rates.items()) + " actions/s", flush=True)
@@ -103,8 +107,9 @@ def main(quick: bool) -> None:
         f"{os.getloadavg()[0]:.1f} at the end (the machine is shared, so expect noise). "
         f"`benchmarks/feedback_throughput.py{' --quick' if quick else ''}`: sessions of "
         f"{STEPS} actions {STEP_SECONDS} s apart, {N_ACTIONS} actions per state, presses padded "
-        f"to {rows[0][3]} per session, stray rate 1e-3/s; median of up to {repeats} jitted "
-        "calls (at least 3, about 3 s per cell) after compilation. Sampling = "
+        f"to {rows[0][3]} per session, stray rate 1e-3/s, attribution with max_delay "
+        f"{MAX_DELAY:g} s (band {max(r[4] for r in rows)} actions); median of up to {repeats} "
+        "jitted calls (at least 3, about 3 s per cell) after compilation. Sampling = "
         "`sample_presses`; the likelihoods are "
         "`jax.value_and_grad` of the summed log-likelihood w.r.t. per-session attributes, "
         "kappa and delay shape. Numbers are actions per second (higher is better).",
@@ -112,7 +117,7 @@ def main(quick: bool) -> None:
         "| sessions | actions | sample | " + " | ".join(f"{n} + grad" for n in names) + " |",
         "|---:|---:|---:|" + "---:|" * len(names),
     ]
-    for n_sessions, sample_rate, rates, _ in rows:
+    for n_sessions, sample_rate, rates, _, _ in rows:
         lines.append(f"| {n_sessions} | {n_sessions * STEPS} | {sample_rate:.3g} | "
                      + " | ".join(f"{rates[n]:.3g}" for n in names) + " |")
     if not RESULTS.exists():

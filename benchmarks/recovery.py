@@ -20,7 +20,7 @@ Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage:
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
-        [--parameterization non-centred] [--no-write]
+        [--parameterization non-centred] [--trials 10] [--no-write]
 """
 
 from __future__ import annotations
@@ -40,18 +40,22 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
             chains: int = 4, warmup: int = 500, draws: int = 500,
-            parameterization: str = "non-centred") -> dict:
+            parameterization: str = "non-centred", trials: int | None = None) -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
-    plus the fitted σ_δ and stray rate."""
+    plus the fitted σ_δ and stray rate. ``trials`` replaces the design's sessions per person."""
     import arviz_stats as azs
     import numpy as np
 
     from teachermodel import logs, simulate, summary
+    from teachermodel.population import load_population
     from teachermodel.priors import Hierarchy
 
-    sim = simulate.simulate_study(participants, seed, population)
+    pop = load_population(population)
+    if trials is not None:
+        pop = pop.model_copy(update={"design": pop.design.model_copy(update={"trials": trials})})
+    sim = simulate.simulate_study(participants, seed, pop)
     with tempfile.TemporaryDirectory() as tmp:
         path = simulate.write_study(Path(tmp) / "study", sim, seed=seed)
         study = logs.load(path)
@@ -103,6 +107,8 @@ def main(argv=None) -> None:
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
     parser.add_argument("--parameterization", default="non-centred",
                         choices=["non-centred", "centred"])
+    parser.add_argument("--trials", type=int, default=None,
+                        help="sessions per participant (default: the design's 10)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
@@ -111,7 +117,7 @@ def main(argv=None) -> None:
     for seed in range(args.seeds):
         r = recover(seed, args.participants, likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
-                    parameterization=args.parameterization)
+                    parameterization=args.parameterization, trials=args.trials)
         print({k: v for k, v in r.items() if not k.startswith("covered")},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
               {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)
@@ -149,7 +155,8 @@ def main(argv=None) -> None:
         f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--likelihood {args.likelihood} --parameterization {args.parameterization}`: "
+        f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
+        f"{'' if args.trials is None else f' --trials {args.trials}'}`: "
         f"per seed `simulate_study` (default population "
         f"study_v1), written and re-loaded through `logs.write`/`logs.load`, `fit.run` "
         f"(population prior, chain method {results[0]['chain_method']}), "
