@@ -44,7 +44,10 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
 
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood=likelihood)
     data = studydata.from_study(study)
-    model = partial(teacher_v1, config=config.model, prior="population", likelihood=likelihood)
+    band = (data.attribution_band(config.model.attribution.max_delay)
+            if likelihood == "attribution" else None)
+    model = partial(teacher_v1, config=config.model, prior="population", likelihood=likelihood,
+                    band=band)
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
     def run(n_warmup, n_draws, key):

@@ -143,10 +143,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     design, observed = data.design, data.observations(config.likelihood)
     band = None
     if config.likelihood == "attribution":
-        band = feedback.attribution_band(design.t_start, data.presses.time,
-                                         action_mask=design.action_mask,
-                                         press_mask=data.presses.mask,
-                                         max_delay=config.model.attribution.max_delay)
+        band = data.attribution_band(config.model.attribution.max_delay)
     model = partial(teacher_v1, config=config.model, prior=config.prior,
                     likelihood=config.likelihood, band=band)
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)

@@ -124,6 +124,13 @@ class StudyData:
             return self.presses
         raise ValueError(f"unknown likelihood {likelihood!r}")
 
+    def attribution_band(self, max_delay: float) -> int:
+        """The `attribution` recursion's band for these presses
+        (`teachermodel.feedback.attribution_band`)."""
+        return feedback.attribution_band(
+            self.design.t_start, self.presses.time, action_mask=self.design.action_mask,
+            press_mask=self.presses.mask, max_delay=max_delay)
+
 
 _pytree(StudyData)
 
