@@ -1,11 +1,12 @@
 """Parameter recovery: fit simulated studies and compare the posterior with the truth.
 
-For each seed: `teachermodel.simulate.simulate_study` (default population,
-``models/population/study_v1.toml``), written to a temporary directory with
-`teachermodel.simulate.write_study` (through `teachermodel.logs.write`), loaded back with
-`teachermodel.logs.load`, fitted with `teachermodel.fit.run` (population prior), and
-`teachermodel.summary.participants` (posterior mean, 90% equal-tailed interval) compared with
-``truth``:
+For each seed: `teachermodel.simulate.simulate_study` (``--population``: default
+``models/population/study_v1.toml``, the paper-like study; ``recovery_v1.toml`` draws every
+attribute from the fit model's own families, so it checks the inference alone), written to
+a temporary directory with `teachermodel.simulate.write_study` (through
+`teachermodel.logs.write`), loaded back with `teachermodel.logs.load`, fitted with
+`teachermodel.fit.run` (population prior), and `teachermodel.summary.participants`
+(posterior mean, 90% equal-tailed interval) compared with ``truth``:
 
 - coverage: share of (participant, attribute) pairs whose true value lies in the 90% interval,
   overall and per attribute (nominal 0.90; acceptable 0.85–0.95). Attributes whose true value
@@ -20,7 +21,8 @@ Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage:
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
-        [--parameterization non-centred] [--trials 10] [--no-write]
+        [--parameterization non-centred] [--trials 10] [--population study_v1.toml]
+        [--no-write]
 """
 
 from __future__ import annotations
@@ -32,7 +34,10 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from teachermodel import fit  # first: host devices for parallel chains
+from teachermodel import (
+    fit,  # first: host devices for parallel chains
+    zoo,
+)
 
 HERE = Path(__file__).parent
 ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
@@ -107,15 +112,22 @@ def main(argv=None) -> None:
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
     parser.add_argument("--parameterization", default="non-centred",
                         choices=["non-centred", "centred"])
+    parser.add_argument("--population", default=None,
+                        help="population file, or a name in models/population (default "
+                        "study_v1.toml)")
     parser.add_argument("--trials", type=int, default=None,
                         help="sessions per participant (default: the design's 10)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
+    population = args.population
+    if population is not None and not Path(population).exists():
+        population = zoo.path("population", population)
 
     start = time.perf_counter()
     results = []
     for seed in range(args.seeds):
-        r = recover(seed, args.participants, likelihood=args.likelihood, chains=args.chains,
+        r = recover(seed, args.participants, population=population,
+                    likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
                     parameterization=args.parameterization, trials=args.trials)
         print({k: v for k, v in r.items() if not k.startswith("covered")},
@@ -156,9 +168,11 @@ def main(argv=None) -> None:
         f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
         f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
-        f"{'' if args.trials is None else f' --trials {args.trials}'}`: "
-        f"per seed `simulate_study` (default population "
-        f"study_v1), written and re-loaded through `logs.write`/`logs.load`, `fit.run` "
+        f"{'' if args.trials is None else f' --trials {args.trials}'}"
+        f"{'' if args.population is None else f' --population {args.population}'}`: "
+        f"per seed `simulate_study` (population "
+        f"{Path(population).stem if population else 'study_v1'}), written and re-loaded "
+        f"through `logs.write`/`logs.load`, `fit.run` "
         f"(population prior, chain method {results[0]['chain_method']}), "
         f"`summary.participants` vs `truth`. Coverage = share of true per-participant "
         f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 counts "
