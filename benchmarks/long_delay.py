@@ -27,7 +27,7 @@ from pathlib import Path
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
 
-from recovery import ATTRS, recover  # noqa: E402  (first: host devices for parallel chains)
+from recovery import ATTRS, draw, recover  # noqa: E402  (first: host devices for parallel chains)
 
 from teachermodel import zoo  # noqa: E402
 
@@ -83,6 +83,9 @@ def main(argv=None) -> None:
                      f"{max(r['rhat'] for r in rs):.3f} | {sum(r['divergences'] for r in rs)} | "
                      f"{sum(r['fit_s'] for r in rs):.0f} |")
     table = "\n".join(lines)
+    figure = draw(results, HERE / "figures" / "long_delay.png",
+                  f"long delays (long_delay_v1, {args.seeds} seed(s) × {args.participants} "
+                  f"people): latest vs attribution")
     n_actions = sum(r["n_actions"] for r in results["latest"])
     n_presses = sum(r["n_presses"] for r in results["latest"])
     text = (
@@ -96,7 +99,8 @@ def main(argv=None) -> None:
         f"(population prior, same seed). Coverage of the 90% interval (target 0.85–0.95; a "
         f"true F = 1 is never covered by a logit-normal posterior), r of the posterior means "
         f"with the truth, mean error = posterior mean − truth. Wall time {wall:.0f} s; load "
-        f"average at the end {os.getloadavg()[0]:.1f}.\n\n" + table + "\n")
+        f"average at the end {os.getloadavg()[0]:.1f}. Figure: "
+        f"`{figure.relative_to(HERE)}`.\n\n" + table + "\n")
     print(text)
     if not args.no_write:
         with open(HERE / "RESULTS.md", "a") as f:

@@ -75,13 +75,14 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     table = summary.participants(tree).set_index("participant")
     truth = sim.truth.set_index("participant")
     table = table.loc[truth.index]
-    covered, corr, error = {}, {}, {}
+    covered, corr, error, points = {}, {}, {}, {}
     for a in ATTRS:
         t = truth[a].to_numpy(float)
         lo, hi = table[f"{a}_lo"].to_numpy(float), table[f"{a}_hi"].to_numpy(float)
         covered[a] = (t >= lo - 1e-6) & (t <= hi + 1e-6)
         m = table[a].to_numpy(float)
         error[a] = m - t
+        points[a] = np.stack([t, m, lo, hi])
         corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
             else float("nan")
     post = tree["posterior"].to_dataset()
@@ -91,13 +92,39 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     inner = truth["frequency"].to_numpy(float) < 1.0
     covered_f_inner = covered["frequency"][inner]
     return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
-            "error": error, "rhat": rhat,
+            "error": error, "points": points, "rhat": rhat,
             "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s,
             "n_actions": len(sim.actions), "n_presses": len(sim.presses),
             "chain_method": tree.attrs["chain_method"],
             "delay_shape": float(post["delay_shape"].mean()),
             "true_delay_shape": float(truth["delay_shape"].mean()),
             "stray_rate": float(post["stray_rate"].mean())}
+
+
+def draw(results: dict, path: Path, title: str) -> Path:
+    """Posterior mean and 90% interval against the truth, one panel per attribute, one colour
+    per entry of ``results`` (label -> list of `recover` results); written to ``path``."""
+    import numpy as np
+
+    from teachermodel import plots
+
+    plt = plots.pyplot()
+    fig, axes = plt.subplots(1, len(ATTRS), figsize=(3.2 * len(ATTRS), 3.4))
+    for (label, rs), color in zip(results.items(), ("tab:orange", "tab:blue", "tab:green"),
+                                  strict=False):
+        for ax, a in zip(axes, ATTRS, strict=True):
+            t, m, lo, hi = np.concatenate([r["points"][a] for r in rs], axis=1)
+            ax.errorbar(t, m, yerr=[m - lo, hi - m], fmt="o", ms=3, lw=0.8, alpha=0.7,
+                        color=color, label=label)
+    for ax, a in zip(axes, ATTRS, strict=True):
+        lim = [min(ax.get_xlim()[0], ax.get_ylim()[0]), max(ax.get_xlim()[1], ax.get_ylim()[1])]
+        ax.plot(lim, lim, color="0.5", lw=0.8, ls="--")
+        ax.set(title=a, xlabel="true", xlim=lim, ylim=lim)
+    axes[0].set_ylabel("posterior mean, 90% interval")
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
 
 
 def main(argv=None) -> None:
@@ -162,6 +189,11 @@ def main(argv=None) -> None:
                      sum(r["divergences"] for r in results),
                      f"{sum(r['fit_s'] for r in results):.0f}", "", ""))
     table = "\n".join(lines)
+    name = Path(population).stem if population else "study_v1"
+    figure = draw({args.likelihood: results},
+                  HERE / "figures" / f"recovery_{name}_{args.likelihood}.png",
+                  f"recovery: {name}, {args.likelihood}, {args.seeds} seed(s) × "
+                  f"{args.participants} people")
     load = os.getloadavg()[0]
     text = (
         f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
@@ -181,7 +213,7 @@ def main(argv=None) -> None:
         f"(their count in brackets)); r = Pearson correlation of "
         f"posterior means with the truth (**all** row: coverage pooled over seeds, r "
         f"averaged). Wall time {wall:.0f} s in all; load average at the end {load:.1f} "
-        f"(shared machine).\n\n" + table + "\n")
+        f"(shared machine). Figure: `{figure.relative_to(HERE)}`.\n\n" + table + "\n")
     print(text)
     if not args.no_write:
         with open(HERE / "RESULTS.md", "a") as f:
