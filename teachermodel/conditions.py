@@ -179,6 +179,8 @@ def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None, 
                                     tuple((changes or {}).items()), draw_seed)
         base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
         return base.replace(name=f"{base.name}*", **changes) if changes else base
+    except StudyError:
+        raise  # already names its file and column
     except (TypeError, ValueError) as err:
         raise StudyError(f"bad teacher setting: {err}") from err
 
