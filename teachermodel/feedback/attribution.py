@@ -107,8 +107,8 @@ def _banded(lw, log_p_none, log_s, h, band):
             jnp.where(offs[:, None] <= shift, alpha + p_new[0] - p_old, _NEG), axis=0)
         beta = (jnp.concatenate([pooled[None], kept]) - p_new)[:-1]
         top = jax.lax.stop_gradient(jnp.max(beta, 0))
-        # Σ over c < c' in linear space below the running top (underflow is a weight < e^-700
-        # of the top, floored, so gradients stay finite)
+        # Σ over c < c' in linear space relative to the largest term (a term below e^-690 of
+        # it underflows to the floor: negligible, and the gradient stays finite)
         before = top + jnp.log(jnp.maximum(jnp.cumsum(jnp.exp(beta - top), 0), _TINY))
         answered = jnp.logaddexp(log_s + kept, log_answer + before)
         return jnp.maximum(jnp.concatenate([(log_s + pooled)[None], answered]), _NEG), None
@@ -147,7 +147,9 @@ def log_density_attribution(
     answer's delay is at most ``max_delay`` seconds. ``band`` (static) is the number of
     candidate actions per press the recursion holds; it must be at least
     `attribution_band` of the data, which is what ``None`` computes (needs concrete times).
-    Data that no assignment explains give about -1e30 rather than -inf."""
+    With ``max_delay = inf`` the band is the whole session (cost O(M · N²)), so prefer the
+    longest delay you believe in. Data that no assignment explains give about -1e30 rather
+    than -inf."""
     if band is None:
         if any(isinstance(x, jax.core.Tracer) for x in (t_start, press_time, action_mask,
                                                          press_mask)):
