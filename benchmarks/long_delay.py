@@ -12,7 +12,7 @@ mean − truth) per attribute, the fitted σ_δ against the true mean σ_δ, the
 Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
 
     python benchmarks/long_delay.py [--seeds 1] [--participants 12]
-        [--chains 2 --warmup 300 --draws 300] [--parameterization centred] [--no-write]
+        [--chains 2 --warmup 400 --draws 300] [--parameterization non-centred] [--no-write]
 """
 
 from __future__ import annotations
@@ -41,12 +41,11 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--participants", type=int, default=12)
     parser.add_argument("--chains", type=int, default=2)
-    parser.add_argument("--warmup", type=int, default=300)
+    parser.add_argument("--warmup", type=int, default=400)
     parser.add_argument("--draws", type=int, default=300)
-    parser.add_argument("--parameterization", default="centred",
+    parser.add_argument("--parameterization", default="non-centred",
                         choices=["non-centred", "centred"],
-                        help="of the hierarchy, for both fits (centred: 1.7x fewer leapfrog "
-                        "steps here)")
+                        help="of the hierarchy, for both fits (centred diverges here)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
     population = zoo.path("population", "long_delay_v1.toml")
