@@ -94,8 +94,9 @@ def _banded(lw, log_p_none, log_s, h, band):
     b = h - band
     b_prev = jnp.concatenate([jnp.full((*b.shape[:-1], 1), -band), b[..., :-1]], -1)
     p_new = p_at(b[..., None] + offs)  # [B, M, K+1] P at the new states
-    p_old = p_at(b_prev[..., None] + offs)  # [B, M, K+1] P at the previous states
-    log_answer = lw + p_at(b[..., None] + offs[1:] - 1)  # [B, M, K] with P[c' - 1]
+    # P at the previous states: the previous press's new states (all c <= 0 before the first)
+    p_old = jnp.concatenate([jnp.zeros_like(p_new[:, :1]), p_new[:, :-1]], 1)
+    log_answer = lw + p_new[..., :-1]  # [B, M, K] with P[c' - 1]
     shift = b - b_prev
 
     def step(alpha, press):  # alpha [K+1, B]
@@ -120,7 +121,7 @@ def _banded(lw, log_p_none, log_s, h, band):
                               (band + 1, h.shape[0]))  # before any press: c = 0
     alpha, _ = jax.lax.scan(step, alpha0, tuple(map(major, (shift, p_new, p_old, log_answer,
                                                            log_s))))
-    final = cum[:, -1:] - p_at(b[:, -1:, None] + offs)[:, 0]
+    final = cum[:, -1:] - p_new[:, -1]
     return jax.nn.logsumexp(alpha.T + final, -1)
 
 
