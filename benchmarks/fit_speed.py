@@ -6,8 +6,10 @@ catch_study``).  For each likelihood, in one process:
 1. a 1-warm-up, 1-draw NUTS run measures the compile time (NumPyro recompiles per run);
 2. the full run (``--chains`` × (``--warmup`` + ``--draws``), parallel chains) is timed;
    sampling time = full − compile;
-3. ESS (bulk, ArviZ) of ``mu``, ``tau`` and every participant's ``attributes`` and
-   ``kappa``: the minimum and the median, divided by the sampling time; R-hat, divergences;
+3. ESS (bulk, ArviZ) of ``mu``, ``tau`` and every participant's ``attributes`` (as sampled:
+   the continuous frequency, before the F = 1 indicator is drawn), ``kappa``,
+   ``delay_shape`` and ``answers_all_prob``: the minimum and the median, divided by the
+   sampling time; R-hat, divergences;
 4. ``fit.run`` end to end (NUTS + prior + predictive checks + DataTree) with the same
    settings is timed too when ``--end-to-end`` is given.
 
@@ -28,6 +30,7 @@ from functools import partial
 from pathlib import Path
 
 from teachermodel import fit  # first: host devices for parallel chains
+from teachermodel.priors import MODEL_VERSION
 
 HERE = Path(__file__).parent
 
@@ -66,7 +69,8 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
     sampling_s = max(full_s - compile_s, 1e-9)
     tree = arviz_base.from_numpyro(mcmc, dims=DIMS,
                                    coords={"participant": list(data.design.participants)})
-    names = ["mu", "tau", "attributes", "kappa"]
+    names = [v for v in ("mu", "tau", "attributes", "kappa", "delay_shape", "answers_all_prob")
+             if v in tree["posterior"]]
     ess = arviz_stats.ess(tree, var_names=names, method="bulk")
     rhat = arviz_stats.rhat(tree, var_names=names)
     ess_all = np.concatenate([ess[v].values.ravel() for v in names])
@@ -124,7 +128,8 @@ def main(argv=None) -> None:
         f"{n_actions} actions), population prior, {args.chains} chains × "
         f"({args.warmup} warm-up + {args.draws} draws), seed {args.seed}, float64. "
         f"Compile time = a 1+1-iteration run; sampling = full run − compile. ESS: bulk, over "
-        f"mu, tau, every participant's attributes and kappa. Load average at the end "
+        f"mu, tau, every participant's attributes, kappa, delay_shape and answers_all_prob "
+        f"(model version {MODEL_VERSION}). Load average at the end "
         f"{load:.1f} (other jobs share the machine: times are upper bounds).\n",
         "| likelihood | chains | compile s | sampling s | ESS min | ESS median | "
         "min ESS/s | max R-hat | divergences | mean leapfrog steps per draw |",

@@ -49,7 +49,8 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
-    plus the fitted σ_δ and stray rate. ``trials`` replaces the design's sessions per person."""
+    plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
+    with F = 1 and the stray rate. ``trials`` replaces the design's sessions per person."""
     import arviz_stats as azs
     import numpy as np
 
@@ -88,7 +89,12 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     post = tree["posterior"].to_dataset()
     rhat = max(float(np.nanmax(np.asarray(
         azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank"))))
-        for v in ("mu", "tau", "attributes", "kappa") if v in post)
+        for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob") if v in post)
+    shape = post["delay_shape"].sel(participant=list(truth.index))
+    shape_eti = azs.eti(shape, prob=summary.PROB, dim=["chain", "draw"])
+    true_shape = truth["delay_shape"].to_numpy(float)
+    covered_shape = ((true_shape >= shape_eti.sel(ci_bound="lower").values)
+                     & (true_shape <= shape_eti.sel(ci_bound="upper").values))
     inner = truth["frequency"].to_numpy(float) < 1.0
     covered_f_inner = covered["frequency"][inner]
     return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
@@ -98,6 +104,10 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
             "chain_method": tree.attrs["chain_method"],
             "delay_shape": float(post["delay_shape"].mean()),
             "true_delay_shape": float(truth["delay_shape"].mean()),
+            "covered_delay_shape": covered_shape,
+            "answers_all_share": float(post["answers_all_share"].mean())
+            if "answers_all_share" in post else float("nan"),
+            "true_answers_all_share": float(np.mean(truth["frequency"] == 1.0)),
             "stray_rate": float(post["stray_rate"].mean())}
 
 
@@ -114,8 +124,9 @@ def draw(results: dict, path: Path, title: str) -> Path:
                                   strict=False):
         for ax, a in zip(axes, ATTRS, strict=True):
             t, m, lo, hi = np.concatenate([r["points"][a] for r in rs], axis=1)
-            ax.errorbar(t, m, yerr=[m - lo, hi - m], fmt="o", ms=3, lw=0.8, alpha=0.7,
-                        color=color, label=label)
+            # segments, not error bars: with the point mass at F = 1 a mean can lie outside
+            ax.vlines(t, lo, hi, lw=0.8, alpha=0.5, color=color)
+            ax.plot(t, m, "o", ms=3, alpha=0.7, color=color, label=label)
     for ax, a in zip(axes, ATTRS, strict=True):
         lim = [min(ax.get_xlim()[0], ax.get_ylim()[0]), max(ax.get_xlim()[1], ax.get_ylim()[1])]
         ax.plot(lim, lim, color="0.5", lw=0.8, ls="--")
@@ -165,26 +176,30 @@ def main(argv=None) -> None:
 
     head = ("| seed | actions | presses | coverage all | "
             + " | ".join(f"cov {a}" for a in ATTRS) + " | "
-            + "cov frequency (true F < 1) | "
-            + " | ".join(f"r {a}" for a in ATTRS) + " | max R-hat | divergences | fit s |")
+            + "cov frequency (true F < 1) | cov σ_δ | "
+            + " | ".join(f"r {a}" for a in ATTRS)
+            + " | share F = 1 (true) | max R-hat | divergences | fit s |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
 
-    def row(label, cov, inner, corr, rhat, div, fit_s, na, npr):
+    def row(label, cov, inner, shape, corr, share, rhat, div, fit_s, na, npr):
         allc = np.concatenate([cov[a] for a in ATTRS]).mean()
         return (f"| {label} | {na} | {npr} | {allc:.3f} | "
                 + " | ".join(f"{cov[a].mean():.2f}" for a in ATTRS) + " | "
-                + f"{inner.mean():.2f} ({inner.size}) | "
+                + f"{inner.mean():.2f} ({inner.size}) | {shape.mean():.2f} | "
                 + " | ".join(f"{corr[a]:.2f}" for a in ATTRS)
-                + f" | {rhat} | {div} | {fit_s} |")
+                + f" | {share} | {rhat} | {div} | {fit_s} |")
 
     for r in results:
-        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"], r["corr"],
+        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"],
+                         r["covered_delay_shape"], r["corr"],
+                         f"{r['answers_all_share']:.2f} ({r['true_answers_all_share']:.2f})",
                          f"{r['rhat']:.3f}",
                          r["divergences"], f"{r['fit_s']:.0f}", r["n_actions"], r["n_presses"]))
     pooled = {a: np.concatenate([r["covered"][a] for r in results]) for a in ATTRS}
     mean_corr = {a: float(np.nanmean([r["corr"][a] for r in results])) for a in ATTRS}
     inner = np.concatenate([r["covered_f_inner"] for r in results])
-    lines.append(row("**all**", pooled, inner, mean_corr,
+    shapes = np.concatenate([r["covered_delay_shape"] for r in results])
+    lines.append(row("**all**", pooled, inner, shapes, mean_corr, "",
                      f"{max(r['rhat'] for r in results):.3f}",
                      sum(r["divergences"] for r in results),
                      f"{sum(r['fit_s'] for r in results):.0f}", "", ""))
@@ -207,10 +222,10 @@ def main(argv=None) -> None:
         f"through `logs.write`/`logs.load`, `fit.run` "
         f"(population prior, chain method {results[0]['chain_method']}), "
         f"`summary.participants` vs `truth`. Coverage = share of true per-participant "
-        f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 counts "
-        f"as covered only when the interval reaches 1 within 1e-6, which a logit-normal "
-        f"posterior never does, hence the extra column over participants with true F < 1 "
-        f"(their count in brackets)); r = Pearson correlation of "
+        f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 is "
+        f"covered when the interval reaches 1, i.e. P(F = 1) > 5% under the model's point "
+        f"mass; the extra column is over the participants with true F < 1 (their count in "
+        f"brackets); cov σ_δ: each person's delay shape); r = Pearson correlation of "
         f"posterior means with the truth (**all** row: coverage pooled over seeds, r "
         f"averaged). Wall time {wall:.0f} s in all; load average at the end {load:.1f} "
         f"(shared machine). Figure: `{figure.relative_to(HERE)}`.\n\n" + table + "\n")

@@ -30,7 +30,9 @@ _VARIABLE_UNITS = {
     "tau": "population sd of θ (link scale)",
     "kappa_mean": "mean of log κ",
     "kappa_sd": "sd of log κ",
-    "delay_shape": "σ of log delay",
+    "delay_shape_mean": "mean of log σ_δ",
+    "delay_shape_sd": "sd of log σ_δ",
+    "answers_all_share": "share with F = 1",
     "stray_rate": "stray presses per s",
     "report_alpha": "report intercept α (link)",
     "report_beta": "report slope β",
@@ -42,7 +44,8 @@ SAMPLE_DIMS = ("chain", "draw")
 
 def population_variables(tree) -> list[str]:
     """The posterior variables without a ``participant`` dimension worth a trace plot:
-    ``mu, tau, kappa_mean, kappa_sd, delay_shape, stray_rate`` and, in a calibrated fit,
+    ``mu, tau, kappa_mean, kappa_sd, delay_shape_mean, delay_shape_sd, answers_all_share,
+    stray_rate`` and, in a calibrated fit,
     ``report_alpha, report_beta, report_omega`` (not the correlation matrix ``L``/``corr``,
     whose 25 elements drown the rest)."""
     post = tree["posterior"]

@@ -24,6 +24,11 @@ Elements that are constant over all draws (the upper triangle and the first entr
 Cholesky factor ``L``, the diagonal of ``corr``) have no R-hat or ESS; they are left out
 (a variable made only of them shows ``nan`` and passes).  A non-finite R-hat or ESS of a
 varying element (e.g. a stuck chain) counts as missed.
+
+Two variables are not checked, because they are functions of checked ones plus an exact draw:
+``attributes`` (monotone in ``theta``, so the rank-based R-hat and ESS are those of
+``theta``, except that frequency is 1 where ``answers_all`` is: a point mass, whose tail ESS
+is undefined) and ``answers_all`` (drawn from ``answers_all_prob``, which is checked).
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ import pandas as pd
 __all__ = ["Diagnostics", "Thresholds", "check"]
 
 SAMPLE_DIMS = ("chain", "draw")
+#: derived variables left out of the check (see the module docstring) → what covers them
+DERIVED = {"attributes": "theta", "answers_all": "answers_all_prob"}
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,8 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
     ess_min = thresholds.ess_min(n_chains)
     rows, problems = [], []
     for name in posterior.data_vars:
+        if name in DERIVED and DERIVED[name] in posterior.data_vars:
+            continue
         da = _varying(posterior[name])
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             # a stuck chain (zero within-chain variance) divides by zero; it shows as inf

@@ -7,7 +7,8 @@ One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
    progress bar;
 2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``
    (variable ``feedback``, dims chain, draw, participant: the log-likelihood of each
-   participant's feedback, for LOO);
+   participant's feedback, for LOO); `teachermodel.model.complete_posterior` then draws
+   the ``answers_all`` indicator of every posterior draw (F = 1 in ``attributes``);
 3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
 4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
    strictness, bias, accuracy per participant) of presses simulated with
@@ -50,9 +51,9 @@ _DEVICE_FLAG = "xla_force_host_platform_device_count"
 #: NUTS statistics kept in ``sample_stats`` (ArviZ renames them: lp, step_size, n_steps, …)
 _EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
                  "adapt_state.step_size")
-#: sites left out of the file: the non-centred standard normals, which ``theta`` and
-#: ``kappa`` determine one-to-one given the population draws (about 20% of the file)
-_NOT_SAVED = ("z", "kappa_z", "kappa_eta")
+#: sites left out of the file: the standard normals (and their centred versions), which
+#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws
+_NOT_SAVED = ("z", "kappa_z", "kappa_eta", "delay_shape_z", "delay_shape_eta")
 
 
 def configure_host_devices(n: int | None = None) -> bool:
@@ -80,7 +81,7 @@ import numpyro  # noqa: E402
 from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform, log_likelihood  # noqa: E402
 
 from teachermodel import __version__, feedback, studydata  # noqa: E402
-from teachermodel.model import DIMS, STRAY_PLUS, teacher_v1  # noqa: E402
+from teachermodel.model import DIMS, STRAY_PLUS, complete_posterior, teacher_v1  # noqa: E402
 
 
 class FitConfig(BaseModel):
@@ -146,7 +147,8 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
         band = data.attribution_band(config.model.attribution.max_delay)
     model = partial(teacher_v1, config=config.model, prior=config.prior,
                     likelihood=config.likelihood, band=band)
-    k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
+    keys = jax.random.split(jax.random.key(seed), 5)
+    k_mcmc, k_prior, k_prior_pc, k_post_pc, k_complete = keys
 
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
     kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
@@ -166,6 +168,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
     loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
+    samples = {k: np.asarray(v) for k, v in complete_posterior(k_complete, samples).items()}
 
     prior = _prior_draws(model, k_prior, design, config.prior_draws,
                          [name for name in samples if name not in _NOT_SAVED])
@@ -183,7 +186,11 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
             sample_dims=sample_dims, **kw)
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
-    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    posterior = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    for name in ("attributes", "answers_all"):  # as completed by `complete_posterior`
+        if name in samples:
+            posterior[name] = (("chain", "draw", *DIMS[name]), samples[name])
+    groups["posterior"] = posterior
     groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"])},
                                        skip_event_dims=True)
     groups["prior"] = dataset(prior)
@@ -236,7 +243,7 @@ def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, ma
     def one(key, attributes, kappa, delay_shape, stray_rate):
         a = feedback.Attributes(*(attributes[sp, k] for k in range(len(ATTRIBUTES))))
         presses = feedback.sample_presses(
-            key, a, kappa[sp], delay_shape, design.rank, design.t_start, design.n_actions,
+            key, a, kappa[sp], delay_shape[sp], design.rank, design.t_start, design.n_actions,
             stray_rate, mask=design.action_mask, duration=design.duration,
             stray_plus=STRAY_PLUS, max_strays=max_strays)
         return studydata.section4a_statistics(design, presses.time, presses.value,

@@ -11,12 +11,28 @@ Per participant p (plate ``participant``), attributes on their link scale (plate
     θ_p = (logit F, log D, logit S, logit B, logit A) = mu + tau ⊙ (L z_p),  z_p ~ N(0, I)
     mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky(η)
     log κ_p = log κ_max − softplus(log κ_max − η_p),  η_p = kappa_mean + kappa_sd · kappa_z_p
-    kappa_mean ~ Normal, kappa_sd ~ HalfNormal, kappa_z_p ~ N(0, 1)
-    delay_shape σ_δ ~ LogNormal,  stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
+    log σ_δp = delay_shape_mean + delay_shape_sd · delay_shape_z_p   (σ_δ: delay shape)
+    kappa_mean, delay_shape_mean ~ Normal; kappa_sd, delay_shape_sd ~ HalfNormal; z's ~ N(0, 1)
+    stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
+
+People who answer every action (about half of them in the paper's §6.2.1) are a point
+mass at F = 1 (``answers_all.enabled``): participant p answers all with probability
+``answers_all_share`` ~ Beta, otherwise F_p = logit⁻¹ θ_p1.  The indicator is summed out of
+the likelihood per participant,
+
+    p(data_p | ·) = π · p(data_p | F = 1, ·) + (1 − π) · p(data_p | F_p, ·),
+
+so NUTS sees no discrete site.  ``answers_all_prob`` is the indicator's full conditional
+P(F_p = 1 | everything else), and `complete_posterior` draws the indicator ``answers_all``
+from it after sampling (exact joint draws, as NumPyro's ``infer_discrete`` gives them) and
+sets ``attributes`` frequency to 1 where it is 1; without data (prior, `Predictive`) the model
+samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1 of a person who answers all is their
+latent frequency were they to skip (informed by the population only).
 
 With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
-θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
-``kappa_eta``), which NUTS prefers when each person's log is long.
+θ_p ~ MultivariateNormal(mu, diag(tau)·L), η_p ~ Normal(kappa_mean, kappa_sd) (site
+``kappa_eta``) and log σ_δp (site ``delay_shape_eta``), which NUTS prefers when each person's
+log is long.
 
 κ is smoothly bounded above by ``kappa.max`` (DESIGN §11: a sharp threshold near the rank
 grid makes the posterior of strictness a step function and NUTS diverges).
@@ -32,8 +48,9 @@ Prior modes (``prior``):
   beyond a slider bound (``report_lower``/``report_upper``) is censored there (its term is
   the Normal CDF / survival function at the bound).
 
-Sites (the public interface; all but ``z``, ``kappa_z`` and ``kappa_eta``, which ``theta`` and
-``kappa`` determine, become variables in the posterior file):
+Sites (the public interface; all but the standard normals ``z``, ``kappa_z``,
+``delay_shape_z`` and their centred counterparts ``kappa_eta``, ``delay_shape_eta``, which
+``theta``, ``kappa`` and ``delay_shape`` determine, become variables in the posterior file):
 
 ==================  =============================  =========================================
 site                dims                           meaning
@@ -43,16 +60,27 @@ L                   attribute, attribute2          Cholesky factor of the correl
 corr                attribute, attribute2          correlation of θ across people
 z                   participant, attribute         standardised θ (non-centred only)
 theta               participant, attribute         θ on the link scale
-attributes          participant, attribute         θ on the natural scale (F, D [s], S, B, A)
+attributes          participant, attribute         the attributes on the natural scale (F, D
+                                                   [s], S, B, A); F = 1 where answers_all
 kappa_mean/sd/z     — / — / participant            hierarchy of log κ (kappa_eta: centred)
 kappa               participant                    decision sharpness
-delay_shape         —                              σ_δ of the LogNormal delay
+delay_shape_mean/   — / — / participant            hierarchy of log σ_δ (delay_shape_eta:
+sd/z                                               centred)
+delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
+answers_all_share   —                              π: population share with F = 1 exactly
+answers_all_prob    participant                    P(F_p = 1 | the rest): π in the prior
+answers_all         participant                    1 if F_p = 1 (the prior samples it;
+                                                   `complete_posterior` draws it)
 stray_rate          —                              stray presses per second
 report_alpha/beta/  attribute                      calibrated mode only
 report_omega
-feedback            participant                    log-likelihood of the feedback (factor)
+feedback            participant                    log-likelihood of the feedback given the
+                                                   reports (factor; the reports only weigh
+                                                   the F = 1 branch)
 self_report         participant                    calibrated mode: log-likelihood of reports
 ==================  =============================  =========================================
+
+The three ``answers_all`` sites exist only with ``answers_all.enabled``.
 """
 
 from __future__ import annotations
@@ -74,6 +102,7 @@ __all__ = [
     "MODEL_VERSION",
     "PRIOR_MODES",
     "DIMS",
+    "complete_posterior",
     "report_link",
     "teacher_v1",
     "to_natural",
@@ -95,6 +124,11 @@ DIMS = {
     "kappa_z": ["participant"],
     "kappa_eta": ["participant"],
     "kappa": ["participant"],
+    "delay_shape_z": ["participant"],
+    "delay_shape_eta": ["participant"],
+    "delay_shape": ["participant"],
+    "answers_all_prob": ["participant"],
+    "answers_all": ["participant"],
     "report_alpha": ["attribute"],
     "report_beta": ["attribute"],
     "report_omega": ["attribute"],
@@ -162,13 +196,18 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     chol = numpyro.sample("L", dist.LKJCholesky(n_k, config.correlation.lkj_concentration))
     numpyro.deterministic("corr", chol @ chol.T)
 
-    k_cfg = config.kappa
+    k_cfg, d_cfg = config.kappa, config.delay_shape
     kappa_mean = numpyro.sample("kappa_mean", dist.Normal(k_cfg.mean_loc, k_cfg.mean_scale))
     kappa_sd = numpyro.sample("kappa_sd", dist.HalfNormal(k_cfg.sd_scale))
-    delay_shape = numpyro.sample(
-        "delay_shape", dist.LogNormal(config.delay_shape.loc, config.delay_shape.scale))
+    shape_mean = numpyro.sample("delay_shape_mean",
+                                dist.Normal(d_cfg.mean_loc, d_cfg.mean_scale))
+    shape_sd = numpyro.sample("delay_shape_sd", dist.HalfNormal(d_cfg.sd_scale))
     stray_rate = numpyro.sample(
         "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
+    share = None
+    if config.answers_all.enabled:
+        share = numpyro.sample("answers_all_share",
+                               dist.Beta(config.answers_all.share_a, config.answers_all.share_b))
 
     if config.hierarchy.parameterization == "centred":
         if prior == "self-report":
@@ -178,10 +217,12 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             theta = numpyro.sample(
                 "theta", dist.MultivariateNormal(mu, scale_tril=tau[:, None] * chol))
             eta = numpyro.sample("kappa_eta", dist.Normal(kappa_mean, kappa_sd))
+            log_shape = numpyro.sample("delay_shape_eta", dist.Normal(shape_mean, shape_sd))
     else:
         with numpyro.plate("participant", n_p):
             z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
             kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
+            shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
         theta = mu + tau * (z @ chol.T)
         if prior == "self-report":
             centre = report_link(design.report_value, config)
@@ -189,10 +230,13 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             theta = jnp.where(design.report_observed, centre + width * z, theta)
         theta = numpyro.deterministic("theta", theta)
         eta = kappa_mean + kappa_sd * kappa_z
-    natural = numpyro.deterministic("attributes", to_natural(theta))
+        log_shape = shape_mean + shape_sd * shape_z
+    natural = to_natural(theta)
     log_max = jnp.log(k_cfg.max)
     kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))
+    delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
 
+    reports = None
     if prior == "calibrated":
         c_cfg = config.calibration
         with numpyro.plate("attribute", n_k):
@@ -200,28 +244,79 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
             omega = numpyro.sample("report_omega",
                                    dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
-        with numpyro.plate("participant", n_p):
-            numpyro.factor("self_report",
-                           _report_log_likelihood(design, theta, alpha, beta, omega, config))
 
-    if feedback is None:
+        def reports(theta):
+            return _report_log_likelihood(design, theta, alpha, beta, omega, config)
+
+    if feedback is None:  # the prior: draw the indicator instead of summing it out
+        if share is not None:
+            with numpyro.plate("participant", n_p):
+                prob = numpyro.deterministic("answers_all_prob", jnp.full(n_p, share))
+                one = numpyro.sample("answers_all", dist.Bernoulli(prob))
+            natural = natural.at[:, 0].set(jnp.where(one > 0, 1.0, natural[:, 0]))
+        numpyro.deterministic("attributes", natural)
+        if reports is not None:
+            with numpyro.plate("participant", n_p):
+                numpyro.factor("self_report", reports(theta))
         return
-    attributes = fb.Attributes(*(natural[:, k] for k in range(n_k)))
+    numpyro.deterministic("attributes", natural)
+
+    def loglik(natural):
+        return _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape,
+                                        stray_rate, likelihood, config, band)
+
+    ll_reports = 0.0 if reports is None else reports(theta)
+    if share is None:
+        ll = loglik(natural)
+    else:  # both branches in one vectorised call: one scan, not two, for `attribution`
+        ll_one, ll = jax.vmap(loglik)(jnp.stack([natural.at[:, 0].set(1.0), natural]))
+        log_one = jnp.log(share) + ll_one
+        log_other = jnp.log1p(-share) + ll
+        if reports is not None:  # a report of F is read as one of F = 1 (clipped like it)
+            reports_one = reports(theta.at[:, 0].set(report_link(jnp.ones(n_k), config)[0]))
+            log_one, log_other = log_one + reports_one, log_other + ll_reports
+            ll_reports = jnp.logaddexp(jnp.log(share) + reports_one,
+                                       jnp.log1p(-share) + ll_reports)
+        total = jnp.logaddexp(log_one, log_other)
+        with numpyro.plate("participant", n_p):
+            numpyro.deterministic("answers_all_prob", jnp.exp(log_one - total))
+        ll = total - ll_reports
+    with numpyro.plate("participant", n_p):
+        if reports is not None:
+            numpyro.factor("self_report", ll_reports)
+        numpyro.factor("feedback", ll)
+
+
+def complete_posterior(key, samples: dict) -> dict:
+    """Posterior draws with the ``answers_all`` indicator drawn from its full conditional
+    ``answers_all_prob`` and ``attributes`` frequency set to 1 where it is 1 (a no-op without
+    ``answers_all_prob``).  ``samples``: site → array [..., participant, ...]."""
+    if "answers_all_prob" not in samples:
+        return dict(samples)
+    prob = jnp.asarray(samples["answers_all_prob"])
+    one = jax.random.bernoulli(key, prob).astype(jnp.int32)
+    attributes = jnp.asarray(samples["attributes"])
+    frequency = jnp.where(one > 0, 1.0, attributes[..., 0])
+    return {**samples, "answers_all": one, "attributes": attributes.at[..., 0].set(frequency)}
+
+
+def _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape, stray_rate,
+                             likelihood, config, band):
+    """Per participant log-likelihood of the feedback at the attributes ``natural`` [P, 5]."""
+    n_p = design.n_participants
+    attributes = fb.Attributes(*(natural[:, k] for k in range(len(ATTRIBUTES))))
     if likelihood == "latest":
-        ll = fb.log_density_latest_from_statistics(
+        return fb.log_density_latest_from_statistics(
             feedback, attributes, kappa, delay_shape, design.n_actions,
             stray_rate=stray_rate, stray_plus=STRAY_PLUS)
-    else:
-        sp = design.session_participant
-        per_session = fb.log_density_attribution(
-            fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape,
-            design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
-            action_mask=design.action_mask, press_mask=feedback.mask,
-            stray_rate=stray_rate, stray_plus=STRAY_PLUS,
-            max_delay=config.attribution.max_delay, band=band)
-        ll = jax.ops.segment_sum(per_session, sp, n_p)
-    with numpyro.plate("participant", n_p):
-        numpyro.factor("feedback", ll)
+    sp = design.session_participant
+    per_session = fb.log_density_attribution(
+        fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape[sp],
+        design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
+        action_mask=design.action_mask, press_mask=feedback.mask,
+        stray_rate=stray_rate, stray_plus=STRAY_PLUS,
+        max_delay=config.attribution.max_delay, band=band)
+    return jax.ops.segment_sum(per_session, sp, n_p)
 
 
 def _report_log_likelihood(design, theta, alpha, beta, omega, config):

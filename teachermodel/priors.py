@@ -31,9 +31,11 @@ __all__ = [
 ]
 
 MODEL_NAME = "teacher_v1"
-MODEL_VERSION = 1
-#: model versions this package can read back from a posterior file
-SUPPORTED_VERSIONS = (1,)
+MODEL_VERSION = 2
+#: model versions this package can read back from a posterior file (version 2: σ_δ per
+#: participant and the point mass at F = 1; version-1 files need the teachermodel that wrote
+#: them)
+SUPPORTED_VERSIONS = (2,)
 #: attribute order of θ (the ``attribute`` coordinate) and the link of each
 ATTRIBUTES = ("frequency", "delay", "strictness", "bias", "accuracy")
 LINKS = {"frequency": "logit", "delay": "log", "strictness": "logit", "bias": "logit",
@@ -85,8 +87,16 @@ class Kappa(_Strict):
 
 
 class DelayShape(_Strict):
-    loc: float
-    scale: PositiveFloat
+    mean_loc: float
+    mean_scale: PositiveFloat
+    sd_scale: PositiveFloat
+
+
+class AnswersAll(_Strict):
+    enabled: bool = Field(True, description="a point mass at F = 1 (people who answer every "
+                          "action) next to the logit-normal frequency")
+    share_a: PositiveFloat = Field(1.0, description="Beta(a, b) prior of its population share")
+    share_b: PositiveFloat = 1.0
 
 
 class Stray(_Strict):
@@ -132,6 +142,7 @@ class ModelConfig(_Strict):
     self_report: SelfReport
     calibration: Calibration
     attribution: Attribution = Attribution()
+    answers_all: AnswersAll = AnswersAll()
     hierarchy: Hierarchy = Hierarchy()
 
     @model_validator(mode="after")

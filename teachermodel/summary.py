@@ -12,7 +12,9 @@ on its natural scale (frequency, delay in seconds, strictness, bias, accuracy) a
 Two rows follow the participants:
 
 - ``population``: the population median of each attribute, ``link⁻¹(mu_k)`` (θ_k is normal
-  on the link scale across people, so its median maps to the natural-scale median);
+  on the link scale across people, so its median maps to the natural-scale median); for
+  frequency the median of the mixture of the point mass at 1 (share π) and the
+  logit-normal, ``logit⁻¹(mu + tau·Φ⁻¹(0.5 / (1 − π)))`` while π < 0.5, else 1;
 - ``new_participant``: the posterior predictive of a person not in the study — per posterior
   draw a fresh ``z ~ N(0, I)`` through the model itself (`new_participant`).  Its interval
   is wide by design: it is the spread of people, not an uncertainty about one person.
@@ -94,7 +96,7 @@ def new_participant(tree, seed, *, draws=None):
         A posterior `xarray.DataTree`.
     seed
         Seed (int, or a `numpy.random.Generator` that supplies it) of the new ``z`` and
-        ``kappa_z``.
+        ``kappa_z`` (and the other per-person draws: ``delay_shape_z``, ``answers_all``).
     draws
         Flat draw indices into ``chain × draw`` (C-order) to use; all when None.
 
@@ -121,12 +123,12 @@ def new_participant(tree, seed, *, draws=None):
     if isinstance(seed, np.random.Generator):
         seed = int(seed.integers(2**63))
     predictive = Predictive(teacher_v1, posterior_samples=population,
-                            return_sites=["attributes", "kappa"], parallel=True)
+                            return_sites=["attributes", "kappa", "delay_shape"], parallel=True)
     out = predictive(jax.random.key(int(seed)), _one_person_design(n_actions(tree)),
                      config=model_config(tree), prior="population")
     return {"attributes": np.asarray(out["attributes"])[:, 0, :],
             "kappa": np.asarray(out["kappa"])[:, 0],
-            "delay_shape": population["delay_shape"]}
+            "delay_shape": np.asarray(out["delay_shape"])[:, 0]}
 
 
 def participants(tree, *, seed: int = 0) -> pd.DataFrame:
@@ -147,8 +149,6 @@ def participants(tree, *, seed: int = 0) -> pd.DataFrame:
     """
     import arviz_stats as azs
 
-    from teachermodel.model import to_natural
-
     post = tree["posterior"].to_dataset()
     ids = [str(p) for p in post["participant"].values]
     clash = sorted(set(ids) & set(POPULATION_ROWS))
@@ -163,9 +163,7 @@ def participants(tree, *, seed: int = 0) -> pd.DataFrame:
     hi = eti.sel(ci_bound="upper").values
     rows = [(p, mean[i], lo[i], hi[i]) for i, p in enumerate(ids)]
 
-    mu = post["mu"].transpose(*SAMPLE_DIMS, "attribute").sel(attribute=list(ATTRIBUTES))
-    median = np.asarray(to_natural(mu.values)).reshape(-1, len(ATTRIBUTES))
-    rows.append(_interval_row("population", median))
+    rows.append(_interval_row("population", _population_median(post)))
     rows.append(_interval_row("new_participant", new_participant(tree, seed)["attributes"]))
 
     records = []
@@ -176,6 +174,27 @@ def participants(tree, *, seed: int = 0) -> pd.DataFrame:
             record[f"{a}_lo"], record[f"{a}_hi"] = float(low[k]), float(high[k])
         records.append(record)
     return pd.DataFrame.from_records(records, columns=columns())
+
+
+def _population_median(post) -> np.ndarray:
+    """Per draw [n, 5]: the population median of each attribute on the natural scale."""
+    from scipy.special import expit, ndtri
+
+    from teachermodel.model import to_natural
+
+    def flat(name):
+        return post[name].transpose(*SAMPLE_DIMS, ...).values.reshape(
+            -1, *post[name].shape[2:])
+
+    order = [list(post["attribute"].values).index(a) for a in ATTRIBUTES]
+    mu = flat("mu")[:, order]
+    median = np.array(to_natural(mu))
+    if "answers_all_share" in post:
+        share = flat("answers_all_share")
+        quantile = 0.5 / np.maximum(1.0 - share, 0.5)  # = 1 (→ median 1) once π ≥ 0.5
+        skipping = expit(mu[:, 0] + flat("tau")[:, order][:, 0] * ndtri(quantile))
+        median[:, 0] = np.where(share < 0.5, skipping, 1.0)
+    return median
 
 
 def _interval_row(label, draws):

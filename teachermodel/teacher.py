@@ -221,11 +221,12 @@ class SimulatedTeacher:
 
         Parameters:
             path_or_tree: a posterior file (``teachermodel fit``) or its `xarray.DataTree`.
-            participant: a fitted participant's id: their ``attributes``, ``kappa`` and the
-                shared ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
-                — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``
-                and ``kappa_z`` through the model itself (θ = μ + diag(τ)·L·z, the bounded
-                κ; `teachermodel.summary.new_participant`).  For a ``self-report`` fit the
+            participant: a fitted participant's id: their ``attributes``, ``kappa`` and
+                ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
+                — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``,
+                ``kappa_z``, ``delay_shape_z`` and ``answers_all`` through the model itself
+                (θ = μ + diag(τ)·L·z, the bounded κ, F = 1 with probability π;
+                `teachermodel.summary.new_participant`).  For a ``self-report`` fit the
                 population parameters are informed only by participants without reports.
             seed: ``numpy.random.default_rng(seed)`` picks the draw (uniform over chains ×
                 draws) and, for a new person, seeds its ``z``; same seed ⇒ same teacher.
@@ -268,7 +269,7 @@ class SimulatedTeacher:
             values = post["attributes"].isel(at).sel(
                 attribute=list(feedback.Attributes._fields)).values
             kappa = float(post["kappa"].isel(at).values)
-            delay_shape = float(post["delay_shape"].isel(chain=chain, draw=draw).values)
+            delay_shape = float(post["delay_shape"].isel(at).values)
             label = str(participant)
         return cls(
             attributes=feedback.Attributes(*(float(v) for v in values)),

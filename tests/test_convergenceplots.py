@@ -16,7 +16,8 @@ def tiny(tmp_path_factory):
 
 def test_population_variables(tiny):
     names = convergenceplots.population_variables(tiny.tree)
-    assert names[:6] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape", "stray_rate"]
+    assert names[:8] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape_mean",
+                         "delay_shape_sd", "answers_all_share", "stray_rate"]
     assert {"report_alpha", "report_beta", "report_omega"} <= set(names)  # calibrated fit
 
 
@@ -29,4 +30,4 @@ def test_convergence_figures(kind, tiny, tmp_path):
 
 def test_trace_of_chosen_variables(tiny, tmp_path):
     assert_png(convergenceplots.trace(tiny.tree, tmp_path / "t.png",
-                                      var_names=["mu", "delay_shape"]))
+                                      var_names=["mu", "delay_shape_mean"]))

@@ -45,7 +45,10 @@ def test_table_has_one_row_per_variable(fit):
     result = diagnostics.check(fit.tree)
     assert list(result.table.columns) == ["variable", "size", "rhat", "ess_bulk", "ess_tail",
                                           "ok"]
-    assert set(result.table["variable"]) == set(fit.tree["posterior"].data_vars)
+    # attributes and answers_all are derived from theta and answers_all_prob (checked)
+    derived = set(diagnostics.DERIVED)
+    assert set(result.table["variable"]) == set(fit.tree["posterior"].data_vars) - derived
+    assert derived <= set(fit.tree["posterior"].data_vars)
     assert result.n_chains == 2 and result.n_draws == 50
     assert result.ess_min == 200  # 100 per chain
     # the 11 constant elements of the 5×5 Cholesky factor are left out

@@ -57,7 +57,7 @@ def test_tree_layout(tree, study):
 def test_root_attributes(tree, study):
     attrs = tree.attrs
     assert set(posterior.ROOT_ATTRS) <= set(attrs)
-    assert attrs["model_name"] == "teacher_v1" and attrs["model_version"] == 1
+    assert attrs["model_name"] == "teacher_v1" and attrs["model_version"] == 2
     assert attrs["prior_mode"] == "population" and attrs["likelihood"] == "latest"
     assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == 3
     config = json.loads(attrs["config"])
@@ -68,7 +68,17 @@ def test_root_attributes(tree, study):
 def test_draws_are_finite_and_in_range(tree):
     a = tree["posterior"]["attributes"].values
     assert np.all(np.isfinite(a)) and np.all(a > 0)
-    assert np.all(a[..., [0, 2, 3, 4]] < 1)
+    assert np.all(a[..., [2, 3, 4]] < 1)
+    # frequency is 1 exactly where the indicator is (the point mass), else the logit-normal
+    post = tree["posterior"]
+    one = post["answers_all"].values == 1
+    np.testing.assert_array_equal(a[..., 0] == 1.0, one)
+    assert 0 < one.mean() < 1
+    prob = post["answers_all_prob"].values
+    assert np.all((prob >= 0) & (prob <= 1)) and abs(one.mean() - prob.mean()) < 0.1
+    theta = post["theta"].sel(attribute="frequency").values
+    np.testing.assert_allclose(a[..., 0][~one], 1 / (1 + np.exp(-theta[~one])))
+    assert post["delay_shape"].dims == ("chain", "draw", "participant")
     assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
 
 

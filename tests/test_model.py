@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from numpyro.infer import Predictive, log_likelihood
 from scipy import stats
+from scipy.special import expit
 
 from teachermodel import extract, feedback, priors, studydata
 from teachermodel.errors import StudyError
@@ -58,8 +59,13 @@ def test_prior_predictive_runs_and_respects_ranges(data, prior_draws, prior):
     assert draws["kappa"].shape == (4000, n_p)
     assert "feedback" not in draws  # no observations: prior only
     a = np.asarray(draws["attributes"])
-    probs = a[..., [0, 2, 3, 4]]
+    probs = a[..., [2, 3, 4]]
     assert np.all((probs > 0) & (probs < 1)) and np.all(a[..., 1] > 0)
+    one = draws["answers_all"] == 1  # the point mass at F = 1, else logit-normal F < 1
+    np.testing.assert_array_equal(a[..., 0] == 1.0, one)
+    np.testing.assert_allclose(a[..., 0][~one], expit(draws["theta"][..., 0][~one]))
+    assert abs(one.mean() - draws["answers_all_share"].mean()) < 0.01
+    assert draws["delay_shape"].shape == (4000, n_p) and np.all(draws["delay_shape"] > 0)
     kappa = np.asarray(draws["kappa"])
     assert np.all((kappa > 0) & (kappa <= CONFIG.kappa.max))
     assert set(DIMS) >= {k for k in draws if np.ndim(draws[k]) > 1}
@@ -71,35 +77,110 @@ def test_prior_covers_plausible_teachers(prior_draws):
     """The population prior puts mass on typical people and on near-oracles alike."""
     a = prior_draws("population")["attributes"][:, 0]
     freq, delay, strict, bias, acc = a.T
-    assert 0.1 < np.mean(freq > 0.95) < 0.6
+    assert 0.4 < np.mean(freq == 1.0) < 0.6 and 0.5 < np.mean(freq > 0.95) < 0.8
+    shape = prior_draws("population")["delay_shape"][:, 0]
+    assert np.quantile(shape, 0.05) < 0.25 and np.quantile(shape, 0.95) > 1.0
     assert np.quantile(delay, 0.05) < 0.3 and np.quantile(delay, 0.95) > 1.5
     assert np.quantile(strict, 0.05) < 0.2 and np.quantile(strict, 0.95) > 0.85
     assert 0.3 < np.median(bias) < 0.7
     assert np.quantile(acc, 0.1) < 0.7 and np.quantile(acc, 0.9) > 0.95
 
 
+def _feedback_module_log_likelihood(data, draws, i, likelihood, frequency):
+    """Per participant log-likelihood of draw ``i`` straight from `teachermodel.feedback`,
+    with frequency ``frequency`` [P] in place of the draw's."""
+    d, obs = data.design, data.presses
+    sp = np.asarray(d.session_participant)
+    a = np.array(draws["attributes"][i])
+    a[:, 0] = frequency
+    attrs = feedback.Attributes(*(a[sp, k] for k in range(5)))
+    args = (attrs, draws["kappa"][i, sp], draws["delay_shape"][i, sp], d.rank, d.t_start,
+            obs.time, obs.value, d.n_actions)
+    kw = dict(action_mask=d.action_mask, press_mask=obs.mask, stray_rate=draws["stray_rate"][i])
+    if likelihood == "latest":
+        per_session = feedback.log_density_latest(*args, **kw)
+    else:
+        per_session = feedback.log_density_attribution(
+            *args, max_delay=CONFIG.attribution.max_delay, **kw)
+    return np.bincount(sp, weights=np.asarray(per_session))
+
+
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood):
+    """The factor is the mixture over F = 1 (share π) and the logit-normal F, each branch
+    the feedback module's own log-likelihood; P(F = 1 | rest) is its posterior weight."""
     model = _model(likelihood=likelihood)
     draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design)
     ll = log_likelihood(model, draws, data.design, data.observations(likelihood))
     assert set(ll) == {"feedback"}
     assert ll["feedback"].shape == (3, data.design.n_participants)
-    d, obs = data.design, data.presses
-    sp = np.asarray(d.session_participant)
+    prob = Predictive(model, posterior_samples=draws, return_sites=["answers_all_prob"])(
+        jax.random.key(3), data.design, data.observations(likelihood))["answers_all_prob"]
     for i in range(3):
-        attrs = feedback.Attributes(*(draws["attributes"][i, sp, k] for k in range(5)))
-        args = (attrs, draws["kappa"][i, sp], draws["delay_shape"][i], d.rank, d.t_start,
-                obs.time, obs.value, d.n_actions)
-        kw = dict(action_mask=d.action_mask, press_mask=obs.mask,
-                  stray_rate=draws["stray_rate"][i])
-        if likelihood == "latest":
-            per_session = feedback.log_density_latest(*args, **kw)
-        else:
-            per_session = feedback.log_density_attribution(
-                *args, max_delay=CONFIG.attribution.max_delay, **kw)
-        expected = np.bincount(sp, weights=np.asarray(per_session))
+        skip = expit(draws["theta"][i, :, 0])
+        log_one = np.log(draws["answers_all_share"][i]) + _feedback_module_log_likelihood(
+            data, draws, i, likelihood, 1.0)
+        log_skip = np.log1p(-draws["answers_all_share"][i]) + _feedback_module_log_likelihood(
+            data, draws, i, likelihood, skip)
+        expected = np.logaddexp(log_one, log_skip)
         np.testing.assert_allclose(ll["feedback"][i], expected, rtol=1e-9)
+        np.testing.assert_allclose(prob[i], np.exp(log_one - expected), rtol=1e-7, atol=1e-12)
+
+
+def test_calibrated_reports_weigh_the_point_mass(data):
+    """feedback + self_report = the mixture over F = 1 of feedback and reports together, a
+    frequency report read against F = 1 clipped like the reports."""
+    from teachermodel.model import _report_log_likelihood
+
+    model = _model(prior="calibrated")
+    draws = Predictive(model, num_samples=2)(jax.random.key(5), data.design)
+    ll = log_likelihood(model, draws, data.design, data.observations("latest"))
+    top = np.log((1 - CONFIG.self_report.clip) / CONFIG.self_report.clip)
+    for i in range(2):
+        theta = np.array(draws["theta"][i])
+        reports = [draws[f"report_{x}"][i] for x in ("alpha", "beta", "omega")]
+        skip_report = _report_log_likelihood(data.design, theta, *reports, CONFIG)
+        theta[:, 0] = top
+        one_report = _report_log_likelihood(data.design, theta, *reports, CONFIG)
+        share = draws["answers_all_share"][i]
+        expected = np.logaddexp(
+            np.log(share) + one_report + _feedback_module_log_likelihood(
+                data, draws, i, "latest", 1.0),
+            np.log1p(-share) + skip_report + _feedback_module_log_likelihood(
+                data, draws, i, "latest", expit(draws["theta"][i, :, 0])))
+        np.testing.assert_allclose(ll["feedback"][i] + ll["self_report"][i], expected,
+                                   rtol=1e-9)
+        np.testing.assert_allclose(ll["self_report"][i], np.logaddexp(
+            np.log(share) + one_report, np.log1p(-share) + skip_report), rtol=1e-9)
+
+
+def test_without_the_point_mass_the_factor_is_the_plain_likelihood(data):
+    spec = CONFIG.model_copy(update={"answers_all": priors.AnswersAll(enabled=False)})
+    model = partial(teacher_v1, config=spec)
+    draws = Predictive(model, num_samples=2)(jax.random.key(4), data.design)
+    assert "answers_all" not in draws and np.all(draws["attributes"][..., 0] < 1)
+    ll = log_likelihood(model, draws, data.design, data.observations("latest"))
+    for i in range(2):
+        np.testing.assert_allclose(ll["feedback"][i], _feedback_module_log_likelihood(
+            data, draws, i, "latest", draws["attributes"][i, :, 0]), rtol=1e-9)
+
+
+def test_complete_posterior_draws_the_indicator_from_its_conditional():
+    from teachermodel.model import complete_posterior
+
+    prob = np.tile([0.0, 0.3, 1.0], (2, 4000, 1))  # chain, draw, participant
+    attributes = np.full((2, 4000, 3, 5), 0.7)
+    out = complete_posterior(jax.random.key(0), {"answers_all_prob": prob,
+                                                 "attributes": attributes, "mu": 1.0})
+    one = np.asarray(out["answers_all"])
+    np.testing.assert_allclose(one.mean((0, 1)), [0.0, 0.3, 1.0], atol=0.02)
+    f = np.asarray(out["attributes"])[..., 0]
+    np.testing.assert_array_equal(f, np.where(one == 1, 1.0, 0.7))
+    np.testing.assert_array_equal(np.asarray(out["attributes"])[..., 1:], 0.7)
+    again = complete_posterior(jax.random.key(0), {"answers_all_prob": prob,
+                                                   "attributes": attributes})
+    np.testing.assert_array_equal(again["answers_all"], one)  # same key ⇒ same draws
+    assert complete_posterior(jax.random.key(0), {"mu": 1.0}) == {"mu": 1.0}
 
 
 def test_self_report_mode_centres_reported_attributes(data, prior_draws):
@@ -192,7 +273,7 @@ def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
     draws = Predictive(partial(teacher_v1, config=centred), num_samples=4000)(
         jax.random.key(1), data.design)
     assert "z" not in draws and draws["theta"].shape == (4000, data.design.n_participants, 5)
-    for name in ("theta", "kappa"):
+    for name in ("theta", "kappa", "delay_shape"):
         a = np.asarray(draws[name])[:, 0].reshape(4000, -1)
         b = prior_draws("population")[name][:, 0].reshape(4000, -1)
         for k in range(a.shape[1]):  # same marginal prior as the non-centred form

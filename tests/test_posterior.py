@@ -38,7 +38,7 @@ def make_tree(**attrs):
     groups["constant_data"] = xr.Dataset({"rank": (("session", "action"), np.ones((2, 3)))})
     tree = xr.DataTree.from_dict(groups)
     tree.attrs = {
-        "teachermodel_version": "0.1.0", "model_name": "teacher_v1", "model_version": 1,
+        "teachermodel_version": "0.1.0", "model_name": "teacher_v1", "model_version": 2,
         "prior_mode": "population", "likelihood": "latest", "data_sha256": "ab" * 32,
         "config": "{}", "seed": 0, "created_at": "2026-12-12T00:00:00+00:00", **attrs,
     }

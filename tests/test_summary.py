@@ -58,13 +58,30 @@ def test_means_and_90_percent_interval(fit, table):
         np.testing.assert_allclose(rows[f"{a}_hi"], np.quantile(draws[:, :, k], 0.95, 0))
         inside = (draws[:, :, k] >= rows[f"{a}_lo"].to_numpy()) & (
             draws[:, :, k] <= rows[f"{a}_hi"].to_numpy())
-        assert np.all(np.abs(inside.mean(0) - 0.9) <= 0.02)  # 90%, not ArviZ's 89%
+        if a == "frequency":  # a point mass at F = 1 puts ties at the upper bound
+            assert np.all(inside.mean(0) >= 0.88)
+        else:
+            assert np.all(np.abs(inside.mean(0) - 0.9) <= 0.02)  # 90%, not ArviZ's 89%
+
+
+def _mixture_median(mu, tau, share):
+    """Median of F: a point mass at 1 (weight share) and logit F ~ Normal(mu, tau)."""
+    from scipy.optimize import brentq
+    from scipy.stats import norm
+
+    if share >= 0.5:
+        return 1.0
+    x = brentq(lambda x: (1 - share) * norm.cdf(x, mu, tau) - 0.5, mu - 50, mu + 50)
+    return float(expit(x))
 
 
 @slow
 def test_population_row_is_the_median_from_mu(fit, table):
     mu = _draws(fit, "mu")
     natural = np.where(np.array(ATTRIBUTES) == "delay", np.exp(mu), expit(mu))
+    tau, share = _draws(fit, "tau"), _draws(fit, "answers_all_share")
+    natural[:, 0] = [_mixture_median(m, t, s)
+                     for m, t, s in zip(mu[:, 0], tau[:, 0], share, strict=True)]
     row = table.set_index("participant").loc["population"]
     np.testing.assert_allclose(row[list(ATTRIBUTES)].to_numpy(float), natural.mean(0))
     np.testing.assert_allclose(row[[f"{a}_lo" for a in ATTRIBUTES]].to_numpy(float),

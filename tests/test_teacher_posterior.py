@@ -29,7 +29,8 @@ def test_fitted_participant_is_one_posterior_draw(fit):
     np.testing.assert_allclose(teacher.attributes,
                                post["attributes"].isel(here).sel(participant=who).values)
     assert teacher.kappa == pytest.approx(float(post["kappa"].isel(here).sel(participant=who)))
-    assert teacher.delay_shape == pytest.approx(float(post["delay_shape"].isel(here)))
+    assert teacher.delay_shape == pytest.approx(
+        float(post["delay_shape"].isel(here).sel(participant=who)))
     assert teacher.n_actions == 5  # from the file's constant_data
 
 
@@ -49,7 +50,8 @@ def test_new_person_is_in_range(fit):
     for seed in range(5):
         t = SimulatedTeacher.from_posterior(fit.tree, seed=seed)
         assert t.name.startswith("new@")
-        for field in ("frequency", "strictness", "bias", "accuracy"):
+        assert 0.0 < t.attributes.frequency <= 1.0  # F = 1: the point mass
+        for field in ("strictness", "bias", "accuracy"):
             assert 0.0 < getattr(t.attributes, field) < 1.0
         assert 0.0 < t.attributes.delay < 60.0
         assert 0.0 < t.kappa <= kappa_max and t.delay_shape > 0.0

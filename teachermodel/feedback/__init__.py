@@ -2,7 +2,8 @@
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from
-sufficient statistics); `attribution` the banded sum over press → action assignments. Modelling choices (details in each docstring):
+sufficient statistics); `attribution` the banded sum over press → action assignments.
+Modelling choices (details in each docstring):
 
 - a press answers only an action that started strictly before it (t_i < tau, delay > 0);
   the likelihoods need D > 0, the sampler also takes D = 0 (presses exactly at t_i);
