@@ -11,7 +11,8 @@ Per participant p (plate ``participant``), attributes on their link scale (plate
     θ_p = (logit F, log D, logit S, logit B, logit A) = mu + tau ⊙ (L z_p),  z_p ~ N(0, I)
     mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky(η)
     log κ_p = log κ_max − softplus(log κ_max − η_p),  η_p = kappa_mean + kappa_sd · kappa_z_p
-    log σ_δp = delay_shape_mean + delay_shape_sd · delay_shape_z_p   (σ_δ: delay shape)
+    log σ_δp ~ Normal(delay_shape_mean, delay_shape_sd)   (σ_δ: delay shape; site
+        delay_shape_eta, or delay_shape_z with delay_shape.parameterization = "non-centred")
     kappa_mean, delay_shape_mean ~ Normal; kappa_sd, delay_shape_sd ~ HalfNormal; z's ~ N(0, 1)
     stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
 
@@ -30,9 +31,10 @@ samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1 of a person who answers a
 latent frequency were they to skip (informed by the population only).
 
 With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
-θ_p ~ MultivariateNormal(mu, diag(tau)·L), η_p ~ Normal(kappa_mean, kappa_sd) (site
-``kappa_eta``) and log σ_δp (site ``delay_shape_eta``), which NUTS prefers when each person's
-log is long.
+θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
+``kappa_eta``), which NUTS prefers when each person's log is long.  log σ_δp is centred by
+default whatever this setting (``delay_shape.parameterization``): every press's delay informs
+it, so it is sharp even in short logs.
 
 κ is smoothly bounded above by ``kappa.max`` (DESIGN §11: a sharp threshold near the rank
 grid makes the posterior of strictness a step function and NUTS diverges).
@@ -64,8 +66,8 @@ attributes          participant, attribute         the attributes on the natural
                                                    [s], S, B, A); F = 1 where answers_all
 kappa_mean/sd/z     — / — / participant            hierarchy of log κ (kappa_eta: centred)
 kappa               participant                    decision sharpness
-delay_shape_mean/   — / — / participant            hierarchy of log σ_δ (delay_shape_eta:
-sd/z                                               centred)
+delay_shape_mean/   — / — / participant            hierarchy of log σ_δ (delay_shape_z:
+sd/eta                                             non-centred)
 delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
 answers_all_share   —                              π: population share with F = 1 exactly
 answers_all_prob    participant                    P(F_p = 1 | the rest): π in the prior
@@ -217,12 +219,10 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             theta = numpyro.sample(
                 "theta", dist.MultivariateNormal(mu, scale_tril=tau[:, None] * chol))
             eta = numpyro.sample("kappa_eta", dist.Normal(kappa_mean, kappa_sd))
-            log_shape = numpyro.sample("delay_shape_eta", dist.Normal(shape_mean, shape_sd))
     else:
         with numpyro.plate("participant", n_p):
             z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
             kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
-            shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
         theta = mu + tau * (z @ chol.T)
         if prior == "self-report":
             centre = report_link(design.report_value, config)
@@ -230,7 +230,12 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             theta = jnp.where(design.report_observed, centre + width * z, theta)
         theta = numpyro.deterministic("theta", theta)
         eta = kappa_mean + kappa_sd * kappa_z
-        log_shape = shape_mean + shape_sd * shape_z
+    with numpyro.plate("participant", n_p):
+        if d_cfg.parameterization == "centred":
+            log_shape = numpyro.sample("delay_shape_eta", dist.Normal(shape_mean, shape_sd))
+        else:
+            shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
+            log_shape = shape_mean + shape_sd * shape_z
     natural = to_natural(theta)
     log_max = jnp.log(k_cfg.max)
     kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))

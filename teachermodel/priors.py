@@ -90,6 +90,9 @@ class DelayShape(_Strict):
     mean_loc: float
     mean_scale: PositiveFloat
     sd_scale: PositiveFloat
+    parameterization: Literal["non-centred", "centred"] = Field(
+        "centred", description="how log σ_δp is sampled; centred by default, since every "
+        "press's delay informs σ_δ, so each person's is well identified")
 
 
 class AnswersAll(_Strict):
