@@ -168,7 +168,8 @@ def main(argv=None) -> None:
                     likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
                     parameterization=args.parameterization, trials=args.trials)
-        print({k: v for k, v in r.items() if not k.startswith("covered") and k != "points"},
+        arrays = ("points", "error")
+        print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
               {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)
         results.append(r)
