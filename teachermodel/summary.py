@@ -96,7 +96,7 @@ def new_participant(tree, seed, *, draws=None):
         A posterior `xarray.DataTree`.
     seed
         Seed (int, or a `numpy.random.Generator` that supplies it) of the new ``z`` and
-        ``kappa_z`` (and the other per-person draws: ``delay_shape_z``, ``answers_all``).
+        ``kappa_z`` (and the other per-person draws: σ_δ and ``answers_all``).
     draws
         Flat draw indices into ``chain × draw`` (C-order) to use; all when None.
 

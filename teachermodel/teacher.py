@@ -224,7 +224,7 @@ class SimulatedTeacher:
             participant: a fitted participant's id: their ``attributes``, ``kappa`` and
                 ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
                 — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``,
-                ``kappa_z``, ``delay_shape_z`` and ``answers_all`` through the model itself
+                ``kappa_z``, σ_δ and ``answers_all`` through the model itself
                 (θ = μ + diag(τ)·L·z, the bounded κ, F = 1 with probability π;
                 `teachermodel.summary.new_participant`).  For a ``self-report`` fit the
                 population parameters are informed only by participants without reports.
