@@ -54,7 +54,6 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
         studydata,
     )
     from teachermodel.model import teacher_v1
-    from teachermodel.priors import Hierarchy
 
     t0 = time.perf_counter()
     study = logs.load(path)
@@ -62,8 +61,8 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
     obs = data.observations("latest")
     prep_s = time.perf_counter() - t0
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
-    spec = config.model.model_copy(
-        update={"hierarchy": Hierarchy(parameterization=parameterization)})
+    spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.model_copy(
+        update={"parameterization": parameterization})})
     model = partial(teacher_v1, config=spec, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 

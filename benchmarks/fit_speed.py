@@ -6,10 +6,11 @@ catch_study``).  For each likelihood, in one process:
 1. a 1-warm-up, 1-draw NUTS run measures the compile time (NumPyro recompiles per run);
 2. the full run (``--chains`` × (``--warmup`` + ``--draws``), parallel chains) is timed;
    sampling time = full − compile;
-3. ESS (bulk, ArviZ) of ``mu``, ``tau`` and every participant's ``attributes`` (as sampled:
-   the continuous frequency, before the F = 1 indicator is drawn), ``kappa``,
-   ``delay_shape`` and ``answers_all_prob``: the minimum and the median, divided by the
-   sampling time; R-hat, divergences;
+3. ESS (bulk and tail, ArviZ) of ``mu``, ``tau``, every participant's ``theta`` (completed
+   by `teachermodel.model.complete_posterior`: the summed-out sign of logit B drawn; logit F
+   stays continuous, before F = 1 is set), ``kappa``, ``delay_shape`` and
+   ``answers_all_prob``: the minimum and the median, divided by the sampling time; R-hat,
+   divergences;
 4. ``fit.run`` end to end (NUTS + prior + predictive checks + DataTree) with the same
    settings is timed too when ``--end-to-end`` is given.
 
@@ -43,7 +44,8 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
     from numpyro.infer import MCMC, NUTS, init_to_uniform
 
     from teachermodel import studydata
-    from teachermodel.model import DIMS, teacher_v1
+    from teachermodel.model import DIMS, complete_posterior, teacher_v1
+    from teachermodel.priors import ATTRIBUTES
 
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood=likelihood)
     data = studydata.from_study(study)
@@ -67,13 +69,18 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
     _, compile_s = run(1, 1, seed)
     mcmc, full_s = run(warmup, draws, seed)
     sampling_s = max(full_s - compile_s, 1e-9)
-    tree = arviz_base.from_numpyro(mcmc, dims=DIMS,
-                                   coords={"participant": list(data.design.participants)})
-    names = [v for v in ("mu", "tau", "attributes", "kappa", "delay_shape", "answers_all_prob")
-             if v in tree["posterior"]]
-    ess = arviz_stats.ess(tree, var_names=names, method="bulk")
-    rhat = arviz_stats.rhat(tree, var_names=names)
+    # ESS of the completed draws: the summed-out sign of logit B drawn from its conditional
+    samples = complete_posterior(jax.random.key(seed + 1), mcmc.get_samples(group_by_chain=True))
+    names = [v for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob")
+             if v in samples]
+    post = arviz_base.dict_to_dataset(
+        {v: np.asarray(samples[v]) for v in names}, dims=DIMS,
+        coords={"participant": list(data.design.participants), "attribute": list(ATTRIBUTES)})
+    ess = arviz_stats.ess(post, method="bulk")
+    tail = arviz_stats.ess(post, method="tail")
+    rhat = arviz_stats.rhat(post)
     ess_all = np.concatenate([ess[v].values.ravel() for v in names])
+    tail_all = np.concatenate([tail[v].values.ravel() for v in names])
     rhat_all = np.concatenate([rhat[v].values.ravel() for v in names])
     steps = np.asarray(mcmc.get_extra_fields()["num_steps"])
     return {
@@ -84,6 +91,7 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
         "sampling_s": sampling_s,
         "ess_min": float(ess_all.min()),
         "ess_median": float(np.median(ess_all)),
+        "tail_min": float(np.nanmin(tail_all)),
         "rhat_max": float(rhat_all.max()),
         "divergences": int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum()),
         "steps_mean": float(steps.mean()),
@@ -127,18 +135,20 @@ def main(argv=None) -> None:
         f"`benchmarks/fit_speed.py`: bundled simulated study ({n_p} participants, "
         f"{n_actions} actions), population prior, {args.chains} chains × "
         f"({args.warmup} warm-up + {args.draws} draws), seed {args.seed}, float64. "
-        f"Compile time = a 1+1-iteration run; sampling = full run − compile. ESS: bulk, over "
-        f"mu, tau, every participant's attributes, kappa, delay_shape and answers_all_prob "
+        f"Compile time = a 1+1-iteration run; sampling = full run − compile. ESS: bulk (and "
+        f"the min tail), over mu, tau, every participant's theta (completed), kappa, "
+        f"delay_shape and answers_all_prob "
         f"(model version {MODEL_VERSION}). Load average at the end "
         f"{load:.1f} (other jobs share the machine: times are upper bounds).\n",
-        "| likelihood | chains | compile s | sampling s | ESS min | ESS median | "
+        "| likelihood | chains | compile s | sampling s | ESS min | ESS median | tail ESS min | "
         "min ESS/s | max R-hat | divergences | mean leapfrog steps per draw |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['likelihood']} | {r['chain_method']} | {r['compile_s']:.1f} | "
             f"{r['sampling_s']:.1f} | {r['ess_min']:.0f} | {r['ess_median']:.0f} | "
+            f"{r['tail_min']:.0f} | "
             f"{r['ess_min'] / r['sampling_s']:.1f} | {r['rhat_max']:.3f} | "
             f"{r['divergences']} | {r['steps_mean']:.1f} |")
     if end_to_end is not None:

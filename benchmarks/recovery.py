@@ -45,18 +45,21 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
             chains: int = 4, warmup: int = 500, draws: int = 500,
-            parameterization: str = "non-centred", trials: int | None = None) -> dict:
+            parameterization: str = "non-centred", trials: int | None = None,
+            bias_sign: str = "summed") -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
     plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
-    with F = 1 and the stray rate. ``trials`` replaces the design's sessions per person."""
+    with F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials``
+    replaces the design's sessions per person; ``bias_sign`` "summed" (the default) or
+    "sampled" is the fit spec's ``bias_sign.summed_out``."""
     import arviz_stats as azs
     import numpy as np
 
     from teachermodel import logs, simulate, summary
     from teachermodel.population import load_population
-    from teachermodel.priors import Hierarchy
+    from teachermodel.priors import BiasSign
 
     pop = load_population(population)
     if trials is not None:
@@ -68,7 +71,9 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
         spec = config.model.model_copy(
-            update={"hierarchy": Hierarchy(parameterization=parameterization)})
+            update={"hierarchy": config.model.hierarchy.model_copy(
+                update={"parameterization": parameterization}),
+                    "bias_sign": BiasSign(summed_out=bias_sign == "summed")})
         config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
         tree = fit.run(study, config, seed=seed, progress_bar=False)
@@ -87,9 +92,12 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
             else float("nan")
     post = tree["posterior"].to_dataset()
+    checked = [v for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob")
+               if v in post]
     rhat = max(float(np.nanmax(np.asarray(
-        azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank"))))
-        for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob") if v in post)
+        azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank")))) for v in checked)
+    ess = min(float(np.nanmin(np.asarray(
+        azs.ess(post[v], sample_dims=("chain", "draw"), method="bulk")))) for v in checked)
     shape = post["delay_shape"].sel(participant=list(truth.index))
     shape_eti = azs.eti(shape, prob=summary.PROB, dim=["chain", "draw"])
     true_shape = truth["delay_shape"].to_numpy(float)
@@ -99,7 +107,8 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     covered_f_inner = covered["frequency"][inner]
     return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
             "error": error, "points": points, "rhat": rhat,
-            "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s,
+            "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s, "ess": ess,
+            "steps": float(tree["sample_stats"]["n_steps"].mean()),
             "n_actions": len(sim.actions), "n_presses": len(sim.presses),
             "chain_method": tree.attrs["chain_method"],
             "delay_shape": float(post["delay_shape"].mean()),
@@ -150,6 +159,8 @@ def main(argv=None) -> None:
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
     parser.add_argument("--parameterization", default="non-centred",
                         choices=["non-centred", "centred"])
+    parser.add_argument("--bias-sign", default="summed", choices=["summed", "sampled"],
+                        help="sum the sign of logit B out (the default) or sample it")
     parser.add_argument("--population", default=None,
                         help="population file, or a name in models/population (default "
                         "study_v1.toml)")
@@ -167,7 +178,8 @@ def main(argv=None) -> None:
         r = recover(seed, args.participants, population=population,
                     likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
-                    parameterization=args.parameterization, trials=args.trials)
+                    parameterization=args.parameterization, trials=args.trials,
+                    bias_sign=args.bias_sign)
         arrays = ("points", "error")
         print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
@@ -179,30 +191,33 @@ def main(argv=None) -> None:
             + " | ".join(f"cov {a}" for a in ATTRS) + " | "
             + "cov frequency (true F < 1) | cov σ_δ | "
             + " | ".join(f"r {a}" for a in ATTRS)
-            + " | share F = 1 (true) | max R-hat | divergences | fit s |")
+            + " | share F = 1 (true) | max R-hat | min bulk ESS | divergences "
+            "| leapfrog steps | fit s |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
 
-    def row(label, cov, inner, shape, corr, share, rhat, div, fit_s, na, npr):
+    def row(label, cov, inner, shape, corr, share, rhat, ess, div, steps, fit_s, na, npr):
         allc = np.concatenate([cov[a] for a in ATTRS]).mean()
         return (f"| {label} | {na} | {npr} | {allc:.3f} | "
                 + " | ".join(f"{cov[a].mean():.2f}" for a in ATTRS) + " | "
                 + f"{inner.mean():.2f} ({inner.size}) | {shape.mean():.2f} | "
                 + " | ".join(f"{corr[a]:.2f}" for a in ATTRS)
-                + f" | {share} | {rhat} | {div} | {fit_s} |")
+                + f" | {share} | {rhat} | {ess} | {div} | {steps} | {fit_s} |")
 
     for r in results:
         lines.append(row(r["seed"], r["covered"], r["covered_f_inner"],
                          r["covered_delay_shape"], r["corr"],
                          f"{r['answers_all_share']:.2f} ({r['true_answers_all_share']:.2f})",
-                         f"{r['rhat']:.3f}",
-                         r["divergences"], f"{r['fit_s']:.0f}", r["n_actions"], r["n_presses"]))
+                         f"{r['rhat']:.3f}", f"{r['ess']:.0f}", r["divergences"],
+                         f"{r['steps']:.0f}", f"{r['fit_s']:.0f}", r["n_actions"],
+                         r["n_presses"]))
     pooled = {a: np.concatenate([r["covered"][a] for r in results]) for a in ATTRS}
     mean_corr = {a: float(np.nanmean([r["corr"][a] for r in results])) for a in ATTRS}
     inner = np.concatenate([r["covered_f_inner"] for r in results])
     shapes = np.concatenate([r["covered_delay_shape"] for r in results])
     lines.append(row("**all**", pooled, inner, shapes, mean_corr, "",
                      f"{max(r['rhat'] for r in results):.3f}",
-                     sum(r["divergences"] for r in results),
+                     f"{min(r['ess'] for r in results):.0f}",
+                     sum(r["divergences"] for r in results), "",
                      f"{sum(r['fit_s'] for r in results):.0f}", "", ""))
     table = "\n".join(lines)
     name = Path(population).stem if population else "study_v1"
@@ -215,7 +230,8 @@ def main(argv=None) -> None:
         f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
+        f"--likelihood {args.likelihood} --parameterization {args.parameterization} "
+        f"--bias-sign {args.bias_sign}"
         f"{'' if args.trials is None else f' --trials {args.trials}'}"
         f"{'' if args.population is None else f' --population {args.population}'}`: "
         f"per seed `simulate_study` (population "
@@ -226,7 +242,8 @@ def main(argv=None) -> None:
         f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 is "
         f"covered when the interval reaches 1, i.e. P(F = 1) > 5% under the model's point "
         f"mass; the extra column is over the participants with true F < 1 (their count in "
-        f"brackets); cov σ_δ: each person's delay shape); r = Pearson correlation of "
+        f"brackets); cov σ_δ: each person's delay shape); R-hat and bulk ESS over mu, tau, "
+        f"theta, kappa, delay_shape and answers_all_prob; r = Pearson correlation of "
         f"posterior means with the truth (**all** row: coverage pooled over seeds, r "
         f"averaged). Wall time {wall:.0f} s in all; load average at the end {load:.1f} "
         f"(shared machine). Figure: `{figure.relative_to(HERE)}`.\n\n" + table + "\n")

@@ -52,8 +52,10 @@ _DEVICE_FLAG = "xla_force_host_platform_device_count"
 _EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
                  "adapt_state.step_size")
 #: sites left out of the file: the standard normals (and their centred versions), which
-#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws
-_NOT_SAVED = ("z", "kappa_z", "kappa_eta", "delay_shape_z", "delay_shape_eta")
+#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws, and
+#: ``branch_prob``, which `complete_posterior` has turned into draws
+_NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "kappa_eta", "delay_shape_z",
+              "delay_shape_eta", "branch_prob")
 
 
 def configure_host_devices(n: int | None = None) -> bool:
@@ -187,7 +189,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     posterior = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
-    for name in ("attributes", "answers_all"):  # as completed by `complete_posterior`
+    for name in ("theta", "attributes", "answers_all"):  # as completed by `complete_posterior`
         if name in samples:
             posterior[name] = (("chain", "draw", *DIMS[name]), samples[name])
     groups["posterior"] = posterior

@@ -26,13 +26,30 @@ the likelihood per participant,
 so NUTS sees no discrete site.  ``answers_all_prob`` is the indicator's full conditional
 P(F_p = 1 | everything else), and `complete_posterior` draws the indicator ``answers_all``
 from it after sampling (exact joint draws, as NumPyro's ``infer_discrete`` gives them) and
-sets ``attributes`` frequency to 1 where it is 1; without data (prior, `Predictive`) the model
-samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1 of a person who answers all is their
-latent frequency were they to skip (informed by the population only).
+sets ``attributes`` frequency to 1 where it is 1 (with the sign of logit B, below); without
+data (prior, `Predictive`) the model samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1
+of a person who answers all is their latent frequency were they to skip (informed by the
+population only).
+
+Bias can drop one sign only (DESIGN §4b: k₊ = min(1, 2B), k₋ = min(1, 2(1 − B))), so a
+person who answers every action and leaves a few silent has two modes of B, one either side
+of ½ (which sign they drop), with a valley at ½ that NUTS chains do not cross.  With
+``bias_sign.summed_out`` (the default) the sign of logit B is summed out too.
+`teachermodel.branches` has the exact construction: the sampled density of θ_p is
+reweighted to its fold over the sign (the factor ``branch_prior``), ``feedback`` is the
+likelihood summed over the branches given the sampled θ_p, and the posterior of everything
+else is the model's own (checked in the tests).  ``bias_positive_prob`` is P(B_p > ½ | the
+rest); `complete_posterior` draws the sign and the ``answers_all`` indicator jointly from
+``branch_prob``.  The fold needs θ's population normal, so the self-report mode samples the
+sign.
 
 With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
 θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
-``kappa_eta``), which NUTS prefers when each person's log is long.  log σ_δp is centred by
+``kappa_eta``), which NUTS prefers when each person's log is long.  Within the non-centred
+form, ``hierarchy.centred_attributes`` (default: bias) are sampled directly from their normal
+given the other attributes (site ``theta_centred``; the others from ``z_rest``) for the people
+whose data leave at most ``hierarchy.centred_silent_share`` of the actions silent: such a
+person's B is pinned near ½.  log σ_δp is centred by
 default whatever this setting (``delay_shape.parameterization``): every press's delay informs
 it, so it is sharp even in short logs.
 
@@ -50,9 +67,10 @@ Prior modes (``prior``):
   beyond a slider bound (``report_lower``/``report_upper``) is censored there (its term is
   the Normal CDF / survival function at the bound).
 
-Sites (the public interface; all but the standard normals ``z``, ``kappa_z``,
-``delay_shape_z`` and their centred counterparts ``kappa_eta``, ``delay_shape_eta``, which
-``theta``, ``kappa`` and ``delay_shape`` determine, become variables in the posterior file):
+Sites (the public interface; all but the standard normals ``z``, ``z_rest``,
+``theta_centred``, ``kappa_z``, ``delay_shape_z``, their centred counterparts ``kappa_eta``,
+``delay_shape_eta``, which ``theta``, ``kappa`` and ``delay_shape`` determine, and
+``branch_prob`` become variables in the posterior file):
 
 ==================  =============================  =========================================
 site                dims                           meaning
@@ -61,6 +79,8 @@ mu, tau             attribute                      population mean / sd (link sc
 L                   attribute, attribute2          Cholesky factor of the correlation
 corr                attribute, attribute2          correlation of θ across people
 z                   participant, attribute         standardised θ (non-centred only)
+z_rest,             participant, —                 the same with centred_attributes: the
+theta_centred                                      others standardised, those given them
 theta               participant, attribute         θ on the link scale
 attributes          participant, attribute         the attributes on the natural scale (F, D
                                                    [s], S, B, A); F = 1 where answers_all
@@ -73,16 +93,22 @@ answers_all_share   —                              π: population share with F
 answers_all_prob    participant                    P(F_p = 1 | the rest): π in the prior
 answers_all         participant                    1 if F_p = 1 (the prior samples it;
                                                    `complete_posterior` draws it)
+bias_positive_prob  participant                    P(B_p > ½ | the rest), sign summed out
+branch_prob         participant, branch            P(sign, F = 1 or not | the rest): (+, 1),
+                                                   (+, <1), (−, 1), (−, <1); not saved
+branch_prior        participant                    factor: θ's sampled prior → its fold
 stray_rate          —                              stray presses per second
 report_alpha/beta/  attribute                      calibrated mode only
 report_omega
-feedback            participant                    log-likelihood of the feedback given the
-                                                   reports (factor; the reports only weigh
-                                                   the F = 1 branch)
+feedback            participant                    log-likelihood of the feedback given θ
+                                                   and the reports, summed over the branches
+                                                   (factor)
 self_report         participant                    calibrated mode: log-likelihood of reports
 ==================  =============================  =========================================
 
-The three ``answers_all`` sites exist only with ``answers_all.enabled``.
+The three ``answers_all`` sites exist only with ``answers_all.enabled``, ``bias_positive_prob``
+only with the sign summed out, ``branch_prob`` with either, ``branch_prior`` with either
+device.
 """
 
 from __future__ import annotations
@@ -94,6 +120,7 @@ import numpyro
 import numpyro.distributions as dist
 from jax.scipy.special import log_ndtr
 
+from teachermodel import branches, studydata
 from teachermodel import feedback as fb
 from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES, LINKS, MODEL_NAME, MODEL_VERSION, ModelConfig
@@ -121,6 +148,8 @@ DIMS = {
     "L": ["attribute", "attribute2"],
     "corr": ["attribute", "attribute2"],
     "z": ["participant", "attribute"],
+    "z_rest": ["participant", "attribute_rest"],
+    "theta_centred": ["participant", "attribute_centred"],
     "theta": ["participant", "attribute"],
     "attributes": ["participant", "attribute"],
     "kappa_z": ["participant"],
@@ -131,14 +160,18 @@ DIMS = {
     "delay_shape": ["participant"],
     "answers_all_prob": ["participant"],
     "answers_all": ["participant"],
+    "bias_positive_prob": ["participant"],
+    "branch_prob": ["participant", "branch"],
     "report_alpha": ["attribute"],
     "report_beta": ["attribute"],
     "report_omega": ["attribute"],
+    "branch_prior": ["participant"],
     "feedback": ["participant"],
     "self_report": ["participant"],
 }
 
 _LOGIT = np.array([LINKS[a] == "logit" for a in ATTRIBUTES])  # NumPy: no JAX device at import
+_BIAS = ATTRIBUTES.index("bias")
 
 
 def to_natural(theta):
@@ -219,6 +252,16 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             theta = numpyro.sample(
                 "theta", dist.MultivariateNormal(mu, scale_tril=tau[:, None] * chol))
             eta = numpyro.sample("kappa_eta", dist.Normal(kappa_mean, kappa_sd))
+    elif config.hierarchy.centred_attributes and prior != "self-report":
+        with numpyro.plate("participant", n_p):
+            kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
+        centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred_attributes]
+        who = jnp.zeros(n_p, bool) if feedback is None else (
+            studydata.silent_share(design, feedback, likelihood)
+            <= config.hierarchy.centred_silent_share)
+        theta = numpyro.deterministic(
+            "theta", _partly_centred_theta(mu, tau[:, None] * chol, centred, who))
+        eta = kappa_mean + kappa_sd * kappa_z
     else:
         with numpyro.plate("participant", n_p):
             z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
@@ -253,12 +296,20 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         def reports(theta):
             return _report_log_likelihood(design, theta, alpha, beta, omega, config)
 
+    # the branches summed out per participant (`teachermodel.branches`): the sign of logit B
+    # (axis 0, when summed out) × F = 1 or not (axis 1, with the point mass)
+    fold = config.bias_sign.summed_out and prior != "self-report"
+    thetas, log_w, correction = branches.prior_weights(theta, mu, tau[:, None] * chol, share,
+                                                       fold=fold)
     if feedback is None:  # the prior: draw the indicator instead of summing it out
         if share is not None:
             with numpyro.plate("participant", n_p):
                 prob = numpyro.deterministic("answers_all_prob", jnp.full(n_p, share))
                 one = numpyro.sample("answers_all", dist.Bernoulli(prob))
             natural = natural.at[:, 0].set(jnp.where(one > 0, 1.0, natural[:, 0]))
+        if fold:
+            with numpyro.plate("participant", n_p):
+                numpyro.deterministic("bias_positive_prob", jnp.exp(log_w[0]).sum(0))
         numpyro.deterministic("attributes", natural)
         if reports is not None:
             with numpyro.plate("participant", n_p):
@@ -270,39 +321,73 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         return _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape,
                                         stray_rate, likelihood, config, band)
 
-    ll_reports = 0.0 if reports is None else reports(theta)
-    if share is None:
-        ll = loglik(natural)
-    else:  # both branches in one vectorised call: one scan, not two, for `attribution`
-        ll_one, ll = jax.vmap(loglik)(jnp.stack([natural.at[:, 0].set(1.0), natural]))
-        log_one = jnp.log(share) + ll_one
-        log_other = jnp.log1p(-share) + ll
-        if reports is not None:  # a report of F is read as one of F = 1 (clipped like it)
-            reports_one = reports(theta.at[:, 0].set(report_link(jnp.ones(n_k), config)[0]))
-            log_one, log_other = log_one + reports_one, log_other + ll_reports
-            ll_reports = jnp.logaddexp(jnp.log(share) + reports_one,
-                                       jnp.log1p(-share) + ll_reports)
-        total = jnp.logaddexp(log_one, log_other)
+    if correction is not None:  # the sampled θ's prior → the branches' joint prior
         with numpyro.plate("participant", n_p):
-            numpyro.deterministic("answers_all_prob", jnp.exp(log_one - total))
-        ll = total - ll_reports
+            numpyro.factor("branch_prior", correction)
+    naturals = to_natural(thetas)[:, None]
+    if share is not None:
+        naturals = jnp.concatenate([naturals.at[..., 0].set(1.0), naturals], 1)
+    # every branch's log-likelihood in one vectorised call (one scan for `attribution`)
+    ll = jax.vmap(loglik)(naturals.reshape(-1, n_p, n_k)).reshape(log_w.shape)
+    joint_w = log_w
+    if reports is not None:
+        rep = jax.vmap(reports)(thetas)[:, None]
+        if share is not None:  # a report of F is read as one of F = 1 (clipped like it)
+            one = report_link(jnp.ones(n_k), config)[0]
+            rep = jnp.concatenate([jax.vmap(reports)(thetas.at[..., 0].set(one))[:, None],
+                                   rep], 1)
+        joint_w = log_w + rep
+    total = jax.nn.logsumexp(joint_w + ll, (0, 1))
+    ll_reports = 0.0 if reports is None else jax.nn.logsumexp(joint_w, (0, 1))
+    prob = jnp.exp(joint_w + ll - total)
     with numpyro.plate("participant", n_p):
+        if share is not None:
+            numpyro.deterministic("answers_all_prob", jnp.clip(prob[:, 0].sum(0), 0.0, 1.0))
+        if prob.shape[0] == 2:
+            numpyro.deterministic("bias_positive_prob", jnp.clip(prob[0].sum(0), 0.0, 1.0))
         if reports is not None:
             numpyro.factor("self_report", ll_reports)
-        numpyro.factor("feedback", ll)
+        numpyro.factor("feedback", total - ll_reports)
+    if prob.size > n_p:
+        if prob.shape[0] == 1:  # the sign is the sampled one
+            zero = jnp.zeros_like(prob[0])
+            prob = jnp.where(theta[:, _BIAS] >= 0, jnp.stack([prob[0], zero]),
+                             jnp.stack([zero, prob[0]]))
+        if prob.shape[1] == 1:  # no point mass: never F = 1
+            prob = jnp.concatenate([jnp.zeros_like(prob), prob], 1)
+        numpyro.deterministic("branch_prob", jnp.moveaxis(prob.reshape(4, n_p), 0, -1))
+
+
+def _partly_centred_theta(mu, scale, centred: list[int], who):
+    """θ_p ~ MultivariateNormal(mu, scale·scaleᵀ) [P, 5]: the attributes ``centred`` given the
+    rest (site ``theta_centred``) are sampled directly for the people ``who`` [P] and as
+    standard normals for the others; the rest is non-centred (site ``z_rest``)."""
+    n_p = who.shape[0]
+    c = np.array(centred)
+    r = np.array([k for k in range(len(ATTRIBUTES)) if k not in centred])
+    cov = scale @ scale.T
+    chol_r = jnp.linalg.cholesky(cov[np.ix_(r, r)])
+    with numpyro.plate("participant", n_p):
+        z = numpyro.sample("z_rest", dist.Normal(0.0, 1.0).expand([len(r)]).to_event(1))
+    theta_r = mu[r] + z @ chol_r.T
+    gain = jax.scipy.linalg.cho_solve((chol_r, True), cov[np.ix_(r, c)])
+    loc = mu[c] + (theta_r - mu[r]) @ gain
+    chol_c = jnp.linalg.cholesky(cov[np.ix_(c, c)] - cov[np.ix_(c, r)] @ gain)
+    centre = who[:, None]
+    with numpyro.plate("participant", n_p):
+        raw = numpyro.sample("theta_centred", dist.MultivariateNormal(
+            jnp.where(centre, loc, 0.0),
+            scale_tril=jnp.where(centre[..., None], chol_c, jnp.eye(len(c)))))
+    theta_c = jnp.where(centre, raw, loc + raw @ chol_c.T)
+    return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
 def complete_posterior(key, samples: dict) -> dict:
-    """Posterior draws with the ``answers_all`` indicator drawn from its full conditional
-    ``answers_all_prob`` and ``attributes`` frequency set to 1 where it is 1 (a no-op without
-    ``answers_all_prob``).  ``samples``: site → array [..., participant, ...]."""
-    if "answers_all_prob" not in samples:
-        return dict(samples)
-    prob = jnp.asarray(samples["answers_all_prob"])
-    one = jax.random.bernoulli(key, prob).astype(jnp.int32)
-    attributes = jnp.asarray(samples["attributes"])
-    frequency = jnp.where(one > 0, 1.0, attributes[..., 0])
-    return {**samples, "answers_all": one, "attributes": attributes.at[..., 0].set(frequency)}
+    """Posterior draws with the summed-out branches drawn from their full conditional
+    ``branch_prob``: the sign of logit B (``theta``, ``attributes`` bias) and the
+    ``answers_all`` indicator (``attributes`` frequency set to 1 where it is 1); a no-op
+    without ``branch_prob``.  ``samples``: site → array [..., participant, ...]."""
+    return branches.complete(key, samples)
 
 
 def _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape, stray_rate,

@@ -102,6 +102,12 @@ class AnswersAll(_Strict):
     share_b: PositiveFloat = 1.0
 
 
+class BiasSign(_Strict):
+    summed_out: bool = Field(
+        True, description="sum the sign of logit B (B above or below 0.5) out of the "
+        "likelihood, so NUTS sees |logit B| only (population and calibrated prior modes)")
+
+
 class Stray(_Strict):
     rate_loc: float
     rate_scale: PositiveFloat
@@ -124,6 +130,21 @@ class Hierarchy(_Strict):
     parameterization: Literal["non-centred", "centred"] = Field(
         "non-centred", description="how θ_p and log κ_p are sampled: as mu + tau·L·z_p "
         "(weakly informed people) or directly from their population normal (long logs)")
+    centred_attributes: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"],
+                              ...] = Field(
+        (), description="non-centred only: attributes sampled directly from their normal "
+        "given the rest for the people below, the rest as above")
+    centred_silent_share: float = Field(
+        1.0, ge=0.0, le=1.0, description="centre those attributes for the people whose "
+        "feedback leaves at most this share of actions silent (1: everyone)")
+
+    @model_validator(mode="after")
+    def _proper_subset(self):
+        if len(set(self.centred_attributes)) != len(self.centred_attributes):
+            raise ValueError("centred_attributes lists an attribute twice")
+        if len(self.centred_attributes) == len(ATTRIBUTES):
+            raise ValueError("all five centred: use parameterization = \"centred\"")
+        return self
 
 
 class Attribution(_Strict):
@@ -146,6 +167,7 @@ class ModelConfig(_Strict):
     calibration: Calibration
     attribution: Attribution = Attribution()
     answers_all: AnswersAll = AnswersAll()
+    bias_sign: BiasSign = BiasSign()
     hierarchy: Hierarchy = Hierarchy()
 
     @model_validator(mode="after")

@@ -78,6 +78,12 @@ def test_draws_are_finite_and_in_range(tree):
     assert np.all((prob >= 0) & (prob <= 1)) and abs(one.mean() - prob.mean()) < 0.1
     theta = post["theta"].sel(attribute="frequency").values
     np.testing.assert_allclose(a[..., 0][~one], 1 / (1 + np.exp(-theta[~one])))
+    # the sign of logit B is drawn from its conditional (summed out while sampling)
+    bias = post["theta"].sel(attribute="bias").values
+    np.testing.assert_allclose(a[..., 3], 1 / (1 + np.exp(-bias)))
+    positive = post["bias_positive_prob"].values
+    assert np.all((positive >= 0) & (positive <= 1))
+    assert abs((bias > 0).mean() - positive.mean()) < 0.1
     assert post["delay_shape"].dims == ("chain", "draw", "participant")
     assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
 

@@ -86,13 +86,15 @@ def test_prior_covers_plausible_teachers(prior_draws):
     assert np.quantile(acc, 0.1) < 0.7 and np.quantile(acc, 0.9) > 0.95
 
 
-def _feedback_module_log_likelihood(data, draws, i, likelihood, frequency):
+def _feedback_module_log_likelihood(data, draws, i, likelihood, frequency, bias=None):
     """Per participant log-likelihood of draw ``i`` straight from `teachermodel.feedback`,
-    with frequency ``frequency`` [P] in place of the draw's."""
+    with frequency ``frequency`` [P] (and bias ``bias``) in place of the draw's."""
     d, obs = data.design, data.presses
     sp = np.asarray(d.session_participant)
     a = np.array(draws["attributes"][i])
     a[:, 0] = frequency
+    if bias is not None:
+        a[:, 3] = bias
     attrs = feedback.Attributes(*(a[sp, k] for k in range(5)))
     args = (attrs, draws["kappa"][i, sp], draws["delay_shape"][i, sp], d.rank, d.t_start,
             obs.time, obs.value, d.n_actions)
@@ -105,80 +107,159 @@ def _feedback_module_log_likelihood(data, draws, i, likelihood, frequency):
     return np.bincount(sp, weights=np.asarray(per_session))
 
 
+def _population_log_prior(draws, i, theta):
+    """log MultivariateNormal(θ_p; mu, diag(tau) L Lᵀ diag(tau)) per participant (SciPy)."""
+    scale = draws["tau"][i][:, None] * np.asarray(draws["L"][i])
+    normal = stats.multivariate_normal(draws["mu"][i], scale @ scale.T)
+    return np.array([normal.logpdf(t) for t in theta])
+
+
+def _branches(data, draws, i, likelihood, reports=None):
+    """Reference log weights [P, sign (B > ½, B < ½), F = 1 or not] of draw ``i``: the joint
+    prior of the branches (θ's population normal at either sign of logit B, ½ each), the share
+    π, the reports (a function of θ [P, 5]) and the feedback likelihood; returns (log prior ×
+    reports, log of all of it, the branch_prior factor)."""
+    theta = np.array(draws["theta"][i])
+    signed = [theta.copy(), theta.copy()]
+    signed[0][:, 3], signed[1][:, 3] = np.abs(theta[:, 3]), -np.abs(theta[:, 3])
+    share = draws["answers_all_share"][i]
+    top = np.log((1 - CONFIG.self_report.clip) / CONFIG.self_report.clip)
+    joint = np.zeros((len(theta), 2, 2))  # the branches' joint prior
+    for s, t in enumerate(signed):
+        joint[:, s, 0] = np.log(0.5 * share) + _population_log_prior(draws, i, t)
+        joint[:, s, 1] = np.log(0.5 * (1 - share)) + _population_log_prior(draws, i, t)
+    norm = _logsumexp(joint)
+    prior_w, full = joint - norm[:, None, None], np.zeros_like(joint)
+    for s, t in enumerate(signed):
+        for f in range(2):
+            if reports is not None:
+                read = t.copy()
+                if f == 0:
+                    read[:, 0] = top
+                prior_w[:, s, f] += reports(read)
+            freq = 1.0 if f == 0 else expit(t[:, 0])
+            full[:, s, f] = prior_w[:, s, f] + _feedback_module_log_likelihood(
+                data, draws, i, likelihood, freq, expit(t[:, 3]))
+    return prior_w, full, norm - _population_log_prior(draws, i, theta)
+
+
+def _logsumexp(x):
+    return np.logaddexp.reduce(x.reshape(len(x), -1), axis=1)
+
+
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood):
-    """The factor is the mixture over F = 1 (share π) and the logit-normal F, each branch
-    the feedback module's own log-likelihood; P(F = 1 | rest) is its posterior weight."""
+    """The factor sums out the sign of logit B (weighted by θ's population prior at either
+    sign) and F = 1 (share π) against the logit-normal F, each branch the feedback module's
+    own log-likelihood; the branch probabilities are the posterior weights."""
     model = _model(likelihood=likelihood)
-    draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design)
-    ll = log_likelihood(model, draws, data.design, data.observations(likelihood))
-    assert set(ll) == {"feedback"}
+    obs = data.observations(likelihood)
+    # prior draws with the data given: who is sampled centred depends on the data
+    draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design, obs)
+    ll = log_likelihood(model, draws, data.design, obs)
+    assert set(ll) == {"feedback", "branch_prior"}
     assert ll["feedback"].shape == (3, data.design.n_participants)
-    prob = Predictive(model, posterior_samples=draws, return_sites=["answers_all_prob"])(
-        jax.random.key(3), data.design, data.observations(likelihood))["answers_all_prob"]
+    sites = ["answers_all_prob", "bias_positive_prob", "branch_prob"]
+    det = Predictive(model, posterior_samples=draws, return_sites=sites)(
+        jax.random.key(3), data.design, obs)
     for i in range(3):
-        skip = expit(draws["theta"][i, :, 0])
-        log_one = np.log(draws["answers_all_share"][i]) + _feedback_module_log_likelihood(
-            data, draws, i, likelihood, 1.0)
-        log_skip = np.log1p(-draws["answers_all_share"][i]) + _feedback_module_log_likelihood(
-            data, draws, i, likelihood, skip)
-        expected = np.logaddexp(log_one, log_skip)
-        np.testing.assert_allclose(ll["feedback"][i], expected, rtol=1e-9)
-        np.testing.assert_allclose(prob[i], np.exp(log_one - expected), rtol=1e-7, atol=1e-12)
+        _, full, fold = _branches(data, draws, i, likelihood)
+        total = _logsumexp(full)
+        np.testing.assert_allclose(ll["feedback"][i], total, rtol=1e-9)
+        np.testing.assert_allclose(ll["branch_prior"][i], fold, rtol=1e-9, atol=1e-12)
+        prob = np.exp(full - total[:, None, None])
+        np.testing.assert_allclose(det["branch_prob"][i], prob.reshape(-1, 4), atol=1e-10)
+        np.testing.assert_allclose(det["answers_all_prob"][i], prob[:, :, 0].sum(1), atol=1e-10)
+        np.testing.assert_allclose(det["bias_positive_prob"][i], prob[:, 0].sum(1), atol=1e-10)
 
 
-def test_calibrated_reports_weigh_the_point_mass(data):
-    """feedback + self_report = the mixture over F = 1 of feedback and reports together, a
-    frequency report read against F = 1 clipped like the reports."""
+def test_summing_out_the_bias_sign_keeps_the_posterior(data):
+    """Along one person's logit B (the rest fixed) the folded density NUTS sees is symmetric
+    and has the same integral as the model with the sign sampled, so the posterior of
+    everything else is unchanged."""
+    from numpyro.infer.util import log_density
+
+    assert CONFIG.bias_sign.summed_out  # the default
+    centred = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(parameterization="centred")})
+    plain = centred.model_copy(update={"bias_sign": priors.BiasSign(summed_out=False)})
+    obs = data.observations("latest")
+    draw = Predictive(partial(teacher_v1, config=centred), num_samples=1)(
+        jax.random.key(7), data.design)
+    sites = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean", "delay_shape_sd",
+             "stray_rate", "answers_all_share", "theta", "kappa_eta", "delay_shape_eta")
+    params = {name: draw[name][0] for name in sites}
+    grid = np.linspace(-10.0, 10.0, 5001)
+
+    def density(config):  # participant 0's terms: θ's prior and the factors
+        def one(x):
+            theta = params["theta"].at[0, 3].set(x)
+            _, trace = log_density(partial(teacher_v1, config=config), (data.design, obs), {},
+                                   {**params, "theta": theta})
+            return sum(trace[name]["fn"].log_prob(trace[name]["value"])[0]
+                       for name in ("theta", "branch_prior", "feedback") if name in trace)
+        return np.asarray(jax.jit(jax.vmap(one))(grid))
+
+    folded, sampled = density(centred), density(plain)
+    assert not np.allclose(folded, sampled)  # the fold changes the density pointwise ...
+    np.testing.assert_allclose(folded, folded[::-1], rtol=1e-9)
+    top = max(folded.max(), sampled.max())
+    np.testing.assert_allclose(np.trapezoid(np.exp(folded - top), grid),  # ... not its integral
+                               np.trapezoid(np.exp(sampled - top), grid), rtol=1e-6)
+
+
+def test_calibrated_reports_weigh_every_branch(data):
+    """feedback + self_report = the sum over the branches of feedback and reports together,
+    a frequency report read against F = 1 clipped like the reports."""
     from teachermodel.model import _report_log_likelihood
 
     model = _model(prior="calibrated")
-    draws = Predictive(model, num_samples=2)(jax.random.key(5), data.design)
+    draws = Predictive(model, num_samples=2)(jax.random.key(5), data.design,
+                                             data.observations("latest"))
     ll = log_likelihood(model, draws, data.design, data.observations("latest"))
-    top = np.log((1 - CONFIG.self_report.clip) / CONFIG.self_report.clip)
     for i in range(2):
-        theta = np.array(draws["theta"][i])
         reports = [draws[f"report_{x}"][i] for x in ("alpha", "beta", "omega")]
-        skip_report = _report_log_likelihood(data.design, theta, *reports, CONFIG)
-        theta[:, 0] = top
-        one_report = _report_log_likelihood(data.design, theta, *reports, CONFIG)
-        share = draws["answers_all_share"][i]
-        expected = np.logaddexp(
-            np.log(share) + one_report + _feedback_module_log_likelihood(
-                data, draws, i, "latest", 1.0),
-            np.log1p(-share) + skip_report + _feedback_module_log_likelihood(
-                data, draws, i, "latest", expit(draws["theta"][i, :, 0])))
-        np.testing.assert_allclose(ll["feedback"][i] + ll["self_report"][i], expected,
+        prior_w, full, _ = _branches(data, draws, i, "latest", lambda t, r=reports: np.asarray(
+            _report_log_likelihood(data.design, t, *r, CONFIG)))
+        np.testing.assert_allclose(ll["feedback"][i] + ll["self_report"][i], _logsumexp(full),
                                    rtol=1e-9)
-        np.testing.assert_allclose(ll["self_report"][i], np.logaddexp(
-            np.log(share) + one_report, np.log1p(-share) + skip_report), rtol=1e-9)
+        np.testing.assert_allclose(ll["self_report"][i], _logsumexp(prior_w), rtol=1e-9)
 
 
-def test_without_the_point_mass_the_factor_is_the_plain_likelihood(data):
-    spec = CONFIG.model_copy(update={"answers_all": priors.AnswersAll(enabled=False)})
+def test_without_either_sum_the_factor_is_the_plain_likelihood(data):
+    spec = CONFIG.model_copy(update={"answers_all": priors.AnswersAll(enabled=False),
+                                     "bias_sign": priors.BiasSign(summed_out=False)})
     model = partial(teacher_v1, config=spec)
     draws = Predictive(model, num_samples=2)(jax.random.key(4), data.design)
     assert "answers_all" not in draws and np.all(draws["attributes"][..., 0] < 1)
     ll = log_likelihood(model, draws, data.design, data.observations("latest"))
+    assert set(ll) == {"feedback"}
     for i in range(2):
         np.testing.assert_allclose(ll["feedback"][i], _feedback_module_log_likelihood(
             data, draws, i, "latest", draws["attributes"][i, :, 0]), rtol=1e-9)
 
 
-def test_complete_posterior_draws_the_indicator_from_its_conditional():
+def test_complete_posterior_draws_the_branches_from_their_conditional():
     from teachermodel.model import complete_posterior
 
-    prob = np.tile([0.0, 0.3, 1.0], (2, 4000, 1))  # chain, draw, participant
+    # per participant P(B > ½, F = 1), P(B > ½, F < 1), P(B < ½, F = 1), P(B < ½, F < 1)
+    table = np.array([[0.0, 1.0, 0.0, 0.0], [0.1, 0.2, 0.3, 0.4], [0.0, 0.0, 0.5, 0.5]])
+    prob = np.broadcast_to(table, (2, 4000, 3, 4))  # chain, draw, participant, branch
+    theta = np.full((2, 4000, 3, 5), 0.4)
     attributes = np.full((2, 4000, 3, 5), 0.7)
-    out = complete_posterior(jax.random.key(0), {"answers_all_prob": prob,
-                                                 "attributes": attributes, "mu": 1.0})
+    samples = {"branch_prob": prob, "answers_all_prob": prob[..., [0, 2]].sum(-1),
+               "theta": theta, "attributes": attributes, "mu": 1.0}
+    out = complete_posterior(jax.random.key(0), samples)
     one = np.asarray(out["answers_all"])
-    np.testing.assert_allclose(one.mean((0, 1)), [0.0, 0.3, 1.0], atol=0.02)
-    f = np.asarray(out["attributes"])[..., 0]
-    np.testing.assert_array_equal(f, np.where(one == 1, 1.0, 0.7))
-    np.testing.assert_array_equal(np.asarray(out["attributes"])[..., 1:], 0.7)
-    again = complete_posterior(jax.random.key(0), {"answers_all_prob": prob,
-                                                   "attributes": attributes})
+    positive = np.asarray(out["theta"])[..., 3] > 0
+    np.testing.assert_allclose(one.mean((0, 1)), [0.0, 0.4, 0.5], atol=0.02)
+    np.testing.assert_allclose(positive.mean((0, 1)), [1.0, 0.3, 0.0], atol=0.02)
+    np.testing.assert_allclose((one * positive).mean((0, 1)), [0.0, 0.1, 0.0], atol=0.02)
+    np.testing.assert_allclose(np.abs(np.asarray(out["theta"])[..., 3]), 0.4)
+    a = np.asarray(out["attributes"])
+    np.testing.assert_array_equal(a[..., 0], np.where(one == 1, 1.0, 0.7))
+    np.testing.assert_allclose(a[..., 3], np.where(positive, expit(0.4), expit(-0.4)))
+    np.testing.assert_array_equal(a[..., [1, 2, 4]], 0.7)
+    again = complete_posterior(jax.random.key(0), samples)
     np.testing.assert_array_equal(again["answers_all"], one)  # same key ⇒ same draws
     assert complete_posterior(jax.random.key(0), {"mu": 1.0}) == {"mu": 1.0}
 
@@ -281,6 +362,40 @@ def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
     with pytest.raises(StudyError, match="non-centred"):
         Predictive(partial(teacher_v1, config=centred, prior="self-report"),
                    num_samples=2)(jax.random.key(0), data.design)
+
+
+@pytest.mark.parametrize("centred", [("bias",), ("frequency", "accuracy")])
+def test_partly_centred_hierarchy_samples_the_population_normal(data, centred):
+    """Given the population draws, θ_p has the population normal whichever attributes are
+    sampled centred (given the rest, for the people who leave few actions silent) and which
+    non-centred."""
+    obs = data.observations("latest")
+    silent = np.asarray(studydata.silent_share(data.design, obs, "latest"))
+    cut = float(np.median(silent))  # about half the people centred, half not
+    spec = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(
+        centred_attributes=centred, centred_silent_share=cut)})
+    model = partial(teacher_v1, config=spec)
+    hyper = Predictive(model, num_samples=1)(jax.random.key(8), data.design)
+    n = 20000
+    fixed = {k: np.repeat(np.asarray(hyper[k]), n, 0) for k in ("mu", "tau", "L")}
+    draws = Predictive(model, posterior_samples=fixed)(jax.random.key(9), data.design, obs)
+    assert "z" not in draws and draws["theta_centred"].shape == (n, data.design.n_participants,
+                                                                 len(centred))
+    scale = np.asarray(hyper["tau"][0])[:, None] * np.asarray(hyper["L"][0])
+    cov = scale @ scale.T
+    for p in (int(np.argmin(silent)), int(np.argmax(silent))):  # centred, non-centred
+        theta = np.asarray(draws["theta"])[:, p]
+        white = np.linalg.solve(np.linalg.cholesky(cov), (theta - hyper["mu"][0]).T).T
+        np.testing.assert_allclose(white.mean(0), 0.0, atol=0.03)
+        np.testing.assert_allclose(np.cov(white.T), np.eye(5), atol=0.04)
+    raw = np.asarray(draws["theta_centred"])
+    low, high = int(np.argmin(silent)), int(np.argmax(silent))
+    np.testing.assert_allclose(raw[:, low], np.asarray(draws["theta"])[:, low][:, [
+        priors.ATTRIBUTES.index(a) for a in centred]])  # sampled as θ itself
+    np.testing.assert_allclose(raw[:, high].std(0), 1.0, atol=0.03)  # a standard normal
+    assert silent[low] <= cut < silent[high]
+    with pytest.raises(ValueError, match="twice"):
+        priors.Hierarchy(centred_attributes=("bias", "bias"))
 
 
 def test_delay_shape_parameterizations_sample_the_same_prior(data, prior_draws):

@@ -1,0 +1,88 @@
+"""The discrete branches `teacher_v1` sums out per participant, and their completion.
+
+Two choices are summed out of the likelihood, so NUTS sees no discrete site and no valley
+between modes:
+
+- whether F = 1 exactly (``answers_all``, the point mass; share π);
+- the sign of logit B (``bias_sign.summed_out``): bias drops one sign only (DESIGN §4b), so a
+  person who answers every action but a few has two modes of B, one either side of ½.
+
+For the sign, the sampled density of θ_p, N(θ_p; mu, Σ), is reweighted to its fold
+
+    ½ Σ_± N(θ_p^±; mu, Σ),   θ_p^± = θ_p with logit B = ±|θ_pB|,
+
+which is symmetric in the sign and integrates to 1 over θ_p: the posterior of everything else
+is the model's own, and a chain may stay on one side.  Each sign then weighs its branch by
+P(sign | |θ_pB|, the population) = N(θ_p^±) / Σ_± N(θ_p^±).  `complete` draws the branch
+from its full conditional after sampling, which gives exact draws of the model.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpyro.distributions as dist
+
+from teachermodel.priors import ATTRIBUTES
+
+__all__ = ["complete", "prior_weights"]
+
+_BIAS = ATTRIBUTES.index("bias")
+
+
+def prior_weights(theta, mu, scale, share, *, fold: bool):
+    """The branches' parameters and log prior weights given the sampled θ [P, 5].
+
+    Parameters
+    ----------
+    theta, mu, scale
+        θ [P, 5], the population mean [5] and the Cholesky factor [5, 5] of its covariance.
+    share
+        π, or ``None`` without the point mass at F = 1.
+    fold
+        Sum out the sign of logit B.
+
+    Returns
+    -------
+    thetas
+        [S, P, 5]: θ at each sign of logit B (S = 2 with ``fold``, else θ itself, S = 1).
+    log_w
+        [S, F, P]: log P(branch | θ, the population); F = 2 with the point mass (F = 1 first).
+    correction
+        [P]: log ½ Σ_± N(θ^±) − log N(θ; mu, Σ), the factor that turns the sampled density
+        into its fold; ``None`` without ``fold``.
+    """
+    n_p = theta.shape[0]
+    thetas, log_w, correction = theta[None], jnp.zeros((1, n_p)), None
+    if fold:
+        population = dist.MultivariateNormal(mu, scale_tril=scale)
+        size = jnp.abs(theta[:, _BIAS])
+        thetas = jnp.stack([theta.at[:, _BIAS].set(size), theta.at[:, _BIAS].set(-size)])
+        log_prior = population.log_prob(thetas)
+        norm = jax.nn.logsumexp(log_prior, 0)
+        log_w = log_prior - norm
+        correction = norm - jnp.log(2.0) - population.log_prob(theta)
+    log_w = log_w[:, None]
+    if share is not None:
+        log_w = log_w + jnp.stack([jnp.log(share), jnp.log1p(-share)])[:, None]
+    return thetas, log_w, correction
+
+
+def complete(key, samples: dict) -> dict:
+    """Posterior draws with the summed-out branches drawn from ``branch_prob`` (see
+    `teachermodel.model.complete_posterior`)."""
+    if "branch_prob" not in samples:
+        return dict(samples)
+    pick = jax.random.categorical(key, jnp.log(jnp.asarray(samples["branch_prob"])))
+    positive, one = pick < 2, pick % 2 == 0
+    theta = jnp.asarray(samples["theta"])
+    size = jnp.abs(theta[..., _BIAS])
+    theta = theta.at[..., _BIAS].set(jnp.where(positive, size, -size))
+    attributes = jnp.asarray(samples["attributes"])
+    attributes = attributes.at[..., _BIAS].set(jax.nn.sigmoid(theta[..., _BIAS]))
+    out = {**samples, "theta": theta}
+    if "answers_all_prob" in samples:
+        out["answers_all"] = one.astype(jnp.int32)
+        attributes = attributes.at[..., 0].set(jnp.where(one, 1.0, attributes[..., 0]))
+    out["attributes"] = attributes
+    return out
