@@ -34,7 +34,7 @@ population only).
 Bias can drop one sign only (DESIGN §4b: k₊ = min(1, 2B), k₋ = min(1, 2(1 − B))), so a
 person who answers every action and leaves a few silent has two modes of B, one either side
 of ½ (which sign they drop), with a valley at ½ that NUTS chains do not cross.  With
-``bias_sign.summed_out`` (the default) the sign of logit B is summed out too.
+``bias_sign.summed_out`` the sign of logit B is summed out too.
 `teachermodel.branches` has the exact construction: the sampled density of θ_p is
 reweighted to its fold over the sign (the factor ``branch_prior``), ``feedback`` is the
 likelihood summed over the branches given the sampled θ_p, and the posterior of everything
@@ -46,7 +46,7 @@ sign.
 With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
 θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
 ``kappa_eta``), which NUTS prefers when each person's log is long.  Within the non-centred
-form, ``hierarchy.centred_attributes`` (default: bias) are sampled directly from their normal
+form, ``hierarchy.centred_attributes`` (e.g. bias) are sampled directly from their normal
 given the other attributes (site ``theta_centred``; the others from ``z_rest``) for the people
 whose data leave at most ``hierarchy.centred_silent_share`` of the actions silent: such a
 person's B is pinned near ½.  log σ_δp is centred by

@@ -104,7 +104,7 @@ class AnswersAll(_Strict):
 
 class BiasSign(_Strict):
     summed_out: bool = Field(
-        True, description="sum the sign of logit B (B above or below 0.5) out of the "
+        False, description="sum the sign of logit B (B above or below 0.5) out of the "
         "likelihood, so NUTS sees |logit B| only (population and calibrated prior modes)")
 
 

@@ -78,13 +78,30 @@ def test_draws_are_finite_and_in_range(tree):
     assert np.all((prob >= 0) & (prob <= 1)) and abs(one.mean() - prob.mean()) < 0.1
     theta = post["theta"].sel(attribute="frequency").values
     np.testing.assert_allclose(a[..., 0][~one], 1 / (1 + np.exp(-theta[~one])))
-    # the sign of logit B is drawn from its conditional (summed out while sampling)
+    assert post["delay_shape"].dims == ("chain", "draw", "participant")
+    assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
+
+
+def test_summed_out_bias_sign_is_drawn_after_sampling(study):
+    """With the sign of logit B summed out (and bias centred for the people who leave few
+    actions silent) the file holds completed draws: the sign drawn from its conditional."""
+    from teachermodel.priors import BiasSign
+
+    config = fit.make_config(**TINY)
+    spec = config.model.model_copy(update={
+        "bias_sign": BiasSign(summed_out=True),
+        "hierarchy": config.model.hierarchy.model_copy(
+            update={"centred_attributes": ("bias",), "centred_silent_share": 0.3})})
+    tree = fit.run(study, config.model_copy(update={"model": spec}), seed=4, progress_bar=False)
+    post = tree["posterior"]
+    assert not {"z", "z_rest", "theta_centred", "branch_prob"} & set(post.data_vars)
     bias = post["theta"].sel(attribute="bias").values
-    np.testing.assert_allclose(a[..., 3], 1 / (1 + np.exp(-bias)))
+    np.testing.assert_allclose(post["attributes"].values[..., 3], 1 / (1 + np.exp(-bias)))
     positive = post["bias_positive_prob"].values
     assert np.all((positive >= 0) & (positive <= 1))
     assert abs((bias > 0).mean() - positive.mean()) < 0.1
-    assert post["delay_shape"].dims == ("chain", "draw", "participant")
+    one = post["answers_all"].values == 1
+    np.testing.assert_array_equal(post["attributes"].values[..., 0] == 1.0, one)
     assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
 
 

@@ -18,6 +18,7 @@ from teachermodel.errors import StudyError
 from teachermodel.model import DIMS, LIKELIHOODS, PRIOR_MODES, report_link, teacher_v1
 
 CONFIG = priors.load()
+FOLDED = CONFIG.model_copy(update={"bias_sign": priors.BiasSign(summed_out=True)})
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +32,8 @@ def data_no_reports(tmp_path_factory):
         fitdata.study(tmp_path_factory.mktemp("m") / "study", reports=False))
 
 
-def _model(prior="population", likelihood="latest"):
-    return partial(teacher_v1, config=CONFIG, prior=prior, likelihood=likelihood)
+def _model(prior="population", likelihood="latest", config=CONFIG):
+    return partial(teacher_v1, config=config, prior=prior, likelihood=likelihood)
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +153,7 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
     """The factor sums out the sign of logit B (weighted by θ's population prior at either
     sign) and F = 1 (share π) against the logit-normal F, each branch the feedback module's
     own log-likelihood; the branch probabilities are the posterior weights."""
-    model = _model(likelihood=likelihood)
+    model = _model(likelihood=likelihood, config=FOLDED)
     obs = data.observations(likelihood)
     # prior draws with the data given: who is sampled centred depends on the data
     draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design, obs)
@@ -179,8 +180,7 @@ def test_summing_out_the_bias_sign_keeps_the_posterior(data):
     everything else is unchanged."""
     from numpyro.infer.util import log_density
 
-    assert CONFIG.bias_sign.summed_out  # the default
-    centred = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(parameterization="centred")})
+    centred = FOLDED.model_copy(update={"hierarchy": priors.Hierarchy(parameterization="centred")})
     plain = centred.model_copy(update={"bias_sign": priors.BiasSign(summed_out=False)})
     obs = data.observations("latest")
     draw = Predictive(partial(teacher_v1, config=centred), num_samples=1)(
@@ -212,7 +212,7 @@ def test_calibrated_reports_weigh_every_branch(data):
     a frequency report read against F = 1 clipped like the reports."""
     from teachermodel.model import _report_log_likelihood
 
-    model = _model(prior="calibrated")
+    model = _model(prior="calibrated", config=FOLDED)
     draws = Predictive(model, num_samples=2)(jax.random.key(5), data.design,
                                              data.observations("latest"))
     ll = log_likelihood(model, draws, data.design, data.observations("latest"))
