@@ -15,13 +15,15 @@ a temporary directory with `teachermodel.simulate.write_study` (through
   frequency coverage is also reported over the participants with a true F < 1 alone;
 - Pearson correlation of the posterior means with the truth, per attribute (NaN when the
   truth is constant);
-- max rank-normalised R-hat over mu, tau, attributes and kappa, and divergences, per fit.
+- max rank-normalised R-hat and min bulk ESS over mu, tau, theta, kappa, delay_shape and
+  answers_all_prob, divergences and mean leapfrog steps per draw, per fit.
 
 Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
-        [--parameterization non-centred] [--trials 10] [--population study_v1.toml]
+        [--parameterization non-centred] [--bias-sign summed|sampled] [--trials 10]
+        [--population study_v1.toml]
         [--no-write]
 """
 
@@ -46,14 +48,14 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
             chains: int = 4, warmup: int = 500, draws: int = 500,
             parameterization: str = "non-centred", trials: int | None = None,
-            bias_sign: str = "summed") -> dict:
+            bias_sign: str | None = None) -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
     plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
     with F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials``
-    replaces the design's sessions per person; ``bias_sign`` "summed" (the default) or
-    "sampled" is the fit spec's ``bias_sign.summed_out``."""
+    replaces the design's sessions per person; ``bias_sign`` "summed" or "sampled" replaces
+    the fit spec's ``bias_sign.summed_out`` (None keeps it)."""
     import arviz_stats as azs
     import numpy as np
 
@@ -70,10 +72,11 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         study = logs.load(path)
         config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
-        spec = config.model.model_copy(
-            update={"hierarchy": config.model.hierarchy.model_copy(
-                update={"parameterization": parameterization}),
-                    "bias_sign": BiasSign(summed_out=bias_sign == "summed")})
+        update = {"hierarchy": config.model.hierarchy.model_copy(
+            update={"parameterization": parameterization})}
+        if bias_sign is not None:
+            update["bias_sign"] = BiasSign(summed_out=bias_sign == "summed")
+        spec = config.model.model_copy(update=update)
         config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
         tree = fit.run(study, config, seed=seed, progress_bar=False)
@@ -159,8 +162,9 @@ def main(argv=None) -> None:
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
     parser.add_argument("--parameterization", default="non-centred",
                         choices=["non-centred", "centred"])
-    parser.add_argument("--bias-sign", default="summed", choices=["summed", "sampled"],
-                        help="sum the sign of logit B out (the default) or sample it")
+    parser.add_argument("--bias-sign", default=None, choices=["summed", "sampled"],
+                        help="sum the sign of logit B out or sample it (default: the fit "
+                        "spec's bias_sign.summed_out)")
     parser.add_argument("--population", default=None,
                         help="population file, or a name in models/population (default "
                         "study_v1.toml)")
@@ -230,8 +234,8 @@ def main(argv=None) -> None:
         f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
         f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--likelihood {args.likelihood} --parameterization {args.parameterization} "
-        f"--bias-sign {args.bias_sign}"
+        f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
+        f"{'' if args.bias_sign is None else f' --bias-sign {args.bias_sign}'}"
         f"{'' if args.trials is None else f' --trials {args.trials}'}"
         f"{'' if args.population is None else f' --population {args.population}'}`: "
         f"per seed `simulate_study` (population "

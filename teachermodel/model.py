@@ -107,8 +107,7 @@ self_report         participant                    calibrated mode: log-likeliho
 ==================  =============================  =========================================
 
 The three ``answers_all`` sites exist only with ``answers_all.enabled``, ``bias_positive_prob``
-only with the sign summed out, ``branch_prob`` with either, ``branch_prior`` with either
-device.
+and ``branch_prior`` only with the sign summed out, ``branch_prob`` with either sum.
 """
 
 from __future__ import annotations
@@ -321,7 +320,7 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         return _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape,
                                         stray_rate, likelihood, config, band)
 
-    if correction is not None:  # the sampled θ's prior → the branches' joint prior
+    if correction is not None:  # the sampled θ's prior → its fold over the sign
         with numpyro.plate("participant", n_p):
             numpyro.factor("branch_prior", correction)
     naturals = to_natural(thetas)[:, None]
