@@ -117,12 +117,12 @@ import jax.numpy as jnp
 import numpy as np
 import numpyro
 import numpyro.distributions as dist
-from jax.scipy.special import log_ndtr
 
-from teachermodel import branches, studydata
+from teachermodel import branches, reports, studydata
 from teachermodel import feedback as fb
 from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES, LINKS, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.reports import report_link
 
 __all__ = [
     "LIKELIHOODS",
@@ -176,15 +176,6 @@ _BIAS = ATTRIBUTES.index("bias")
 def to_natural(theta):
     """Link scale → natural scale along the last axis (sigmoid; exp for delay)."""
     return jnp.where(_LOGIT, jax.nn.sigmoid(theta), jnp.exp(theta))
-
-
-def report_link(value, config: ModelConfig):
-    """Self-reports [..., 5] (natural scale) → link scale, clipped away from 0/1 (and delays
-    to at least ``self_report.delay_floor`` seconds) so the link is finite."""
-    eps, floor = config.self_report.clip, config.self_report.delay_floor
-    logit = jax.scipy.special.logit(jnp.clip(value, eps, 1.0 - eps))
-    log = jnp.log(jnp.maximum(value, floor))
-    return jnp.where(_LOGIT, logit, log)
 
 
 def _vector(values):
@@ -283,7 +274,7 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))
     delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
 
-    reports = None
+    report_terms = None
     if prior == "calibrated":
         c_cfg = config.calibration
         with numpyro.plate("attribute", n_k):
@@ -292,8 +283,8 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             omega = numpyro.sample("report_omega",
                                    dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
 
-        def reports(theta):
-            return _report_log_likelihood(design, theta, alpha, beta, omega, config)
+        def report_terms(theta):
+            return reports.log_likelihood(design, theta, alpha, beta, omega, config)
 
     # the branches summed out per participant (`teachermodel.branches`): the sign of logit B
     # (axis 0, when summed out) × F = 1 or not (axis 1, with the point mass)
@@ -310,9 +301,9 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             with numpyro.plate("participant", n_p):
                 numpyro.deterministic("bias_positive_prob", jnp.exp(log_w[0]).sum(0))
         numpyro.deterministic("attributes", natural)
-        if reports is not None:
+        if report_terms is not None:
             with numpyro.plate("participant", n_p):
-                numpyro.factor("self_report", reports(theta))
+                numpyro.factor("self_report", report_terms(theta))
         return
     numpyro.deterministic("attributes", natural)
 
@@ -329,22 +320,22 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     # every branch's log-likelihood in one vectorised call (one scan for `attribution`)
     ll = jax.vmap(loglik)(naturals.reshape(-1, n_p, n_k)).reshape(log_w.shape)
     joint_w = log_w
-    if reports is not None:
-        rep = jax.vmap(reports)(thetas)[:, None]
+    if report_terms is not None:
+        rep = jax.vmap(report_terms)(thetas)[:, None]
         if share is not None:  # a report of F is read as one of F = 1 (clipped like it)
             one = report_link(jnp.ones(n_k), config)[0]
-            rep = jnp.concatenate([jax.vmap(reports)(thetas.at[..., 0].set(one))[:, None],
+            rep = jnp.concatenate([jax.vmap(report_terms)(thetas.at[..., 0].set(one))[:, None],
                                    rep], 1)
         joint_w = log_w + rep
     total = jax.nn.logsumexp(joint_w + ll, (0, 1))
-    ll_reports = 0.0 if reports is None else jax.nn.logsumexp(joint_w, (0, 1))
+    ll_reports = 0.0 if report_terms is None else jax.nn.logsumexp(joint_w, (0, 1))
     prob = jnp.exp(joint_w + ll - total)
     with numpyro.plate("participant", n_p):
         if share is not None:
             numpyro.deterministic("answers_all_prob", jnp.clip(prob[:, 0].sum(0), 0.0, 1.0))
         if prob.shape[0] == 2:
             numpyro.deterministic("bias_positive_prob", jnp.clip(prob[0].sum(0), 0.0, 1.0))
-        if reports is not None:
+        if report_terms is not None:
             numpyro.factor("self_report", ll_reports)
         numpyro.factor("feedback", total - ll_reports)
     if prob.size > n_p:
@@ -406,23 +397,3 @@ def _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape, stra
         stray_rate=stray_rate, stray_plus=STRAY_PLUS,
         max_delay=config.attribution.max_delay, band=band)
     return jax.ops.segment_sum(per_session, sp, n_p)
-
-
-def _report_log_likelihood(design, theta, alpha, beta, omega, config):
-    """Per participant Σ_k log p(report_pk | θ_pk) of the calibrated measurement model.
-
-    Reports at or beyond ``report_lower`` (``report_upper``) are left- (right-) censored at
-    that bound's link value: log Φ((c − m)/ω) (log Φ((m − c)/ω)).
-    """
-    attrs_cfg = config.attributes
-    value = design.report_value
-    y = report_link(value, config)
-    lower = report_link(_vector(attrs_cfg.column("report_lower")), config)
-    upper = report_link(_vector(attrs_cfg.column("report_upper")), config)
-    left = value <= _vector(attrs_cfg.column("report_lower"))
-    right = value >= _vector(attrs_cfg.column("report_upper"))
-    loc = alpha + beta * theta
-    exact = dist.Normal(loc, omega).log_prob(y)
-    terms = jnp.where(left, log_ndtr((lower - loc) / omega),
-                      jnp.where(right, log_ndtr((loc - upper) / omega), exact))
-    return jnp.sum(jnp.where(design.report_observed, terms, 0.0), -1)

@@ -210,7 +210,7 @@ def test_summing_out_the_bias_sign_keeps_the_posterior(data):
 def test_calibrated_reports_weigh_every_branch(data):
     """feedback + self_report = the sum over the branches of feedback and reports together,
     a frequency report read against F = 1 clipped like the reports."""
-    from teachermodel.model import _report_log_likelihood
+    from teachermodel.reports import log_likelihood as _report_log_likelihood
 
     model = _model(prior="calibrated", config=FOLDED)
     draws = Predictive(model, num_samples=2)(jax.random.key(5), data.design,
@@ -288,7 +288,7 @@ def test_report_link_clips_away_from_bounds():
 
 
 def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
-    from teachermodel.model import _report_log_likelihood
+    from teachermodel.reports import log_likelihood as _report_log_likelihood
 
     d = data.design
     theta = jnp.zeros((d.n_participants, 5)) + 0.3
