@@ -25,7 +25,7 @@ import numpyro.distributions as dist
 
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = ["complete", "prior_weights"]
+__all__ = ["complete", "prior_weights", "table"]
 
 _BIAS = ATTRIBUTES.index("bias")
 
@@ -66,6 +66,19 @@ def prior_weights(theta, mu, scale, share, *, fold: bool):
     if share is not None:
         log_w = log_w + jnp.stack([jnp.log(share), jnp.log1p(-share)])[:, None]
     return thetas, log_w, correction
+
+
+def table(prob, theta):
+    """The branch probabilities ``prob`` [S, F, P] as ``branch_prob`` [P, 4]: (B > ½, F = 1),
+    (B > ½, F < 1), (B < ½, F = 1), (B < ½, F < 1); without the fold (S = 1) the sign is
+    the sampled θ's, without the point mass (F = 1) F < 1."""
+    if prob.shape[0] == 1:
+        zero = jnp.zeros_like(prob[0])
+        prob = jnp.where(theta[:, _BIAS] >= 0, jnp.stack([prob[0], zero]),
+                         jnp.stack([zero, prob[0]]))
+    if prob.shape[1] == 1:
+        prob = jnp.concatenate([jnp.zeros_like(prob), prob], 1)
+    return jnp.moveaxis(prob.reshape(4, -1), 0, -1)
 
 
 def complete(key, samples: dict) -> dict:

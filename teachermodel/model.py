@@ -121,7 +121,7 @@ import numpyro.distributions as dist
 from teachermodel import branches, reports, studydata
 from teachermodel import feedback as fb
 from teachermodel.errors import StudyError
-from teachermodel.priors import ATTRIBUTES, LINKS, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.priors import ATTRIBUTES, IS_LOGIT, MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.reports import report_link
 
 __all__ = [
@@ -169,13 +169,11 @@ DIMS = {
     "self_report": ["participant"],
 }
 
-_LOGIT = np.array([LINKS[a] == "logit" for a in ATTRIBUTES])  # NumPy: no JAX device at import
-_BIAS = ATTRIBUTES.index("bias")
 
 
 def to_natural(theta):
     """Link scale → natural scale along the last axis (sigmoid; exp for delay)."""
-    return jnp.where(_LOGIT, jax.nn.sigmoid(theta), jnp.exp(theta))
+    return jnp.where(np.array(IS_LOGIT), jax.nn.sigmoid(theta), jnp.exp(theta))
 
 
 def _vector(values):
@@ -339,13 +337,7 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             numpyro.factor("self_report", ll_reports)
         numpyro.factor("feedback", total - ll_reports)
     if prob.size > n_p:
-        if prob.shape[0] == 1:  # the sign is the sampled one
-            zero = jnp.zeros_like(prob[0])
-            prob = jnp.where(theta[:, _BIAS] >= 0, jnp.stack([prob[0], zero]),
-                             jnp.stack([zero, prob[0]]))
-        if prob.shape[1] == 1:  # no point mass: never F = 1
-            prob = jnp.concatenate([jnp.zeros_like(prob), prob], 1)
-        numpyro.deterministic("branch_prob", jnp.moveaxis(prob.reshape(4, n_p), 0, -1))
+        numpyro.deterministic("branch_prob", branches.table(prob, theta))
 
 
 def _partly_centred_theta(mu, scale, centred: list[int], who):

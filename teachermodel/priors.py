@@ -40,6 +40,8 @@ SUPPORTED_VERSIONS = (2,)
 ATTRIBUTES = ("frequency", "delay", "strictness", "bias", "accuracy")
 LINKS = {"frequency": "logit", "delay": "log", "strictness": "logit", "bias": "logit",
          "accuracy": "logit"}
+#: per attribute (in ATTRIBUTES order), whether its link is the logit (else the log)
+IS_LOGIT = tuple(LINKS[a] == "logit" for a in ATTRIBUTES)
 
 
 class _Strict(BaseModel):

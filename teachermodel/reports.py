@@ -13,11 +13,9 @@ import numpy as np
 import numpyro.distributions as dist
 from jax.scipy.special import log_ndtr
 
-from teachermodel.priors import ATTRIBUTES, LINKS, ModelConfig
+from teachermodel.priors import IS_LOGIT, ModelConfig
 
 __all__ = ["log_likelihood", "report_link"]
-
-_LOGIT = np.array([LINKS[a] == "logit" for a in ATTRIBUTES])  # NumPy: no JAX device at import
 
 
 def report_link(value, config: ModelConfig):
@@ -26,11 +24,7 @@ def report_link(value, config: ModelConfig):
     eps, floor = config.self_report.clip, config.self_report.delay_floor
     logit = jax.scipy.special.logit(jnp.clip(value, eps, 1.0 - eps))
     log = jnp.log(jnp.maximum(value, floor))
-    return jnp.where(_LOGIT, logit, log)
-
-
-def _vector(values):
-    return jnp.asarray(values, dtype=float)
+    return jnp.where(np.array(IS_LOGIT), logit, log)
 
 
 def log_likelihood(design, theta, alpha, beta, omega, config):
@@ -42,10 +36,10 @@ def log_likelihood(design, theta, alpha, beta, omega, config):
     attrs_cfg = config.attributes
     value = design.report_value
     y = report_link(value, config)
-    lower = report_link(_vector(attrs_cfg.column("report_lower")), config)
-    upper = report_link(_vector(attrs_cfg.column("report_upper")), config)
-    left = value <= _vector(attrs_cfg.column("report_lower"))
-    right = value >= _vector(attrs_cfg.column("report_upper"))
+    bound_lo = jnp.asarray(attrs_cfg.column("report_lower"), dtype=float)
+    bound_hi = jnp.asarray(attrs_cfg.column("report_upper"), dtype=float)
+    lower, upper = report_link(bound_lo, config), report_link(bound_hi, config)
+    left, right = value <= bound_lo, value >= bound_hi
     loc = alpha + beta * theta
     exact = dist.Normal(loc, omega).log_prob(y)
     terms = jnp.where(left, log_ndtr((lower - loc) / omega),
