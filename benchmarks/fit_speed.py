@@ -8,7 +8,8 @@ catch_study``).  For each likelihood, in one process:
    sampling time = full − compile;
 3. ESS (bulk and tail, ArviZ) of ``mu``, ``tau``, every participant's ``theta`` (completed
    by `teachermodel.model.complete_posterior`: the summed-out sign of logit B drawn; logit F
-   stays continuous, before F = 1 is set), ``kappa``, ``delay_shape`` and
+   stays continuous, before F = 1 is set, and is drawn from its conditional prior where
+   F = 1), ``kappa``, ``delay_shape`` and
    ``answers_all_prob``: the minimum and the median, divided by the sampling time; R-hat,
    divergences;
 4. ``fit.run`` end to end (NUTS + prior + predictive checks + DataTree) with the same

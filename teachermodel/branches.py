@@ -15,19 +15,28 @@ which is symmetric in the sign and integrates to 1 over θ_p: the posterior of e
 is the model's own, and a chain may stay on one side.  Each sign then weighs its branch by
 P(sign | |θ_pB|, the population) = N(θ_p^±) / Σ_± N(θ_p^±).  `complete` draws the branch
 from its full conditional after sampling, which gives exact draws of the model.
+
+In the F = 1 branch the feedback does not depend on θ_pF (logit F were the person to skip),
+so its full conditional there is the population normal given the other four attributes.
+`complete` draws it afresh from that normal (`frequency_conditional`) for every draw that
+lands in the branch, rather than keeping the value NUTS carried over from the F < 1 branch:
+still exact joint draws of the model, and less autocorrelated (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import numpyro.distributions as dist
 
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = ["complete", "prior_weights", "table"]
+__all__ = ["complete", "frequency_conditional", "prior_weights", "table"]
 
 _BIAS = ATTRIBUTES.index("bias")
+_FREQUENCY = ATTRIBUTES.index("frequency")
+_OTHERS = np.array([k for k in range(len(ATTRIBUTES)) if k != _FREQUENCY])
 
 
 def prior_weights(theta, mu, scale, share, *, fold: bool):
@@ -81,11 +90,27 @@ def table(prob, theta):
     return jnp.moveaxis(prob.reshape(4, -1), 0, -1)
 
 
-def complete(key, samples: dict) -> dict:
+def frequency_conditional(theta, mu, scale):
+    """Mean and sd of θ_F given the other four attributes under N(mu, scale·scaleᵀ).
+
+    ``theta`` [..., P, 5], ``mu`` [..., 5], ``scale`` [..., 5, 5] (leading dims broadcast);
+    returns two arrays [..., P].
+    """
+    f, r = _FREQUENCY, _OTHERS
+    cov = scale @ jnp.swapaxes(scale, -1, -2)
+    gain = jnp.linalg.solve(cov[..., r[:, None], r], cov[..., r, f][..., None])[..., 0]
+    var = cov[..., f, f] - (cov[..., f, r] * gain).sum(-1)
+    loc = mu[..., None, f] + ((theta[..., r] - mu[..., None, r]) * gain[..., None, :]).sum(-1)
+    return loc, jnp.sqrt(var)[..., None] * jnp.ones_like(loc)
+
+
+def complete(key, samples: dict, *, population: bool = True) -> dict:
     """Posterior draws with the summed-out branches drawn from ``branch_prob`` (see
-    `teachermodel.model.complete_posterior`)."""
+    `teachermodel.model.complete_posterior`); ``population``: θ's prior is the population
+    normal (``mu``, ``tau``, ``L``), so θ_F is drawn afresh in the F = 1 branch."""
     if "branch_prob" not in samples:
         return dict(samples)
+    key, key_f = jax.random.split(key)
     pick = jax.random.categorical(key, jnp.log(jnp.asarray(samples["branch_prob"])))
     positive, one = pick < 2, pick % 2 == 0
     theta = jnp.asarray(samples["theta"])
@@ -95,7 +120,14 @@ def complete(key, samples: dict) -> dict:
     attributes = attributes.at[..., _BIAS].set(jax.nn.sigmoid(theta[..., _BIAS]))
     out = {**samples, "theta": theta}
     if "answers_all_prob" in samples:
+        if population:
+            scale = jnp.asarray(samples["tau"])[..., :, None] * jnp.asarray(samples["L"])
+            loc, sd = frequency_conditional(theta, jnp.asarray(samples["mu"]), scale)
+            fresh = loc + sd * jax.random.normal(key_f, loc.shape)
+            out["theta"] = theta.at[..., _FREQUENCY].set(
+                jnp.where(one, fresh, theta[..., _FREQUENCY]))
         out["answers_all"] = one.astype(jnp.int32)
-        attributes = attributes.at[..., 0].set(jnp.where(one, 1.0, attributes[..., 0]))
+        attributes = attributes.at[..., _FREQUENCY].set(
+            jnp.where(one, 1.0, attributes[..., _FREQUENCY]))
     out["attributes"] = attributes
     return out

@@ -8,7 +8,8 @@ One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
 2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``
    (variable ``feedback``, dims chain, draw, participant: the log-likelihood of each
    participant's feedback, for LOO); `teachermodel.model.complete_posterior` then draws
-   the ``answers_all`` indicator of every posterior draw (F = 1 in ``attributes``);
+   the ``answers_all`` indicator of every posterior draw (F = 1 in ``attributes``, and
+   ``theta`` frequency drawn from its conditional prior there) and the sign of logit B;
 3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
 4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
    strictness, bias, accuracy per participant) of presses simulated with
@@ -170,7 +171,8 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
     loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
-    samples = {k: np.asarray(v) for k, v in complete_posterior(k_complete, samples).items()}
+    samples = {k: np.asarray(v) for k, v in complete_posterior(k_complete, samples,
+                                                            prior=config.prior).items()}
 
     prior = _prior_draws(model, k_prior, design, config.prior_draws,
                          [name for name in samples if name not in _NOT_SAVED])

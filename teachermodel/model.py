@@ -364,12 +364,14 @@ def _partly_centred_theta(mu, scale, centred: list[int], who):
     return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
-def complete_posterior(key, samples: dict) -> dict:
+def complete_posterior(key, samples: dict, *, prior: str = "population") -> dict:
     """Posterior draws with the summed-out branches drawn from their full conditional
     ``branch_prob``: the sign of logit B (``theta``, ``attributes`` bias) and the
-    ``answers_all`` indicator (``attributes`` frequency set to 1 where it is 1); a no-op
-    without ``branch_prob``.  ``samples``: site → array [..., participant, ...]."""
-    return branches.complete(key, samples)
+    ``answers_all`` indicator (``attributes`` frequency set to 1 where it is 1; outside the
+    self-report ``prior`` mode, ``theta`` frequency drawn there from the population normal
+    given the other attributes, its full conditional); a no-op without ``branch_prob``.
+    ``samples``: site → array [..., participant, ...]."""
+    return branches.complete(key, samples, population=prior != "self-report")
 
 
 def _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape, stray_rate,

@@ -246,21 +246,41 @@ def test_complete_posterior_draws_the_branches_from_their_conditional():
     prob = np.broadcast_to(table, (2, 4000, 3, 4))  # chain, draw, participant, branch
     theta = np.full((2, 4000, 3, 5), 0.4)
     attributes = np.full((2, 4000, 3, 5), 0.7)
+    corr = np.full((5, 5), 0.3) + 0.7 * np.eye(5)
+    corr[0, 3] = corr[3, 0] = -0.5
+    mu, tau = np.array([1.5, -0.5, 0.4, 0.2, 1.7]), np.array([1.0, 0.5, 1.0, 0.75, 0.75])
     samples = {"branch_prob": prob, "answers_all_prob": prob[..., [0, 2]].sum(-1),
-               "theta": theta, "attributes": attributes, "mu": 1.0}
+               "theta": theta, "attributes": attributes, "mu": mu, "tau": tau,
+               "L": np.linalg.cholesky(corr)}
     out = complete_posterior(jax.random.key(0), samples)
     one = np.asarray(out["answers_all"])
     positive = np.asarray(out["theta"])[..., 3] > 0
     np.testing.assert_allclose(one.mean((0, 1)), [0.0, 0.4, 0.5], atol=0.02)
     np.testing.assert_allclose(positive.mean((0, 1)), [1.0, 0.3, 0.0], atol=0.02)
     np.testing.assert_allclose((one * positive).mean((0, 1)), [0.0, 0.1, 0.0], atol=0.02)
-    np.testing.assert_allclose(np.abs(np.asarray(out["theta"])[..., 3]), 0.4)
+    completed = np.asarray(out["theta"])
+    np.testing.assert_allclose(np.abs(completed[..., 3]), 0.4)
+    np.testing.assert_array_equal(completed[..., 1:3], 0.4)
+    np.testing.assert_array_equal(completed[..., 0][one == 0], 0.4)  # F < 1: as sampled
+    # F = 1: θ_F drawn from the population normal given the other four (precision form)
+    precision = np.linalg.inv(tau[:, None] * corr * tau)
+    for sign in (1, -1):
+        rest = np.array([0.4, 0.4, 0.4 * sign, 0.4])
+        loc = mu[0] - precision[0, 1:] @ (rest - mu[1:]) / precision[0, 0]
+        picked = completed[..., 1, 0][(one[..., 1] == 1) & (positive[..., 1] == (sign > 0))]
+        assert picked.size > 300
+        assert abs(picked.mean() - loc) < 4 * picked.std() / np.sqrt(picked.size)
+        assert stats.kstest(picked, stats.norm(loc, precision[0, 0] ** -0.5).cdf).pvalue > 1e-3
     a = np.asarray(out["attributes"])
     np.testing.assert_array_equal(a[..., 0], np.where(one == 1, 1.0, 0.7))
     np.testing.assert_allclose(a[..., 3], np.where(positive, expit(0.4), expit(-0.4)))
     np.testing.assert_array_equal(a[..., [1, 2, 4]], 0.7)
     again = complete_posterior(jax.random.key(0), samples)
     np.testing.assert_array_equal(again["answers_all"], one)  # same key ⇒ same draws
+    np.testing.assert_array_equal(again["theta"], completed)
+    # self-report mode: θ's prior is not the population normal, θ_F stays as sampled
+    kept = complete_posterior(jax.random.key(0), samples, prior="self-report")
+    np.testing.assert_array_equal(np.asarray(kept["theta"])[..., 0], 0.4)
     assert complete_posterior(jax.random.key(0), {"mu": 1.0}) == {"mu": 1.0}
 
 
