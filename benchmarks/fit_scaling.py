@@ -14,7 +14,8 @@ fitted in a **fresh subprocess** that loads it (`logs.load`), builds the model i
 run (population prior, ``--chains`` × (``--warmup`` + ``--draws``)); sampling = full −
 compile.  The subprocess reports its own peak resident memory (``ru_maxrss``; XLA's buffers
 are invisible to tracemalloc) and the leapfrog steps, so time per leapfrog step (one gradient)
-separates the cost of the likelihood from the sampler's path length.  Every case runs once per
+separates the cost of the likelihood from the sampler's path length; and the max R-hat
+and min bulk and tail ESS of the completed draws.  Every case runs once per
 hierarchy parameterization (``--parameterizations``: non-centred, centred).
 
 Usage::
@@ -44,6 +45,8 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
     import resource
     from functools import partial
 
+    import arviz_base
+    import arviz_stats
     import jax
     import numpy as np
     from numpyro.infer import MCMC, NUTS, init_to_uniform
@@ -53,7 +56,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
         logs,
         studydata,
     )
-    from teachermodel.model import teacher_v1
+    from teachermodel.model import DIMS, complete_posterior, teacher_v1
 
     t0 = time.perf_counter()
     study = logs.load(path)
@@ -94,13 +97,24 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
     _, compile_s = run(1, 1)
     mcmc, full_s = run(warmup, draws)
     steps = np.asarray(mcmc.get_extra_fields()["num_steps"])
+    # convergence of the completed draws (the summed-out branches drawn, as fit.run does)
+    samples = complete_posterior(jax.random.key(2), mcmc.get_samples(group_by_chain=True))
+    names = [v for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob")
+             if v in samples]
+    post = arviz_base.dict_to_dataset({v: np.asarray(samples[v]) for v in names}, dims=DIMS)
+    worst = {}
+    for key, stat in (("rhat_max", arviz_stats.rhat(post)),
+                      ("ess_bulk_min", arviz_stats.ess(post, method="bulk")),
+                      ("ess_tail_min", arviz_stats.ess(post, method="tail"))):
+        values = np.concatenate([stat[v].values.ravel() for v in names])
+        worst[key] = float(np.nanmax(values) if key == "rhat_max" else np.nanmin(values))
     print(json.dumps({
         "participants": len(study.participants), "actions": len(study.actions),
         "presses": len(study.presses), "prep_s": prep_s, "grad_ms": grad_ms, "compile_s": compile_s,
         "full_s": full_s, "sampling_s": max(full_s - compile_s, 1e-9),
         "draw_steps": int(steps.sum()), "steps_mean": float(steps.mean()),
         "divergences": int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum()),
-        "chain_method": method,
+        "chain_method": method, **worst,
         "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }), flush=True)
 
@@ -160,8 +174,8 @@ def main(argv=None) -> None:
              "warm-up + draws | "
              "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
              "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
-             "divergences |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "divergences | max R-hat | min bulk ESS | min tail ESS |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (name, param), r in rows.items():
         base = rows.get(("1x", param))
         ratio = f"{r['sampling_s'] / base['sampling_s']:.2f}" if base else ""
@@ -172,7 +186,8 @@ def main(argv=None) -> None:
             f"{r['presses']} | {r['warmup']} + {r['draws']} | {r['grad_ms']:.3f} | {gratio} | "
             f"{r['compile_s']:.1f} | "
             f"{r['sampling_s']:.1f} | {r['per_iter_ms']:.1f} | {r['steps_mean']:.1f} | "
-            f"{ratio} | {iratio} | {r['maxrss_mib']:.0f} | {r['divergences']} |")
+            f"{ratio} | {iratio} | {r['maxrss_mib']:.0f} | {r['divergences']} | "
+            f"{r['rhat_max']:.3f} | {r['ess_bulk_min']:.0f} | {r['ess_tail_min']:.0f} |")
     load = os.getloadavg()[0]
     text = (
         f"\n## Fit scaling of the `latest` likelihood ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
@@ -189,7 +204,8 @@ def main(argv=None) -> None:
         f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, "
         f"sampling = full run − compile; peak RSS = "
         f"the subprocess's `ru_maxrss` (includes loading the study and building the "
-        f"sufficient statistics). Wall time {wall:.0f} s in all; load average at the end "
+        f"sufficient statistics); R-hat and ESS over mu, tau, theta (completed), kappa, "
+        f"delay_shape and answers_all_prob. Wall time {wall:.0f} s in all; load average at the end "
         f"{load:.1f} (shared machine: times are upper bounds).\n\n" + "\n".join(lines) + "\n")
     print(text)
     if not args.no_write:

@@ -22,7 +22,8 @@ Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage:
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
-        [--parameterization non-centred] [--bias-sign summed|sampled] [--trials 10]
+        [--parameterization non-centred] [--bias-sign summed|sampled]
+        [--pseudo-prior on|off] [--trials 10]
         [--population study_v1.toml]
         [--no-write]
 """
@@ -48,14 +49,15 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
             chains: int = 4, warmup: int = 500, draws: int = 500,
             parameterization: str = "non-centred", trials: int | None = None,
-            bias_sign: str | None = None) -> dict:
+            bias_sign: str | None = None, pseudo_prior: str | None = None) -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
     plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
     with F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials``
     replaces the design's sessions per person; ``bias_sign`` "summed" or "sampled" replaces
-    the fit spec's ``bias_sign.summed_out`` (None keeps it)."""
+    the fit spec's ``bias_sign.summed_out`` and ``pseudo_prior`` "on" or "off" its
+    ``answers_all.pseudo_prior`` (None keeps them)."""
     import arviz_stats as azs
     import numpy as np
 
@@ -76,6 +78,9 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
             update={"parameterization": parameterization})}
         if bias_sign is not None:
             update["bias_sign"] = BiasSign(summed_out=bias_sign == "summed")
+        if pseudo_prior is not None:
+            update["answers_all"] = config.model.answers_all.model_copy(
+                update={"pseudo_prior": pseudo_prior == "on"})
         spec = config.model.model_copy(update=update)
         config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
@@ -165,6 +170,9 @@ def main(argv=None) -> None:
     parser.add_argument("--bias-sign", default=None, choices=["summed", "sampled"],
                         help="sum the sign of logit B out or sample it (default: the fit "
                         "spec's bias_sign.summed_out)")
+    parser.add_argument("--pseudo-prior", default=None, choices=["on", "off"],
+                        help="the pseudo-prior on logit F in the F = 1 branch (default: the "
+                        "fit spec's answers_all.pseudo_prior)")
     parser.add_argument("--population", default=None,
                         help="population file, or a name in models/population (default "
                         "study_v1.toml)")
@@ -183,7 +191,7 @@ def main(argv=None) -> None:
                     likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
                     parameterization=args.parameterization, trials=args.trials,
-                    bias_sign=args.bias_sign)
+                    bias_sign=args.bias_sign, pseudo_prior=args.pseudo_prior)
         arrays = ("points", "error")
         print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
@@ -236,6 +244,7 @@ def main(argv=None) -> None:
         f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
         f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
         f"{'' if args.bias_sign is None else f' --bias-sign {args.bias_sign}'}"
+        f"{'' if args.pseudo_prior is None else f' --pseudo-prior {args.pseudo_prior}'}"
         f"{'' if args.trials is None else f' --trials {args.trials}'}"
         f"{'' if args.population is None else f' --population {args.population}'}`: "
         f"per seed `simulate_study` (population "

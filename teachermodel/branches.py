@@ -17,10 +17,18 @@ P(sign | |θ_pB|, the population) = N(θ_p^±) / Σ_± N(θ_p^±).  `complete` d
 from its full conditional after sampling, which gives exact draws of the model.
 
 In the F = 1 branch the feedback does not depend on θ_pF (logit F were the person to skip),
-so its full conditional there is the population normal given the other four attributes.
-`complete` draws it afresh from that normal (`frequency_conditional`) for every draw that
-lands in the branch, rather than keeping the value NUTS carried over from the F < 1 branch:
-still exact joint draws of the model, and less autocorrelated (benchmarks/RESULTS.md).
+so its full conditional there is the population normal given the other four attributes,
+N_c(θ_pF) (`frequency_conditional`).  `complete` draws it afresh from N_c for every draw
+that lands in the branch, rather than keeping the value NUTS carried: still exact joint draws
+of the model, and less autocorrelated (benchmarks/RESULTS.md).
+
+For a person the data leave in both branches, θ_pF has two modes: the F < 1 branch's
+posterior and, in the F = 1 branch, N_c, which NUTS moves between slowly.  With
+``answers_all.pseudo_prior`` the F = 1 branch's weight is multiplied by g(θ_pF) / N_c(θ_pF),
+where g is a normal density near the F < 1 posterior (`pseudo_prior`) that depends on
+everything but θ_pF: a pseudo-prior (Carlin & Chib 1995).  Since g integrates to 1 over θ_pF,
+as N_c does, the posterior of everything but θ_pF in the F = 1 branch is unchanged, and so is
+the marginal likelihood; θ_pF there follows g, which is why `complete` must redraw it.
 """
 
 from __future__ import annotations
@@ -30,9 +38,11 @@ import jax.numpy as jnp
 import numpy as np
 import numpyro.distributions as dist
 
+from teachermodel import studydata
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = ["complete", "frequency_conditional", "prior_weights", "table"]
+__all__ = [
+    "complete", "frequency_conditional", "prior_weights", "pseudo_prior", "table"]
 
 _BIAS = ATTRIBUTES.index("bias")
 _FREQUENCY = ATTRIBUTES.index("frequency")
@@ -102,6 +112,45 @@ def frequency_conditional(theta, mu, scale):
     var = cov[..., f, f] - (cov[..., f, r] * gain).sum(-1)
     loc = mu[..., None, f] + ((theta[..., r] - mu[..., None, r]) * gain[..., None, :]).sum(-1)
     return loc, jnp.sqrt(var)[..., None] * jnp.ones_like(loc)
+
+
+def pseudo_prior(log_w, thetas, mu, scale, design, feedback, likelihood, answers_all):
+    """The branches' log prior weights with the pseudo-prior g on θ_F in the F = 1 branch.
+
+    g ∝ N_c(θ_F) · N(θ_F; logit a, w² / ((n + 1) a (1 − a))), a = (n (1 − s) + ½) / (n + 1)
+    for a person with n actions and a share s of them silent: the conditional prior times a
+    normal approximation of the binomial likelihood of the share answered, widened by
+    w = ``answers_all.pseudo_prior_width`` because bias and late presses leave actions silent
+    too.
+
+    Parameters
+    ----------
+    log_w, thetas, mu, scale
+        `prior_weights`' log weights [S, 2, P] and θ at each sign [S, P, 5]; the population
+        mean [5] and the Cholesky factor [5, 5] of its covariance.
+    design, feedback, likelihood
+        The data (`teachermodel.studydata`).
+    answers_all
+        `teachermodel.priors.AnswersAll`.
+
+    Returns
+    -------
+    log_w
+        [S, 2, P]: the weights with the F = 1 branch's times g / N_c, normalised again.
+    mass
+        [P]: the log normaliser, a factor of the density NUTS sees.
+    """
+    n = studydata.actions_per_participant(design)
+    answered = (n * (1.0 - studydata.silent_share(design, feedback, likelihood)) + 0.5) / (n + 1)
+    data_loc = jnp.log(answered) - jnp.log1p(-answered)
+    data_var = answers_all.pseudo_prior_width ** 2 / ((n + 1.0) * answered * (1.0 - answered))
+    loc, sd = frequency_conditional(thetas, mu, scale)
+    precision = sd ** -2 + 1.0 / data_var
+    g = dist.Normal((loc * sd ** -2 + data_loc / data_var) / precision, precision ** -0.5)
+    x = thetas[..., _FREQUENCY]
+    log_w = log_w.at[:, 0].add(g.log_prob(x) - dist.Normal(loc, sd).log_prob(x))
+    mass = jax.nn.logsumexp(log_w, (0, 1))
+    return log_w - mass, mass
 
 
 def complete(key, samples: dict, *, population: bool = True) -> dict:

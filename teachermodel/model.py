@@ -28,8 +28,10 @@ P(F_p = 1 | everything else), and `complete_posterior` draws the indicator ``ans
 from it after sampling (exact joint draws, as NumPyro's ``infer_discrete`` gives them) and
 sets ``attributes`` frequency to 1 where it is 1 (with the sign of logit B, below); without
 data (prior, `Predictive`) the model samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1
-of a person who answers all is their latent frequency were they to skip (informed by the
-population only).
+of a person who answers all is their latent frequency were they to skip, drawn there from the
+population given the rest by `complete_posterior`.  With ``answers_all.pseudo_prior`` NUTS
+sees it in that branch under a pseudo-prior near the other branch's posterior, so that it
+moves between the branches faster (exact: `teachermodel.branches`).
 
 Bias can drop one sign only (DESIGN §4b: k₊ = min(1, 2B), k₋ = min(1, 2(1 − B))), so a
 person who answers every action and leaves a few silent has two modes of B, one either side
@@ -90,13 +92,15 @@ delay_shape_mean/   — / — / participant            hierarchy of log σ_δ (d
 sd/eta                                             non-centred)
 delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
 answers_all_share   —                              π: population share with F = 1 exactly
-answers_all_prob    participant                    P(F_p = 1 | the rest): π in the prior
+answers_all_prob    participant                    P(F_p = 1 | the rest, as NUTS sees
+                                                   them): π in the prior
 answers_all         participant                    1 if F_p = 1 (the prior samples it;
                                                    `complete_posterior` draws it)
 bias_positive_prob  participant                    P(B_p > ½ | the rest), sign summed out
 branch_prob         participant, branch            P(sign, F = 1 or not | the rest): (+, 1),
                                                    (+, <1), (−, 1), (−, <1); not saved
 branch_prior        participant                    factor: θ's sampled prior → its fold
+                                                   and the pseudo-prior
 stray_rate          —                              stray presses per second
 report_alpha/beta/  attribute                      calibrated mode only
 report_omega
@@ -107,7 +111,8 @@ self_report         participant                    calibrated mode: log-likeliho
 ==================  =============================  =========================================
 
 The three ``answers_all`` sites exist only with ``answers_all.enabled``, ``bias_positive_prob``
-and ``branch_prior`` only with the sign summed out, ``branch_prob`` with either sum.
+and ``branch_prior`` only with the sign summed out or the pseudo-prior, ``branch_prob`` with
+either sum.
 """
 
 from __future__ import annotations
@@ -168,7 +173,6 @@ DIMS = {
     "feedback": ["participant"],
     "self_report": ["participant"],
 }
-
 
 
 def to_natural(theta):
@@ -309,7 +313,11 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         return _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape,
                                         stray_rate, likelihood, config, band)
 
-    if correction is not None:  # the sampled θ's prior → its fold over the sign
+    if share is not None and config.answers_all.pseudo_prior and prior != "self-report":
+        log_w, mass = branches.pseudo_prior(log_w, thetas, mu, tau[:, None] * chol, design,
+                                            feedback, likelihood, config.answers_all)
+        correction = mass if correction is None else correction + mass
+    if correction is not None:  # the sampled θ's prior → the branches' joint prior
         with numpyro.plate("participant", n_p):
             numpyro.factor("branch_prior", correction)
     naturals = to_natural(thetas)[:, None]
@@ -365,12 +373,10 @@ def _partly_centred_theta(mu, scale, centred: list[int], who):
 
 
 def complete_posterior(key, samples: dict, *, prior: str = "population") -> dict:
-    """Posterior draws with the summed-out branches drawn from their full conditional
-    ``branch_prob``: the sign of logit B (``theta``, ``attributes`` bias) and the
-    ``answers_all`` indicator (``attributes`` frequency set to 1 where it is 1; outside the
-    self-report ``prior`` mode, ``theta`` frequency drawn there from the population normal
-    given the other attributes, its full conditional); a no-op without ``branch_prob``.
-    ``samples``: site → array [..., participant, ...]."""
+    """Posterior draws with the summed-out branches drawn from ``branch_prob``: the sign of
+    logit B and ``answers_all`` (F = 1 in ``attributes``; outside the self-report ``prior``
+    mode, ``theta`` frequency drawn there from its full conditional, the population normal
+    given the rest); a no-op without ``branch_prob``.  ``samples``: site → [..., P, ...]."""
     return branches.complete(key, samples, population=prior != "self-report")
 
 

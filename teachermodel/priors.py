@@ -102,6 +102,13 @@ class AnswersAll(_Strict):
                           "action) next to the logit-normal frequency")
     share_a: PositiveFloat = Field(1.0, description="Beta(a, b) prior of its population share")
     share_b: PositiveFloat = 1.0
+    pseudo_prior: bool = Field(
+        False, description="in the F = 1 branch, where the feedback does not inform logit F, "
+        "NUTS sees logit F under a pseudo-prior near its F < 1 posterior (Carlin & Chib "
+        "1995; exact: `teachermodel.branches.pseudo_prior`), population and calibrated modes")
+    pseudo_prior_width: PositiveFloat = Field(
+        2.0, description="widening of the binomial approximation of the F < 1 likelihood "
+        "of logit F that the pseudo-prior multiplies into the conditional prior")
 
 
 class BiasSign(_Strict):

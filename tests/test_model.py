@@ -18,7 +18,8 @@ from teachermodel.errors import StudyError
 from teachermodel.model import DIMS, LIKELIHOODS, PRIOR_MODES, report_link, teacher_v1
 
 CONFIG = priors.load()
-FOLDED = CONFIG.model_copy(update={"bias_sign": priors.BiasSign(summed_out=True)})
+FOLDED = CONFIG.model_copy(update={"bias_sign": priors.BiasSign(summed_out=True),
+                                   "answers_all": priors.AnswersAll(pseudo_prior=True)})
 
 
 @pytest.fixture(scope="module")
@@ -115,11 +116,31 @@ def _population_log_prior(draws, i, theta):
     return np.array([normal.logpdf(t) for t in theta])
 
 
+def _pseudo_prior_ratio(data, draws, i, likelihood, theta):
+    """log g(θ_F) − log N_c(θ_F) per participant (FOLDED's pseudo-prior): N_c = θ_F's normal
+    given the other four (precision form), g ∝ N_c × the widened binomial approximation."""
+    scale = draws["tau"][i][:, None] * np.asarray(draws["L"][i])
+    precision = np.linalg.inv(scale @ scale.T)
+    mu = np.asarray(draws["mu"][i])
+    loc = mu[0] - (theta[:, 1:] - mu[1:]) @ precision[0, 1:] / precision[0, 0]
+    var = 1.0 / precision[0, 0]
+    n = np.asarray(studydata.actions_per_participant(data.design))
+    silent = np.asarray(studydata.silent_share(data.design, data.observations(likelihood),
+                                               likelihood))
+    a = (n * (1 - silent) + 0.5) / (n + 1)
+    data_var = FOLDED.answers_all.pseudo_prior_width ** 2 / ((n + 1) * a * (1 - a))
+    g_var = 1.0 / (1.0 / var + 1.0 / data_var)
+    g_loc = g_var * (loc / var + np.log(a / (1 - a)) / data_var)
+    return (stats.norm(g_loc, np.sqrt(g_var)).logpdf(theta[:, 0])
+            - stats.norm(loc, np.sqrt(var)).logpdf(theta[:, 0]))
+
+
 def _branches(data, draws, i, likelihood, reports=None):
     """Reference log weights [P, sign (B > ½, B < ½), F = 1 or not] of draw ``i``: the joint
-    prior of the branches (θ's population normal at either sign of logit B, ½ each), the share
-    π, the reports (a function of θ [P, 5]) and the feedback likelihood; returns (log prior ×
-    reports, log of all of it, the branch_prior factor)."""
+    prior of the branches (θ's population normal at either sign of logit B, ½ each, times the
+    pseudo-prior's g / N_c for F = 1), the share π, the reports (a function of θ [P, 5]) and
+    the feedback likelihood; returns (log prior × reports, log of all of it, the branch_prior
+    factor)."""
     theta = np.array(draws["theta"][i])
     signed = [theta.copy(), theta.copy()]
     signed[0][:, 3], signed[1][:, 3] = np.abs(theta[:, 3]), -np.abs(theta[:, 3])
@@ -127,7 +148,8 @@ def _branches(data, draws, i, likelihood, reports=None):
     top = np.log((1 - CONFIG.self_report.clip) / CONFIG.self_report.clip)
     joint = np.zeros((len(theta), 2, 2))  # the branches' joint prior
     for s, t in enumerate(signed):
-        joint[:, s, 0] = np.log(0.5 * share) + _population_log_prior(draws, i, t)
+        joint[:, s, 0] = (np.log(0.5 * share) + _population_log_prior(draws, i, t)
+                          + _pseudo_prior_ratio(data, draws, i, likelihood, t))
         joint[:, s, 1] = np.log(0.5 * (1 - share)) + _population_log_prior(draws, i, t)
     norm = _logsumexp(joint)
     prior_w, full = joint - norm[:, None, None], np.zeros_like(joint)
@@ -205,6 +227,47 @@ def test_summing_out_the_bias_sign_keeps_the_posterior(data):
     top = max(folded.max(), sampled.max())
     np.testing.assert_allclose(np.trapezoid(np.exp(folded - top), grid),  # ... not its integral
                                np.trapezoid(np.exp(sampled - top), grid), rtol=1e-6)
+
+
+@pytest.mark.parametrize("fold", [False, True])
+def test_pseudo_prior_keeps_the_posterior(data, fold):
+    """Along the logit F of the person who answers the most actions (the rest fixed), the
+    pseudo-prior changes the density NUTS sees but not its integral, nor the mass of the
+    F = 1 branch: the posterior of everything but logit F in that branch is unchanged."""
+    from numpyro.infer.util import log_density
+
+    off = CONFIG.model_copy(update={
+        "hierarchy": priors.Hierarchy(parameterization="centred"),
+        "bias_sign": priors.BiasSign(summed_out=fold),
+        "answers_all": priors.AnswersAll(pseudo_prior=False)})
+    on = off.model_copy(update={"answers_all": priors.AnswersAll(pseudo_prior=True)})
+    obs = data.observations("latest")
+    p = int(np.argmin(studydata.silent_share(data.design, obs, "latest")))
+    draw = Predictive(partial(teacher_v1, config=off), num_samples=1)(
+        jax.random.key(8), data.design)
+    sites = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean", "delay_shape_sd",
+             "stray_rate", "answers_all_share", "theta", "kappa_eta", "delay_shape_eta")
+    params = {name: draw[name][0] for name in sites}
+    grid = np.linspace(-15.0, 20.0, 7001)
+
+    def density(config):  # person p's terms: θ's prior and the factors; P(F = 1 | the rest)
+        def one(x):
+            theta = params["theta"].at[p, 0].set(x)
+            _, trace = log_density(partial(teacher_v1, config=config), (data.design, obs), {},
+                                   {**params, "theta": theta})
+            log_p = sum(trace[name]["fn"].log_prob(trace[name]["value"])[p]
+                        for name in ("theta", "branch_prior", "feedback") if name in trace)
+            return log_p, trace["answers_all_prob"]["value"][p]
+        return [np.asarray(a) for a in jax.jit(jax.vmap(one))(grid)]
+
+    (log_on, one_on), (log_off, one_off) = density(on), density(off)
+    top = max(log_on.max(), log_off.max())
+    w_on, w_off = np.exp(log_on - top), np.exp(log_off - top)
+    mass_on, mass_off = np.trapezoid(w_on * one_on, grid), np.trapezoid(w_off * one_off, grid)
+    assert 0.01 < mass_off / np.trapezoid(w_off, grid) < 0.99  # both branches matter here
+    assert not np.allclose(log_on, log_off)
+    np.testing.assert_allclose(np.trapezoid(w_on, grid), np.trapezoid(w_off, grid), rtol=1e-6)
+    np.testing.assert_allclose(mass_on, mass_off, rtol=1e-6)
 
 
 def test_calibrated_reports_weigh_every_branch(data):
