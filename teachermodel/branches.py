@@ -41,8 +41,7 @@ import numpyro.distributions as dist
 from teachermodel import studydata
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = [
-    "complete", "frequency_conditional", "prior_weights", "pseudo_prior", "table"]
+__all__ = ["complete", "frequency_conditional", "prior_weights", "pseudo_prior", "table"]
 
 _BIAS = ATTRIBUTES.index("bias")
 _FREQUENCY = ATTRIBUTES.index("frequency")
