@@ -196,6 +196,15 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
         np.testing.assert_allclose(det["bias_positive_prob"][i], prob[:, 0].sum(1), atol=1e-10)
 
 
+def _centred_prior_draw(data, config, seed):
+    """One prior draw of the sampled sites of the centred hierarchy (``config``)."""
+    draw = Predictive(partial(teacher_v1, config=config), num_samples=1)(
+        jax.random.key(seed), data.design)
+    sites = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean", "delay_shape_sd",
+             "stray_rate", "answers_all_share", "theta", "kappa_eta", "delay_shape_eta")
+    return {name: draw[name][0] for name in sites}
+
+
 def test_summing_out_the_bias_sign_keeps_the_posterior(data):
     """Along one person's logit B (the rest fixed) the folded density NUTS sees is symmetric
     and has the same integral as the model with the sign sampled, so the posterior of
@@ -205,11 +214,7 @@ def test_summing_out_the_bias_sign_keeps_the_posterior(data):
     centred = FOLDED.model_copy(update={"hierarchy": priors.Hierarchy(parameterization="centred")})
     plain = centred.model_copy(update={"bias_sign": priors.BiasSign(summed_out=False)})
     obs = data.observations("latest")
-    draw = Predictive(partial(teacher_v1, config=centred), num_samples=1)(
-        jax.random.key(7), data.design)
-    sites = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean", "delay_shape_sd",
-             "stray_rate", "answers_all_share", "theta", "kappa_eta", "delay_shape_eta")
-    params = {name: draw[name][0] for name in sites}
+    params = _centred_prior_draw(data, centred, 7)
     grid = np.linspace(-10.0, 10.0, 5001)
 
     def density(config):  # participant 0's terms: θ's prior and the factors
@@ -243,11 +248,7 @@ def test_pseudo_prior_keeps_the_posterior(data, fold):
     on = off.model_copy(update={"answers_all": priors.AnswersAll(pseudo_prior=True)})
     obs = data.observations("latest")
     p = int(np.argmin(studydata.silent_share(data.design, obs, "latest")))
-    draw = Predictive(partial(teacher_v1, config=off), num_samples=1)(
-        jax.random.key(8), data.design)
-    sites = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean", "delay_shape_sd",
-             "stray_rate", "answers_all_share", "theta", "kappa_eta", "delay_shape_eta")
-    params = {name: draw[name][0] for name in sites}
+    params = _centred_prior_draw(data, off, 8)
     grid = np.linspace(-15.0, 20.0, 7001)
 
     def density(config):  # person p's terms: θ's prior and the factors; P(F = 1 | the rest)
