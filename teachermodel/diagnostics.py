@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-__all__ = ["Diagnostics", "Thresholds", "check"]
+__all__ = ["Diagnostics", "Thresholds", "check", "elements"]
 
 SAMPLE_DIMS = ("chain", "draw")
 #: derived variables left out of the check (see the module docstring) → what covers them
@@ -121,6 +121,43 @@ def _worst(stat, reduce):
     return float(reduce(values))
 
 
+def elements(tree) -> pd.DataFrame:
+    """R-hat and bulk and tail ESS of every varying element of the ``posterior`` group.
+
+    The values `check` reduces per variable (same rules, same variables left out).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per element: ``variable``, ``element`` (its coordinates as a string, ``""``
+        for a scalar), ``rhat``, ``ess_bulk``, ``ess_tail``; a variable with no varying
+        element has no row.
+    """
+    import arviz_stats as azs
+
+    posterior = tree["posterior"].to_dataset()
+    frames = []
+    for name in posterior.data_vars:
+        if name in DERIVED and DERIVED[name] in posterior.data_vars:
+            continue
+        da = _varying(posterior[name])
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            # a stuck chain (zero within-chain variance) divides by zero; it shows as inf
+            warnings.simplefilter("ignore", RuntimeWarning)
+            stats = {m: np.atleast_1d(np.asarray(azs.ess(da, sample_dims=SAMPLE_DIMS, method=m),
+                                                 dtype=float)) for m in ("bulk", "tail")}
+            rhat = np.atleast_1d(np.asarray(azs.rhat(da, sample_dims=SAMPLE_DIMS,
+                                                     method="rank"), dtype=float))
+        labels = [", ".join(map(str, e)) if isinstance(e, tuple) else
+                  ("" if posterior[name].ndim == 2 else str(e)) for e in da["element"].values]
+        frames.append(pd.DataFrame({"variable": name, "element": labels, "rhat": rhat,
+                                    "ess_bulk": stats["bulk"], "ess_tail": stats["tail"]}))
+    if not frames:
+        return pd.DataFrame({"variable": [], "element": [], "rhat": [], "ess_bulk": [],
+                             "ess_tail": []}).astype({"variable": object, "element": object})
+    return pd.concat(frames, ignore_index=True)
+
+
 def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
     """Convergence diagnostics of a fit (see the module docstring for the rules).
 
@@ -137,18 +174,15 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
     posterior = tree["posterior"].to_dataset()
     n_chains, n_draws = int(posterior.sizes["chain"]), int(posterior.sizes["draw"])
     ess_min = thresholds.ess_min(n_chains)
+    per_element = elements(tree)
     rows, problems = [], []
     for name in posterior.data_vars:
         if name in DERIVED and DERIVED[name] in posterior.data_vars:
             continue
-        da = _varying(posterior[name])
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            # a stuck chain (zero within-chain variance) divides by zero; it shows as inf
-            warnings.simplefilter("ignore", RuntimeWarning)
-            rhat = _worst(azs.rhat(da, sample_dims=SAMPLE_DIMS, method="rank"), np.max)
-            bulk = _worst(azs.ess(da, sample_dims=SAMPLE_DIMS, method="bulk"), np.min)
-            tail = _worst(azs.ess(da, sample_dims=SAMPLE_DIMS, method="tail"), np.min)
-        size = int(da.sizes["element"])
+        own = per_element[per_element["variable"] == name]
+        rhat, bulk, tail = (_worst(own["rhat"], np.max), _worst(own["ess_bulk"], np.min),
+                            _worst(own["ess_tail"], np.min))
+        size = len(own)
         ok = size == 0 or (rhat <= thresholds.rhat_max and bulk >= ess_min and tail >= ess_min)
         rows.append({"variable": name, "size": size, "rhat": rhat, "ess_bulk": bulk,
                      "ess_tail": tail, "ok": bool(ok)})

@@ -56,6 +56,24 @@ def test_table_has_one_row_per_variable(fit):
 
 
 @slow
+def test_elements_are_what_the_table_reduces(fit):
+    per_element = diagnostics.elements(fit.tree)
+    table = diagnostics.check(fit.tree).table.set_index("variable")
+    assert list(per_element.columns) == ["variable", "element", "rhat", "ess_bulk", "ess_tail"]
+    grouped = per_element.groupby("variable")
+    assert (grouped.size() == table.loc[grouped.size().index, "size"]).all()
+    np.testing.assert_allclose(grouped["rhat"].max(), table.loc[grouped.size().index, "rhat"])
+    np.testing.assert_allclose(grouped["ess_tail"].min(),
+                               table.loc[grouped.size().index, "ess_tail"])
+    theta = per_element[per_element["variable"] == "theta"]
+    participant = str(fit.tree["posterior"]["participant"].values[0])
+    assert f"{participant}, delay" in set(theta["element"])
+    assert set(per_element.loc[per_element["variable"] == "mu", "element"]) == {
+        "frequency", "delay", "strictness", "bias", "accuracy"}
+    assert set(per_element.loc[per_element["variable"] == "stray_rate", "element"]) == {""}
+
+
+@slow
 def test_iid_draws_pass(fit):
     result = diagnostics.check(_iid(fit.tree))
     assert result.passed, result.problems
