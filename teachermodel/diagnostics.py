@@ -121,6 +121,16 @@ def _worst(stat, reduce):
     return float(reduce(values))
 
 
+def _at(own: pd.DataFrame, column: str, pick: str) -> str:
+    """`` [element]`` of the worst value of ``column`` among a variable's elements (the
+    first non-finite one if any), ``""`` for a scalar."""
+    values = own[column].astype(float)
+    i = values.index[~np.isfinite(values)][0] if not np.isfinite(values).all() else \
+        getattr(values, pick)()
+    element = own.loc[i, "element"]
+    return f" [{element}]" if element else ""
+
+
 def elements(tree) -> pd.DataFrame:
     """R-hat and bulk and tail ESS of every varying element of the ``posterior`` group.
 
@@ -187,8 +197,12 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
         rows.append({"variable": name, "size": size, "rhat": rhat, "ess_bulk": bulk,
                      "ess_tail": tail, "ok": bool(ok)})
         if not ok:
-            problems.append(f"{name}: R-hat {rhat:.3f} (≤ {thresholds.rhat_max}), "
-                            f"ESS bulk {bulk:.0f} / tail {tail:.0f} (≥ {ess_min})")
+            at = {c: _at(own, c, pick) for c, pick in (("rhat", "idxmax"),
+                                                       ("ess_bulk", "idxmin"),
+                                                       ("ess_tail", "idxmin"))}
+            problems.append(f"{name}: R-hat {rhat:.3f}{at['rhat']} (≤ {thresholds.rhat_max}), "
+                            f"ESS bulk {bulk:.0f}{at['ess_bulk']} / tail {tail:.0f}"
+                            f"{at['ess_tail']} (≥ {ess_min})")
     table = pd.DataFrame(rows, columns=["variable", "size", "rhat", "ess_bulk", "ess_tail", "ok"])
 
     stats = tree["sample_stats"].to_dataset()

@@ -98,10 +98,13 @@ def test_divergence_and_low_bfmi_fail(fit):
 def test_stuck_chain_fails(fit):
     tree = _iid(fit.tree, chains=2)
     post = tree["posterior"].to_dataset()
-    post["mu"][1] = 0.25  # chain 1 never moves
+    post["mu"].loc[{"chain": 1, "attribute": "strictness"}] = 0.25  # never moves there
     result = diagnostics.check(fitted.replace_groups(tree, posterior=post))
     row = result.table.set_index("variable").loc["mu"]
     assert not row["ok"] and row["rhat"] > 1.01
+    # the problem line names the stuck element
+    (line,) = [p for p in result.problems if p.startswith("mu:")]
+    assert line.startswith("mu: R-hat") and "[strictness]" in line
 
 
 @slow
