@@ -18,9 +18,11 @@ diagnose``: R-hat ≤ 1.01, bulk and tail ESS ≥ 100 per chain, no divergences,
 every posterior variable.  The max R-hat over ≈ 230 elements exceeds 1.01 by chance when
 their ESS is too low, so each fit also gets **P(chance)**: the share of ``--replicates``
 sets of independent AR(1) chains, one per element with that element's bulk ESS
-(`diagnostics.elements`), same chains and draws, whose max rank R-hat is ≤ 1.01.  A fit
-that misses the bar with P(chance) near 1 has a stuck element; one with P(chance) well
-below 1 would miss it on most seeds without any.  Reported per fit: the worst R-hat and
+(`diagnostics.elements`), same chains and draws, whose max rank R-hat is ≤ 1.01.  It
+assumes independent elements that mix like AR(1) chains; the fits' elements are
+correlated and their slow modes are not AR(1), so P(chance) did not predict which variants
+pass (``benchmarks/RESULTS.md``, session 6): read it as how far the ESS is from the bar.
+Reported per fit: the worst R-hat and
 bulk and tail ESS with their elements, P(chance), divergences, mean leapfrog steps and the
 fit's wall time (compile, NUTS, predictive checks); per variant the medians and the number
 of seeds that pass.  Appends a dated section to ``benchmarks/RESULTS.md``.
