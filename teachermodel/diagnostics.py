@@ -121,6 +121,13 @@ def _worst(stat, reduce):
     return float(reduce(values))
 
 
+def _checked(posterior) -> list[str]:
+    """The variables of ``posterior`` that are checked: all but the `DERIVED` ones whose
+    covering variable is present."""
+    return [name for name in posterior.data_vars
+            if not (name in DERIVED and DERIVED[name] in posterior.data_vars)]
+
+
 def _at(own: pd.DataFrame, column: str, pick: str) -> str:
     """`` [element]`` of the worst value of ``column`` among a variable's elements (the
     first non-finite one if any), ``""`` for a scalar."""
@@ -146,10 +153,8 @@ def elements(tree) -> pd.DataFrame:
     import arviz_stats as azs
 
     posterior = tree["posterior"].to_dataset()
-    frames = []
-    for name in posterior.data_vars:
-        if name in DERIVED and DERIVED[name] in posterior.data_vars:
-            continue
+    columns = {"variable": [], "element": [], "rhat": [], "ess_bulk": [], "ess_tail": []}
+    for name in _checked(posterior):
         da = _varying(posterior[name])
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             # a stuck chain (zero within-chain variance) divides by zero; it shows as inf
@@ -160,12 +165,12 @@ def elements(tree) -> pd.DataFrame:
                                                      method="rank"), dtype=float))
         labels = [", ".join(map(str, e)) if isinstance(e, tuple) else
                   ("" if posterior[name].ndim == 2 else str(e)) for e in da["element"].values]
-        frames.append(pd.DataFrame({"variable": name, "element": labels, "rhat": rhat,
-                                    "ess_bulk": stats["bulk"], "ess_tail": stats["tail"]}))
-    if not frames:
-        return pd.DataFrame({"variable": [], "element": [], "rhat": [], "ess_bulk": [],
-                             "ess_tail": []}).astype({"variable": object, "element": object})
-    return pd.concat(frames, ignore_index=True)
+        columns["variable"] += [name] * len(labels)
+        columns["element"] += labels
+        columns["rhat"] += list(rhat)
+        columns["ess_bulk"] += list(stats["bulk"])
+        columns["ess_tail"] += list(stats["tail"])
+    return pd.DataFrame(columns).astype({"rhat": float, "ess_bulk": float, "ess_tail": float})
 
 
 def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
@@ -186,9 +191,7 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
     ess_min = thresholds.ess_min(n_chains)
     per_element = elements(tree)
     rows, problems = [], []
-    for name in posterior.data_vars:
-        if name in DERIVED and DERIVED[name] in posterior.data_vars:
-            continue
+    for name in _checked(posterior):
         own = per_element[per_element["variable"] == name]
         rhat, bulk, tail = (_worst(own["rhat"], np.max), _worst(own["ess_bulk"], np.min),
                             _worst(own["ess_tail"], np.min))
