@@ -23,6 +23,7 @@ Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage:
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
         [--parameterization non-centred] [--bias-sign summed|sampled]
+        [--centred bias [--centred-share 1.0]]
         [--pseudo-prior on|off] [--trials 10]
         [--population study_v1.toml]
         [--no-write]
@@ -49,15 +50,17 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
             chains: int = 4, warmup: int = 500, draws: int = 500,
             parameterization: str = "non-centred", trials: int | None = None,
-            bias_sign: str | None = None, pseudo_prior: str | None = None) -> dict:
+            bias_sign: str | None = None, pseudo_prior: str | None = None,
+            centred: tuple[str, ...] | None = None, centred_share: float | None = None) -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it
     (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
     and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
     plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
     with F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials``
     replaces the design's sessions per person; ``bias_sign`` "summed" or "sampled" replaces
-    the fit spec's ``bias_sign.summed_out`` and ``pseudo_prior`` "on" or "off" its
-    ``answers_all.pseudo_prior`` (None keeps them)."""
+    the fit spec's ``bias_sign.summed_out``, ``pseudo_prior`` "on" or "off" its
+    ``answers_all.pseudo_prior``, ``centred`` its ``hierarchy.centred_attributes`` and
+    ``centred_share`` its ``hierarchy.centred_silent_share`` (None keeps them)."""
     import arviz_stats as azs
     import numpy as np
 
@@ -74,8 +77,12 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         study = logs.load(path)
         config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
-        update = {"hierarchy": config.model.hierarchy.model_copy(
-            update={"parameterization": parameterization})}
+        hierarchy = {"parameterization": parameterization}
+        if centred is not None:
+            hierarchy["centred_attributes"] = tuple(centred)
+        if centred_share is not None:
+            hierarchy["centred_silent_share"] = centred_share
+        update = {"hierarchy": config.model.hierarchy.model_copy(update=hierarchy)}
         if bias_sign is not None:
             update["bias_sign"] = BiasSign(summed_out=bias_sign == "summed")
         if pseudo_prior is not None:
@@ -173,6 +180,12 @@ def main(argv=None) -> None:
     parser.add_argument("--pseudo-prior", default=None, choices=["on", "off"],
                         help="the pseudo-prior on logit F in the F = 1 branch (default: the "
                         "fit spec's answers_all.pseudo_prior)")
+    parser.add_argument("--centred", nargs="*", default=None, metavar="ATTRIBUTE",
+                        help="attributes centred within the non-centred hierarchy (default: "
+                        "the fit spec's hierarchy.centred_attributes)")
+    parser.add_argument("--centred-share", type=float, default=None,
+                        help="centre them for people leaving at most this share of actions "
+                        "silent (default: the fit spec's hierarchy.centred_silent_share)")
     parser.add_argument("--population", default=None,
                         help="population file, or a name in models/population (default "
                         "study_v1.toml)")
@@ -191,7 +204,8 @@ def main(argv=None) -> None:
                     likelihood=args.likelihood, chains=args.chains,
                     warmup=args.warmup, draws=args.draws,
                     parameterization=args.parameterization, trials=args.trials,
-                    bias_sign=args.bias_sign, pseudo_prior=args.pseudo_prior)
+                    bias_sign=args.bias_sign, pseudo_prior=args.pseudo_prior,
+                    centred=args.centred, centred_share=args.centred_share)
         arrays = ("points", "error")
         print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
@@ -245,6 +259,8 @@ def main(argv=None) -> None:
         f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
         f"{'' if args.bias_sign is None else f' --bias-sign {args.bias_sign}'}"
         f"{'' if args.pseudo_prior is None else f' --pseudo-prior {args.pseudo_prior}'}"
+        f"{'' if args.centred is None else ' --centred ' + ' '.join(args.centred)}"
+        f"{'' if args.centred_share is None else f' --centred-share {args.centred_share}'}"
         f"{'' if args.trials is None else f' --trials {args.trials}'}"
         f"{'' if args.population is None else f' --population {args.population}'}`: "
         f"per seed `simulate_study` (population "
