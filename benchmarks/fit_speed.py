@@ -4,7 +4,8 @@ The study is the bundled simulated one (22 participants, seed 0, ``teachermodel/
 catch_study``).  For each likelihood, in one process:
 
 1. a 1-warm-up, 1-draw NUTS run measures the compile time (NumPyro recompiles per run);
-2. the full run (``--chains`` × (``--warmup`` + ``--draws``), parallel chains) is timed;
+2. the full run (``--chains`` × (``--warmup`` + ``--draws``), parallel chains; default
+   `FitConfig`'s) is timed;
    sampling time = full − compile;
 3. ESS (bulk and tail, ArviZ) of ``mu``, ``tau``, every participant's ``theta`` (completed
    by `teachermodel.model.complete_posterior`: the summed-out sign of logit B drawn; logit F
@@ -17,7 +18,7 @@ catch_study``).  For each likelihood, in one process:
 
 Appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
 
-    python benchmarks/fit_speed.py [--chains 4 --warmup 1000 --draws 1000]
+    python benchmarks/fit_speed.py [--chains 4 --warmup 1000 --draws 2000]
                                    [--likelihood latest attribution] [--end-to-end]
 """
 
@@ -102,8 +103,8 @@ def _measure(study, likelihood: str, chains: int, warmup: int, draws: int, seed:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chains", type=int, default=4)
-    parser.add_argument("--warmup", type=int, default=1000)
-    parser.add_argument("--draws", type=int, default=1000)
+    parser.add_argument("--warmup", type=int, default=fit.FitConfig().warmup)
+    parser.add_argument("--draws", type=int, default=fit.FitConfig().draws)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--likelihood", nargs="+", default=["latest"],
                         choices=["latest", "attribution"])

@@ -124,7 +124,7 @@ def fit_command(
     likelihood: str = typer.Option("latest", "--likelihood", help="latest or attribution."),
     chains: int = typer.Option(4, "--chains", min=1, help="NUTS chains (run in parallel)."),
     warmup: int = typer.Option(1000, "--warmup", min=1, help="Warm-up iterations per chain."),
-    draws: int = typer.Option(1000, "--draws", min=1, help="Kept draws per chain."),
+    draws: int = typer.Option(2000, "--draws", min=1, help="Kept draws per chain."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
     model: str | None = typer.Option(None, "--model", metavar="FILE.toml",
                                      help="Fit spec replacing models/fit/teacher_v1.toml."),

@@ -99,7 +99,8 @@ class FitConfig(BaseModel):
     likelihood: Literal["latest", "attribution"] = "latest"
     chains: int = Field(4, ge=1)
     warmup: int = Field(1000, ge=1)
-    draws: int = Field(1000, ge=1)
+    draws: int = Field(2000, ge=1, description="kept draws per chain: 2000, since at 1000 the "
+                       "bundled study missed R-hat ≤ 1.01 on 5 of 6 seeds (benchmarks/RESULTS.md)")
     target_accept: float = Field(0.9, gt=0.0, lt=1.0)
     max_tree_depth: int = Field(10, ge=1, le=15)
     predictive_draws: int = Field(200, ge=1, description="posterior draws simulated for PPC")
@@ -126,7 +127,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     study
         A validated `teachermodel.logs.Study`.
     config
-        `FitConfig` (default: population prior, latest likelihood, 4 × 1000 draws).
+        `FitConfig` (default: population prior, latest likelihood, 4 × (1000 + 2000)).
     seed
         The one seed of the fit.
     progress_bar
