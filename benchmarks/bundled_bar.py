@@ -8,7 +8,8 @@ seed and variant.  Variants (``--variants``; each changes the default fit spec
 
 - ``pseudo-prior off``: logit F under its conditional prior in the F = 1 branch (session 5's
   baseline, ``answers_all.pseudo_prior = false``), warm-up 1000;
-- ``warm-up 1000``: the fit spec as it is, warm-up 1000;
+- ``warm-up 1000``: the fit spec as it is, warm-up 1000 (the defaults but for the draws,
+  which ``--draws`` sets: 1000 by default, the issue's bar, where `FitConfig` now has 2000);
 - ``warm-up 2000``: the same with 2000 warm-up iterations;
 - ``sign summed out, bias centred``: ``bias_sign.summed_out`` with ``hierarchy.
   centred_attributes = ["bias"]`` for everyone, warm-up 1000.
