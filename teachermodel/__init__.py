@@ -3,6 +3,6 @@
 Heavy dependencies (JAX, NumPyro, ArviZ) are imported lazily by the modules that need them.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["__version__"]

@@ -127,7 +127,7 @@ def fit_command(
     draws: int = typer.Option(2000, "--draws", min=1, help="Kept draws per chain."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
     model: str | None = typer.Option(None, "--model", metavar="FILE.toml",
-                                     help="Fit spec replacing models/fit/teacher_v1.toml."),
+                                     help="Fit spec replacing models/fit/teacher_v2.toml."),
 ) -> None:
     """Fit the hierarchical teacher model (NUTS) and write one posterior file."""
     from pathlib import Path

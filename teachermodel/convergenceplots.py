@@ -32,19 +32,19 @@ _VARIABLE_UNITS = {
     "kappa_sd": "sd of log κ",
     "delay_shape_mean": "mean of log σ_δ",
     "delay_shape_sd": "sd of log σ_δ",
-    "answers_all_share": "share with F = 1",
     "stray_rate": "stray presses per s",
     "report_alpha": "report intercept α (link)",
     "report_beta": "report slope β",
     "report_omega": "report scatter ω (link)",
 }
-_LINK_NOTE = ("link scale: logit of frequency, strictness, bias, accuracy; log of delay [s]")
+_LINK_NOTE = ("θ: frequency = η (responsiveness), bias = Δ (sign preference), logit of "
+              "strictness and accuracy, log of delay [s]")
 SAMPLE_DIMS = ("chain", "draw")
 
 
 def population_variables(tree) -> list[str]:
     """The posterior variables without a ``participant`` dimension worth a trace plot:
-    ``mu, tau, kappa_mean, kappa_sd, delay_shape_mean, delay_shape_sd, answers_all_share,
+    ``mu, tau, kappa_mean, kappa_sd, delay_shape_mean, delay_shape_sd,
     stray_rate`` and, in a calibrated fit,
     ``report_alpha, report_beta, report_omega`` (not the correlation matrix ``L``/``corr``,
     whose 25 elements drown the rest)."""

@@ -4,7 +4,7 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 
 1. load the bundled 22-participant catching study (`teachermodel.simulate.bundled_study_path`)
    and extract the paper's §4.2 values (`teachermodel.extract.extract`);
-2. fit `teacher_v1` with the ``population`` and the ``calibrated`` prior
+2. fit `teacher_v2` with the ``population`` and the ``calibrated`` prior
    (`teachermodel.fit.run`, NUTS with progress bars) and write both posterior files to
    ``FITS/catch_study_<prior>.nc`` (`teachermodel.posterior.save`);
 3. diagnose both (`teachermodel.diagnostics.check`), summarise both

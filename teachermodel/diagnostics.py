@@ -25,10 +25,8 @@ Cholesky factor ``L``, the diagonal of ``corr``) have no R-hat or ESS; they are 
 (a variable made only of them shows ``nan`` and passes).  A non-finite R-hat or ESS of a
 varying element (e.g. a stuck chain) counts as missed.
 
-Two variables are not checked, because they are functions of checked ones plus an exact draw:
-``attributes`` (monotone in ``theta``, so the rank-based R-hat and ESS are those of
-``theta``, except that frequency is 1 where ``answers_all`` is: a point mass, whose tail ESS
-is undefined) and ``answers_all`` (drawn from ``answers_all_prob``, which is checked).
+``attributes`` is not checked: it is a function of ``theta``, which is (for delay, strictness
+and accuracy a monotone one, so their rank-based R-hat and ESS are those of ``theta``).
 """
 
 from __future__ import annotations
@@ -44,7 +42,7 @@ __all__ = ["Diagnostics", "Thresholds", "check", "elements"]
 
 SAMPLE_DIMS = ("chain", "draw")
 #: derived variables left out of the check (see the module docstring) → what covers them
-DERIVED = {"attributes": "theta", "answers_all": "answers_all_prob"}
+DERIVED = {"attributes": "theta"}
 
 
 @dataclass(frozen=True)

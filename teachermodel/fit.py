@@ -1,15 +1,15 @@
-"""Fit `teacher_v1` to a study with NUTS: ``fit.run(study, config, seed) -> DataTree``.
+"""Fit `teacher_v2` to a study with NUTS: ``fit.run(study, config, seed) -> DataTree``.
 
 One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
 
 1. NUTS (`numpyro.infer.MCMC`), ``chains`` chains from dispersed starting points
-   (`init_to_uniform`: every unconstrained coordinate uniform in [−2, 2]), with the NumPyro
-   progress bar;
-2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``
-   (variable ``feedback``, dims chain, draw, participant: the log-likelihood of each
-   participant's feedback, for LOO); `teachermodel.model.complete_posterior` then draws
-   the ``answers_all`` indicator of every posterior draw (F = 1 in ``attributes``, and
-   ``theta`` frequency drawn from its conditional prior there) and the sign of logit B;
+   (`init_to_uniform`: every unconstrained coordinate uniform in [−2, 2]), with one progress
+   bar over all chains (`teachermodel.progress`);
+2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``:
+   ``feedback`` (dims chain, draw, participant: the log-likelihood of each participant's
+   feedback, for leave-one-participant-out) and ``feedback_session`` (dims chain, draw,
+   session: each session's, for leave-one-session-out, whose PSIS is reliable when each
+   participant has many actions);
 3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
 4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
    strictness, bias, accuracy per participant) of presses simulated with
@@ -53,10 +53,8 @@ _DEVICE_FLAG = "xla_force_host_platform_device_count"
 _EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
                  "adapt_state.step_size")
 #: sites left out of the file: the standard normals (and their centred versions), which
-#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws, and
-#: ``branch_prob``, which `complete_posterior` has turned into draws
-_NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "kappa_eta", "delay_shape_z",
-              "delay_shape_eta", "branch_prob")
+#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws
+_NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "delay_shape_z", "delay_shape_eta")
 
 
 def configure_host_devices(n: int | None = None) -> bool:
@@ -83,14 +81,19 @@ import numpy as np  # noqa: E402
 import numpyro  # noqa: E402
 from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform, log_likelihood  # noqa: E402
 
-from teachermodel import __version__, feedback, studydata  # noqa: E402
-from teachermodel.model import DIMS, STRAY_PLUS, complete_posterior, teacher_v1  # noqa: E402
+from teachermodel import __version__, feedback, progress, studydata  # noqa: E402
+from teachermodel.model import (  # noqa: E402
+    DIMS,
+    STRAY_PLUS,
+    feedback_log_likelihood,
+    teacher_v2,
+)
 
 
 class FitConfig(BaseModel):
     """Everything that determines a fit besides the study and the seed (recorded in the file).
 
-    ``model`` defaults to ``models/fit/teacher_v1.toml``.
+    ``model`` defaults to ``models/fit/teacher_v2.toml``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -99,8 +102,7 @@ class FitConfig(BaseModel):
     likelihood: Literal["latest", "attribution"] = "latest"
     chains: int = Field(4, ge=1)
     warmup: int = Field(1000, ge=1)
-    draws: int = Field(2000, ge=1, description="kept draws per chain: 2000, since at 1000 the "
-                       "bundled study missed R-hat ≤ 1.01 on 5 of 6 seeds (benchmarks/RESULTS.md)")
+    draws: int = Field(1000, ge=1, description="kept draws per chain")
     target_accept: float = Field(0.9, gt=0.0, lt=1.0)
     max_tree_depth: int = Field(10, ge=1, le=15)
     predictive_draws: int = Field(200, ge=1, description="posterior draws simulated for PPC")
@@ -120,18 +122,18 @@ def make_config(model_file=None, **settings) -> FitConfig:
 
 
 def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: bool = True):
-    """Fit `teacher_v1` to ``study``; returns an `xarray.DataTree` (see the module docstring).
+    """Fit `teacher_v2` to ``study``; returns an `xarray.DataTree` (see the module docstring).
 
     Parameters
     ----------
     study
         A validated `teachermodel.logs.Study`.
     config
-        `FitConfig` (default: population prior, latest likelihood, 4 × (1000 + 2000)).
+        `FitConfig` (default: population prior, latest likelihood, 4 × (1000 + 1000)).
     seed
         The one seed of the fit.
     progress_bar
-        Show NumPyro's progress bar.
+        Show the progress bar (`teachermodel.progress`) on stderr.
 
     Raises
     ------
@@ -149,17 +151,25 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     band = None
     if config.likelihood == "attribution":
         band = data.attribution_band(config.model.attribution.max_delay)
-    model = partial(teacher_v1, config=config.model, prior=config.prior,
+    model = partial(teacher_v2, config=config.model, prior=config.prior,
                     likelihood=config.likelihood, band=band)
-    keys = jax.random.split(jax.random.key(seed), 5)
-    k_mcmc, k_prior, k_prior_pc, k_post_pc, k_complete = keys
+    keys = jax.random.split(jax.random.key(seed), 4)
+    k_mcmc, k_prior, k_prior_pc, k_post_pc = keys
 
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
-    kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
-                  target_accept_prob=config.target_accept, max_tree_depth=config.max_tree_depth)
+    bar = progress.FitProgress(config.chains, config.warmup, config.draws)
+    options = dict(init_strategy=init_to_uniform(radius=2.0),
+                   target_accept_prob=config.target_accept,
+                   max_tree_depth=config.max_tree_depth)
+    kernel = (progress.ReportingNUTS(model, report=bar.report, **options) if progress_bar
+              else NUTS(model, **options))
     mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
-                num_chains=config.chains, chain_method=chain_method, progress_bar=progress_bar)
-    mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
+                num_chains=config.chains, chain_method=chain_method, progress_bar=False)
+    if progress_bar:
+        with bar:
+            mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
+    else:
+        mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
 
     coords = _coords(design)
     # ArviZ's converter would trace the model once with values drawn from the prior (to
@@ -172,8 +182,8 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
     loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
-    samples = {k: np.asarray(v) for k, v in complete_posterior(k_complete, samples,
-                                                            prior=config.prior).items()}
+    per_session = _session_log_likelihood(samples, data, config, band)
+    samples = {k: np.asarray(v) for k, v in samples.items()}
 
     prior = _prior_draws(model, k_prior, design, config.prior_draws,
                          [name for name in samples if name not in _NOT_SAVED])
@@ -191,12 +201,9 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
             sample_dims=sample_dims, **kw)
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
-    posterior = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
-    for name in ("theta", "attributes", "answers_all"):  # as completed by `complete_posterior`
-        if name in samples:
-            posterior[name] = (("chain", "draw", *DIMS[name]), samples[name])
-    groups["posterior"] = posterior
-    groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"])},
+    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"]),
+                                        "feedback_session": per_session},
                                        skip_event_dims=True)
     groups["prior"] = dataset(prior)
     groups["prior_predictive"] = prior_pc
@@ -222,6 +229,25 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
         "divergences": int(np.asarray(tree["sample_stats"]["diverging"]).sum()),
     }
     return out
+
+
+def _session_log_likelihood(samples, data, config, band) -> np.ndarray:
+    """The feedback log-likelihood of each session at every posterior draw [C, D, S]."""
+    design = data.design
+    observed = (data.session_statistics() if config.likelihood == "latest"
+                else data.observations(config.likelihood))
+
+    @jax.jit
+    def one(theta, kappa, delay_shape, stray_rate):
+        return feedback_log_likelihood(
+            design, observed, theta, kappa, delay_shape, stray_rate,
+            likelihood=config.likelihood, config=config.model, band=band, per_session=True)
+
+    names = ("theta", "kappa", "delay_shape", "stray_rate")
+    chains, draws = np.shape(samples["theta"])[:2]
+    flat = [jnp.reshape(samples[k], (chains * draws, *np.shape(samples[k])[2:])) for k in names]
+    out = jax.lax.map(lambda x: one(*x), tuple(flat), batch_size=64)
+    return np.asarray(out).reshape(chains, draws, -1)
 
 
 def _coords(design) -> dict:

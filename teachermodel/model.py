@@ -1,118 +1,70 @@
-"""`teacher_v1`: the hierarchical Bayesian model of human teachers (DESIGN §4b, §5).
+"""`teacher_v2`: the hierarchical Bayesian model of human teachers (DESIGN §4b, §5).
 
 A plain NumPyro model function: no classes, no state, no I/O.  The observed feedback is an
 optional argument (``feedback=None`` gives the prior), so the same function serves `MCMC`,
 `Predictive` and `numpyro.infer.log_likelihood`.  The likelihood is the one §4b process of
 `teachermodel.feedback` (never re-implemented here).
 
-Per participant p (plate ``participant``), attributes on their link scale (plate
-``attribute``: frequency, delay, strictness, bias, accuracy)::
+**Coordinates.**  In the attributes (F, B) the likelihood has a corner at B = ½ (k₊ = min(1,
+2B), k₋ = min(1, 2(1 − B))), which for a person who answers (nearly) every action is a spike
+or a valley that NUTS samples with a step size near 0.005.  teacher_v2 therefore samples the
+per-sign response rates ρ₊ = F·k₊, ρ₋ = F·k₋ (the same family of teachers: (F, B) ↔ (ρ₊, ρ₋)
+is a bijection of the unit square) as
 
-    θ_p = (logit F, log D, logit S, logit B, logit A) = mu + tau ⊙ (L z_p),  z_p ~ N(0, I)
-    mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky(η)
-    log κ_p = log κ_max − softplus(log κ_max − η_p),  η_p = kappa_mean + kappa_sd · kappa_z_p
-    log σ_δp ~ Normal(delay_shape_mean, delay_shape_sd)   (σ_δ: delay shape; site
-        delay_shape_eta, or delay_shape_z with delay_shape.parameterization = "non-centred")
-    kappa_mean, delay_shape_mean ~ Normal; kappa_sd, delay_shape_sd ~ HalfNormal; z's ~ N(0, 1)
-    stray_rate λ [1/s] ~ LogNormal   (shared by everyone)
+    η = ½ (logit ρ₊ + logit ρ₋)   (responsiveness; θ's "frequency" slot)
+    Δ = logit ρ₊ − logit ρ₋       (sign preference; θ's "bias" slot)
 
-People who answer every action (about half of them in the paper's §6.2.1) are a point
-mass at F = 1 (``answers_all.enabled``): participant p answers all with probability
-``answers_all_share`` ~ Beta, otherwise F_p = logit⁻¹ θ_p1.  The indicator is summed out of
-the likelihood per participant,
+in which every outcome probability is smooth (`teachermodel.feedback.outcome_log_probabilities`
+with ``rates``), and reports F = max(ρ₊, ρ₋) and B = ½ + ½ (ρ₊ − ρ₋)/F as derived values.
+There is no point mass at F = 1: a person who answers every action has a large η, and
+``P(F > 0.99)`` (`teachermodel.summary`) says how sure the fit is of that.
 
-    p(data_p | ·) = π · p(data_p | F = 1, ·) + (1 − π) · p(data_p | F_p, ·),
+Per participant p (plate ``participant``; plate ``attribute`` over the five slots)::
 
-so NUTS sees no discrete site.  ``answers_all_prob`` is the indicator's full conditional
-P(F_p = 1 | everything else), and `complete_posterior` draws the indicator ``answers_all``
-from it after sampling (exact joint draws, as NumPyro's ``infer_discrete`` gives them) and
-sets ``attributes`` frequency to 1 where it is 1 (with the sign of logit B, below); without
-data (prior, `Predictive`) the model samples ``answers_all`` ~ Bernoulli(π) itself.  θ_p1
-of a person who answers all is their latent frequency were they to skip, drawn there from the
-population given the rest by `complete_posterior`.  With ``answers_all.pseudo_prior`` NUTS
-sees it in that branch under a pseudo-prior near the other branch's posterior, so that it
-moves between the branches faster (exact: `teachermodel.branches`).
+    θ_p = (η, log D, logit S, Δ, logit A) ~ MultivariateNormal(mu, diag(tau) L Lᵀ diag(tau))
+    mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky
+    log κ_p = log κ_max − softplus(log κ_max − ε_p),  ε_p ~ Normal(kappa_mean, kappa_sd)
+    log σ_δp ~ Normal(delay_shape_mean, delay_shape_sd)          (σ_δ: delay shape)
+    stray_rate λ [1/s] ~ LogNormal                                (shared by everyone)
 
-Bias can drop one sign only (DESIGN §4b: k₊ = min(1, 2B), k₋ = min(1, 2(1 − B))), so a
-person who answers every action and leaves a few silent has two modes of B, one either side
-of ½ (which sign they drop), with a valley at ½ that NUTS chains do not cross.  With
-``bias_sign.summed_out`` the sign of logit B is summed out too.
-`teachermodel.branches` has the exact construction: the sampled density of θ_p is
-reweighted to its fold over the sign (the factor ``branch_prior``), ``feedback`` is the
-likelihood summed over the branches given the sampled θ_p, and the posterior of everything
-else is the model's own (checked in the tests).  ``bias_positive_prob`` is P(B_p > ½ | the
-rest); `complete_posterior` draws the sign and the ``answers_all`` indicator jointly from
-``branch_prob``.  The fold needs θ's population normal, so the self-report mode samples the
-sign.
-
-With ``hierarchy.parameterization = "centred"`` the same distributions are sampled directly,
-θ_p ~ MultivariateNormal(mu, diag(tau)·L) and η_p ~ Normal(kappa_mean, kappa_sd) (site
-``kappa_eta``), which NUTS prefers when each person's log is long.  Within the non-centred
-form, ``hierarchy.centred_attributes`` (e.g. bias) are sampled directly from their normal
-given the other attributes (site ``theta_centred``; the others from ``z_rest``) for the people
-whose data leave at most ``hierarchy.centred_silent_share`` of the actions silent: such a
-person's B is pinned near ½.  log σ_δp is centred by
-default whatever this setting (``delay_shape.parameterization``): every press's delay informs
-it, so it is sharp even in short logs.
-
-κ is smoothly bounded above by ``kappa.max`` (DESIGN §11: a sharp threshold near the rank
-grid makes the posterior of strictness a step function and NUTS diverges).
+θ_p is sampled non-centred (θ_p = mu + diag(tau) L z_p, z_p ~ N(0, I)) except for the
+attributes in ``hierarchy.centred``, which are sampled directly from their normal given the
+others (site ``theta_centred``, the others from ``z_rest``; all five: ``theta`` itself).  κ's
+hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default (``delay_shape_eta``).
 
 Prior modes (``prior``):
 
 - ``"population"``: the hierarchy above;
 - ``"self-report"``: θ_pk = m_pk + w_k z_pk where participant p reported attribute k,
-  m_pk = link(clip(report_pk)) and w_k = ``report_width``; no pooling of the location.
-  Missing reports fall back to the population prior (the hierarchy is still sampled);
+  m_pk the report in θ's coordinates (`report_centre`) and w_k = ``report_width``; no
+  pooling of the location (η and Δ need both the frequency and the bias report);
 - ``"calibrated"``: the population hierarchy plus the measurement model
-  ``report_pk ~ Normal(alpha_k + beta_k θ_pk, omega_k)`` on the link scale; a report at or
-  beyond a slider bound (``report_lower``/``report_upper``) is censored there (its term is
-  the Normal CDF / survival function at the bound).
+  ``report_pk ~ Normal(alpha_k + beta_k ℓ_pk, omega_k)`` where ℓ_p = (logit F, log D,
+  logit S, logit B, logit A) are the *derived* attributes on their link scale (so a report
+  of frequency is measured against F, with the kink of F at Δ = 0), censored at the slider
+  bounds.
 
-Sites (the public interface; all but the standard normals ``z``, ``z_rest``,
-``theta_centred``, ``kappa_z``, ``delay_shape_z``, their centred counterparts ``kappa_eta``,
-``delay_shape_eta``, which ``theta``, ``kappa`` and ``delay_shape`` determine, and
-``branch_prob`` become variables in the posterior file):
+Sites (all but the standard normals ``z``, ``z_rest``, ``theta_centred``, ``kappa_z``,
+``delay_shape_z`` and ``delay_shape_eta``, which ``theta``, ``kappa`` and ``delay_shape``
+determine, become variables in the posterior file):
 
 ==================  =============================  =========================================
 site                dims                           meaning
 ==================  =============================  =========================================
-mu, tau             attribute                      population mean / sd (link scale)
-L                   attribute, attribute2          Cholesky factor of the correlation
-corr                attribute, attribute2          correlation of θ across people
-z                   participant, attribute         standardised θ (non-centred only)
-z_rest,             participant, —                 the same with centred_attributes: the
-theta_centred                                      others standardised, those given them
-theta               participant, attribute         θ on the link scale
-attributes          participant, attribute         the attributes on the natural scale (F, D
-                                                   [s], S, B, A); F = 1 where answers_all
-kappa_mean/sd/z     — / — / participant            hierarchy of log κ (kappa_eta: centred)
+mu, tau             attribute                      population mean / sd of θ
+L, corr             attribute, attribute2          correlation of θ across people
+theta               participant, attribute         θ = (η, log D, logit S, Δ, logit A)
+attributes          participant, attribute         the derived attributes (F, D [s], S, B, A)
+kappa_mean/sd       —                              hierarchy of log κ
 kappa               participant                    decision sharpness
-delay_shape_mean/   — / — / participant            hierarchy of log σ_δ (delay_shape_z:
-sd/eta                                             non-centred)
+delay_shape_mean/sd —                              hierarchy of log σ_δ
 delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
-answers_all_share   —                              π: population share with F = 1 exactly
-answers_all_prob    participant                    P(F_p = 1 | the rest, as NUTS sees
-                                                   them): π in the prior
-answers_all         participant                    1 if F_p = 1 (the prior samples it;
-                                                   `complete_posterior` draws it)
-bias_positive_prob  participant                    P(B_p > ½ | the rest), sign summed out
-branch_prob         participant, branch            P(sign, F = 1 or not | the rest): (+, 1),
-                                                   (+, <1), (−, 1), (−, <1); not saved
-branch_prior        participant                    factor: θ's sampled prior → its fold
-                                                   and the pseudo-prior
 stray_rate          —                              stray presses per second
 report_alpha/beta/  attribute                      calibrated mode only
 report_omega
-feedback            participant                    log-likelihood of the feedback given θ
-                                                   and the reports, summed over the branches
-                                                   (factor)
+feedback            participant                    log-likelihood of the feedback (factor)
 self_report         participant                    calibrated mode: log-likelihood of reports
 ==================  =============================  =========================================
-
-The three ``answers_all`` sites exist only with ``answers_all.enabled``, ``bias_positive_prob``
-and ``branch_prior`` only with the sign summed out or the pseudo-prior, ``branch_prob`` with
-either sum.
 """
 
 from __future__ import annotations
@@ -123,10 +75,10 @@ import numpy as np
 import numpyro
 import numpyro.distributions as dist
 
-from teachermodel import branches, reports, studydata
+from teachermodel import reports
 from teachermodel import feedback as fb
 from teachermodel.errors import StudyError
-from teachermodel.priors import ATTRIBUTES, IS_LOGIT, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.priors import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.reports import report_link
 
 __all__ = [
@@ -135,15 +87,18 @@ __all__ = [
     "MODEL_VERSION",
     "PRIOR_MODES",
     "DIMS",
-    "complete_posterior",
-    "report_link",
-    "teacher_v1",
+    "feedback_log_likelihood",
+    "link_attributes",
+    "report_centre",
+    "teacher_v2",
     "to_natural",
 ]
 
 PRIOR_MODES = ("population", "self-report", "calibrated")
 LIKELIHOODS = ("latest", "attribution")
 STRAY_PLUS = 0.5  # stray presses are +1 or −1 with equal probability (not fitted)
+_F, _B = ATTRIBUTES.index("frequency"), ATTRIBUTES.index("bias")
+_LOG2 = float(np.log(2.0))
 
 #: dims of every site beyond (chain, draw), for `arviz_base.from_numpyro`
 DIMS = {
@@ -157,36 +112,62 @@ DIMS = {
     "theta": ["participant", "attribute"],
     "attributes": ["participant", "attribute"],
     "kappa_z": ["participant"],
-    "kappa_eta": ["participant"],
     "kappa": ["participant"],
     "delay_shape_z": ["participant"],
     "delay_shape_eta": ["participant"],
     "delay_shape": ["participant"],
-    "answers_all_prob": ["participant"],
-    "answers_all": ["participant"],
-    "bias_positive_prob": ["participant"],
-    "branch_prob": ["participant", "branch"],
     "report_alpha": ["attribute"],
     "report_beta": ["attribute"],
     "report_omega": ["attribute"],
-    "branch_prior": ["participant"],
     "feedback": ["participant"],
+    "feedback_session": ["session"],  # the fit's leave-one-session-out log-likelihood
     "self_report": ["participant"],
 }
 
 
+def _rates(theta):
+    """(logit ρ₊, logit ρ₋) of θ [..., 5]."""
+    eta, delta = theta[..., _F], theta[..., _B]
+    return eta + 0.5 * delta, eta - 0.5 * delta
+
+
 def to_natural(theta):
-    """Link scale → natural scale along the last axis (sigmoid; exp for delay)."""
-    return jnp.where(np.array(IS_LOGIT), jax.nn.sigmoid(theta), jnp.exp(theta))
+    """θ [..., 5] → the attributes (F, D, S, B, A) [..., 5]: F and B from the per-sign rates
+    (`teachermodel.feedback.frequency_bias`), exp for delay, sigmoid for the other two."""
+    f, b = fb.frequency_bias(*map(jax.nn.sigmoid, _rates(theta)))
+    return jax.nn.sigmoid(theta).at[..., 1].set(jnp.exp(theta[..., 1])) \
+        .at[..., _F].set(f).at[..., _B].set(b)
+
+
+def link_attributes(theta):
+    """θ [..., 5] → the derived attributes on their link scale (logit F, log D, logit S,
+    logit B, logit A), computed in log space (finite while θ is)."""
+    plus, minus = _rates(theta)
+    high, low = jnp.maximum(plus, minus), jnp.minimum(plus, minus)
+    # 1 − B (B > ½) = ½ ρ_low / ρ_high: logit B = ±(log(1 − ½ r) − log(½ r)), r = ρ_low/ρ_high
+    log_r = jax.nn.log_sigmoid(low) - jax.nn.log_sigmoid(high)
+    size = jnp.log1p(-0.5 * jnp.exp(log_r)) - (log_r - _LOG2)
+    return theta.at[..., _F].set(high).at[..., _B].set(jnp.sign(plus - minus) * size)
+
+
+def report_centre(value, config: ModelConfig):
+    """Self-reports [..., 5] (natural scale) → θ's coordinates (η and Δ from the reported F
+    and B via the per-sign rates), clipped away from 0 and 1 like `report_link`."""
+    link = report_link(value, config)
+    eps = config.self_report.clip
+    f = jnp.clip(value[..., _F], eps, 1.0 - eps)
+    b = jnp.clip(value[..., _B], eps, 1.0 - eps)
+    plus, minus = (jax.scipy.special.logit(r) for r in fb.sign_rates(f, b))
+    return link.at[..., _F].set(0.5 * (plus + minus)).at[..., _B].set(plus - minus)
 
 
 def _vector(values):
     return jnp.asarray(values, dtype=float)
 
 
-def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "population",
+def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "population",
                likelihood: str = "latest", band: int | None = None):
-    """The `teacher_v1` NumPyro model.
+    """The `teacher_v2` NumPyro model.
 
     Parameters
     ----------
@@ -231,52 +212,21 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     shape_sd = numpyro.sample("delay_shape_sd", dist.HalfNormal(d_cfg.sd_scale))
     stray_rate = numpyro.sample(
         "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
-    share = None
-    if config.answers_all.enabled:
-        share = numpyro.sample("answers_all_share",
-                               dist.Beta(config.answers_all.share_a, config.answers_all.share_b))
 
-    if config.hierarchy.parameterization == "centred":
-        if prior == "self-report":
-            raise StudyError("prior mode 'self-report' needs the non-centred hierarchy "
-                             "(hierarchy.parameterization in the fit spec)")
-        with numpyro.plate("participant", n_p):
-            theta = numpyro.sample(
-                "theta", dist.MultivariateNormal(mu, scale_tril=tau[:, None] * chol))
-            eta = numpyro.sample("kappa_eta", dist.Normal(kappa_mean, kappa_sd))
-    elif config.hierarchy.centred_attributes and prior != "self-report":
-        with numpyro.plate("participant", n_p):
-            kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
-        centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred_attributes]
-        who = jnp.zeros(n_p, bool) if feedback is None else (
-            studydata.silent_share(design, feedback, likelihood)
-            <= config.hierarchy.centred_silent_share)
-        theta = numpyro.deterministic(
-            "theta", _partly_centred_theta(mu, tau[:, None] * chol, centred, who))
-        eta = kappa_mean + kappa_sd * kappa_z
-    else:
-        with numpyro.plate("participant", n_p):
-            z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
-            kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
-        theta = mu + tau * (z @ chol.T)
-        if prior == "self-report":
-            centre = report_link(design.report_value, config)
-            width = _vector(attrs_cfg.column("report_width"))
-            theta = jnp.where(design.report_observed, centre + width * z, theta)
-        theta = numpyro.deterministic("theta", theta)
-        eta = kappa_mean + kappa_sd * kappa_z
+    theta = _theta(design, mu, tau[:, None] * chol, config, prior)
     with numpyro.plate("participant", n_p):
+        kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
         if d_cfg.parameterization == "centred":
             log_shape = numpyro.sample("delay_shape_eta", dist.Normal(shape_mean, shape_sd))
         else:
             shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
             log_shape = shape_mean + shape_sd * shape_z
-    natural = to_natural(theta)
     log_max = jnp.log(k_cfg.max)
-    kappa = numpyro.deterministic("kappa", jnp.exp(log_max - jax.nn.softplus(log_max - eta)))
+    kappa = numpyro.deterministic("kappa", jnp.exp(
+        log_max - jax.nn.softplus(log_max - (kappa_mean + kappa_sd * kappa_z))))
     delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
+    natural = numpyro.deterministic("attributes", to_natural(theta))
 
-    report_terms = None
     if prior == "calibrated":
         c_cfg = config.calibration
         with numpyro.plate("attribute", n_k):
@@ -284,75 +234,47 @@ def teacher_v1(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
             omega = numpyro.sample("report_omega",
                                    dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
-
-        def report_terms(theta):
-            return reports.log_likelihood(design, theta, alpha, beta, omega, config)
-
-    # the branches summed out per participant (`teachermodel.branches`): the sign of logit B
-    # (axis 0, when summed out) × F = 1 or not (axis 1, with the point mass)
-    fold = config.bias_sign.summed_out and prior != "self-report"
-    thetas, log_w, correction = branches.prior_weights(theta, mu, tau[:, None] * chol, share,
-                                                       fold=fold)
-    if feedback is None:  # the prior: draw the indicator instead of summing it out
-        if share is not None:
-            with numpyro.plate("participant", n_p):
-                prob = numpyro.deterministic("answers_all_prob", jnp.full(n_p, share))
-                one = numpyro.sample("answers_all", dist.Bernoulli(prob))
-            natural = natural.at[:, 0].set(jnp.where(one > 0, 1.0, natural[:, 0]))
-        if fold:
-            with numpyro.plate("participant", n_p):
-                numpyro.deterministic("bias_positive_prob", jnp.exp(log_w[0]).sum(0))
-        numpyro.deterministic("attributes", natural)
-        if report_terms is not None:
-            with numpyro.plate("participant", n_p):
-                numpyro.factor("self_report", report_terms(theta))
-        return
-    numpyro.deterministic("attributes", natural)
-
-    def loglik(natural):
-        return _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape,
-                                        stray_rate, likelihood, config, band)
-
-    if share is not None and config.answers_all.pseudo_prior and prior != "self-report":
-        log_w, mass = branches.pseudo_prior(log_w, thetas, mu, tau[:, None] * chol, design,
-                                            feedback, likelihood, config.answers_all)
-        correction = mass if correction is None else correction + mass
-    if correction is not None:  # the sampled θ's prior → the branches' joint prior
         with numpyro.plate("participant", n_p):
-            numpyro.factor("branch_prior", correction)
-    naturals = to_natural(thetas)[:, None]
-    if share is not None:
-        naturals = jnp.concatenate([naturals.at[..., 0].set(1.0), naturals], 1)
-    # every branch's log-likelihood in one vectorised call (one scan for `attribution`)
-    ll = jax.vmap(loglik)(naturals.reshape(-1, n_p, n_k)).reshape(log_w.shape)
-    joint_w = log_w
-    if report_terms is not None:
-        rep = jax.vmap(report_terms)(thetas)[:, None]
-        if share is not None:  # a report of F is read as one of F = 1 (clipped like it)
-            one = report_link(jnp.ones(n_k), config)[0]
-            rep = jnp.concatenate([jax.vmap(report_terms)(thetas.at[..., 0].set(one))[:, None],
-                                   rep], 1)
-        joint_w = log_w + rep
-    total = jax.nn.logsumexp(joint_w + ll, (0, 1))
-    ll_reports = 0.0 if report_terms is None else jax.nn.logsumexp(joint_w, (0, 1))
-    prob = jnp.exp(joint_w + ll - total)
+            numpyro.factor("self_report", reports.log_likelihood(
+                design, link_attributes(theta), alpha, beta, omega, config))
+    if feedback is None:
+        return
+    ll = feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate,
+                                 likelihood=likelihood, config=config, band=band)
     with numpyro.plate("participant", n_p):
-        if share is not None:
-            numpyro.deterministic("answers_all_prob", jnp.clip(prob[:, 0].sum(0), 0.0, 1.0))
-        if prob.shape[0] == 2:
-            numpyro.deterministic("bias_positive_prob", jnp.clip(prob[0].sum(0), 0.0, 1.0))
-        if report_terms is not None:
-            numpyro.factor("self_report", ll_reports)
-        numpyro.factor("feedback", total - ll_reports)
-    if prob.size > n_p:
-        numpyro.deterministic("branch_prob", branches.table(prob, theta))
+        numpyro.factor("feedback", ll)
 
 
-def _partly_centred_theta(mu, scale, centred: list[int], who):
-    """θ_p ~ MultivariateNormal(mu, scale·scaleᵀ) [P, 5]: the attributes ``centred`` given the
-    rest (site ``theta_centred``) are sampled directly for the people ``who`` [P] and as
-    standard normals for the others; the rest is non-centred (site ``z_rest``)."""
-    n_p = who.shape[0]
+def _theta(design, mu, scale, config, prior):
+    """θ [P, 5] under the hierarchy's parameterization (see the module docstring)."""
+    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]
+    if prior == "self-report" and centred:
+        raise StudyError("prior mode 'self-report' needs the non-centred hierarchy "
+                         "(hierarchy.centred = [] in the fit spec)")
+    if len(centred) == n_k:
+        with numpyro.plate("participant", n_p):
+            return numpyro.sample("theta", dist.MultivariateNormal(mu, scale_tril=scale))
+    if centred:
+        return numpyro.deterministic("theta", _partly_centred_theta(mu, scale, centred, n_p))
+    with numpyro.plate("participant", n_p):
+        z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
+    theta = mu + z @ scale.T
+    if prior == "self-report":
+        observed = design.report_observed
+        # η and Δ both come from the reported frequency and bias
+        both = observed[:, _F] & observed[:, _B]
+        observed = observed.at[:, _F].set(both).at[:, _B].set(both)
+        centre = report_centre(design.report_value, config)
+        width = _vector(config.attributes.column("report_width"))
+        theta = jnp.where(observed, centre + width * z, theta)
+    return numpyro.deterministic("theta", theta)
+
+
+def _partly_centred_theta(mu, scale, centred: list[int], n_p: int):
+    """θ_p ~ MultivariateNormal(mu, scale·scaleᵀ) [P, 5] with the attributes ``centred``
+    sampled directly from their normal given the rest (site ``theta_centred``) and the rest
+    non-centred (site ``z_rest``)."""
     c = np.array(centred)
     r = np.array([k for k in range(len(ATTRIBUTES)) if k not in centred])
     cov = scale @ scale.T
@@ -363,37 +285,35 @@ def _partly_centred_theta(mu, scale, centred: list[int], who):
     gain = jax.scipy.linalg.cho_solve((chol_r, True), cov[np.ix_(r, c)])
     loc = mu[c] + (theta_r - mu[r]) @ gain
     chol_c = jnp.linalg.cholesky(cov[np.ix_(c, c)] - cov[np.ix_(c, r)] @ gain)
-    centre = who[:, None]
     with numpyro.plate("participant", n_p):
-        raw = numpyro.sample("theta_centred", dist.MultivariateNormal(
-            jnp.where(centre, loc, 0.0),
-            scale_tril=jnp.where(centre[..., None], chol_c, jnp.eye(len(c)))))
-    theta_c = jnp.where(centre, raw, loc + raw @ chol_c.T)
+        theta_c = numpyro.sample("theta_centred", dist.MultivariateNormal(loc,
+                                                                          scale_tril=chol_c))
     return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
-def complete_posterior(key, samples: dict, *, prior: str = "population") -> dict:
-    """Posterior draws with the summed-out branches drawn from ``branch_prob``: the sign of
-    logit B and ``answers_all`` (F = 1 in ``attributes``; outside the self-report ``prior``
-    mode, ``theta`` frequency drawn there from its full conditional, the population normal
-    given the rest); a no-op without ``branch_prob``.  ``samples``: site → [..., P, ...]."""
-    return branches.complete(key, samples, population=prior != "self-report")
+def feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate, *,
+                            likelihood, config, band, per_session: bool = False):
+    """Log-likelihood of the feedback at θ [P, 5], per participant [P] (or per session [S]).
 
-
-def _feedback_log_likelihood(design, feedback, natural, kappa, delay_shape, stray_rate,
-                             likelihood, config, band):
-    """Per participant log-likelihood of the feedback at the attributes ``natural`` [P, 5]."""
-    n_p = design.n_participants
-    attributes = fb.Attributes(*(natural[:, k] for k in range(len(ATTRIBUTES))))
+    ``feedback``: `teachermodel.feedback.LatestStatistics` for ``"latest"`` — per participant,
+    or per session with ``per_session`` (`teachermodel.studydata.StudyData.session_statistics`)
+    — or `teachermodel.studydata.SessionPresses` for ``"attribution"``.
+    """
+    natural = to_natural(theta)
+    attributes = fb.Attributes(*(natural[..., k] for k in range(len(ATTRIBUTES))))
+    rates = _rates(theta)
+    sp = design.session_participant
     if likelihood == "latest":
+        if per_session:
+            attributes = fb.Attributes(*(a[sp] for a in attributes))
+            rates, kappa, delay_shape = tuple(r[sp] for r in rates), kappa[sp], delay_shape[sp]
         return fb.log_density_latest_from_statistics(
             feedback, attributes, kappa, delay_shape, design.n_actions,
-            stray_rate=stray_rate, stray_plus=STRAY_PLUS)
-    sp = design.session_participant
-    per_session = fb.log_density_attribution(
+            stray_rate=stray_rate, stray_plus=STRAY_PLUS, rates=rates)
+    per = fb.log_density_attribution(
         fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape[sp],
         design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
         action_mask=design.action_mask, press_mask=feedback.mask,
         stray_rate=stray_rate, stray_plus=STRAY_PLUS,
-        max_delay=config.attribution.max_delay, band=band)
-    return jax.ops.segment_sum(per_session, sp, n_p)
+        max_delay=config.attribution.max_delay, band=band, rates=tuple(r[sp] for r in rates))
+    return per if per_session else jax.ops.segment_sum(per, sp, design.n_participants)

@@ -4,7 +4,7 @@
 crash or a bad tree never leaves a partial file behind; the file gets the permissions of any
 new file (``0o666`` less the umask) and its numeric variables are compressed (zlib level
 `COMPRESSION_LEVEL`, lossless: the draws read back bit for bit).  `load` reopens a file with
-`xarray.open_datatree`, checks that it is a `teacher_v1` posterior file this version can read
+`xarray.open_datatree`, checks that it is a `teacher_v2` posterior file this version can read
 (groups, coordinates, root attributes, model name and version) and returns it fully loaded in
 memory (the file is closed again).  Anything else is a `StudyError` naming the file.
 
@@ -15,9 +15,13 @@ File layout (written by `teachermodel.fit.run`):
   ``created_at`` (UTC ISO 8601);
 - groups `GROUPS`, each with the coordinates ``participant`` (the original ids) and, where a
   variable has it, ``attribute`` (frequency, delay, strictness, bias, accuracy);
-- ``posterior`` and ``prior`` hold every site of `teacher_v1` but ``z`` and ``kappa_z`` (the
-  non-centred standard normals) and ``kappa_eta`` (centred): ``theta`` (link scale) and
-  ``attributes`` (natural scale) are the participants' attributes, ``kappa`` their sharpness.
+- ``posterior`` and ``prior`` hold every site of `teacher_v2` but the standard normals
+  (``z``, ``kappa_z``, …): ``theta`` (the sampled coordinates) and ``attributes`` (the five
+  attributes, natural scale) are the participants', ``kappa`` their sharpness;
+- ``log_likelihood`` holds ``feedback`` (per participant) and ``feedback_session`` (per
+  session).
+
+A `teacher_v1` file (teachermodel 0.1) is rejected with a message that says so.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import uuid
 from pathlib import Path
 
 from teachermodel.errors import StudyError
-from teachermodel.priors import MODEL_NAME, SUPPORTED_VERSIONS
+from teachermodel.priors import MODEL_NAME, RETIRED, SUPPORTED_VERSIONS
 
 __all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "load", "save", "validate"]
 
@@ -81,6 +85,9 @@ def validate(tree, file=None) -> None:
             f"not a teachermodel posterior file: missing attribute(s) {', '.join(absent)}",
             file=file,
         )
+    if attrs["model_name"] in RETIRED:
+        raise StudyError(f"a {attrs['model_name']} posterior file: "
+                         f"{RETIRED[attrs['model_name']]}", file=file)
     if attrs["model_name"] != MODEL_NAME:
         raise StudyError(
             f"model '{attrs['model_name']}' is not known to this teachermodel "

@@ -1,6 +1,6 @@
 """Fit specifications: the priors of a model, read from a versioned TOML file.
 
-The default spec of `teacher_v1` is ``models/fit/teacher_v1.toml``; ``teachermodel fit
+The default spec of `teacher_v2` is ``models/fit/teacher_v2.toml``; ``teachermodel fit
 --model FILE.toml`` replaces it as a whole.  The file is validated by pydantic models with
 ``extra="forbid"``, so a misspelt key is an error (`StudyError` naming the file and the key),
 never a silently ignored setting.
@@ -26,18 +26,23 @@ __all__ = [
     "SUPPORTED_VERSIONS",
     "AttributePrior",
     "ModelConfig",
+    "RETIRED",
     "default_path",
     "load",
 ]
 
-MODEL_NAME = "teacher_v1"
-MODEL_VERSION = 2
-#: model versions this package can read back from a posterior file (version 2: σ_δ per
-#: participant and the point mass at F = 1; version-1 files need the teachermodel that wrote
-#: them)
-SUPPORTED_VERSIONS = (2,)
-#: attribute order of θ (the ``attribute`` coordinate) and the link of each
+MODEL_NAME = "teacher_v2"
+MODEL_VERSION = 1
+#: model versions this package can read back from a posterior file
+SUPPORTED_VERSIONS = (1,)
+#: models this package no longer fits or reads, and why (named in the error message)
+RETIRED = {"teacher_v1": "teacher_v1 (point mass at F = 1, bias with a corner at B = ½) was "
+           "replaced by teacher_v2 (smooth per-sign response rates) in teachermodel 0.2; "
+           "refit the study, or use teachermodel 0.1 to read it"}
+#: attribute order of θ and of the derived attributes (the ``attribute`` coordinate)
 ATTRIBUTES = ("frequency", "delay", "strictness", "bias", "accuracy")
+#: the link of each derived attribute (self-reports are compared on this scale); θ's
+#: frequency and bias slots hold η and Δ instead (`teachermodel.model`)
 LINKS = {"frequency": "logit", "delay": "log", "strictness": "logit", "bias": "logit",
          "accuracy": "logit"}
 #: per attribute (in ATTRIBUTES order), whether its link is the logit (else the log)
@@ -97,26 +102,6 @@ class DelayShape(_Strict):
         "press's delay informs σ_δ, so each person's is well identified")
 
 
-class AnswersAll(_Strict):
-    enabled: bool = Field(True, description="a point mass at F = 1 (people who answer every "
-                          "action) next to the logit-normal frequency")
-    share_a: PositiveFloat = Field(1.0, description="Beta(a, b) prior of its population share")
-    share_b: PositiveFloat = 1.0
-    pseudo_prior: bool = Field(
-        False, description="in the F = 1 branch, where the feedback does not inform logit F, "
-        "NUTS sees logit F under a pseudo-prior near its F < 1 posterior (Carlin & Chib "
-        "1995; exact: `teachermodel.branches.pseudo_prior`), population and calibrated modes")
-    pseudo_prior_width: PositiveFloat = Field(
-        2.0, description="widening of the binomial approximation of the F < 1 likelihood "
-        "of logit F that the pseudo-prior multiplies into the conditional prior")
-
-
-class BiasSign(_Strict):
-    summed_out: bool = Field(
-        False, description="sum the sign of logit B (B above or below 0.5) out of the "
-        "likelihood, so NUTS sees |logit B| only (population and calibrated prior modes)")
-
-
 class Stray(_Strict):
     rate_loc: float
     rate_scale: PositiveFloat
@@ -136,23 +121,14 @@ class Calibration(_Strict):
 
 
 class Hierarchy(_Strict):
-    parameterization: Literal["non-centred", "centred"] = Field(
-        "non-centred", description="how θ_p and log κ_p are sampled: as mu + tau·L·z_p "
-        "(weakly informed people) or directly from their population normal (long logs)")
-    centred_attributes: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"],
-                              ...] = Field(
-        (), description="non-centred only: attributes sampled directly from their normal "
-        "given the rest for the people below, the rest as above")
-    centred_silent_share: float = Field(
-        1.0, ge=0.0, le=1.0, description="centre those attributes for the people whose "
-        "feedback leaves at most this share of actions silent (1: everyone)")
+    centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
+        (), description="attributes (θ slots) sampled directly from their population normal "
+        "given the others, for everyone; the others non-centred (mu + tau·L·z_p)")
 
     @model_validator(mode="after")
-    def _proper_subset(self):
-        if len(set(self.centred_attributes)) != len(self.centred_attributes):
-            raise ValueError("centred_attributes lists an attribute twice")
-        if len(self.centred_attributes) == len(ATTRIBUTES):
-            raise ValueError("all five centred: use parameterization = \"centred\"")
+    def _distinct(self):
+        if len(set(self.centred)) != len(self.centred):
+            raise ValueError("hierarchy.centred lists an attribute twice")
         return self
 
 
@@ -165,7 +141,7 @@ class Attribution(_Strict):
 class ModelConfig(_Strict):
     """A complete fit specification (one TOML file)."""
 
-    model: Literal["teacher_v1"]
+    model: Literal["teacher_v2"]
     version: int
     attributes: Attributes
     correlation: Correlation
@@ -175,8 +151,6 @@ class ModelConfig(_Strict):
     self_report: SelfReport
     calibration: Calibration
     attribution: Attribution = Attribution()
-    answers_all: AnswersAll = AnswersAll()
-    bias_sign: BiasSign = BiasSign()
     hierarchy: Hierarchy = Hierarchy()
 
     @model_validator(mode="after")
@@ -190,12 +164,12 @@ class ModelConfig(_Strict):
 
 
 def default_path() -> Path:
-    """``models/fit/teacher_v1.toml`` of the model zoo (`teachermodel.zoo`)."""
+    """``models/fit/teacher_v2.toml`` of the model zoo (`teachermodel.zoo`)."""
     return zoo.path("fit", f"{MODEL_NAME}.toml")
 
 
 def load(path: str | Path | None = None) -> ModelConfig:
-    """Read and validate a fit spec; ``None`` reads the default `teacher_v1` spec.
+    """Read and validate a fit spec; ``None`` reads the default `teacher_v2` spec.
 
     Raises
     ------
@@ -209,6 +183,8 @@ def load(path: str | Path | None = None) -> ModelConfig:
         raise StudyError("model spec not found", file=path) from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyError(f"not a readable TOML file ({exc})", file=path) from None
+    if raw.get("model") in RETIRED:
+        raise StudyError(f"a {raw['model']} fit spec: {RETIRED[raw['model']]}", file=path)
     try:
         return ModelConfig.model_validate(raw)
     except ValidationError as exc:

@@ -36,8 +36,6 @@ from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES
 
 __all__ = [
-    "actions_per_participant",
-    "silent_share",
     "Design",
     "SessionPresses",
     "StudyData",
@@ -125,6 +123,14 @@ class StudyData:
         if likelihood == "attribution":
             return self.presses
         raise ValueError(f"unknown likelihood {likelihood!r}")
+
+    def session_statistics(self) -> feedback.LatestStatistics:
+        """The `latest` sufficient statistics per session (P = the sessions), for a
+        leave-one-session-out log-likelihood."""
+        d, p = self.design, self.presses
+        return feedback.latest_statistics(
+            d.rank, d.t_start, p.time, p.value, d.n_actions, action_mask=d.action_mask,
+            press_mask=p.mask, n_participants=len(d.sessions))
 
     def attribution_band(self, max_delay: float) -> int:
         """The `attribution` recursion's band for these presses
@@ -280,19 +286,3 @@ def section4a_statistics(design: Design, press_time, press_value, press_mask) ->
         "bias": 0.5 + 0.5 * (n_pos - total_per_participant(optimal)) / n,
         "accuracy": total_per_participant(correct) / n,
     }
-
-
-def silent_share(design: Design, observations, likelihood: str):
-    """Per participant share of actions left without feedback [P]: for ``"latest"`` as its
-    statistics see them, for ``"attribution"`` 1 − presses / actions (at least 0)."""
-    if likelihood == "latest":
-        return observations.counts[..., 2].sum(-1) / observations.counts.sum((-2, -1))
-    sp, n_p = design.session_participant, design.n_participants
-    presses = jax.ops.segment_sum(observations.mask.sum(-1), sp, n_p)
-    return jnp.maximum(0.0, 1.0 - presses / actions_per_participant(design))
-
-
-def actions_per_participant(design: Design):
-    """Actions per participant [P]."""
-    return jax.ops.segment_sum(design.action_mask.sum(-1), design.session_participant,
-                               design.n_participants)

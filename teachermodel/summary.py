@@ -7,20 +7,21 @@ on its natural scale (frequency, delay in seconds, strictness, bias, accuracy) a
 
     participant, frequency, delay, strictness, bias, accuracy,        (posterior means)
     frequency_lo, frequency_hi, delay_lo, delay_hi, ..., accuracy_hi  (90% interval)
+    answers_all                                                       P(F > 0.99)
 
 — the same attribute names as `teachermodel.extract.extract`, so the two tables line up.
-Two rows follow the participants:
+``answers_all`` is the posterior probability that the person answers (nearly) every action,
+``ANSWERS_ALL`` = 0.99 (teacher_v2 has no point mass at F = 1).  Two rows follow the
+participants:
 
-- ``population``: the population median of each attribute, ``link⁻¹(mu_k)`` (θ_k is normal
-  on the link scale across people, so its median maps to the natural-scale median); for
-  frequency the median of the mixture of the point mass at 1 (share π) and the
-  logit-normal, ``logit⁻¹(mu + tau·Φ⁻¹(0.5 / (1 − π)))`` while π < 0.5, else 1;
+- ``population``: the attributes of the population's typical person, θ = mu (for delay,
+  strictness and accuracy the population median; F and B are derived from η and Δ together);
 - ``new_participant``: the posterior predictive of a person not in the study — per posterior
   draw a fresh ``z ~ N(0, I)`` through the model itself (`new_participant`).  Its interval
   is wide by design: it is the spread of people, not an uncertainty about one person.
 
 `new_participant` is shared with `teachermodel.teacher.SimulatedTeacher.from_posterior`: it
-runs `teachermodel.model.teacher_v1` (prior ``"population"``, no data) with the posterior
+runs `teachermodel.model.teacher_v2` (prior ``"population"``, no data) with the posterior
 draws of every population-level site fixed, so the hierarchy (θ = μ + diag(τ)·L·z, the
 bounded κ) is never re-implemented here.
 """
@@ -35,11 +36,15 @@ import pandas as pd
 from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES, ModelConfig
 
-__all__ = ["PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions", "new_participant",
+__all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions", "new_participant",
            "participants"]
 
 PROB = 0.9
 """Probability of the equal-tailed interval every summary reports."""
+
+ANSWERS_ALL = 0.99
+"""Frequency above which a person counts as answering every action (the ``answers_all``
+column)."""
 
 POPULATION_ROWS = ("population", "new_participant")
 """Participant labels of the rows after the fitted participants."""
@@ -50,7 +55,7 @@ SAMPLE_DIMS = ("chain", "draw")
 def columns() -> list[str]:
     """The columns of `participants`, in order."""
     bounds = [f"{a}_{b}" for a in ATTRIBUTES for b in ("lo", "hi")]
-    return ["participant", *ATTRIBUTES, *bounds]
+    return ["participant", *ATTRIBUTES, *bounds, "answers_all"]
 
 
 def model_config(tree) -> ModelConfig:
@@ -96,7 +101,7 @@ def new_participant(tree, seed, *, draws=None):
         A posterior `xarray.DataTree`.
     seed
         Seed (int, or a `numpy.random.Generator` that supplies it) of the new ``z`` and
-        ``kappa_z`` (and the other per-person draws: σ_δ and ``answers_all``).
+        ``kappa_z`` (and σ_δ).
     draws
         Flat draw indices into ``chain × draw`` (C-order) to use; all when None.
 
@@ -109,7 +114,7 @@ def new_participant(tree, seed, *, draws=None):
     import jax
     from numpyro.infer import Predictive
 
-    from teachermodel.model import teacher_v1
+    from teachermodel.model import teacher_v2
 
     post = tree["posterior"].to_dataset()
     total = int(post.sizes["chain"]) * int(post.sizes["draw"])
@@ -122,7 +127,7 @@ def new_participant(tree, seed, *, draws=None):
         population[name] = values.reshape(total, *values.shape[2:])[index]
     if isinstance(seed, np.random.Generator):
         seed = int(seed.integers(2**63))
-    predictive = Predictive(teacher_v1, posterior_samples=population,
+    predictive = Predictive(teacher_v2, posterior_samples=population,
                             return_sites=["attributes", "kappa", "delay_shape"], parallel=True)
     out = predictive(jax.random.key(int(seed)), _one_person_design(n_actions(tree)),
                      config=model_config(tree), prior="population")
@@ -161,48 +166,38 @@ def participants(tree, *, seed: int = 0) -> pd.DataFrame:
     eti = azs.eti(attrs, prob=PROB, dim=list(SAMPLE_DIMS))
     lo = eti.sel(ci_bound="lower").values
     hi = eti.sel(ci_bound="upper").values
-    rows = [(p, mean[i], lo[i], hi[i]) for i, p in enumerate(ids)]
+    above = (attrs.sel(attribute="frequency") > ANSWERS_ALL).mean(SAMPLE_DIMS).values
+    rows = [(p, mean[i], lo[i], hi[i], above[i]) for i, p in enumerate(ids)]
 
     rows.append(_interval_row("population", _population_median(post)))
     rows.append(_interval_row("new_participant", new_participant(tree, seed)["attributes"]))
 
     records = []
-    for label, m, low, high in rows:
+    for label, m, low, high, share in rows:
         record = {"participant": label}
         record.update(dict(zip(ATTRIBUTES, map(float, m), strict=True)))
         for k, a in enumerate(ATTRIBUTES):
             record[f"{a}_lo"], record[f"{a}_hi"] = float(low[k]), float(high[k])
+        record["answers_all"] = float(share)
         records.append(record)
     return pd.DataFrame.from_records(records, columns=columns())
 
 
 def _population_median(post) -> np.ndarray:
-    """Per draw [n, 5]: the population median of each attribute on the natural scale."""
-    from scipy.special import expit, ndtri
-
+    """Per draw [n, 5]: the attributes at θ = mu on the natural scale."""
     from teachermodel.model import to_natural
 
-    def flat(name):
-        return post[name].transpose(*SAMPLE_DIMS, ...).values.reshape(
-            -1, *post[name].shape[2:])
-
-    order = [list(post["attribute"].values).index(a) for a in ATTRIBUTES]
-    mu = flat("mu")[:, order]
-    median = np.array(to_natural(mu))
-    if "answers_all_share" in post:
-        share = flat("answers_all_share")
-        quantile = 0.5 / np.maximum(1.0 - share, 0.5)  # = 1 (→ median 1) once π ≥ 0.5
-        skipping = expit(mu[:, 0] + flat("tau")[:, order][:, 0] * ndtri(quantile))
-        median[:, 0] = np.where(share < 0.5, skipping, 1.0)
-    return median
+    mu = post["mu"].transpose(*SAMPLE_DIMS, "attribute").sel(attribute=list(ATTRIBUTES))
+    return np.asarray(to_natural(mu.values.reshape(-1, len(ATTRIBUTES))))
 
 
 def _interval_row(label, draws):
-    """(label, mean, lower, upper) over draws [n, 5], the interval by `arviz_stats.eti`."""
+    """(label, mean, lower, upper, P(F > 0.99)) over draws [n, 5], the interval by
+    `arviz_stats.eti`."""
     import arviz_stats as azs
     import xarray as xr
 
     da = xr.DataArray(np.asarray(draws, dtype=float)[None], dims=("chain", "draw", "attribute"))
     eti = azs.eti(da, prob=PROB, dim=list(SAMPLE_DIMS))
     return (label, da.mean(SAMPLE_DIMS).values, eti.sel(ci_bound="lower").values,
-            eti.sel(ci_bound="upper").values)
+            eti.sel(ci_bound="upper").values, np.mean(np.asarray(draws)[:, 0] > ANSWERS_ALL))

@@ -224,8 +224,8 @@ class SimulatedTeacher:
             participant: a fitted participant's id: their ``attributes``, ``kappa`` and
                 ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
                 — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``,
-                ``kappa_z``, σ_δ and ``answers_all`` through the model itself
-                (θ = μ + diag(τ)·L·z, the bounded κ, F = 1 with probability π;
+                ``kappa_z`` and σ_δ through the model itself
+                (θ = μ + diag(τ)·L·z, the bounded κ;
                 `teachermodel.summary.new_participant`).  For a ``self-report`` fit the
                 population parameters are informed only by participants without reports.
             seed: ``numpy.random.default_rng(seed)`` picks the draw (uniform over chains ×

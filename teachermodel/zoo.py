@@ -15,7 +15,7 @@ _PACKAGE = Path(__file__).resolve().parent
 
 
 def path(*parts: str) -> Path:
-    """A folder or file of the zoo, e.g. ``path("fit", "teacher_v1.toml")``.
+    """A folder or file of the zoo, e.g. ``path("fit", "teacher_v2.toml")``.
 
     Parameters
     ----------

@@ -19,6 +19,7 @@ from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     STRAY_LOG_FLOOR,
     LatestStatistics,
+    delay_log_cdf,
     delay_log_density,
     latest_statistics,
     log_density_latest,
@@ -32,10 +33,12 @@ from teachermodel.feedback.process import (
     Presses,
     approval_probability,
     draw_noise,
+    frequency_bias,
     outcome_probabilities,
     respond,
     sample_feedback,
     sample_presses,
+    sign_rates,
 )
 
 __all__ = [
@@ -47,8 +50,11 @@ __all__ = [
     "DEFAULT_STRAY_RATE",
     "STRAY_LOG_FLOOR",
     "approval_probability",
+    "frequency_bias",
+    "sign_rates",
     "outcome_probabilities",
     "outcome_log_probabilities",
+    "delay_log_cdf",
     "delay_log_density",
     "draw_noise",
     "respond",

@@ -37,7 +37,9 @@ from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     _log_stray,
     _per_session,
+    _per_session_rates,
     _prepare,
+    delay_log_cdf,
     delay_log_density,
     outcome_log_probabilities,
 )
@@ -142,6 +144,7 @@ def log_density_attribution(
     span=None,
     max_delay=math.inf,
     band=None,
+    rates=None,
 ):
     """The `attribution` log-likelihood of each session, shape [...]: the press -> action
     assignment summed exactly over FIFO assignments (see the module docstring) in which every
@@ -150,7 +153,13 @@ def log_density_attribution(
     `attribution_band` of the data, which is what ``None`` computes (needs concrete times).
     With ``max_delay = inf`` the band is the whole session (cost O(M · N²)), so prefer the
     longest delay you believe in. Data that no assignment explains give about -1e30 rather
-    than -inf."""
+    than -inf. ``rates`` (logit ρ₊, logit ρ₋) replace frequency and bias, as in
+    `teachermodel.feedback.log_density_latest`.
+
+    With a finite ``max_delay`` the delay density of an answer is the LogNormal truncated to
+    (0, max_delay], i.e. renormalised by its CDF there, so that a wide delay shape σ_δ is not
+    penalised for the mass beyond the window that the sum cannot attribute (the sampler's
+    delays are not truncated: the two agree while P(δ > max_delay) is negligible)."""
     if band is None:
         if any(isinstance(x, jax.core.Tracer) for x in (t_start, press_time, action_mask,
                                                          press_mask)):
@@ -160,18 +169,19 @@ def log_density_attribution(
                                 press_mask=press_mask, max_delay=max_delay)
     return _log_density_attribution(
         attributes, kappa, delay_shape, rank, t_start, press_time, press_value, action_mask,
-        press_mask, stray_rate, stray_plus, span, max_delay, n_actions=n_actions, band=band)
+        press_mask, stray_rate, stray_plus, span, max_delay, rates, n_actions=n_actions,
+        band=band)
 
 
 @partial(jax.jit, static_argnames=("n_actions", "band"))
 def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
                              press_value, action_mask, press_mask, stray_rate, stray_plus, span,
-                             max_delay, *, n_actions, band):
+                             max_delay, rates, *, n_actions, band):
     rank, t, amask, tau, phi, pmask, span = _prepare(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     attrs = Attributes(*map(_per_session, attributes))
     lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, rank, _per_session(kappa), n_actions)
+        attrs, rank, _per_session(kappa), n_actions, rates=_per_session_rates(rates))
     log_s = jnp.where(pmask, _log_stray(phi, _per_session(stray_rate),
                                         _per_session(stray_plus)), 0.0)
     n = t.shape[-1]
@@ -187,8 +197,9 @@ def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, pres
 
     delta = tau[..., None] - gather(t)
     ok = pmask[..., None] & (c >= 0) & (c < h[..., None]) & (delta <= max_delay)
-    log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None],
-                                  _per_session(delay_shape)[..., None])
+    shape = _per_session(delay_shape)[..., None]
+    log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None], shape)
+    log_delay = log_delay - delay_log_cdf(max_delay, attrs.delay[..., None], shape)
     lp = jnp.where(phi[..., None] > 0, gather(lp_plus), gather(lp_minus))
     lw = jnp.maximum(jnp.where(ok, lp + log_delay, _NEG), _NEG)
     lp0 = jnp.where(amask, jnp.maximum(lp_none, _NEG), 0.0)

@@ -52,6 +52,7 @@ __all__ = [
     "STRAY_LOG_FLOOR",
     "LatestStatistics",
     "outcome_log_probabilities",
+    "delay_log_cdf",
     "delay_log_density",
     "log_density_latest",
     "latest_statistics",
@@ -78,10 +79,33 @@ def _log1m(x):
     return jnp.where(ok, jnp.log1p(-jnp.where(ok, x, 0.0)), -jnp.inf)
 
 
-def outcome_log_probabilities(attributes, rank, kappa, n_actions):
+def _log_rates(attributes, rates):
+    """(log ρ₊, log ρ₋, log(1 − ρ₊), log(1 − ρ₋)): the per-sign response rates ρ₊ = F·k₊,
+    ρ₋ = F·k₋ (DESIGN §4b), from ``rates`` = (logit ρ₊, logit ρ₋) when given (smooth
+    everywhere: the coordinates of `teacher_v2`), else from frequency and bias (which have a
+    corner at B = ½)."""
+    if rates is not None:
+        logit_plus, logit_minus = (jnp.asarray(r, dtype=float) for r in rates)
+        return (jax.nn.log_sigmoid(logit_plus), jax.nn.log_sigmoid(logit_minus),
+                jax.nn.log_sigmoid(-logit_plus), jax.nn.log_sigmoid(-logit_minus))
+    f, b = jnp.asarray(attributes.frequency, dtype=float), jnp.asarray(attributes.bias, float)
+    log_f = _log(f)
+    log_plus = log_f + jnp.minimum(0.0, _LOG2 + _log(b))
+    log_minus = log_f + jnp.minimum(0.0, _LOG2 + _log1m(b))
+    return log_plus, log_minus, _log1m(jnp.exp(log_plus)), _log1m(jnp.exp(log_minus))
+
+
+def outcome_log_probabilities(attributes, rank, kappa, n_actions, *, rates=None):
     """(log p_plus, log p_minus, log p_none), computed in log space; broadcasts like
-    `outcome_probabilities`. ``kappa`` may be ``inf`` (values only; no gradient there)."""
-    f, _, s, b, a = (jnp.asarray(v, dtype=float) for v in attributes)
+    `outcome_probabilities`. ``kappa`` may be ``inf`` (values only; no gradient there).
+
+    With u = P(emits +1) = A q + (1 − A)(1 − q) and the per-sign response rates ρ± (see
+    `teachermodel.feedback.sign_rates`): P(+1) = ρ₊ u, P(−1) = ρ₋ (1 − u),
+    P(0) = (1 − ρ₊) u + (1 − ρ₋)(1 − u), a sum of non-negative terms.  ``rates`` =
+    (logit ρ₊, logit ρ₋) replaces ``attributes``' frequency and bias (which are then unused).
+    """
+    _, _, s, _, a = attributes
+    s, a = jnp.asarray(s, dtype=float), jnp.asarray(a, dtype=float)
     x = jnp.asarray(rank, dtype=float) - s + 0.5 / (n_actions - 1)
     kappa = jnp.asarray(kappa, dtype=float)
     sharp = jnp.isinf(kappa)
@@ -94,15 +118,9 @@ def outcome_log_probabilities(attributes, rank, kappa, n_actions):
     log_a, log_1ma = _log(a), _log1m(a)
     log_u = jnp.logaddexp(log_a + log_q, log_1ma + log_1mq)  # P(emits +1)
     log_1mu = jnp.logaddexp(log_a + log_1mq, log_1ma + log_q)
-    log_f = _log(f)
-    log_k_plus = jnp.minimum(0.0, _LOG2 + _log(b))
-    log_k_minus = jnp.minimum(0.0, _LOG2 + _log1m(b))
-    lp_plus = log_f + log_u + log_k_plus
-    lp_minus = log_f + log_1mu + log_k_minus
-    # not kept: |1 - 2B| times P(emitting the disfavoured sign)
-    log_drop = _log(jnp.abs(1.0 - 2.0 * b)) + jnp.where(b < 0.5, log_u, log_1mu)
-    lp_none = jnp.logaddexp(_log1m(f), log_f + log_drop)
-    return lp_plus, lp_minus, lp_none
+    log_plus, log_minus, log_1m_plus, log_1m_minus = _log_rates(attributes, rates)
+    lp_none = jnp.logaddexp(log_1m_plus + log_u, log_1m_minus + log_1mu)
+    return log_plus + log_u, log_minus + log_1mu, lp_none
 
 
 def delay_log_density(delay, mean, shape):
@@ -121,6 +139,18 @@ def delay_log_density(delay, mean, shape):
     lognormal = -log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2
     atom = jnp.where(delay == 0, 0.0, -jnp.inf)
     return jnp.where(pos_m, jnp.where(pos_d, lognormal, -jnp.inf), atom)
+
+
+def delay_log_cdf(limit, mean, shape):
+    """log P(δ ≤ ``limit``) under the LogNormal of `delay_log_density` (0 for an infinite
+    ``limit``; ``mean == 0``: the point mass at 0, so 0 for any ``limit`` ≥ 0)."""
+    mean = jnp.asarray(mean, dtype=float)
+    if math.isinf(limit):
+        return jnp.zeros(jnp.broadcast_shapes(mean.shape, jnp.shape(shape)))
+    pos_m = mean > 0
+    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * shape**2
+    z = (math.log(limit) - mu) / shape
+    return jnp.where(pos_m, jax.scipy.special.log_ndtr(z), 0.0)
 
 
 def _log_stray(value, stray_rate, stray_plus):
@@ -185,6 +215,10 @@ def _per_session(x):
     return jnp.asarray(x, dtype=float)[..., None]
 
 
+def _per_session_rates(rates):
+    return None if rates is None else tuple(map(_per_session, rates))
+
+
 @partial(jax.jit, static_argnames=("n_actions",))
 def log_density_latest(
     attributes,
@@ -201,13 +235,16 @@ def log_density_latest(
     stray_rate=DEFAULT_STRAY_RATE,
     stray_plus=0.5,
     span=None,
+    rates=None,
 ):
-    """The `latest` log-likelihood of each session, computed from the presses: shape [...]."""
+    """The `latest` log-likelihood of each session, computed from the presses: shape [...].
+    ``rates`` (logit ρ₊, logit ρ₋) replace frequency and bias (`outcome_log_probabilities`)."""
     rank, t, amask, tau, phi, pmask, span = _prepare(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
     attrs = Attributes(*map(_per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, rank, _per_session(kappa), n_actions), -1)
+    lp = jnp.stack(outcome_log_probabilities(attrs, rank, _per_session(kappa), n_actions,
+                                             rates=_per_session_rates(rates)), -1)
     lp_actions = jnp.take_along_axis(lp, outcome[..., None], -1)[..., 0]
     ll = jnp.sum(jnp.where(amask, lp_actions, 0.0), -1)
     log_delay = delay_log_density(delay, attrs.delay, _per_session(delay_shape))
@@ -324,13 +361,15 @@ def log_density_latest_from_statistics(
     *,
     stray_rate=DEFAULT_STRAY_RATE,
     stray_plus=0.5,
+    rates=None,
 ):
     """The `latest` log-likelihood per participant [P] from `LatestStatistics`; attributes,
-    ``kappa``, ``delay_shape`` broadcast against [P]. Equals summing `log_density_latest`
-    over each participant's sessions."""
+    ``kappa``, ``delay_shape`` (and ``rates``, as in `log_density_latest`) broadcast against
+    [P]. Equals summing `log_density_latest` over each participant's sessions."""
     levels = jnp.arange(n_actions) / (n_actions - 1)
     attrs = Attributes(*map(_per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, levels, _per_session(kappa), n_actions), -1)
+    lp = jnp.stack(outcome_log_probabilities(attrs, levels, _per_session(kappa), n_actions,
+                                             rates=_per_session_rates(rates)), -1)
     ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
     mean = jnp.asarray(attrs.delay[..., 0])
     sigma = jnp.asarray(delay_shape, dtype=float)

@@ -35,7 +35,9 @@ __all__ = [
     "Noise",
     "Presses",
     "approval_probability",
+    "frequency_bias",
     "outcome_probabilities",
+    "sign_rates",
     "draw_noise",
     "respond",
     "sample_feedback",
@@ -90,6 +92,22 @@ def approval_probability(rank, strictness, kappa, n_actions, xp=jnp):
 
 def _keep_probabilities(bias, xp):
     return xp.minimum(1.0, 2.0 * bias), xp.minimum(1.0, 2.0 * (1.0 - bias))
+
+
+def sign_rates(frequency, bias, xp=jnp):
+    """The per-sign response rates (ρ₊, ρ₋) = (F·k₊, F·k₋) of steps 1 and 4: the probability
+    that an emitted +1 (−1) becomes a press.  A bijection of the unit square, inverted by
+    `frequency_bias`."""
+    k_plus, k_minus = _keep_probabilities(bias, xp)
+    return frequency * k_plus, frequency * k_minus
+
+
+def frequency_bias(rho_plus, rho_minus, xp=jnp):
+    """(F, B) of per-sign response rates: F = max(ρ₊, ρ₋), B = ½ + ½(ρ₊ − ρ₋)/F (B = ½ at
+    F = 0)."""
+    f = xp.maximum(rho_plus, rho_minus)
+    safe = xp.where(f > 0, f, 1.0)
+    return f, xp.where(f > 0, 0.5 + 0.5 * (rho_plus - rho_minus) / safe, 0.5)
 
 
 def outcome_probabilities(attributes, rank, kappa, n_actions, xp=jnp):

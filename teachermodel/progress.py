@@ -1,0 +1,119 @@
+"""The fit's progress bar: one bar over all chains with step size and divergences so far.
+
+NumPyro's own bar shows one line per chain and nothing of the sampler's state.  `ReportingNUTS`
+is NUTS that, after every iteration of every chain, hands the iteration, the step size and
+whether the transition diverged to the host (`jax.debug.callback`; the draws are unchanged),
+and `FitProgress` aggregates those reports into one line::
+
+    NUTS 4 chains  sampling ━━━━━━━━━━━━━━━━━━━━━╸━━━━ 6912/8000  step 0.21  div 0  0:00:12 < 0:00:02
+
+(iterations summed over the chains, the mean step size of the latest reports, divergent
+transitions after warm-up, elapsed and remaining time).  On a terminal the line is redrawn in
+place (rich); elsewhere, e.g. in a log file, one plain line is printed at every 10%.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import jax
+import numpy as np
+from numpyro.infer import NUTS
+
+__all__ = ["FitProgress", "ReportingNUTS"]
+
+
+class ReportingNUTS(NUTS):
+    """`numpyro.infer.NUTS` that calls ``report(i, step_size, diverging)`` on the host after
+    every iteration (one call per chain and iteration)."""
+
+    def __init__(self, *args, report, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._report = report
+
+    def sample(self, state, model_args, model_kwargs):
+        state = super().sample(state, model_args, model_kwargs)
+        jax.debug.callback(self._report, state.i, state.adapt_state.step_size, state.diverging)
+        return state
+
+
+class FitProgress:
+    """Context manager aggregating `ReportingNUTS` reports of ``chains`` chains into one bar.
+
+    Parameters
+    ----------
+    chains, warmup, draws
+        The fit's size; the bar's total is ``chains × (warmup + draws)``.
+    stream
+        Where to draw (default ``sys.stderr``).
+    """
+
+    def __init__(self, chains: int, warmup: int, draws: int, *, stream=None):
+        self.chains, self.warmup = chains, warmup
+        self.total = chains * (warmup + draws)
+        self.done = self.divergences = 0
+        self._step = np.full(chains, np.nan)
+        self._stream = sys.stderr if stream is None else stream
+        self._lock = threading.Lock()
+        self._progress = self._task = None
+        self._start = self._last_draw = 0.0
+        self._next_line = 0.1
+        self._phase = "warm-up"
+
+    def __enter__(self):
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+        from rich.progress import TimeElapsedColumn, TimeRemainingColumn
+
+        self._start = time.monotonic()
+        console = Console(file=self._stream)
+        if console.is_terminal:
+            self._progress = Progress(
+                TextColumn(f"NUTS {self.chains} chains  {{task.fields[phase]}}"), BarColumn(),
+                MofNCompleteColumn(), TextColumn("step {task.fields[step]}"),
+                TextColumn("div {task.fields[div]}"), TimeElapsedColumn(), TextColumn("<"),
+                TimeRemainingColumn(), console=console, transient=False)
+            self._progress.start()
+            self._task = self._progress.add_task("fit", total=self.total, phase="warm-up",
+                                                 step="-", div=0)
+        return self
+
+    def __exit__(self, *exc):
+        if self._progress is not None:
+            self._draw(force=True)
+            self._progress.stop()
+        return False
+
+    def report(self, i, step_size, diverging) -> None:
+        """One chain finished iteration ``i`` (0-based, warm-up included)."""
+        i = int(i)
+        with self._lock:
+            self.done += 1
+            # a ring of the latest `chains` reports: about one per chain
+            self._step[(self.done - 1) % self.chains] = float(step_size)
+            if bool(diverging) and i >= self.warmup:
+                self.divergences += 1
+            self._phase = "warm-up" if i < self.warmup else "sampling"
+            self._draw()
+
+    def _draw(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_draw < 0.2 and self.done < self.total:
+            return
+        self._last_draw = now
+        step = f"{np.nanmean(self._step):.3g}" if np.isfinite(self._step).any() else "-"
+        if self._progress is not None:
+            self._progress.update(self._task, completed=self.done, phase=self._phase,
+                                  step=step, div=self.divergences)
+            return
+        share = self.done / self.total
+        if share >= self._next_line or self.done == self.total:
+            elapsed = now - self._start
+            left = elapsed * (1.0 - share) / share if share > 0 else float("nan")
+            print(f"NUTS {self.chains} chains  {self._phase}  {self.done}/{self.total}  "
+                  f"step {step}  div {self.divergences}  {elapsed:.0f} s, about {left:.0f} s "
+                  "left", file=self._stream, flush=True)
+            while self._next_line <= share:
+                self._next_line += 0.1
