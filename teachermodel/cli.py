@@ -219,6 +219,9 @@ def compare_command(
                                          help="The fitted study: adds the Spearman table."),
     out_dir: str | None = typer.Option(None, "--out-dir", metavar="DIR",
                                        help="Write elpd/shift/spearman/self_knowledge CSVs."),
+    unit: str = typer.Option("session", "--unit", metavar="session|participant",
+                             help="What one LOO term leaves out (participant LOO has high "
+                             "Pareto k when each person has many actions)."),
 ) -> None:
     """LOO/ELPD of the fits, prior->posterior shift, Spearman table of self-reports (paper
     §6.2.3, with --study) and self-knowledge parameters of calibrated fits."""
@@ -235,7 +238,7 @@ def compare_command(
     study = None if study_dir is None else logs.load(study_dir)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = compare.fits(trees, study)
+        result = compare.fits(trees, study, unit=unit)
     for note in [*result.notes, *(str(w.message) for w in caught)]:
         print(f"warning: {note}", file=sys.stderr)
     tables = {"elpd": result.elpd, "shift": result.shift, "spearman": result.spearman,
@@ -245,7 +248,7 @@ def compare_command(
             if table is not None:
                 print(logs.write_table(table, Path(out_dir) / f"{name}.csv"))
         return
-    _print_frame(result.elpd, "PSIS-LOO per participant (best first)")
+    _print_frame(result.elpd, f"PSIS-LOO, one {unit} left out (best first)")
     for name in names:
         shift = result.shift[result.shift["fit"] == name]
         cell = [f"{a:+.3f} ({b:.2f})" for a, b in zip(shift["shift"], shift["sd_ratio"],

@@ -4,11 +4,14 @@ Four tables, each a function returning a `pandas.DataFrame`; `fits` computes all
 for a set of posterior files (``teachermodel compare``):
 
 - `elpd`: PSIS-LOO (`arviz_stats.loo`, `arviz_stats.compare`, stacking weights) on the
-  ``log_likelihood`` variable ``feedback``.  That variable holds one value per
-  *participant*, so this is leave-one-participant-out: it scores how well a fit predicts a
-  whole person's feedback, and its Pareto k̂ are often high with few participants (the
-  ``diag_elpd`` column says so; treat those ELPD differences with caution).  Fits compared
-  together must be fits of the same data (same ``data_sha256``).
+  ``log_likelihood`` group, leaving out one *session* (``unit="session"``, variable
+  ``feedback_session``, the default) or one *participant* (``"participant"``, variable
+  ``feedback``).  Leaving out a participant removes everything the fit knows about their
+  θ_p, so with ~200 actions per person the importance weights are heavy-tailed and most
+  Pareto k̂ exceed 0.7: those estimates are unreliable.  A session is a small part of a
+  person's data, so its k̂ are mostly fine.  The table reports the largest k̂ and how many
+  exceed 0.7, and a note says in plain words when they do.  Fits compared together must be
+  fits of the same data (same ``data_sha256``).
 - `shift`: per participant and attribute the prior → posterior shift, from the file's
   ``prior`` group (draws of the fit's own prior: the hierarchy, or the self-report centred
   prior): ``shift = posterior_mean − prior_mean`` and ``sd_ratio = posterior_sd / prior_sd``
@@ -41,9 +44,12 @@ from teachermodel.summary import PROB
 __all__ = ["Comparison", "elpd", "fits", "self_knowledge", "shift", "spearman"]
 
 SAMPLE_DIMS = ("chain", "draw")
-LOG_LIKELIHOOD = "feedback"
+#: the log-likelihood variable of each unit left out
+LOG_LIKELIHOOD = {"session": "feedback_session", "participant": "feedback"}
+#: Pareto k̂ above which a PSIS-LOO term is unreliable (Vehtari et al. 2024)
+K_HIGH = 0.7
 ELPD_COLUMNS = ["fit", "rank", "elpd", "se", "p", "elpd_diff", "dse", "weight",
-                "diag_elpd", "pareto_k_max"]
+                "diag_elpd", "pareto_k_max", "n_k_high", "n_units"]
 SHIFT_COLUMNS = ["participant", "attribute", "prior_mean", "posterior_mean", "shift",
                  "prior_sd", "posterior_sd", "sd_ratio"]
 SPEARMAN_COLUMNS = ["attribute", "n_fitted", "rho_fitted", "p_fitted",
@@ -74,26 +80,42 @@ def _same_data(trees: Mapping[str, object]) -> None:
         raise StudyError(f"fits of different data cannot be compared by ELPD: {listed}")
 
 
-def elpd(trees: Mapping[str, object]) -> tuple[pd.DataFrame, tuple[str, ...]]:
+def elpd(trees: Mapping[str, object], *, unit: str = "session"
+         ) -> tuple[pd.DataFrame, tuple[str, ...]]:
     """PSIS-LOO of each fit and their comparison, best first.
 
+    Parameters
+    ----------
+    trees
+        ``{name: DataTree}``.
+    unit
+        What one LOO term leaves out: ``"session"`` or ``"participant"``.
+
     Returns ``(table, notes)``: the table has columns ``fit, rank, elpd, se, p, elpd_diff,
-    dse, weight, diag_elpd, pareto_k_max`` (from `arviz_stats.compare`; for one fit its LOO
-    alone, weight 1); ``notes`` are the warnings ArviZ raised, deduplicated.
+    dse, weight, diag_elpd, pareto_k_max, n_k_high, n_units`` (from `arviz_stats.compare`;
+    for one fit its LOO alone, weight 1; ``n_k_high`` terms of ``n_units`` have k̂ >
+    `K_HIGH`); ``notes`` are a plain-words warning per fit with high k̂, then the warnings
+    ArviZ raised, deduplicated.
 
     Raises
     ------
     StudyError
-        The fits are of different data.
+        The fits are of different data, or a file has no log-likelihood for ``unit``.
     """
     import arviz_stats as azs
 
     if not trees:
         raise ValueError("no fits to compare")
+    if unit not in LOG_LIKELIHOOD:
+        raise StudyError(f"unit must be one of {', '.join(LOG_LIKELIHOOD)}, got {unit!r}")
     _same_data(trees)
+    var = LOG_LIKELIHOOD[unit]
+    for name, tree in trees.items():
+        if var not in tree["log_likelihood"].data_vars:
+            raise StudyError(f"{name} has no per-{unit} log-likelihood ({var})")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        loos = {name: azs.loo(tree, var_name=LOG_LIKELIHOOD, pointwise=True)
+        loos = {name: azs.loo(tree, var_name=var, pointwise=True)
                 for name, tree in trees.items()}
         if len(trees) > 1:
             table = azs.compare(loos, round_to="none")
@@ -107,8 +129,16 @@ def elpd(trees: Mapping[str, object]) -> tuple[pd.DataFrame, tuple[str, ...]]:
                  "diag_elpd": [f"{n_bad} k̂ > {one.good_k:.2f}" if n_bad else ""]},
                 index=[name])
     table = table.rename_axis("fit").reset_index()
-    table["pareto_k_max"] = [float(np.max(np.asarray(loos[f].pareto_k))) for f in table["fit"]]
-    notes = tuple(dict.fromkeys(" ".join(str(w.message).split()) for w in caught))
+    k = {f: np.asarray(loos[f].pareto_k).ravel() for f in table["fit"]}
+    table["pareto_k_max"] = [float(np.max(k[f])) for f in table["fit"]]
+    table["n_k_high"] = [int(np.sum(k[f] > K_HIGH)) for f in table["fit"]]
+    table["n_units"] = [k[f].size for f in table["fit"]]
+    plain = [f"{f}: {n} of {m} {unit}s have Pareto k̂ > {K_HIGH}, so its ELPD is unreliable"
+             + (" (leave one session out instead: --unit session)" if unit == "participant"
+                else "")
+             for f, n, m in zip(table["fit"], table["n_k_high"], table["n_units"], strict=True)
+             if n]
+    notes = tuple(dict.fromkeys([*plain, *(" ".join(str(w.message).split()) for w in caught)]))
     return table[ELPD_COLUMNS], notes
 
 
@@ -245,13 +275,13 @@ def _with_fit(name: str, frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def fits(trees: Mapping[str, object], study=None) -> Comparison:
+def fits(trees: Mapping[str, object], study=None, *, unit: str = "session") -> Comparison:
     """Every table of this module for the named fits (``{name: DataTree}``).
 
     ``study`` (the `teachermodel.logs.Study` the fits were fitted to) adds the Spearman
-    table of each fit; every fit must match it (see `spearman`).
+    table of each fit; every fit must match it (see `spearman`).  ``unit``: see `elpd`.
     """
-    table, notes = elpd(trees)
+    table, notes = elpd(trees, unit=unit)
     shifts = pd.concat([_with_fit(n, shift(t)) for n, t in trees.items()], ignore_index=True)
     ranks = None
     if study is not None:

@@ -42,6 +42,14 @@ def delay_log_density(delay, mean, shape):
     return -math.log(delay) - math.log(shape) - 0.5 * math.log(2 * math.pi) - 0.5 * z * z
 
 
+def delay_log_cdf(limit, mean, shape):
+    """log P(delay <= limit) of the LogNormal with mean ``mean`` (0 for an infinite limit)."""
+    if math.isinf(limit) or mean == 0:
+        return 0.0
+    z = (math.log(limit) - (math.log(mean) - shape**2 / 2)) / shape
+    return math.log(0.5 * math.erfc(-z / math.sqrt(2)))
+
+
 def stray_log_weight(value, stray_rate, stray_plus):
     p = stray_plus if value > 0 else 1 - stray_plus
     return max(_log(stray_rate) + _log(p), STRAY_LOG_FLOOR)
@@ -84,7 +92,7 @@ def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press
                             press_value, n_actions, stray_rate, stray_plus=0.5, span=None,
                             max_delay=math.inf):
     """One tiny session: log of the sum over every monotone partial matching whose delays
-    are at most ``max_delay``."""
+    are at most ``max_delay``, each delay's LogNormal truncated to ``max_delay``."""
     if span is None:
         span = default_span(t_start, press_time)
     n, m = len(t_start), len(press_time)
@@ -98,6 +106,7 @@ def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press
                     continue
                 lw = sum(_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
                                             press_time[j], press_value[j], n_actions)
+                         - delay_log_cdf(max_delay, attributes[1], delay_shape)
                          for i, j in zip(acts, prs, strict=True))
                 lw += sum(_log(p_none[i]) for i in range(n) if i not in acts)
                 lw += sum(stray_log_weight(press_value[j], stray_rate, stray_plus)

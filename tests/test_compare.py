@@ -45,12 +45,32 @@ def test_elpd_of_one_fit_matches_arviz(fit):
 
     import arviz_stats as azs
 
-    table, _ = compare.elpd({"only": fit.tree})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # high Pareto k of a 100-draw fit
-        loo = azs.loo(fit.tree, var_name="feedback")
-    assert table.loc[0, "elpd"] == pytest.approx(loo.elpd)
-    assert table.loc[0, "weight"] == 1.0
+    for unit, var in (("session", "feedback_session"), ("participant", "feedback")):
+        table, _ = compare.elpd({"only": fit.tree}, unit=unit)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # high Pareto k of a 100-draw fit
+            loo = azs.loo(fit.tree, var_name=var, pointwise=True)
+        assert table.loc[0, "elpd"] == pytest.approx(loo.elpd)
+        assert table.loc[0, "weight"] == 1.0
+        k = np.asarray(loo.pareto_k)
+        assert table.loc[0, "n_units"] == k.size == fit.tree["log_likelihood"].sizes[
+            "session" if unit == "session" else "participant"]
+        assert table.loc[0, "n_k_high"] == int(np.sum(k > compare.K_HIGH))
+        assert table.loc[0, "pareto_k_max"] == pytest.approx(k.max())
+
+
+@slow
+def test_high_pareto_k_is_a_plain_warning(fit):
+    """Every participant's k̂ set above 0.7: the note names the fit and the fix."""
+    ll = fit.tree["log_likelihood"].to_dataset()
+    ll["feedback"] = ll["feedback"] * 50.0  # heavy-tailed importance weights
+    tree = fitted.replace_groups(fit.tree, log_likelihood=ll)
+    table, notes = compare.elpd({"wild": tree}, unit="participant")
+    assert table.loc[0, "n_k_high"] > 0
+    assert any(n.startswith("wild: ") and "unreliable" in n and "--unit session" in n
+               for n in notes)
+    with pytest.raises(StudyError, match="unit"):
+        compare.elpd({"wild": tree}, unit="trial")
 
 
 @slow

@@ -45,7 +45,7 @@ def test_table_has_one_row_per_variable(fit):
     result = diagnostics.check(fit.tree)
     assert list(result.table.columns) == ["variable", "size", "rhat", "ess_bulk", "ess_tail",
                                           "ok"]
-    # attributes and answers_all are derived from theta and answers_all_prob (checked)
+    # attributes are derived from theta (checked)
     derived = set(diagnostics.DERIVED)
     assert set(result.table["variable"]) == set(fit.tree["posterior"].data_vars) - derived
     assert derived <= set(fit.tree["posterior"].data_vars)

@@ -383,3 +383,55 @@ def test_attribution_finds_long_delays_that_latest_misses():
     got = best(fb.log_density_attribution, max_delay=8.0, band=band)
     assert abs(got - 2.0) <= 0.2
     assert best(fb.log_density_latest) < 1.2  # latest pins presses to the next action
+
+
+# ---------------------------------------------------------------- per-sign rates (teacher_v2)
+
+logits = st.floats(-6.0, 8.0)
+
+
+@FAST
+@given(attributes, logits, logits, finite_kappas, shapes, sessions(6, 6, grid=False))
+def test_rates_replace_frequency_and_bias_exactly(attrs, l_plus, l_minus, kappa, sigma,
+                                                  session):
+    """With ``rates`` = (logit ρ₊, logit ρ₋) both likelihoods equal the slow reference at the
+    teacher (F, B) = `frequency_bias`(ρ₊, ρ₋): the same §4b family, in smooth coordinates."""
+    rho = 1 / (1 + np.exp(-np.array([l_plus, l_minus])))
+    f, b = (float(x) for x in fb.frequency_bias(*rho, xp=np))
+    np.testing.assert_allclose(fb.sign_rates(f, b, xp=np), rho, rtol=1e-12)
+    teacher = attrs._replace(frequency=f, bias=b)
+    rank, t, tau, value = session
+    padded = pad(session, 6, 6)
+    rates = (l_plus, l_minus)
+    expected = ref.log_density_latest(teacher, kappa, sigma, rank, t, tau, value, N_ACTIONS,
+                                      0.01)
+    got = float(call(latest_jit, attrs, kappa, sigma, padded, stray_rate=0.01, rates=rates))
+    assert close(got, expected, 1e-8), (got, expected)
+    expected = ref.log_density_attribution(teacher, kappa, sigma, rank, t, tau, value,
+                                           N_ACTIONS, 0.01, max_delay=3.0)
+    got = float(call(fb.log_density_attribution, attrs, kappa, sigma, padded, stray_rate=0.01,
+                     max_delay=3.0, rates=rates))
+    assert close(got, expected, 1e-8), (got, expected)
+
+
+def test_rates_gradient_is_smooth_across_unbiased():
+    """In (F, B) the likelihood has a corner at B = ½; in (η, Δ) its gradient is continuous
+    there: the one-sided slopes in Δ agree at Δ = 0 for a person who answers every action."""
+    counts = jnp.zeros((1, N_ACTIONS, 3)).at[0, :, 0].set(30.0).at[0, 0, 1].set(20.0)
+    stats = fb.LatestStatistics(counts, jnp.array([0.0]), jnp.array([0.0]), jnp.array([0.0]),
+                                jnp.array([0.0]), jnp.array([0.0]), jnp.array([0.0]))
+    attrs = fb.Attributes(0.9, 0.5, 0.5, 0.5, 0.9)
+
+    def ll(delta, eta=4.0):
+        return fb.log_density_latest_from_statistics(
+            stats, attrs, 10.0, 0.5, N_ACTIONS, rates=(eta + delta / 2, eta - delta / 2))[0]
+
+    slope = jax.grad(ll)
+    np.testing.assert_allclose(slope(1e-6), slope(-1e-6), rtol=1e-4)
+
+    def ll_fb(bias):  # the same teacher in (F, B): the slopes either side of ½ differ
+        return fb.log_density_latest_from_statistics(
+            stats, attrs._replace(frequency=0.98, bias=bias), 10.0, 0.5, N_ACTIONS)[0]
+
+    left, right = jax.grad(ll_fb)(0.5 - 1e-6), jax.grad(ll_fb)(0.5 + 1e-6)
+    assert abs(left - right) > 1.0

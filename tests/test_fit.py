@@ -12,6 +12,7 @@ import xarray as xr
 
 from teachermodel import fit, posterior
 from teachermodel.errors import StudyError
+from teachermodel.model import to_natural
 
 TINY = dict(chains=2, warmup=60, draws=40, predictive_draws=10, prior_draws=20)
 
@@ -37,8 +38,9 @@ def test_tree_layout(tree, study):
     assert post["corr"].dims == ("chain", "draw", "attribute", "attribute2")
     assert post["kappa"].dims == ("chain", "draw", "participant")
     assert post.sizes["chain"] == 2 and post.sizes["draw"] == 40
-    assert list(tree["log_likelihood"].data_vars) == ["feedback"]
+    assert list(tree["log_likelihood"].data_vars) == ["feedback", "feedback_session"]
     assert tree["log_likelihood"]["feedback"].dims == ("chain", "draw", "participant")
+    assert tree["log_likelihood"]["feedback_session"].dims == ("chain", "draw", "session")
     assert {"diverging", "lp", "step_size", "n_steps", "energy"} <= set(
         tree["sample_stats"].data_vars)
     assert set(tree["prior"].data_vars) >= {"mu", "tau", "L", "attributes", "kappa"}
@@ -57,11 +59,11 @@ def test_tree_layout(tree, study):
 def test_root_attributes(tree, study):
     attrs = tree.attrs
     assert set(posterior.ROOT_ATTRS) <= set(attrs)
-    assert attrs["model_name"] == "teacher_v1" and attrs["model_version"] == 2
+    assert attrs["model_name"] == "teacher_v2" and attrs["model_version"] == 1
     assert attrs["prior_mode"] == "population" and attrs["likelihood"] == "latest"
     assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == 3
     config = json.loads(attrs["config"])
-    assert config["chains"] == 2 and config["model"]["model"] == "teacher_v1"
+    assert config["chains"] == 2 and config["model"]["model"] == "teacher_v2"
     assert attrs["created_at"].endswith("+00:00")
 
 
@@ -69,40 +71,26 @@ def test_draws_are_finite_and_in_range(tree):
     a = tree["posterior"]["attributes"].values
     assert np.all(np.isfinite(a)) and np.all(a > 0)
     assert np.all(a[..., [2, 3, 4]] < 1)
-    # frequency is 1 exactly where the indicator is (the point mass), else the logit-normal
     post = tree["posterior"]
-    one = post["answers_all"].values == 1
-    np.testing.assert_array_equal(a[..., 0] == 1.0, one)
-    assert 0 < one.mean() < 1
-    prob = post["answers_all_prob"].values
-    assert np.all((prob >= 0) & (prob <= 1)) and abs(one.mean() - prob.mean()) < 0.1
-    theta = post["theta"].sel(attribute="frequency").values
-    np.testing.assert_allclose(a[..., 0][~one], 1 / (1 + np.exp(-theta[~one])))
+    assert np.all(a[..., 0] <= 1)
+    np.testing.assert_allclose(a, to_natural(post["theta"].values))
     assert post["delay_shape"].dims == ("chain", "draw", "participant")
-    assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
+    ll = tree["log_likelihood"]
+    assert np.all(np.isfinite(ll["feedback"].values))
+    sp = tree["constant_data"]["session_participant"].values
+    per_person = np.stack([ll["feedback_session"].values[..., sp == p].sum(-1)
+                           for p in post["participant"].values], -1)
+    np.testing.assert_allclose(per_person, ll["feedback"].values, rtol=1e-9)
 
 
-def test_summed_out_bias_sign_is_drawn_after_sampling(study):
-    """With the sign of logit B summed out (and bias centred for the people who leave few
-    actions silent) the file holds completed draws: the sign drawn from its conditional."""
-    from teachermodel.priors import BiasSign
-
-    config = fit.make_config(**TINY)
-    spec = config.model.model_copy(update={
-        "bias_sign": BiasSign(summed_out=True),
-        "hierarchy": config.model.hierarchy.model_copy(
-            update={"centred_attributes": ("bias",), "centred_silent_share": 0.3})})
-    tree = fit.run(study, config.model_copy(update={"model": spec}), seed=4, progress_bar=False)
-    post = tree["posterior"]
-    assert not {"z", "z_rest", "theta_centred", "branch_prob"} & set(post.data_vars)
-    bias = post["theta"].sel(attribute="bias").values
-    np.testing.assert_allclose(post["attributes"].values[..., 3], 1 / (1 + np.exp(-bias)))
-    positive = post["bias_positive_prob"].values
-    assert np.all((positive >= 0) & (positive <= 1))
-    assert abs((bias > 0).mean() - positive.mean()) < 0.1
-    one = post["answers_all"].values == 1
-    np.testing.assert_array_equal(post["attributes"].values[..., 0] == 1.0, one)
-    assert np.all(np.isfinite(tree["log_likelihood"]["feedback"].values))
+def test_progress_bar_reports_every_iteration(study, capsys):
+    """One bar (plain lines off a terminal) over all chains; the draws do not change."""
+    tree = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=True)
+    err = capsys.readouterr().err
+    assert "NUTS 2 chains" in err and "200/200" in err and "div" in err
+    quiet = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
+    np.testing.assert_array_equal(tree["posterior"]["theta"].values,
+                                  quiet["posterior"]["theta"].values)
 
 
 def test_same_seed_same_draws(tree, study):
@@ -167,7 +155,7 @@ def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_
     assert tree.attrs["likelihood"] == "attribution"
     for name in ("report_alpha", "report_beta", "report_omega"):
         assert tree["posterior"][name].dims == ("chain", "draw", "attribute")
-    assert list(tree["log_likelihood"].data_vars) == ["feedback"]
+    assert list(tree["log_likelihood"].data_vars) == ["feedback", "feedback_session"]
     assert tree["posterior"].sizes["draw"] == 20
 
 

@@ -20,5 +20,5 @@ def test_every_subpackage_is_listed_in_pyproject():
 
 def test_the_zoo_is_the_checkouts_models_folder():
     assert zoo.path() == ROOT / "models"
-    assert zoo.path("fit", "teacher_v1.toml").is_file()
+    assert zoo.path("fit", "teacher_v2.toml").is_file()
     assert sorted(p.name for p in zoo.path("teachers").glob("*.toml"))

@@ -38,7 +38,7 @@ def make_tree(**attrs):
     groups["constant_data"] = xr.Dataset({"rank": (("session", "action"), np.ones((2, 3)))})
     tree = xr.DataTree.from_dict(groups)
     tree.attrs = {
-        "teachermodel_version": "0.1.0", "model_name": "teacher_v1", "model_version": 2,
+        "teachermodel_version": "0.2.0", "model_name": "teacher_v2", "model_version": 1,
         "prior_mode": "population", "likelihood": "latest", "data_sha256": "ab" * 32,
         "config": "{}", "seed": 0, "created_at": "2026-12-12T00:00:00+00:00", **attrs,
     }
@@ -51,7 +51,7 @@ def test_round_trip(tmp_path):
     assert path == tmp_path / "sub" / "fit.nc"
     with xr.open_datatree(path, engine="h5netcdf") as raw:
         assert set(posterior.GROUPS) <= set(raw.children)
-        assert raw.attrs["model_name"] == "teacher_v1"
+        assert raw.attrs["model_name"] == "teacher_v2"
     back = posterior.load(path)
     assert back.attrs == tree.attrs
     for group in posterior.GROUPS:
@@ -89,6 +89,7 @@ def test_missing_group_is_rejected(tmp_path):
     [
         ({"model_version": 99}, "version 99 is not supported"),
         ({"model_name": "teacher_v9"}, "teacher_v9"),
+        ({"model_name": "teacher_v1"}, "replaced by teacher_v2 .* refit"),
     ],
 )
 def test_unknown_model_or_version_is_rejected(tmp_path, attrs, message):

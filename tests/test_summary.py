@@ -7,15 +7,15 @@ import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
-from scipy.special import expit
 
 from teachermodel import summary
+from teachermodel.model import to_natural
 from teachermodel.priors import ATTRIBUTES
 
 slow = pytest.mark.slow
 COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy",
            "frequency_lo", "frequency_hi", "delay_lo", "delay_hi", "strictness_lo",
-           "strictness_hi", "bias_lo", "bias_hi", "accuracy_lo", "accuracy_hi"]
+           "strictness_hi", "bias_lo", "bias_hi", "accuracy_lo", "accuracy_hi", "answers_all"]
 
 
 @pytest.fixture(scope="module")
@@ -64,28 +64,24 @@ def test_means_and_90_percent_interval(fit, table):
             assert np.all(np.abs(inside.mean(0) - 0.9) <= 0.02)  # 90%, not ArviZ's 89%
 
 
-def _mixture_median(mu, tau, share):
-    """Median of F: a point mass at 1 (weight share) and logit F ~ Normal(mu, tau)."""
-    from scipy.optimize import brentq
-    from scipy.stats import norm
-
-    if share >= 0.5:
-        return 1.0
-    x = brentq(lambda x: (1 - share) * norm.cdf(x, mu, tau) - 0.5, mu - 50, mu + 50)
-    return float(expit(x))
-
-
 @slow
-def test_population_row_is_the_median_from_mu(fit, table):
+def test_population_row_is_the_typical_person_at_mu(fit, table):
     mu = _draws(fit, "mu")
-    natural = np.where(np.array(ATTRIBUTES) == "delay", np.exp(mu), expit(mu))
-    tau, share = _draws(fit, "tau"), _draws(fit, "answers_all_share")
-    natural[:, 0] = [_mixture_median(m, t, s)
-                     for m, t, s in zip(mu[:, 0], tau[:, 0], share, strict=True)]
+    natural = np.asarray(to_natural(mu))
     row = table.set_index("participant").loc["population"]
     np.testing.assert_allclose(row[list(ATTRIBUTES)].to_numpy(float), natural.mean(0))
     np.testing.assert_allclose(row[[f"{a}_lo" for a in ATTRIBUTES]].to_numpy(float),
                                np.quantile(natural, 0.05, 0))
+
+
+@slow
+def test_answers_all_is_the_share_of_draws_above_099(fit, table):
+    f = fit.tree["posterior"]["attributes"].sel(attribute="frequency").values
+    share = (f > 0.99).mean((0, 1))
+    rows = table.set_index("participant")
+    ids = list(fit.tree["posterior"]["participant"].values)
+    np.testing.assert_allclose(rows.loc[ids, "answers_all"].to_numpy(float), share)
+    assert rows["answers_all"].between(0, 1).all()
 
 
 @slow

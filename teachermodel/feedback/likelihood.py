@@ -144,13 +144,11 @@ def delay_log_density(delay, mean, shape):
 def delay_log_cdf(limit, mean, shape):
     """log P(δ ≤ ``limit``) under the LogNormal of `delay_log_density` (0 for an infinite
     ``limit``; ``mean == 0``: the point mass at 0, so 0 for any ``limit`` ≥ 0)."""
-    mean = jnp.asarray(mean, dtype=float)
-    if math.isinf(limit):
-        return jnp.zeros(jnp.broadcast_shapes(mean.shape, jnp.shape(shape)))
-    pos_m = mean > 0
+    limit, mean = jnp.asarray(limit, dtype=float), jnp.asarray(mean, dtype=float)
+    finite, pos_m = jnp.isfinite(limit), mean > 0
     mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * shape**2
-    z = (math.log(limit) - mu) / shape
-    return jnp.where(pos_m, jax.scipy.special.log_ndtr(z), 0.0)
+    z = (jnp.log(jnp.where(finite, limit, 1.0)) - mu) / shape
+    return jnp.where(finite & pos_m, jax.scipy.special.log_ndtr(z), 0.0)
 
 
 def _log_stray(value, stray_rate, stray_plus):
