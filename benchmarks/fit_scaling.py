@@ -15,33 +15,45 @@ run (population prior, ``--chains`` × (``--warmup`` + ``--draws``)); sampling =
 compile.  The subprocess reports its own peak resident memory (``ru_maxrss``; XLA's buffers
 are invisible to tracemalloc) and the leapfrog steps, so time per leapfrog step (one gradient)
 separates the cost of the likelihood from the sampler's path length; and the max R-hat
-and min bulk and tail ESS of the completed draws.  Every case runs once per
-hierarchy parameterization (``--parameterizations``: non-centred, centred).
+(over the population parameters, and over every element) and min bulk and tail ESS.  Every
+case runs once per hierarchy (``--hierarchies``: ``none`` for all non-centred, ``all`` for
+all centred, or a comma-separated list of the attributes sampled centred, e.g.
+``frequency,delay``).  Writes the section "Fit scaling" of ``benchmarks/RESULTS.md``.
 
 Usage::
 
-    python benchmarks/fit_scaling.py [--chains 2 --warmup 200 --draws 200]
-        [--big-warmup 100 --big-draws 100] [--cases 1x 10x 100x 1000p]
-        [--parameterizations non-centred centred] [--no-write]
+    python benchmarks/fit_scaling.py [--chains 4 --warmup 500 --draws 500]
+        [--big-warmup 500 --big-draws 500] [--cases 1x 10x 100x 1000p]
+        [--hierarchies none frequency,delay] [--no-write]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 HERE = Path(__file__).parent
 CASES = {"1x": (22, 10), "10x": (22, 100), "100x": (22, 1000), "1000p": (1000, 10)}
+#: variables without a participant dimension: the population parameters
+POPULATION = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean",
+              "delay_shape_sd", "stray_rate")
 
 
-def _child(path: str, chains: int, warmup: int, draws: int, parameterization: str) -> None:
+def centred(hierarchy: str) -> tuple[str, ...]:
+    """The attributes ``--hierarchies`` samples centred (``none``, ``all`` or a list)."""
+    from teachermodel.priors import ATTRIBUTES
+
+    if hierarchy == "none":
+        return ()
+    return ATTRIBUTES if hierarchy == "all" else tuple(hierarchy.split(","))
+
+
+def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> None:
     import resource
     from functools import partial
 
@@ -56,7 +68,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
         logs,
         studydata,
     )
-    from teachermodel.model import DIMS, complete_posterior, teacher_v1
+    from teachermodel.model import DIMS, teacher_v2
 
     t0 = time.perf_counter()
     study = logs.load(path)
@@ -65,8 +77,8 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
     prep_s = time.perf_counter() - t0
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
     spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.model_copy(
-        update={"parameterization": parameterization})})
-    model = partial(teacher_v1, config=spec, prior="population", likelihood="latest")
+        update={"centred": centred(hierarchy)})})
+    model = partial(teacher_v2, config=spec, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
     def run(n_warmup, n_draws):
@@ -97,17 +109,17 @@ def _child(path: str, chains: int, warmup: int, draws: int, parameterization: st
     _, compile_s = run(1, 1)
     mcmc, full_s = run(warmup, draws)
     steps = np.asarray(mcmc.get_extra_fields()["num_steps"])
-    # convergence of the completed draws (the summed-out branches drawn, as fit.run does)
-    samples = complete_posterior(jax.random.key(2), mcmc.get_samples(group_by_chain=True))
-    names = [v for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob")
-             if v in samples]
+    samples = mcmc.get_samples(group_by_chain=True)
+    names = [*POPULATION, "theta", "kappa", "delay_shape"]
     post = arviz_base.dict_to_dataset({v: np.asarray(samples[v]) for v in names}, dims=DIMS)
     worst = {}
-    for key, stat in (("rhat_max", arviz_stats.rhat(post)),
-                      ("ess_bulk_min", arviz_stats.ess(post, method="bulk")),
-                      ("ess_tail_min", arviz_stats.ess(post, method="tail"))):
-        values = np.concatenate([stat[v].values.ravel() for v in names])
-        worst[key] = float(np.nanmax(values) if key == "rhat_max" else np.nanmin(values))
+    for key, stat, chosen in (
+            ("rhat_max", arviz_stats.rhat(post), names),
+            ("rhat_population_max", arviz_stats.rhat(post), POPULATION),
+            ("ess_bulk_min", arviz_stats.ess(post, method="bulk"), names),
+            ("ess_tail_min", arviz_stats.ess(post, method="tail"), names)):
+        values = np.concatenate([stat[v].values.ravel() for v in chosen])
+        worst[key] = float(np.nanmax(values) if "rhat" in key else np.nanmin(values))
     print(json.dumps({
         "participants": len(study.participants), "actions": len(study.actions),
         "presses": len(study.presses), "prep_s": prep_s, "grad_ms": grad_ms, "compile_s": compile_s,
@@ -133,14 +145,13 @@ def _simulate(out: Path, participants: int, trials: int) -> float:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--chains", type=int, default=2)
-    parser.add_argument("--warmup", type=int, default=200)
-    parser.add_argument("--draws", type=int, default=200)
-    parser.add_argument("--big-warmup", type=int, default=100, help="for 1000 participants")
-    parser.add_argument("--big-draws", type=int, default=100, help="for 1000 participants")
+    parser.add_argument("--chains", type=int, default=4)
+    parser.add_argument("--warmup", type=int, default=500)
+    parser.add_argument("--draws", type=int, default=500)
+    parser.add_argument("--big-warmup", type=int, default=500, help="for 1000 participants")
+    parser.add_argument("--big-draws", type=int, default=500, help="for 1000 participants")
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
-    parser.add_argument("--parameterizations", nargs="+", default=["non-centred", "centred"],
-                        choices=["non-centred", "centred"])
+    parser.add_argument("--hierarchies", nargs="+", default=["none"])
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -157,25 +168,25 @@ def main(argv=None) -> None:
             sim_s = _simulate(path, n_p, trials)
             warmup, draws = ((args.big_warmup, args.big_draws) if name == "1000p"
                              else (args.warmup, args.draws))
-            for param in args.parameterizations:
+            for param in args.hierarchies:
                 proc = subprocess.run(
                     [sys.executable, __file__, "--child", str(path), str(args.chains),
                      str(warmup), str(draws), param], capture_output=True, text=True,
                     check=True)
                 r = json.loads(proc.stdout.strip().splitlines()[-1])
                 r.update(case=name, trials=trials, sim_s=sim_s, warmup=warmup, draws=draws,
-                         parameterization=param)
+                         hierarchy=param)
                 r["per_iter_ms"] = 1e3 * r["sampling_s"] / (args.chains * (warmup + draws))
                 print(r, flush=True)
                 rows[name, param] = r
     wall = time.perf_counter() - start
 
-    lines = ["| case | hierarchy | participants | sessions each | actions | presses | "
+    lines = ["| case | centred | participants | sessions each | actions | presses | "
              "warm-up + draws | "
              "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
              "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
-             "divergences | max R-hat | min bulk ESS | min tail ESS |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "divergences | max R-hat population | max R-hat | min bulk ESS | min tail ESS |",
+             "|" + "---|" * 21]
     for (name, param), r in rows.items():
         base = rows.get(("1x", param))
         ratio = f"{r['sampling_s'] / base['sampling_s']:.2f}" if base else ""
@@ -187,30 +198,26 @@ def main(argv=None) -> None:
             f"{r['compile_s']:.1f} | "
             f"{r['sampling_s']:.1f} | {r['per_iter_ms']:.1f} | {r['steps_mean']:.1f} | "
             f"{ratio} | {iratio} | {r['maxrss_mib']:.0f} | {r['divergences']} | "
-            f"{r['rhat_max']:.3f} | {r['ess_bulk_min']:.0f} | {r['ess_tail_min']:.0f} |")
-    load = os.getloadavg()[0]
+            f"{r['rhat_population_max']:.3f} | {r['rhat_max']:.3f} | {r['ess_bulk_min']:.0f} | "
+            f"{r['ess_tail_min']:.0f} |")
     text = (
-        f"\n## Fit scaling of the `latest` likelihood ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
-        f"2 CPU cores, 24 GiB)\n\n"
-        f"`benchmarks/fit_scaling.py --chains {args.chains} --warmup {args.warmup} --draws "
-        f"{args.draws} --big-warmup {args.big_warmup} --big-draws {args.big_draws} "
-        f"--cases {' '.join(args.cases)} --parameterizations "
-        f"{' '.join(args.parameterizations)}`: default "
-        f"population study_v1 simulated with seed 0 and the design's `trials` set to 10 / 100 / "
-        f"1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 participants "
-        f"× 10 sessions; each fit in a fresh subprocess (population prior, non-centred or "
-        f"centred hierarchy, ratios against 1× of the same hierarchy, NUTS only, no "
-        f"predictive checks); gradient = one jitted value-and-gradient of the potential (the cost "
-        f"of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, "
-        f"sampling = full run − compile; peak RSS = "
-        f"the subprocess's `ru_maxrss` (includes loading the study and building the "
-        f"sufficient statistics); R-hat and ESS over mu, tau, theta (completed), kappa, "
-        f"delay_shape and answers_all_prob. Wall time {wall:.0f} s in all; load average at the end "
-        f"{load:.1f} (shared machine: times are upper bounds).\n\n" + "\n".join(lines) + "\n")
-    print(text)
-    if not args.no_write:
-        with open(HERE / "RESULTS.md", "a") as f:
-            f.write(text)
+        "Default population study_v1 simulated with seed 0 and the design's `trials` set to "
+        "10 / 100 / 1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 "
+        "participants × 10 sessions; each fit in a fresh subprocess (population prior, "
+        f"{args.chains} chains, ratios against 1× of the same hierarchy, NUTS only, no "
+        "predictive checks); gradient = one jitted value-and-gradient of the potential (the "
+        "cost of a leapfrog step, mean over ≥ 20 calls and ≥ 2 s); compile = a 1+1 run, "
+        "sampling = full run − compile; peak RSS = the subprocess's `ru_maxrss` (includes "
+        "loading the study and building the sufficient statistics); R-hat over the population "
+        "parameters (mu, tau, L, κ and σ_δ hyperparameters, stray rate) and over every element "
+        f"(also theta, kappa, delay_shape). Wall time {wall:.0f} s in all.\n\n"
+        + "\n".join(lines))
+    if args.no_write:
+        print(text)
+    else:
+        from report import write_section
+
+        print(write_section("Fit scaling", text))
 
 
 if __name__ == "__main__":

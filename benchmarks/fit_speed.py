@@ -145,10 +145,11 @@ def main(argv=None) -> None:
             f"{r['rhat_max']:.4f} | {r['divergences']} | {r['steps_mean']:.1f} |")
     if len(rows) == 2:
         new, old = rows
+        speed = (new["ess_min"] / new["sampling_s"]) / (old["ess_min"] / old["sampling_s"])
         lines.append(f"\nteacher_v2 / teacher_v1: sampling time × "
                      f"{new['sampling_s'] / old['sampling_s']:.2f}, min ESS per second × "
-                     f"{(new['ess_min'] / new['sampling_s']) / (old['ess_min'] / old['sampling_s']):.1f}, "
-                     f"leapfrog steps per draw × {new['steps_mean'] / old['steps_mean']:.2f}.")
+                     f"{speed:.1f}, leapfrog steps per draw × "
+                     f"{new['steps_mean'] / old['steps_mean']:.2f}.")
     text = "\n".join(lines)
     if args.no_write:
         print(text)

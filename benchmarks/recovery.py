@@ -9,33 +9,28 @@ a temporary directory with `teachermodel.simulate.write_study` (through
 (posterior mean, 90% equal-tailed interval) compared with ``truth``:
 
 - coverage: share of (participant, attribute) pairs whose true value lies in the 90% interval,
-  overall and per attribute (nominal 0.90; acceptable 0.85–0.95). Attributes whose true value
-  sits on a bound (F = 1 exactly for half the population) count as covered only when the
-  interval reaches the bound within 1e-6 — the logit-normal model puts no mass at F = 1, so
-  frequency coverage is also reported over the participants with a true F < 1 alone;
+  overall and per attribute (nominal 0.90; acceptable 0.85–0.95). A true F = 1 (half the
+  paper-like population answers every action) counts as covered when the interval reaches
+  0.99: teacher_v2 has no point mass at 1, so "answers every action" is F > 0.99; frequency
+  coverage is also reported over the participants with a true F < 1 alone;
 - Pearson correlation of the posterior means with the truth, per attribute (NaN when the
   truth is constant);
-- max rank-normalised R-hat and min bulk ESS over mu, tau, theta, kappa, delay_shape and
-  answers_all_prob, divergences and mean leapfrog steps per draw, per fit.
+- max rank-normalised R-hat and min bulk ESS over mu, tau, theta, kappa and delay_shape,
+  divergences and mean leapfrog steps per draw, per fit.
 
-Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
+Prints a table and writes the section "Parameter recovery: <population>, <likelihood>" of
+``benchmarks/RESULTS.md`` with a figure.  Usage::
 
     python benchmarks/recovery.py [--seeds 3] [--participants 22]
         [--chains 4 --warmup 500 --draws 500] [--likelihood latest]
-        [--parameterization non-centred] [--bias-sign summed|sampled]
-        [--centred bias [--centred-share 1.0]]
-        [--pseudo-prior on|off] [--trials 10]
-        [--population study_v1.toml]
-        [--no-write]
+        [--centred delay ...] [--trials 10] [--population study_v1.toml] [--no-write]
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 from teachermodel import (
@@ -48,25 +43,20 @@ ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 
 def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
-            chains: int = 4, warmup: int = 500, draws: int = 500,
-            parameterization: str = "non-centred", trials: int | None = None,
-            bias_sign: str | None = None, pseudo_prior: str | None = None,
-            centred: tuple[str, ...] | None = None, centred_share: float | None = None) -> dict:
-    """Simulate one study (``population``: a population file, None for study_v1), fit it
-    (``parameterization`` of the hierarchy) and compare with the truth: coverage, correlation
-    and mean error (posterior mean − truth) per attribute, max R-hat, divergences, fit time,
-    plus the fitted σ_δ (mean over people, and the coverage of each person's σ_δ), the share
-    with F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials``
-    replaces the design's sessions per person; ``bias_sign`` "summed" or "sampled" replaces
-    the fit spec's ``bias_sign.summed_out``, ``pseudo_prior`` "on" or "off" its
-    ``answers_all.pseudo_prior``, ``centred`` its ``hierarchy.centred_attributes`` and
-    ``centred_share`` its ``hierarchy.centred_silent_share`` (None keeps them)."""
+            chains: int = 4, warmup: int = 500, draws: int = 500, trials: int | None = None,
+            centred: tuple[str, ...] | None = None) -> dict:
+    """Simulate one study (``population``: a population file, None for study_v1), fit it and
+    compare with the truth: coverage, correlation and mean error (posterior mean − truth) per
+    attribute, max R-hat, divergences, fit time, plus the fitted σ_δ (mean over people, and
+    the coverage of each person's σ_δ), the mean P(F > 0.99) against the true share with
+    F = 1, the stray rate, the min bulk ESS and the mean leapfrog steps. ``trials`` replaces
+    the design's sessions per person, ``centred`` the fit spec's ``hierarchy.centred`` (None
+    keeps it)."""
     import arviz_stats as azs
     import numpy as np
 
     from teachermodel import logs, simulate, summary
     from teachermodel.population import load_population
-    from teachermodel.priors import BiasSign
 
     pop = load_population(population)
     if trials is not None:
@@ -77,19 +67,10 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         study = logs.load(path)
         config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
-        hierarchy = {"parameterization": parameterization}
         if centred is not None:
-            hierarchy["centred_attributes"] = tuple(centred)
-        if centred_share is not None:
-            hierarchy["centred_silent_share"] = centred_share
-        update = {"hierarchy": config.model.hierarchy.model_copy(update=hierarchy)}
-        if bias_sign is not None:
-            update["bias_sign"] = BiasSign(summed_out=bias_sign == "summed")
-        if pseudo_prior is not None:
-            update["answers_all"] = config.model.answers_all.model_copy(
-                update={"pseudo_prior": pseudo_prior == "on"})
-        spec = config.model.model_copy(update=update)
-        config = config.model_copy(update={"model": spec})
+            spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.
+                                                   model_copy(update={"centred": tuple(centred)})})
+            config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
         tree = fit.run(study, config, seed=seed, progress_bar=False)
         fit_s = time.perf_counter() - start
@@ -101,14 +82,15 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         t = truth[a].to_numpy(float)
         lo, hi = table[f"{a}_lo"].to_numpy(float), table[f"{a}_hi"].to_numpy(float)
         covered[a] = (t >= lo - 1e-6) & (t <= hi + 1e-6)
+        if a == "frequency":  # "answers every action" is F > 0.99 (no point mass at 1)
+            covered[a] |= (t == 1.0) & (hi >= summary.ANSWERS_ALL)
         m = table[a].to_numpy(float)
         error[a] = m - t
         points[a] = np.stack([t, m, lo, hi])
         corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
             else float("nan")
     post = tree["posterior"].to_dataset()
-    checked = [v for v in ("mu", "tau", "theta", "kappa", "delay_shape", "answers_all_prob")
-               if v in post]
+    checked = ["mu", "tau", "theta", "kappa", "delay_shape"]
     rhat = max(float(np.nanmax(np.asarray(
         azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank")))) for v in checked)
     ess = min(float(np.nanmin(np.asarray(
@@ -129,8 +111,7 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
             "delay_shape": float(post["delay_shape"].mean()),
             "true_delay_shape": float(truth["delay_shape"].mean()),
             "covered_delay_shape": covered_shape,
-            "answers_all_share": float(post["answers_all_share"].mean())
-            if "answers_all_share" in post else float("nan"),
+            "answers_all_share": float(table["answers_all"].mean()),
             "true_answers_all_share": float(np.mean(truth["frequency"] == 1.0)),
             "stray_rate": float(post["stray_rate"].mean())}
 
@@ -148,7 +129,7 @@ def draw(results: dict, path: Path, title: str) -> Path:
                                   strict=False):
         for ax, a in zip(axes, ATTRS, strict=True):
             t, m, lo, hi = np.concatenate([r["points"][a] for r in rs], axis=1)
-            # segments, not error bars: with the point mass at F = 1 a mean can lie outside
+            # segments, not error bars: an interval need not be symmetric about the mean
             ax.vlines(t, lo, hi, lw=0.8, alpha=0.5, color=color)
             ax.plot(t, m, "o", ms=3, alpha=0.7, color=color, label=label)
     for ax, a in zip(axes, ATTRS, strict=True):
@@ -172,20 +153,9 @@ def main(argv=None) -> None:
     parser.add_argument("--warmup", type=int, default=500)
     parser.add_argument("--draws", type=int, default=500)
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
-    parser.add_argument("--parameterization", default="non-centred",
-                        choices=["non-centred", "centred"])
-    parser.add_argument("--bias-sign", default=None, choices=["summed", "sampled"],
-                        help="sum the sign of logit B out or sample it (default: the fit "
-                        "spec's bias_sign.summed_out)")
-    parser.add_argument("--pseudo-prior", default=None, choices=["on", "off"],
-                        help="the pseudo-prior on logit F in the F = 1 branch (default: the "
-                        "fit spec's answers_all.pseudo_prior)")
     parser.add_argument("--centred", nargs="*", default=None, metavar="ATTRIBUTE",
-                        help="attributes centred within the non-centred hierarchy (default: "
-                        "the fit spec's hierarchy.centred_attributes)")
-    parser.add_argument("--centred-share", type=float, default=None,
-                        help="centre them for people leaving at most this share of actions "
-                        "silent (default: the fit spec's hierarchy.centred_silent_share)")
+                        help="attributes sampled centred (default: the fit spec's "
+                        "hierarchy.centred)")
     parser.add_argument("--population", default=None,
                         help="population file, or a name in models/population (default "
                         "study_v1.toml)")
@@ -202,10 +172,8 @@ def main(argv=None) -> None:
     for seed in range(args.seeds):
         r = recover(seed, args.participants, population=population,
                     likelihood=args.likelihood, chains=args.chains,
-                    warmup=args.warmup, draws=args.draws,
-                    parameterization=args.parameterization, trials=args.trials,
-                    bias_sign=args.bias_sign, pseudo_prior=args.pseudo_prior,
-                    centred=args.centred, centred_share=args.centred_share)
+                    warmup=args.warmup, draws=args.draws, trials=args.trials,
+                    centred=args.centred)
         arrays = ("points", "error")
         print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
               "F<1 coverage", float(r["covered_f_inner"].mean()),
@@ -217,7 +185,7 @@ def main(argv=None) -> None:
             + " | ".join(f"cov {a}" for a in ATTRS) + " | "
             + "cov frequency (true F < 1) | cov σ_δ | "
             + " | ".join(f"r {a}" for a in ATTRS)
-            + " | share F = 1 (true) | max R-hat | min bulk ESS | divergences "
+            + " | mean P(F > 0.99) (true share F = 1) | max R-hat | min bulk ESS | divergences "
             "| leapfrog steps | fit s |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
 
@@ -251,35 +219,24 @@ def main(argv=None) -> None:
                   HERE / "figures" / f"recovery_{name}_{args.likelihood}.png",
                   f"recovery: {name}, {args.likelihood}, {args.seeds} seed(s) × "
                   f"{args.participants} people")
-    load = os.getloadavg()[0]
     text = (
-        f"\n## Parameter recovery ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, 2 CPU cores, 24 GiB)\n\n"
-        f"`benchmarks/recovery.py --seeds {args.seeds} --participants {args.participants} "
-        f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--likelihood {args.likelihood} --parameterization {args.parameterization}"
-        f"{'' if args.bias_sign is None else f' --bias-sign {args.bias_sign}'}"
-        f"{'' if args.pseudo_prior is None else f' --pseudo-prior {args.pseudo_prior}'}"
-        f"{'' if args.centred is None else ' --centred ' + ' '.join(args.centred)}"
-        f"{'' if args.centred_share is None else f' --centred-share {args.centred_share}'}"
-        f"{'' if args.trials is None else f' --trials {args.trials}'}"
-        f"{'' if args.population is None else f' --population {args.population}'}`: "
-        f"per seed `simulate_study` (population "
-        f"{Path(population).stem if population else 'study_v1'}), written and re-loaded "
-        f"through `logs.write`/`logs.load`, `fit.run` "
-        f"(population prior, chain method {results[0]['chain_method']}), "
-        f"`summary.participants` vs `truth`. Coverage = share of true per-participant "
-        f"values inside the 90% equal-tailed interval (target 0.85–0.95; a true F = 1 is "
-        f"covered when the interval reaches 1, i.e. P(F = 1) > 5% under the model's point "
-        f"mass; the extra column is over the participants with true F < 1 (their count in "
-        f"brackets); cov σ_δ: each person's delay shape); R-hat and bulk ESS over mu, tau, "
-        f"theta, kappa, delay_shape and answers_all_prob; r = Pearson correlation of "
-        f"posterior means with the truth (**all** row: coverage pooled over seeds, r "
-        f"averaged). Wall time {wall:.0f} s in all; load average at the end {load:.1f} "
-        f"(shared machine). Figure: `{figure.relative_to(HERE)}`.\n\n" + table + "\n")
-    print(text)
-    if not args.no_write:
-        with open(HERE / "RESULTS.md", "a") as f:
-            f.write(text)
+        f"Per seed `simulate_study` (population {name}), written and re-loaded through "
+        f"`logs.write`/`logs.load`, `fit.run` (population prior, {args.likelihood}, "
+        f"{args.chains} × ({args.warmup} + {args.draws}), chain method "
+        f"{results[0]['chain_method']}), `summary.participants` vs `truth`. Coverage = share "
+        "of true per-participant values inside the 90% equal-tailed interval (target "
+        "0.85–0.95; a true F = 1 is covered when the interval reaches 0.99; the extra column "
+        "is over the participants with true F < 1, their count in brackets; cov σ_δ: each "
+        "person's delay shape); R-hat and bulk ESS over mu, tau, theta, kappa, delay_shape; "
+        "r = Pearson correlation of posterior means with the truth (**all** row: coverage "
+        f"pooled over seeds, r averaged). Wall time {wall:.0f} s in all. Figure: "
+        f"`{figure.relative_to(HERE)}`.\n\n" + table)
+    if args.no_write:
+        print(text)
+    else:
+        from report import write_section
+
+        print(write_section(f"Parameter recovery: {name}, {args.likelihood}", text))
 
 
 if __name__ == "__main__":

@@ -75,8 +75,8 @@ import numpy as np
 import numpyro
 import numpyro.distributions as dist
 
-from teachermodel import reports
 from teachermodel import feedback as fb
+from teachermodel import reports
 from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.reports import report_link
@@ -225,7 +225,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     kappa = numpyro.deterministic("kappa", jnp.exp(
         log_max - jax.nn.softplus(log_max - (kappa_mean + kappa_sd * kappa_z))))
     delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
-    natural = numpyro.deterministic("attributes", to_natural(theta))
+    numpyro.deterministic("attributes", to_natural(theta))
 
     if prior == "calibrated":
         c_cfg = config.calibration

@@ -5,11 +5,11 @@ is NUTS that, after every iteration of every chain, hands the iteration, the ste
 whether the transition diverged to the host (`jax.debug.callback`; the draws are unchanged),
 and `FitProgress` aggregates those reports into one line::
 
-    NUTS 4 chains  sampling ━━━━━━━━━━━━━━━━━━━━━╸━━━━ 6912/8000  step 0.21  div 0  0:00:12 < 0:00:02
+    NUTS 4 chains  sampling ━━━━━━━━━━━━━━╸━━━━ 6912/8000  step 0.21  div 0  0:00:12 < 0:00:02
 
 (iterations summed over the chains, the mean step size of the latest reports, divergent
-transitions after warm-up, elapsed and remaining time).  On a terminal the line is redrawn in
-place (rich); elsewhere, e.g. in a log file, one plain line is printed at every 10%.
+transitions after warm-up, elapsed and remaining time).  On a terminal the line is redrawn
+in place (rich); elsewhere, e.g. in a log file, one plain line is printed at every 10%.
 """
 
 from __future__ import annotations
@@ -64,8 +64,14 @@ class FitProgress:
 
     def __enter__(self):
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-        from rich.progress import TimeElapsedColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self._start = time.monotonic()
         console = Console(file=self._stream)

@@ -36,8 +36,8 @@ import pandas as pd
 from teachermodel.errors import StudyError
 from teachermodel.priors import ATTRIBUTES, ModelConfig
 
-__all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions", "new_participant",
-           "participants"]
+__all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions",
+           "new_participant", "participants"]
 
 PROB = 0.9
 """Probability of the equal-tailed interval every summary reports."""
