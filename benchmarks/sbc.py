@@ -30,8 +30,6 @@ import time
 from functools import partial
 from pathlib import Path
 
-from teachermodel import fit  # first: host devices for parallel chains
-
 HERE = Path(__file__).parent
 STRAY_RATE = 1e-6
 

@@ -13,7 +13,8 @@ One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
 3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
 4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
    strictness, bias, accuracy per participant) of presses simulated with
-   `teachermodel.feedback.sample_presses` on the study's own action sequences, for
+   `teachermodel.feedback.sample_presses` on the study's own action sequences
+   (`teachermodel.predictive`), for
    ``predictive_draws`` posterior draws (evenly spaced in each chain; the ``draw``
    coordinate holds their indices) and ``prior_draws`` prior draws;
 5. ``observed_data``: the same §4a statistics of the observed presses, the `latest`
@@ -81,13 +82,8 @@ import numpy as np  # noqa: E402
 import numpyro  # noqa: E402
 from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform, log_likelihood  # noqa: E402
 
-from teachermodel import __version__, feedback, progress, studydata  # noqa: E402
-from teachermodel.model import (  # noqa: E402
-    DIMS,
-    STRAY_PLUS,
-    feedback_log_likelihood,
-    teacher_v2,
-)
+from teachermodel import __version__, predictive, progress, studydata  # noqa: E402
+from teachermodel.model import DIMS, feedback_log_likelihood, teacher_v2  # noqa: E402
 
 
 class FitConfig(BaseModel):
@@ -190,10 +186,10 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     per_chain = max(1, min(config.draws, math.ceil(config.predictive_draws / config.chains)))
     picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
     posterior_picks = {k: np.asarray(v)[:, picks] for k, v in samples.items()}
-    max_strays = _max_strays(design, prior["stray_rate"], posterior_picks["stray_rate"])
-    prior_pc = _predictive_statistics(k_prior_pc, design, prior, np.arange(config.prior_draws),
-                                      max_strays)
-    post_pc = _predictive_statistics(k_post_pc, design, posterior_picks, picks, max_strays)
+    room = predictive.max_strays(design, prior["stray_rate"], posterior_picks["stray_rate"])
+    prior_pc = predictive.statistics(k_prior_pc, design, prior, np.arange(config.prior_draws),
+                                     room)
+    post_pc = predictive.statistics(k_post_pc, design, posterior_picks, picks, room)
 
     def dataset(values, sample_dims=None, **kw):
         return arviz_base.dict_to_dataset(
@@ -261,69 +257,6 @@ def _coords(design) -> dict:
         "rank_level": np.arange(n) / (n - 1),
         "outcome": ["+1", "-1", "none"],
     }
-
-
-_CHUNK = 64  # draws simulated per call of the compiled simulator (one compile per study)
-
-
-@partial(jax.jit, static_argnames=("max_strays",))
-def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, max_strays):
-    """§4a statistics of presses simulated for a chunk of draws ([B] leading axis)."""
-    sp = design.session_participant
-
-    def one(key, attributes, kappa, delay_shape, stray_rate):
-        a = feedback.Attributes(*(attributes[sp, k] for k in range(len(ATTRIBUTES))))
-        presses = feedback.sample_presses(
-            key, a, kappa[sp], delay_shape[sp], design.rank, design.t_start, design.n_actions,
-            stray_rate, mask=design.action_mask, duration=design.duration,
-            stray_plus=STRAY_PLUS, max_strays=max_strays)
-        return studydata.section4a_statistics(design, presses.time, presses.value,
-                                              presses.mask)
-
-    # lax.map, not vmap: the batched sampler takes 2–3× longer to compile, and compile
-    # time, not run time, dominates here
-    return jax.lax.map(lambda x: one(*x), (keys, attributes, kappa, delay_shape, stray_rate))
-
-
-def _max_strays(design, *stray_rates) -> int:
-    """Static room for stray presses per session: the 1e-9 upper quantile of the Poisson
-    count at the largest rate drawn (as `feedback.sample_presses` does by default)."""
-    amask = np.asarray(design.action_mask)
-    t = np.asarray(design.t_start)
-    last = np.maximum(amask.sum(-1) - 1, 0)
-    rows = np.arange(t.shape[0])
-    span = t[rows, last] + np.asarray(design.duration)[rows, last] - t[:, 0]
-    mean = float(max(np.max(r) for r in stray_rates) * np.max(span))
-    bound = int(math.ceil(mean + 6.0 * math.sqrt(mean) + 12.0))
-    return 16 * math.ceil(bound / 16)  # round up: fewer distinct compiles
-
-
-def _predictive_statistics(key, design, draws: dict, draw_index, max_strays: int):
-    """Posterior/prior predictive §4a statistics for every (chain, draw) in ``draws``.
-
-    Presses are simulated with `feedback.sample_presses` on the study's own action
-    sequences, one independent key per draw, in fixed-size chunks so that the simulator
-    compiles once per study (prior and posterior share it).
-    """
-    import xarray as xr
-
-    shape = np.shape(draws["attributes"])[:2]
-    names = ("attributes", "kappa", "delay_shape", "stray_rate")
-    flat = [np.asarray(draws[k]).reshape(-1, *np.shape(draws[k])[2:]) for k in names]
-    n = flat[0].shape[0]
-    keys = jax.random.split(key, n)
-    pad = -n % _CHUNK
-    flat = [np.concatenate([x, np.repeat(x[-1:], pad, 0)]) for x in flat]
-    keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, 0)])
-    parts = [_simulate_chunk(keys[i:i + _CHUNK], *(x[i:i + _CHUNK] for x in flat), design,
-                             max_strays=max_strays) for i in range(0, n + pad, _CHUNK)]
-    stats = {name: np.concatenate([np.asarray(p[name]) for p in parts])[:n]
-             for name in parts[0]}
-    data_vars = {name: (("chain", "draw", "participant"), v.reshape(*shape, -1))
-                 for name, v in stats.items()}
-    return xr.Dataset(data_vars, coords={"chain": np.arange(shape[0]),
-                                         "draw": np.asarray(draw_index),
-                                         "participant": list(design.participants)})
 
 
 def _prior_draws(model, key, design, n: int, names) -> dict:
