@@ -9,19 +9,17 @@ Reported per likelihood, pooled over seeds: 90% coverage, Pearson r and mean err
 mean − truth) per attribute, the fitted σ_δ against the true mean σ_δ, the fitted stray rate
 (the truth is 0), max R-hat, divergences and fit time.
 
-Prints a table and appends a dated section to ``benchmarks/RESULTS.md``.  Usage::
+Prints a table and writes the section "Long delays" of ``benchmarks/RESULTS.md``.  Usage::
 
     python benchmarks/long_delay.py [--seeds 1] [--participants 12]
-        [--chains 2 --warmup 400 --draws 300] [--parameterization non-centred] [--no-write]
+        [--chains 2 --warmup 400 --draws 300] [--no-write]
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 HERE = Path(__file__).parent
@@ -43,9 +41,6 @@ def main(argv=None) -> None:
     parser.add_argument("--chains", type=int, default=2)
     parser.add_argument("--warmup", type=int, default=400)
     parser.add_argument("--draws", type=int, default=300)
-    parser.add_argument("--parameterization", default="non-centred",
-                        choices=["non-centred", "centred"],
-                        help="of the hierarchy, for both fits (centred diverges here)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
     population = zoo.path("population", "long_delay_v1.toml")
@@ -55,8 +50,7 @@ def main(argv=None) -> None:
     for seed in range(args.seeds):
         for name in LIKELIHOODS:
             r = recover(seed, args.participants, population=population, likelihood=name,
-                        chains=args.chains, warmup=args.warmup, draws=args.draws,
-                        parameterization=args.parameterization)
+                        chains=args.chains, warmup=args.warmup, draws=args.draws)
             results[name].append(r)
             print(name, seed, {a: float(r["covered"][a].mean()) for a in ATTRS},
                   {a: round(float(np.mean(r["error"][a])), 3) for a in ATTRS},
@@ -88,22 +82,19 @@ def main(argv=None) -> None:
     n_actions = sum(r["n_actions"] for r in results["latest"])
     n_presses = sum(r["n_presses"] for r in results["latest"])
     text = (
-        f"\n## Long delays: attribution against latest ({datetime.now(UTC):%Y-%m-%d %H:%M} UTC, "
-        f"2 CPU cores, 24 GiB)\n\n"
-        f"`benchmarks/long_delay.py --seeds {args.seeds} --participants {args.participants} "
-        f"--chains {args.chains} --warmup {args.warmup} --draws {args.draws} "
-        f"--parameterization {args.parameterization}`: population "
-        f"long_delay_v1 (mean delays 1.2–2.7 s, actions 1.3 s apart), {n_actions} actions and "
-        f"{n_presses} presses over the seeds; each study fitted with both likelihoods "
-        f"(population prior, same seed). Coverage of the 90% interval (target 0.85–0.95; a "
-        f"true F = 1 is never covered by a logit-normal posterior), r of the posterior means "
-        f"with the truth, mean error = posterior mean − truth. Wall time {wall:.0f} s; load "
-        f"average at the end {os.getloadavg()[0]:.1f}. Figure: "
-        f"`{figure.relative_to(HERE)}`.\n\n" + table + "\n")
-    print(text)
-    if not args.no_write:
-        with open(HERE / "RESULTS.md", "a") as f:
-            f.write(text)
+        f"Population long_delay_v1 (mean delays 1.2–2.7 s, actions 1.3 s apart), {n_actions} "
+        f"actions and {n_presses} presses over the seeds; each study fitted with both "
+        f"likelihoods (population prior, {args.chains} × ({args.warmup} + {args.draws}), same "
+        "seed). Coverage of the 90% interval (target 0.85–0.95; a true F = 1 is covered when "
+        "the interval reaches 0.99), r of the posterior means with the truth, mean error = "
+        f"posterior mean − truth. Wall time {wall:.0f} s. Figure: "
+        f"`{figure.relative_to(HERE)}`.\n\n" + table)
+    if args.no_write:
+        print(text)
+    else:
+        from report import write_section
+
+        print(write_section("Long delays", text))
 
 
 if __name__ == "__main__":

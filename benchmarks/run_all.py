@@ -1,7 +1,8 @@
 """Run every benchmark script in this folder (``make bench``).
 
 Each script measures one performance goal side by side with its baseline in the same run
-and appends a dated section to ``benchmarks/RESULTS.md``.
+and writes its section of ``benchmarks/RESULTS.md`` (replaced on every run by the scripts
+that use `report.write_section`; the older scripts still append one).
 """
 
 from __future__ import annotations

@@ -23,9 +23,9 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run`
 returns the paths it made; the CLI prints them, one per line.
 
-Settings (`Settings`): the full demo fits 4 chains × 500 warm-up × 500 draws with the
-``latest`` likelihood (a few minutes per fit on 2 cores; enough for the figures, not for a
-publication — `diagnose` says how far from its thresholds the fit is) and trains 400
+Settings (`Settings`): the full demo fits 4 chains × 1000 warm-up × 1000 draws (the fit's
+defaults) with the ``latest`` likelihood (`diagnose` says whether the fits meet its
+thresholds) and trains 400
 episodes × 5 seeds per teacher; ``--quick`` (`QUICK`) shrinks both to a smoke test.
 """
 
@@ -49,8 +49,8 @@ class Settings:
     """How long the demo works: NUTS settings of both fits, and the training run."""
 
     chains: int = 4
-    warmup: int = 500
-    draws: int = 500
+    warmup: int = 1000
+    draws: int = 1000
     likelihood: str = "latest"
     max_tree_depth: int = 10
     predictive_draws: int = 200
