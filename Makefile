@@ -1,5 +1,6 @@
 # `make demo` runs the pipeline on the bundled study; `make test` runs the suite.
-# Both create .venv with Python >= 3.12 and (re)install the package when pyproject.toml changes.
+# Both create .venv with Python >= 3.12 and (re)install the package when pyproject.toml or
+# constraints.txt (the tested versions) change; `make lock` refreshes constraints.txt.
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -7,15 +8,15 @@ STAMP := $(VENV)/.installed
 PYTHON312 := $(shell for c in python3.12 python3 $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/bin/python3.12 /usr/local/bin/python3.12; do \
 	if $$c -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' >/dev/null 2>&1; then echo $$c; break; fi; done)
 
-.PHONY: test demo bench lint clean
+.PHONY: test demo bench lint lock clean
 
 $(PY):
 	@if [ -z "$(PYTHON312)" ]; then echo "error: teachermodel needs Python >= 3.12 (python3.12 not found)" >&2; exit 2; fi
 	$(PYTHON312) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(PY)
+$(STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	@touch $(STAMP)
 
 test: $(STAMP)
@@ -29,6 +30,11 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check teachermodel tests benchmarks
+
+# resolve the newest versions pyproject.toml allows into constraints.txt (then run make test)
+lock: | $(PY)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) .ci/lock.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache
