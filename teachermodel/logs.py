@@ -264,14 +264,31 @@ def _read(path: Path) -> pd.DataFrame:
     except pd.errors.EmptyDataError:
         raise StudyError("file is empty (expected a header row)", file=path) from None
     except (pd.errors.ParserError, OSError, ValueError) as exc:
-        raise StudyError(f"cannot read table: {exc}", file=path) from None
+        raise StudyError(f"cannot read table: {_short(exc)}", file=path) from None
+    if path.suffix == ".csv" and len(frame.columns) == 1:
+        header = str(frame.columns[0])
+        for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
+            if sep in header:
+                raise StudyError(f"one column only: the fields seem separated by {name}; "
+                                 "write the file with commas", file=path)
     return frame.reset_index(drop=True)
+
+
+def _short(exc: BaseException, limit: int = 200) -> str:
+    """An exception's message on one line, cut to ``limit`` characters."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _read_config(path: Path) -> StudyConfig:
     if not path.exists():
         return StudyConfig()
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"not UTF-8 text (byte {exc.start})", file=path) from None
+    except OSError as exc:
+        raise StudyError(f"cannot read: {exc.strerror or _short(exc)}", file=path) from None
     try:
         return StudyConfig.model_validate(tomllib.loads(text))
     except tomllib.TOMLDecodeError as exc:
@@ -346,8 +363,9 @@ def _check_actions(actions: pd.DataFrame, file, config: StudyConfig) -> None:
 
 
 def _check_presses(presses: pd.DataFrame, actions: pd.DataFrame, file) -> None:
-    sessions = pd.MultiIndex.from_frame(actions[_IDS].drop_duplicates())
-    unknown = ~pd.MultiIndex.from_frame(presses[_IDS]).isin(sessions)
+    sessions = set(zip(actions["participant"], actions["session"], strict=True))
+    unknown = np.fromiter((key not in sessions for key in zip(
+        presses["participant"], presses["session"], strict=True)), bool, len(presses))
     if unknown.any():
         where = tuple(presses.loc[unknown].iloc[0][_IDS])
         raise StudyError(f"press in no known session: (participant, session) {where} has no "

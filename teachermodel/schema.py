@@ -119,10 +119,12 @@ def validate(frame: pd.DataFrame, table: str, file) -> pd.DataFrame:
     Raises
     ------
     StudyError
-        For the first problem found: a missing column, a value of the wrong type, a NaN, or a
-        value out of range, with the first offending rows.
+        For the first problem found: a missing column, an unknown column (a misspelt name is
+        an error, not a silently ignored column), a value of the wrong type, a NaN, or a value
+        out of range, with the first offending rows.
     """
     schema = SCHEMAS[table]
+    _check_columns(frame, schema, file)
     if frame.empty:  # a header-only CSV has no values to infer types from
         declared = {name: col.dtype.type for name, col in schema.columns.items()}
         frame = frame.astype({name: declared[name] for name in frame.columns if name in declared})
@@ -130,6 +132,19 @@ def validate(frame: pd.DataFrame, table: str, file) -> pd.DataFrame:
         return schema.validate(frame, lazy=True)
     except pa.errors.SchemaErrors as exc:
         raise _first_error(exc.failure_cases, frame, schema, file) from None
+
+
+def _check_columns(frame: pd.DataFrame, schema, file) -> None:
+    """Missing required columns first (naming any unknown ones found), then unknown ones."""
+    names = [str(c) for c in frame.columns]
+    unknown = [c for c in names if c not in schema.columns]
+    missing = [n for n, c in schema.columns.items() if c.required and n not in names]
+    found = f" (found unknown column(s) {', '.join(map(_show, unknown[:3]))})" if unknown else ""
+    if missing:
+        raise StudyError(f"required column is missing{found}", file=file, column=missing[0])
+    if unknown:
+        raise StudyError(f"unknown column (the {schema.name} columns are "
+                         f"{', '.join(schema.columns)})", file=file, column=unknown[0])
 
 
 def _priority(check: str) -> int:
@@ -168,8 +183,10 @@ def _first_error(cases: pd.DataFrame, frame: pd.DataFrame, schema, file) -> Stud
     return StudyError(f"{check}{found}", file=file, column=column, rows=_plus1(rows))
 
 
-def _show(value) -> str:
-    return repr(value) if isinstance(value, str) else str(value)
+def _show(value, limit: int = 40) -> str:
+    """A cell as the message shows it: strings quoted, anything cut to ``limit`` characters."""
+    text = repr(value) if isinstance(value, str) else str(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _plus1(positions: list[int]) -> list[int]:

@@ -141,6 +141,27 @@ def _chunk_path(runs_dir: Path, condition: Condition, seed: int, key: str) -> Pa
     return runs_dir / f"{_slug(condition.name)}__seed{seed}__{key}.parquet"
 
 
+def _read_chunk(path: Path, condition: Condition, seed: int, episodes: int) -> pd.DataFrame:
+    """A stored run, checked to be the finished run ``(condition, seed)`` of ``episodes``
+    episodes (a file copied from another run or cut short is a `StudyError`)."""
+    try:
+        frame = pd.read_parquet(path)
+    except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
+        raise StudyError(f"not a readable run of this sweep ({type(err).__name__}); delete "
+                         "it to train the run again", file=path) from None
+    problem = None
+    if tuple(frame.columns) != CURVE_COLUMNS:
+        problem = f"columns {', '.join(map(str, frame.columns))}"
+    elif len(frame) != episodes or not (frame["episode"].to_numpy() == np.arange(episodes)).all():
+        problem = f"{len(frame)} episodes, not {episodes}"
+    elif not ((frame["condition"] == condition.name).all() and (frame["seed"] == seed).all()):
+        problem = "rows of another condition or seed"
+    if problem is not None:
+        raise StudyError(f"not the run ({condition.name!r}, seed {seed}) of this sweep: "
+                         f"{problem}; delete it to train the run again", file=path)
+    return frame
+
+
 def _frame(condition: Condition, seed: int, teacher, returns, steps, presses) -> pd.DataFrame:
     n = len(returns)
     return pd.DataFrame({
@@ -184,13 +205,20 @@ def run(
         raise StudyError(f"engine must be 'jax' or 'reference', got {engine!r}")
     out = Path(out_dir)
     runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
+    for path in (out, runs_dir):
+        if path.exists() and not path.is_dir():
+            raise StudyError("exists and is not a directory", file=path)
     description = sweep.describe()
     text = json.dumps(description, indent=1, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:12]
     all_runs = sweep.runs
     paths = [_chunk_path(runs_dir, c, s, key) for c, s in all_runs]
     todo = [i for i, p in enumerate(paths) if not (resume and p.exists())]
+    finished = {i: _read_chunk(paths[i], *all_runs[i], sweep.episodes)
+                for i in range(len(paths)) if i not in todo}
+    # the task is checked before anything is written: bad input leaves OUT as it was
+    task = _task(sweep.env_id, engine) if todo else None
+    runs_dir.mkdir(parents=True, exist_ok=True)
     _write_text(out / "sweep.json", text)
 
     def store(i: int, returns, steps, presses) -> None:
@@ -200,13 +228,12 @@ def run(
         if on_run is not None:
             on_run(condition, seed)
 
-    task = _task(sweep.env_id, engine) if todo else None
     with _progress(progress, len(todo), f"{sweep.env_id}: {len(todo)} runs") as advance:
         if todo and engine == "jax":
             _run_jax(sweep, task, todo, store, advance)
         elif todo:
             _run_reference(sweep, todo, store, advance)
-    frames = [pd.read_parquet(p) for p in paths]
+    frames = [finished[i] if i in finished else pd.read_parquet(p) for i, p in enumerate(paths)]
     curves = pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
     return logs.write_table(curves, out / "curves.parquet")
 

@@ -1,0 +1,192 @@
+"""Corrupt posterior files, foreign run files and bad options: every command that reads them
+exits 2 with one ``error:`` line naming the file, and writes nothing."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import fitted
+import numpy as np
+import pandas as pd
+import pytest
+from test_hostile_input import run_cli, snapshot
+
+from teachermodel import envs, posterior
+
+CATCH = envs.CATCH_SPHERO_ID
+
+
+def _rewrite(good: Path, path: Path, change) -> None:
+    tree = posterior.load(good)
+    change(tree)
+    tree.to_netcdf(path, engine="h5netcdf")
+
+
+def _drop_group(name):
+    def change(tree):
+        del tree[name]
+    return change
+
+
+def _set_attr(**attrs):
+    def change(tree):
+        tree.attrs.update(attrs)
+    return change
+
+
+def _foreign_netcdf(good: Path, path: Path) -> None:
+    import xarray as xr
+
+    xr.Dataset({"t": ("x", np.arange(3.0))}, attrs={"source": "another tool"}).to_netcdf(
+        path, engine="h5netcdf")
+
+
+def _plain_hdf5(good: Path, path: Path) -> None:
+    import h5py
+
+    with h5py.File(path, "w") as f:
+        f["data"] = np.arange(4)
+
+
+CORRUPT = {
+    "zero-byte": lambda good, p: p.write_bytes(b""),
+    "truncated": lambda good, p: p.write_bytes(good.read_bytes()[: good.stat().st_size // 2]),
+    "tail cut": lambda good, p: p.write_bytes(good.read_bytes()[:-64]),
+    "header only": lambda good, p: p.write_bytes(good.read_bytes()[:512]),
+    "text": lambda good, p: p.write_text("participant,frequency\np01,0.5\n"),
+    "random bytes": lambda good, p: p.write_bytes(np.random.default_rng(0).bytes(4096)),
+    "another tool": _foreign_netcdf,
+    "plain HDF5": _plain_hdf5,
+    "directory": lambda good, p: p.mkdir(),
+    "missing": lambda good, p: None,
+    "model version 99": lambda good, p: _rewrite(good, p, _set_attr(model_version=99)),
+    "model version text": lambda good, p: _rewrite(good, p, _set_attr(model_version="v1")),
+    "another model": lambda good, p: _rewrite(good, p, _set_attr(model_name="teacher_v9")),
+    "no posterior group": lambda good, p: _rewrite(good, p, _drop_group("posterior")),
+    "no prior group": lambda good, p: _rewrite(good, p, _drop_group("prior")),
+}
+
+
+def _commands(bad: Path, good: Path, out: Path) -> dict:
+    return {
+        "summary": ["summary", bad, "--out", out / "summary.csv"],
+        "diagnose": ["diagnose", bad],
+        "compare": ["compare", good, bad, "--out-dir", out],
+        "train": ["train", "--env", CATCH, "--teacher", bad, "--episodes", 1, "--seeds", 1,
+                  "--out", out / "train"],
+        "train participant": ["train", "--env", CATCH, "--teacher", f"{bad}:P1",
+                              "--episodes", 1, "--seeds", 1, "--out", out / "train"],
+        "sweep": ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1",
+                  "--teacher", bad, "--episodes", 1, "--seeds", 1, "--out", out / "sweep"],
+    }
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    return fitted.fit(tmp_path_factory).path
+
+
+def assert_refused(args, root: Path, name: str) -> str:
+    before = snapshot(root)
+    code, stdout, stderr = run_cli(args)
+    assert code == 2, (args, stderr)
+    assert stderr.startswith("error: ") and stderr.count("\n") == 1, stderr
+    assert "Traceback" not in stderr and name in stderr, stderr
+    assert snapshot(root) == before
+    return stderr
+
+
+@pytest.mark.parametrize("kind", sorted(CORRUPT))
+def test_corrupt_posterior_files_are_refused_by_every_command(kind, good, tmp_path):
+    bad = tmp_path / "bad.nc"
+    CORRUPT[kind](good, bad)
+    (tmp_path / "out").mkdir()
+    for command, args in _commands(bad, good, tmp_path / "out").items():
+        message = assert_refused(args, tmp_path, "bad.nc")
+        assert command and len(message) < 400
+
+
+def _chunk(out: Path) -> Path:
+    return sorted((out / "runs").glob("*.parquet"))[0]
+
+
+SWEEP = ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1", "--episodes", 2,
+         "--seeds", 2]
+
+FOREIGN_RUNS = {
+    "truncated": lambda p, other: p.write_bytes(p.read_bytes()[:100]),
+    "zero-byte": lambda p, other: p.write_bytes(b""),
+    "another seed": lambda p, other: shutil.copy(other, p),
+    "fewer episodes": lambda p, other: pd.read_parquet(p).iloc[:1].to_parquet(p),
+    "another table": lambda p, other: pd.DataFrame({"x": [1]}).to_parquet(p),
+    "curves of the run": lambda p, other: shutil.copy(p.parent.parent / "curves.parquet", p),
+    "directory": lambda p, other: (p.unlink(), p.mkdir()),
+}
+
+
+@pytest.mark.slow
+def test_resume_refuses_runs_from_another_run(tmp_path):
+    out = tmp_path / "sweep"
+    code, _, err = run_cli([*SWEEP, "--out", out])
+    assert code == 0, err
+    chunks = sorted((out / "runs").glob("*.parquet"))
+    saved = {p: p.read_bytes() for p in chunks}
+    for kind, corrupt in FOREIGN_RUNS.items():
+        target, other = chunks[0], chunks[1]
+        if target.is_dir():
+            target.rmdir()
+        for p, data in saved.items():
+            p.write_bytes(data)
+        corrupt(target, other)
+        message = assert_refused([*SWEEP, "--out", out, "--resume"], tmp_path, target.name)
+        assert "delete it" in message, kind
+
+
+BAD_OPTIONS = [
+    ["simulate-study", "{out}/study", "--seed", "-1"],
+    ["simulate-study", "{out}/study", "--seed", "0", "--participants", "0"],
+    ["simulate-study", "{out}/study", "--seed", "0", "--population", "{out}/nope.toml"],
+    ["simulate-study", "{out}/study", "--seed", "0", "--population", "{bad_toml}"],
+    ["simulate-study", "{out}/study", "--seed", "0", "--population", "{unknown_key}"],
+    ["simulate-study", "{file}", "--seed", "0"],
+    ["simulate-study", "{full}", "--seed", "0"],
+    ["train", "--env", "CartPole-v1", "--episodes", 1, "--seeds", 1, "--out", "{out}/t"],
+    ["train", "--env", "NoSuchEnv-v0", "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--rule", "mixing", "--episodes", 1, "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--set", "delay=-1", "--episodes", 1, "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--set", "colour=1", "--episodes", 1, "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--teacher", "nobody", "--episodes", 1, "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--episodes", 0, "--out", "{out}/t"],
+    ["train", "--env", CATCH, "--episodes", 1, "--seeds", 1, "--out", "{file}"],
+    ["sweep", "--env", "CartPole-v1", "--figure3", "--episodes", 1, "--seeds", 1,
+     "--out", "{out}/s"],
+    ["sweep", "--env", CATCH, "--attribute", "colour", "--values", "1", "--episodes", 1,
+     "--out", "{out}/s"],
+    ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1,x", "--out", "{out}/s"],
+    ["sweep", "--env", CATCH, "--attribute", "frequency", "--values", "2", "--out", "{out}/s"],
+    ["sweep", "--env", CATCH, "--figure3", "--episodes", 1, "--seeds", 1, "--out", "{file}"],
+    ["fit", "{study}", "--out", "{out}/f.nc", "--chains", "0"],
+    ["fit", "{study}", "--out", "{out}/f.nc", "--prior", "mine"],
+    ["fit", "{study}", "--out", "{out}/nope/f.nc"],
+    ["fit", "{out}/no-study", "--out", "{out}/f.nc"],
+    ["fit", "{study}", "--out", "{out}/f.nc", "--model", "{bad_toml}"],
+    ["extract", "{study}", "--out", "{out}/nope/x.csv"],
+    ["summary", "{out}/none.nc"],
+]
+
+
+@pytest.mark.parametrize("args", BAD_OPTIONS, ids=[" ".join(map(str, a[:3])) for a in BAD_OPTIONS])
+def test_bad_options_exit_2_with_one_line_and_write_nothing(args, tmp_path):
+    from teachermodel.simulate import bundled_study_path
+
+    out = tmp_path / "out"
+    (out / "full").mkdir(parents=True)
+    (out / "full" / "mine.txt").write_text("keep")
+    (out / "file").write_text("a file")
+    (out / "bad.toml").write_text("[[[")
+    (out / "unknown.toml").write_text('colour = "red"\n')
+    names = dict(out=out, file=out / "file", full=out / "full", bad_toml=out / "bad.toml",
+                 unknown_key=out / "unknown.toml", study=bundled_study_path().parent / "tiny_study")
+    filled = [str(a).format(**names) for a in args]
+    assert_refused(filled, tmp_path, "")
