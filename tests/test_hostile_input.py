@@ -32,8 +32,15 @@ SETTINGS = dict(deadline=None, derandomize=True, database=None,
 
 def snapshot(root: Path) -> dict:
     """Every path under ``root`` with a digest of its bytes (None for a directory)."""
-    return {str(p.relative_to(root)): None if p.is_dir() else
-            hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*"))}
+    return {str(p.relative_to(root)): None if p.is_dir() else _digest(p)
+            for p in sorted(root.rglob("*"))}
+
+
+def _digest(path: Path):
+    stat = path.stat()
+    if stat.st_size > 2**20:  # a big file: its size and modification time
+        return stat.st_size, stat.st_mtime_ns
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def check_line(message: str, case: hostile.Case) -> None:

@@ -1,0 +1,145 @@
+"""Killed processes and reproducibility: ``fit``, ``sweep`` and ``simulate-study`` killed
+with SIGKILL at random moments leave nothing partial at their output paths; ``sweep
+--resume`` then trains only the missing runs and its curves equal an uninterrupted run's;
+a fit's file depends on the data and seed only (not on the host device count), byte for
+byte once ``created_at`` is left out.
+
+Each test starts real processes (JAX compiles in each; the persistent compilation cache of
+conftest.py shortens the later ones), so the kills are few and the settings tiny.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from teachermodel import envs, logs, posterior
+
+TINY = Path(logs.__file__).parent / "data" / "tiny_study"
+CATCH = envs.CATCH_SPHERO_ID
+#: kills tried and files found corrupted, per command (the README quotes the totals)
+KILLS = {"fit": 3, "sweep": 2, "simulate-study": 2}
+RNG = np.random.default_rng(17)
+
+
+def start(args, devices: int | None = None) -> subprocess.Popen:
+    env = dict(os.environ)
+    if devices is not None:
+        env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+    return subprocess.Popen([sys.executable, "-m", "teachermodel", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def finish(args, devices: int | None = None, timeout: float = 400) -> tuple[str, float]:
+    """Run to the end; return stderr and the seconds it took."""
+    t = time.perf_counter()
+    proc = start(args, devices)
+    _, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err
+    return err, time.perf_counter() - t
+
+
+def kill_after(args, seconds: float, until=None) -> None:
+    """Start ``args``, wait for ``until()`` (when given) and ``seconds`` more, SIGKILL it."""
+    proc = start(args)
+    if until is not None:
+        deadline = time.monotonic() + 300
+        while not until() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+    time.sleep(seconds)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+
+
+def visible(root: Path) -> list[str]:
+    """Files under ``root`` but the hidden temporary ones of atomic writes."""
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*")
+                  if not any(part.startswith(".") for part in p.relative_to(root).parts))
+
+
+def without_created_at(path: Path, out: Path, drop=("created_at",)) -> bytes:
+    """The posterior file's bytes once rewritten by `posterior.save` without ``drop``."""
+    tree = posterior.load(path)
+    tree.attrs = {k: v for k, v in tree.attrs.items() if k not in drop}
+    tree.attrs.update(dict.fromkeys(drop, ""))
+    return posterior.save(tree, out).read_bytes()
+
+
+@pytest.mark.slow
+def test_fit_killed_leaves_nothing_and_draws_depend_on_data_and_seed_only(tmp_path):
+    args = ["fit", TINY, "--chains", 2, "--warmup", 30, "--draws", 30, "--seed", 3]
+    _, seconds = finish([*args, "--out", tmp_path / "one.nc"], devices=1)
+    for k in range(KILLS["fit"]):
+        out = tmp_path / f"killed{k}"
+        out.mkdir()
+        kill_after([*args, "--out", out / "fit.nc"], RNG.uniform(0.5, seconds))
+        assert visible(out) in ([], ["fit.nc"])  # nothing, or the finished file
+        if (out / "fit.nc").exists():
+            posterior.load(out / "fit.nc")
+    finish([*args, "--out", tmp_path / "again.nc"], devices=1)
+    finish([*args, "--out", tmp_path / "two.nc"], devices=2)
+    one, again, two = (posterior.load(tmp_path / f"{n}.nc") for n in ("one", "again", "two"))
+    assert one.attrs["chain_method"] == "sequential" and two.attrs["chain_method"] == "parallel"
+    # same data, seed and devices: the same bytes once created_at is blanked
+    assert without_created_at(tmp_path / "one.nc", tmp_path / "a.nc") == \
+        without_created_at(tmp_path / "again.nc", tmp_path / "b.nc")
+    # 1 or 2 host devices: the same draws; only chain_method (how they ran) differs
+    drop = ("created_at", "chain_method")
+    assert without_created_at(tmp_path / "one.nc", tmp_path / "c.nc", drop) == \
+        without_created_at(tmp_path / "two.nc", tmp_path / "d.nc", drop)
+    for name in one.children:  # every group, values and attributes
+        assert one[name].identical(two[name]), name
+
+
+SWEEP = ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "0.6,1.8", "--seeds", 4,
+         "--episodes", 60]
+
+
+def _runs(out: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns)
+            for p in (out / "runs").glob("*.parquet")} if (out / "runs").is_dir() else {}
+
+
+@pytest.mark.slow
+def test_sweep_killed_then_resumed_equals_an_uninterrupted_sweep(tmp_path):
+    whole = tmp_path / "whole"
+    _, seconds = finish([*SWEEP, "--out", whole])
+    expected = pd.read_parquet(whole / "curves.parquet")
+    total = len(_runs(whole))
+    for k in range(KILLS["sweep"]):
+        out = tmp_path / f"killed{k}"
+        # the first kill lands as soon as a run is stored, the others at random moments
+        kill_after([*SWEEP, "--out", out], 0.0 if k == 0 else RNG.uniform(1.0, seconds),
+                   until=(lambda out=out: bool(_runs(out))) if k == 0 else None)
+        if (out / "curves.parquet").exists():  # finished before the kill: complete
+            pd.testing.assert_frame_equal(pd.read_parquet(out / "curves.parquet"), expected)
+        done = _runs(out)
+        print(f"sweep killed with {len(done)} of {total} runs stored")
+        for name in done:  # every stored run is complete and readable
+            assert len(pd.read_parquet(out / "runs" / name)) == 60
+        err, _ = finish([*SWEEP, "--out", out, "--resume"])
+        assert f"{total - len(done)} runs" in err  # trained only the missing runs
+        assert {n: v for n, v in _runs(out).items() if n in done} == done  # untouched
+        pd.testing.assert_frame_equal(pd.read_parquet(out / "curves.parquet"), expected)
+
+
+@pytest.mark.slow
+def test_simulate_study_killed_leaves_nothing_or_the_whole_study(tmp_path):
+    args = ["simulate-study", "--participants", 2, "--seed", 5]
+    _, seconds = finish([*args, tmp_path / "whole"])
+    whole = {p.name: p.read_bytes() for p in (tmp_path / "whole").iterdir()}
+    for k in range(KILLS["simulate-study"]):
+        out = tmp_path / f"killed{k}"
+        kill_after([*args, out], RNG.uniform(0.3, seconds))
+        if out.exists():
+            assert {p.name: p.read_bytes() for p in out.iterdir()} == whole
+        finish([*args, out] if not out.exists() else [*args, out, "--overwrite"])
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == whole
