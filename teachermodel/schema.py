@@ -1,9 +1,9 @@
 """Pandera schemas of the three study tables (DESIGN §3) and their one-error validation.
 
-`validate` checks one table against its schema (column presence, types, NaN, ranges) and
-turns pandera's lazy error report into one `StudyError` naming the file, the column and the
-first offending rows.  Semantic checks across rows and tables (duplicate keys, action times,
-unknown sessions) live in `teachermodel.logs`.
+`validate` checks one table against its schema (column presence, no unknown columns, types,
+NaN, ranges) and turns pandera's lazy error report into one `StudyError` naming the file,
+the column and the first offending rows.  Semantic checks across rows and tables (duplicate
+keys, action times, unknown sessions) live in `teachermodel.logs`.
 
 Row numbers are 1-based data rows as a person reading the file counts them (the header is
 row 0): the frame's positional index plus one.  Frames must therefore arrive with a default
@@ -114,7 +114,7 @@ def validate(frame: pd.DataFrame, table: str, file) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        The validated frame (columns the schema does not know are kept unchanged).
+        The validated frame, its columns in file order.
 
     Raises
     ------
