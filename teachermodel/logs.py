@@ -124,9 +124,10 @@ def load(study_dir) -> Study:
     Raises
     ------
     StudyError
-        For the first problem found (a missing file or column, a bad value, duplicate keys,
-        action times that do not increase, presses in unknown sessions, self-reports of
-        unknown participants, an unknown ``study.toml`` key).
+        For the first problem found (a missing file or column, an unknown column, an
+        unreadable file, a bad value, duplicate keys, action times that do not increase,
+        presses in unknown sessions, self-reports of unknown participants, an unknown or
+        ill-typed ``study.toml`` key).
     """
     path = Path(study_dir)
     if not path.is_dir():

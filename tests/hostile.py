@@ -259,6 +259,7 @@ TOML_CASES = [
     (b"n_actions = 5\nn_actions = 5\n", None),
     (b"\xff\xfe n_actions = 5\n", None),
     (b"\x00", None),
+    (DIRECTORY, None),
 ]
 
 
@@ -266,12 +267,11 @@ TOML_CASES = [
 def bad_toml(draw) -> Case:
     """A ``study.toml`` with an unknown key, a wrong type or value, broken syntax or bytes."""
     text, key = draw(st.sampled_from(TOML_CASES))
-    if draw(st.booleans()) and key not in (None, "action"):
-        text = TOML + text if key not in TOML.decode() else text  # among valid keys
-    if draw(st.booleans()):
-        return Case("study.toml directory", _study("actions", _csv(ROWS["actions"]),
-                                                   toml=b"") | {"study.toml": DIRECTORY},
+    if text is DIRECTORY:
+        return Case("toml directory", _study("actions", _csv(ROWS["actions"]), toml=text),
                     "study.toml")
+    if draw(st.booleans()) and key not in (None, "action") and key not in TOML.decode():
+        text = TOML + text  # among the valid keys
     file = "actions.csv" if key == "action" else "study.toml"
     return Case(f"toml {text[:30]!r}", _study("actions", _csv(ROWS["actions"]), toml=text),
                 file, key)

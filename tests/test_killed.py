@@ -73,10 +73,43 @@ def without_created_at(path: Path, out: Path, drop=("created_at",)) -> bytes:
     return posterior.save(tree, out).read_bytes()
 
 
+#: what ``teachermodel fit`` does, with the tiny predictive and prior draw counts the CLI
+#: does not offer (the file is written by the same `posterior.save`)
+FIT_SCRIPT = """
+import sys
+from teachermodel import fit, logs, posterior
+config = fit.make_config(chains=2, warmup=30, draws=30, predictive_draws=5, prior_draws=20)
+posterior.save(fit.run(logs.load(sys.argv[1]), config, 3, progress_bar=False), sys.argv[2])
+"""
+
+
+def fit_script(study, out, devices: int) -> float:
+    env = os.environ | {"XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", FIT_SCRIPT, str(study), str(out)], env=env,
+                   check=True, timeout=400)
+    return time.perf_counter() - t
+
+
 @pytest.mark.slow
-def test_fit_killed_leaves_nothing_and_draws_depend_on_data_and_seed_only(tmp_path):
-    args = ["fit", TINY, "--chains", 2, "--warmup", 30, "--draws", 30, "--seed", 3]
-    _, seconds = finish([*args, "--out", tmp_path / "one.nc"], devices=1)
+def test_same_data_and_seed_give_the_same_file_on_1_or_2_host_devices(tmp_path):
+    fit_script(TINY, tmp_path / "one.nc", devices=1)
+    fit_script(TINY, tmp_path / "two.nc", devices=2)
+    one, two = (posterior.load(tmp_path / f"{n}.nc") for n in ("one", "two"))
+    assert one.attrs["chain_method"] == "sequential" and two.attrs["chain_method"] == "parallel"
+    # the same bytes once created_at and chain_method (how the chains ran, not what they
+    # drew) are blanked
+    drop = ("created_at", "chain_method")
+    assert without_created_at(tmp_path / "one.nc", tmp_path / "c.nc", drop) == \
+        without_created_at(tmp_path / "two.nc", tmp_path / "d.nc", drop)
+    for name in one.children:  # every group, values and attributes
+        assert one[name].identical(two[name]), name
+
+
+@pytest.mark.slow
+def test_fit_killed_at_random_moments_leaves_no_file(tmp_path):
+    args = ["fit", TINY, "--chains", 1, "--warmup", 20, "--draws", 20]
+    _, seconds = finish([*args, "--out", tmp_path / "whole.nc"])
     for k in range(KILLS["fit"]):
         out = tmp_path / f"killed{k}"
         out.mkdir()
@@ -84,19 +117,7 @@ def test_fit_killed_leaves_nothing_and_draws_depend_on_data_and_seed_only(tmp_pa
         assert visible(out) in ([], ["fit.nc"])  # nothing, or the finished file
         if (out / "fit.nc").exists():
             posterior.load(out / "fit.nc")
-    finish([*args, "--out", tmp_path / "again.nc"], devices=1)
-    finish([*args, "--out", tmp_path / "two.nc"], devices=2)
-    one, again, two = (posterior.load(tmp_path / f"{n}.nc") for n in ("one", "again", "two"))
-    assert one.attrs["chain_method"] == "sequential" and two.attrs["chain_method"] == "parallel"
-    # same data, seed and devices: the same bytes once created_at is blanked
-    assert without_created_at(tmp_path / "one.nc", tmp_path / "a.nc") == \
-        without_created_at(tmp_path / "again.nc", tmp_path / "b.nc")
-    # 1 or 2 host devices: the same draws; only chain_method (how they ran) differs
-    drop = ("created_at", "chain_method")
-    assert without_created_at(tmp_path / "one.nc", tmp_path / "c.nc", drop) == \
-        without_created_at(tmp_path / "two.nc", tmp_path / "d.nc", drop)
-    for name in one.children:  # every group, values and attributes
-        assert one[name].identical(two[name]), name
+        print(f"fit killed: {visible(out) or 'no file'}")
 
 
 SWEEP = ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "0.6,1.8", "--seeds", 4,
