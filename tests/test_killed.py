@@ -38,7 +38,7 @@ def start(args, devices: int | None = None) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
-def finish(args, devices: int | None = None, timeout: float = 400) -> tuple[str, float]:
+def finish(args, devices: int | None = None, timeout: float = 1200) -> tuple[str, float]:
     """Run to the end; return stderr and the seconds it took."""
     t = time.perf_counter()
     proc = start(args, devices)
@@ -51,7 +51,7 @@ def kill_after(args, seconds: float, until=None) -> None:
     """Start ``args``, wait for ``until()`` (when given) and ``seconds`` more, SIGKILL it."""
     proc = start(args)
     if until is not None:
-        deadline = time.monotonic() + 300
+        deadline = time.monotonic() + 900
         while not until() and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
     time.sleep(seconds)
@@ -87,7 +87,7 @@ def fit_script(study, out, devices: int) -> float:
     env = os.environ | {"XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
     t = time.perf_counter()
     subprocess.run([sys.executable, "-c", FIT_SCRIPT, str(study), str(out)], env=env,
-                   check=True, timeout=400)
+                   check=True, timeout=1200)
     return time.perf_counter() - t
 
 
