@@ -29,7 +29,8 @@ devices, which must be requested before JAX first touches a device.  Importing t
 therefore calls `configure_host_devices` (``max(4, cpu count)`` devices) unless JAX is
 already initialised or ``XLA_FLAGS`` already sets the count; the CLI imports it first thing in
 ``teachermodel fit``.  When fewer devices than chains exist, `run` draws the chains
-sequentially (same draws, slower) and records ``chain_method`` in the file.
+sequentially and records ``chain_method`` in the file: slower, and not the same draws (XLA
+compiles another program, whose last-bit round-off NUTS amplifies; both are valid draws).
 """
 
 from __future__ import annotations

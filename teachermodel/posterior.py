@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import os
 import uuid
+import warnings
 from pathlib import Path
 
 from teachermodel.errors import StudyError
@@ -166,8 +167,12 @@ def load(path: str | Path):
     if not path.is_file():
         raise StudyError("posterior file not found", file=path)
     try:
-        with xr.open_datatree(path, engine=_ENGINE) as opened:
-            tree = opened.load()
+        with warnings.catch_warnings():
+            # an HDF5 file that is not NetCDF makes h5netcdf warn about phony dimensions
+            # before it fails validation below: one error line, not a warning too
+            warnings.simplefilter("ignore", UserWarning)
+            with xr.open_datatree(path, engine=_ENGINE) as opened:
+                tree = opened.load()
     except (OSError, ValueError, KeyError) as exc:
         raise StudyError(f"not a readable NetCDF posterior file ({exc})", file=path) from None
     validate(tree, file=path)

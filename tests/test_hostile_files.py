@@ -100,8 +100,7 @@ def assert_refused(args, root: Path, name: str) -> str:
 #: every command reads posterior files through `posterior.load`: all of them get these
 #: kinds, `summary` gets every kind
 EVERY_COMMAND = ("zero-byte", "truncated", "model version 99")
-XFAIL = {"plain HDF5": "posterior.load lets xarray's phony_dims UserWarning through (a "
-         "second stderr line; an error under -W error): pass phony_dims='sort' or catch it"}
+XFAIL: dict[str, str] = {}  # kinds known to fail, with the reason (none now)
 
 
 @pytest.mark.parametrize("kind", [
