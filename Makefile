@@ -9,6 +9,10 @@ PYTHON312 := $(shell for c in python3.12 python3 $$HOME/.pyenv/versions/3.12*/bi
 
 .PHONY: test demo bench lint clean
 
+# the study app's browser tests drive Debian's chromium (Playwright cannot download a browser
+# here); apt installs it where it is missing (CI runs as root on a fresh machine)
+CHROMIUM := /usr/bin/chromium
+
 $(PY):
 	@if [ -z "$(PYTHON312)" ]; then echo "error: teachermodel needs Python >= 3.12 (python3.12 not found)" >&2; exit 2; fi
 	$(PYTHON312) -m venv $(VENV)
@@ -18,7 +22,11 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-test: $(STAMP)
+$(CHROMIUM):
+	@command -v apt-get >/dev/null || { echo "error: the app tests need chromium at $(CHROMIUM) (apt-get not found)" >&2; exit 2; }
+	apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+
+test: $(STAMP) $(CHROMIUM)
 	$(PY) -m pytest -q -n 2 --dist loadfile
 
 demo: $(STAMP)

@@ -23,6 +23,11 @@ app = typer.Typer(
 )
 
 
+from teachermodel.app.cli import app as _study_app  # noqa: E402  (the `app` commands)
+
+app.add_typer(_study_app, name="app")
+
+
 @app.callback()
 def _root() -> None:
     """Probabilistic models of human teachers for interactive RL."""

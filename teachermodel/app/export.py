@@ -1,0 +1,126 @@
+"""Export the study app's database as a study directory (DESIGN §3) that ``fit`` reads.
+
+`tables` turns the database into the §3 tables: the trials (the practice trial left out),
+their actions annotated with ``rank``/``optimal`` from ``q_star`` of the task
+(`teachermodel.envs.annotate`), the presses, and each participant's saved self-report.
+Sessions are named ``<participant>-<session>`` (``P01-T01``).  A trial the participant did not
+finish (a closed tab, a killed server) is kept with the actions and presses it has, and
+marked ``complete = False`` in ``trials.csv``; a started trial without any action yet is
+listed there only (a session without actions is no session of the §3 tables).  Self-reports
+of participants with no exported action wait in the database.
+
+`write` validates the tables with `teachermodel.logs.write` in a hidden staging directory,
+then moves each file into the study directory with `os.replace` (each file is replaced
+atomically, after all of them were written and validated).  Besides the §3 files it writes
+``trials.csv`` and ``slider_events.csv`` (every slider move, with its time on the oracle
+page's clock), which `teachermodel.logs.load` ignores.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import NamedTuple
+
+import pandas as pd
+
+from teachermodel.app.store import Store
+from teachermodel.app.trials import PRACTICE, Task
+from teachermodel.schema import ATTRIBUTES
+
+__all__ = ["ExportTables", "tables", "write"]
+
+_FILES = ("actions.csv", "presses.csv", "self_reports.csv", "study.toml", "trials.csv",
+          "slider_events.csv")
+
+
+class ExportTables(NamedTuple):
+    """The exported tables: §3 ``actions``, ``presses``, ``self_reports`` (None when nobody
+    has saved one), ``trials`` (one row per started trial) and ``slider_events``."""
+
+    actions: pd.DataFrame
+    presses: pd.DataFrame
+    self_reports: pd.DataFrame | None
+    trials: pd.DataFrame
+    slider_events: pd.DataFrame
+
+
+def tables(store: Store, env_id: str) -> ExportTables:
+    """The study tables of the database ``store`` of a study run on task ``env_id``, sorted
+    as `teachermodel.logs.load` returns them."""
+    from teachermodel.envs import annotate, q_star
+
+    dump = store.dump()
+    trials = pd.DataFrame(dump["trials"], columns=["id", "participant", "session", "trajectory",
+                                                   "started", "finished"])
+    trials = trials[trials["session"] != PRACTICE]
+    trials = trials.assign(session=trials["participant"] + "-" + trials["session"],
+                           complete=trials["finished"].notna())
+    by_id = trials.set_index("id")[["participant", "session"]]
+
+    actions = pd.DataFrame(dump["actions"], columns=["trial", "step", "state", "action",
+                                                     "t_start", "duration", "received"])
+    actions = actions[actions["trial"].isin(by_id.index)]
+    actions = by_id.loc[actions["trial"]].reset_index(drop=True).join(
+        actions[["step", "state", "action", "t_start", "duration"]].reset_index(drop=True))
+    actions = annotate(actions, q_star(env_id)).sort_values(
+        ["participant", "session", "step"], ignore_index=True)
+
+    presses = pd.DataFrame(dump["presses"], columns=["id", "trial", "t", "value", "received"])
+    exported = {a["trial"] for a in dump["actions"]} & set(by_id.index)
+    presses = presses[presses["trial"].isin(exported)]
+    presses = by_id.loc[presses["trial"]].reset_index(drop=True).join(
+        presses[["t", "value"]].reset_index(drop=True)).sort_values(
+        ["participant", "session", "t"], kind="stable", ignore_index=True)
+
+    counts = pd.DataFrame({
+        "actions": pd.Series([a["trial"] for a in dump["actions"]], dtype=object).value_counts(),
+        "presses": pd.Series([p["trial"] for p in dump["presses"]], dtype=object).value_counts(),
+    })
+    trials = trials.join(counts, on="id").fillna({"actions": 0, "presses": 0})
+    trials = trials.assign(exported=trials["id"].isin(exported))
+    trials = trials[["participant", "session", "trajectory", "complete", "exported", "actions",
+                     "presses"]].astype({"actions": int, "presses": int})
+
+    reports = pd.DataFrame(dump["self_reports"], columns=["participant", *ATTRIBUTES])
+    reports = reports[reports["participant"].isin(actions["participant"])]
+    sliders = pd.DataFrame(dump["slider_events"],
+                           columns=["participant", "t", "attribute", "value"])
+    return ExportTables(actions, presses, None if reports.empty else reports.reset_index(
+        drop=True), trials.sort_values(["participant", "session"], ignore_index=True),
+        sliders.sort_values(["participant", "t"], kind="stable", ignore_index=True))
+
+
+def write(study_dir, store: Store, task: Task) -> ExportTables:
+    """Export the database into ``study_dir`` (see the module docstring); return the tables.
+
+    Raises
+    ------
+    teachermodel.errors.StudyError
+        Nothing to export yet (no trial with an action), or tables that would not load.
+    """
+    from teachermodel import logs
+    from teachermodel.errors import StudyError
+
+    out = Path(study_dir)
+    result = tables(store, task.env_id)
+    if result.actions.empty:
+        raise StudyError("nothing to export yet: no trial has an action", file=store.path)
+    config = logs.StudyConfig(env_id=task.env_id, n_actions=task.n_actions,
+                              action_duration=float(task.action_duration))
+    stage = out / f".export.{uuid.uuid4().hex[:8]}.stage"
+    try:
+        logs.write(stage, result.actions, result.presses, result.self_reports, config)
+        result.trials.to_csv(stage / "trials.csv", index=False)
+        result.slider_events.to_csv(stage / "slider_events.csv", index=False)
+        for name in _FILES:
+            if (stage / name).exists():
+                os.replace(stage / name, out / name)
+            else:
+                (out / name).unlink(missing_ok=True)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return result
+
