@@ -8,6 +8,7 @@ import threading
 import urllib.error
 import urllib.request
 from contextlib import contextmanager
+from pathlib import Path
 from typing import NamedTuple
 
 TOKEN = "researcher-token-of-the-tests"
@@ -24,7 +25,8 @@ class Served(NamedTuple):
 
 @contextmanager
 def serve(study_dir, trials: int = 2, time_scale: float = FAST):
-    """Run the app of ``study_dir`` on a free port of 127.0.0.1 until the block ends."""
+    """Run the app of ``study_dir`` on a free port of 127.0.0.1 until the block ends (the
+    researcher page reads ``study_dir/posterior.nc`` when it exists)."""
     import uvicorn
 
     from teachermodel.app.cli import settings
@@ -37,8 +39,8 @@ def serve(study_dir, trials: int = 2, time_scale: float = FAST):
     store = Store(study_dir)
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(create_app(store, robot, chosen, TOKEN),
-                                           log_level="warning"))
+    web = create_app(store, robot, chosen, TOKEN, Path(study_dir) / "posterior.nc")
+    server = uvicorn.Server(uvicorn.Config(web, log_level="warning"))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not server.started:

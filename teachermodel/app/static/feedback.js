@@ -18,7 +18,7 @@ study.clock = () => (performance.now() - study.t0) / 1000;
 function showStatus() {
   const sent = study.presses.length;
   const acked = study.presses.filter((p) => outbox.acked.includes(p.id)).length;
-  let text = sent ? `presses: ${sent} (${acked} saved)` : "";
+  let text = sent ? `presses: ${sent}, ${acked} saved` : "";
   if (outbox.offline) text += " — waiting for the server…";
   if (outbox.errors.length) text += " — error: " + outbox.errors[outbox.errors.length - 1];
   status.textContent = text;
@@ -29,7 +29,7 @@ function press(value, timeStamp) {
   if (!study.trial || study.t0 === null) return;
   const t = Math.round(Math.max(timeStamp - study.t0, 0)) / 1000;
   const body = {id: newId(), trial: study.trial, t, value};
-  study.presses.push(body); lastLabel = value; lastLabelAt = performance.now();
+  study.presses.push(Object.assign({session: study.session}, body)); lastLabel = value; lastLabelAt = performance.now();
   outbox.push("/api/presses", body);
 }
 
@@ -72,9 +72,10 @@ async function runTrial(s) {
   study.trial = trial; study.t0 = performance.now(); study.session = s.session;
   buttons.forEach((b) => { b.disabled = false; });
   await play(s);
+  study.trial = null;  // presses from now on belong to no trial
   buttons.forEach((b) => { b.disabled = true; });
   await outbox.push(`/api/trials/${trial}/finish`, {id: trial});
-  study.trial = null; s.finished = true; s.started = true;
+  s.finished = true; s.started = true;
   study.sessions.push(s.session);
   next();
 }

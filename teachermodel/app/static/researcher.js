@@ -18,7 +18,7 @@ async function refresh() {
   window.overview = data;
   const a = data.attributes;
   const head = ["participant", "pages", "trials", "presses", "slider moves",
-    ...a.map((x) => "§4a " + x), ...a.map((x) => "self " + x), ...a.map((x) => "post. " + x)];
+    ...a.map((x) => `${x}<br><small>§4a · self · post.</small>`)];
   document.querySelector("#participants thead").innerHTML =
     "<tr>" + head.map((h) => `<th>${h}</th>`).join("") + "</tr>";
   document.querySelector("#participants tbody").innerHTML = data.participants.map((p) => {
@@ -26,9 +26,8 @@ async function refresh() {
     const cells = [p.participant,
       `<a href="/feedback?key=${k}" target="_blank">feedback</a> · <a href="/oracle?key=${k}" target="_blank">sliders</a>`,
       `${p.trials_finished}/${p.trials_started}`, p.presses, p.slider_moves,
-      ...a.map((x) => fmt(p.extracted && p.extracted[x])),
-      ...a.map((x) => fmt(p.self_report && p.self_report[x])),
-      ...a.map((x) => fmt(p.posterior && p.posterior[x][0]))];
+      ...a.map((x) => [fmt(p.extracted && p.extracted[x]), fmt(p.self_report && p.self_report[x]),
+                       fmt(p.posterior && p.posterior[x][0])].join(" · "))];
     return "<tr>" + cells.map((c) => `<td>${c}</td>`).join("") + "</tr>";
   }).join("");
   document.getElementById("figure-note").textContent = data.posterior_file
