@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-
 from app_server import TOKEN, call, serve
 
 CHROMIUM = "/usr/bin/chromium"
