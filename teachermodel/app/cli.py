@@ -75,8 +75,13 @@ def serve_command(
     chosen = settings(study_dir, trials=trials, seed=seed, time_scale=time_scale)
     robot = load_robot(chosen["seed"], chosen["time_scale"])
     token = new_token()
-    sock = socket.socket()
-    sock.bind((host, port))
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a restart may reuse the port
+    try:
+        sock.bind((host, port))
+        sock.listen(128)  # connections wait in the backlog until uvicorn runs
+    except OSError as err:
+        raise StudyError(f"cannot listen on {host}:{port}: {err.strerror}") from None
     shown = f"[{host}]" if ":" in host else host
     base = f"http://{shown}:{sock.getsockname()[1]}"
     web = create_app(Store(study_dir), robot, chosen, token,
