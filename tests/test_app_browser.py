@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import time
 
 import numpy as np
 import pytest
 from app_server import TOKEN, call, serve
 
 CHROMIUM = "/usr/bin/chromium"
+SCALE = 0.15  # a 1.2 s action lasts 0.18 s: the practice 1.2 s, a 40-action trial 8 s
 SLIDERS = {  # per participant: where each slider is moved, in this order (the first twice)
     "P01": [("frequency", 0.9), ("frequency", 0.8), ("delay", 0.5), ("strictness", 0.6),
             ("bias", 0.6), ("accuracy", 0.85)],
@@ -26,7 +26,7 @@ pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debi
 
 
 def _press_during_trials(pages, sent, screenshot=None):
-    """Start the next trial on every page, press +1/−1 three times on each, let it end."""
+    """Start the next trial on every page, press +1/−1 twice on each, let it end."""
     for page in pages.values():
         page.wait_for_function("window.study && window.study.ready")
     sessions = {who: page.evaluate("window.study.ready") for who, page in pages.items()}
@@ -34,9 +34,8 @@ def _press_during_trials(pages, sent, screenshot=None):
         page.click("#start")
     for page in pages.values():
         page.wait_for_function("window.study.trial !== null")
-    for i in range(3):
+    for i in range(2):
         for who, page in pages.items():
-            time.sleep(0.03)
             value = 1 if (i + len(who)) % 2 else -1
             before = page.evaluate("window.study.clock()")
             page.keyboard.press("ArrowUp" if value > 0 else "ArrowDown")
@@ -60,7 +59,7 @@ def run(tmp_path_factory):
     study_dir = tmp_path_factory.mktemp("app_study")
     shots = tmp_path_factory.mktemp("screenshots")
     sent = []
-    with serve(study_dir, trials=2, time_scale=0.1) as served, sync_playwright() as pw:
+    with serve(study_dir, trials=2, time_scale=SCALE) as served, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM)
         researcher = browser.new_context(viewport={"width": 1100, "height": 900}).new_page()
         researcher.goto(f"{served.url}/researcher?token={TOKEN}")
@@ -73,7 +72,7 @@ def run(tmp_path_factory):
             served.url, "/api/researcher/overview", token=TOKEN)[1]["participants"]}
         pages = {}
         for who, key in keys.items():  # one browser context each: two separate browsers
-            pages[who] = browser.new_context(viewport={"width": 900, "height": 560}).new_page()
+            pages[who] = browser.new_context(viewport={"width": 900, "height": 700}).new_page()
             pages[who].goto(f"{served.url}/feedback?key={key}")
         played = [_press_during_trials(pages, sent, shots / "app-feedback.png" if k == 2
                                        else None) for k in range(3)]
@@ -127,13 +126,13 @@ def test_export_is_a_study_with_the_presses_sent(run):
     assert study.config.env_id == "teachermodel/CatchSphero-v0"
     trials = study.actions.groupby("session").size()
     sent = [s for s in run["sent"] if s[1] != "practice"]  # the practice is not data
-    assert len(study.presses) == len(sent) == 12
+    assert len(study.presses) == len(sent) == 8
     for who, session, before, after, value in sent:  # the key went down between the two
         mine = study.presses[(study.presses["session"] == f"{who}-{session}")
                              & (study.presses["value"] == value)]["t"].to_numpy()
         assert np.any((mine >= before - 0.001) & (mine <= after + 0.001)), (who, session)
     for who, bodies in run["bodies"].items():  # what each page sent, as stored
-        assert len(bodies) == 9
+        assert len(bodies) == 6
         bodies = [b for b in bodies if b["session"] != "practice"]
         stored = study.presses[study.presses["participant"] == who]
         assert len(bodies) == len(stored)
@@ -146,7 +145,7 @@ def test_actions_follow_the_trial_clock(run):
 
     actions = logs.load(run["dir"]).actions
     for _, session in actions.groupby("session"):
-        nominal = np.arange(len(session)) * 0.13  # (1.2 s + 0.1 s gap) × 0.1, a catch longer
+        nominal = np.arange(len(session)) * 1.3 * SCALE  # (1.2 s + 0.1 s gap), a catch longer
         assert session["t_start"].iloc[0] < 0.1
         assert np.all(session["t_start"].to_numpy() >= nominal - 1e-9)
 

@@ -151,8 +151,9 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         A posterior file for the researcher page's self-report vs. posterior view (read when
         it exists).
     """
-    app = FastAPI(title="teachermodel study app", version="1",
+    app = FastAPI(title="teachermodel study app", version="1", docs_url=None, redoc_url=None,
                   description="Collect binary feedback and self-reports (DESIGN §12).")
+    # (FastAPI's /docs pages load their scripts from a CDN; the app works offline)
     trials = int(settings["trials"])
 
     @app.middleware("http")

@@ -76,14 +76,18 @@ class Store:
         conn.close()
 
     @contextmanager
-    def transaction(self) -> Iterator[sqlite3.Connection]:
-        """One transaction on a fresh connection: committed on success, rolled back on error."""
+    def transaction(self, write: bool = True) -> Iterator[sqlite3.Connection]:
+        """One transaction on a fresh connection: committed on success, rolled back on error.
+
+        A write transaction takes the write lock at once (``BEGIN IMMEDIATE``); a read-only
+        one (``write=False``) reads one consistent snapshot without blocking writers.
+        """
         conn = sqlite3.connect(self.path, timeout=30, isolation_level=None)
         conn.row_factory = sqlite3.Row
         try:
             conn.execute("PRAGMA synchronous=FULL")
             conn.execute("PRAGMA foreign_keys=ON")
-            conn.execute("BEGIN IMMEDIATE")
+            conn.execute("BEGIN IMMEDIATE" if write else "BEGIN")
             try:
                 yield conn
             except BaseException:
@@ -124,7 +128,7 @@ class Store:
 
     def participant(self, key: str) -> str:
         """The participant whose page key is ``key``; `Rejected` (404) if none."""
-        with self.transaction() as conn:
+        with self.transaction(write=False) as conn:
             row = conn.execute("SELECT participant FROM participants WHERE key = ?",
                                (key,)).fetchone()
         if row is None:
@@ -133,7 +137,7 @@ class Store:
 
     def sessions(self, participant: str) -> dict[str, dict]:
         """The participant's trials by session: ``{"id", "finished"}``."""
-        with self.transaction() as conn:
+        with self.transaction(write=False) as conn:
             rows = conn.execute("SELECT id, session, finished FROM trials WHERE participant = ?",
                                 (participant,)).fetchall()
         return {r["session"]: {"id": r["id"], "finished": r["finished"] is not None}
@@ -227,7 +231,7 @@ class Store:
 
     def dump(self) -> dict[str, list[dict]]:
         """Every table as a list of row dicts (one consistent snapshot)."""
-        with self.transaction() as conn:
+        with self.transaction(write=False) as conn:
             return {table: [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
                     for table in ("participants", "trials", "actions", "presses",
                                   "slider_events", "self_reports")}
