@@ -56,6 +56,8 @@ def test_bad_requests_get_a_4xx_and_one_line_and_change_nothing(served, key):
         (409, _action(served, key, "trial-bad-1", 1, steps[1], t=0.0)),  # not after step 0
         (422, _action(served, key, "trial-bad-1", 1, {**steps[1], "state": 10**6})),
         (401, call(served.url, "/api/researcher/overview")),
+        (404, call(served.url, "/api/nothing-here")),
+        (405, call(served.url, "/api/presses", key=key)),
         (401, call(served.url, "/api/researcher/overview", token="wrong")),
         (401, call(served.url, "/api/researcher/participants", {"participant": "X"})),
         (422, call(served.url, "/api/researcher/participants", {"participant": "a b"},

@@ -21,11 +21,12 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from fastapi import Depends, FastAPI, Header, HTTPException, Request
+from fastapi import Depends, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException
 
 from teachermodel.app import researcher
 from teachermodel.app.store import Rejected, Store
@@ -178,15 +179,12 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     async def rejected(_request, exc: Rejected):
         return _error(exc.status, exc.reason)
 
-    @app.exception_handler(HTTPException)
+    @app.exception_handler(HTTPException)  # Starlette's: unknown paths and methods too
     async def http_error(_request, exc: HTTPException):
         return _error(exc.status_code, str(exc.detail))
 
     def participant(x_participant_key: Annotated[str, Header()]) -> str:
         return store.participant(x_participant_key)
-
-    def plan(who: str) -> dict[str, object]:
-        return dict(robot.plan(who, trials))
 
     Who = Annotated[str, Depends(participant)]
 
@@ -207,7 +205,7 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     @app.post("/api/trials")
     def start_trial(body: TrialStart, who: Who) -> dict:
         """Start a trial of the plan (its clock starts at 0 now, on the client)."""
-        trajectory = plan(who).get(body.session)
+        trajectory = dict(robot.plan(who, trials)).get(body.session)
         if trajectory is None:
             raise Rejected(404, f"session {body.session!r} is not in the plan")
         return {"stored": store.start_trial(who, body.id, body.session, trajectory.index)}
