@@ -115,6 +115,16 @@ def test_export_marks_incomplete_trials(served, key, tmp_path, cli):
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("content", [b"garbage", b"SQLite format 3\x00" + b"\xff" * 200])
+def test_export_of_a_corrupt_database_is_one_line_and_writes_nothing(tmp_path, cli, content):
+    (tmp_path / "study.sqlite").write_bytes(content)
+    code, _, err = cli("app", "export", tmp_path)
+    assert code == 2 and err.startswith("error: ") and err.count("\n") == 1, err
+    assert "study.sqlite" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["study.sqlite"]
+    assert (tmp_path / "study.sqlite").read_bytes() == content
+
+
 def test_a_study_keeps_the_settings_of_its_first_run(tmp_path, cli):
     from teachermodel.app.cli import settings
 

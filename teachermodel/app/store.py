@@ -19,6 +19,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from teachermodel.errors import StudyError
+
 __all__ = ["DB_NAME", "Rejected", "Store"]
 
 DB_NAME = "study.sqlite"
@@ -65,15 +67,23 @@ class Store:
     ----------
     study_dir
         The study directory (created if missing).
+
+    Raises
+    ------
+    StudyError
+        ``study.sqlite`` exists but is not a readable SQLite database.
     """
 
     def __init__(self, study_dir):
         self.path = Path(study_dir) / DB_NAME
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with sqlite3.connect(self.path) as conn:
-            conn.execute("PRAGMA journal_mode=WAL")
-            conn.executescript(_SCHEMA)
-        conn.close()
+        try:
+            with sqlite3.connect(self.path) as conn:
+                conn.execute("PRAGMA journal_mode=WAL")
+                conn.executescript(_SCHEMA)
+            conn.close()
+        except sqlite3.DatabaseError as exc:
+            raise StudyError(f"not a study app database ({exc})", file=self.path) from None
 
     @contextmanager
     def transaction(self, write: bool = True) -> Iterator[sqlite3.Connection]:
