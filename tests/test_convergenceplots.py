@@ -16,7 +16,7 @@ def tiny(tmp_path_factory):
 
 def test_population_variables(tiny):
     names = convergenceplots.population_variables(tiny.tree)
-    assert names[:8] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape_mean",
+    assert names[:7] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape_mean",
                          "delay_shape_sd", "stray_rate"]
     assert {"report_alpha", "report_beta", "report_omega"} <= set(names)  # calibrated fit
 
