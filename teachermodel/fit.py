@@ -35,6 +35,7 @@ compiles another program, whose last-bit round-off NUTS amplifies; both are vali
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -81,7 +82,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import numpyro  # noqa: E402
-from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform, log_likelihood  # noqa: E402
+from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform  # noqa: E402
 
 from teachermodel import __version__, predictive, progress, studydata  # noqa: E402
 from teachermodel.model import DIMS, feedback_log_likelihood, teacher_v2  # noqa: E402
@@ -162,10 +163,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
               else NUTS(model, **options))
     mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
                 num_chains=config.chains, chain_method=chain_method, progress_bar=False)
-    if progress_bar:
-        with bar:
-            mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
-    else:
+    with bar if progress_bar else contextlib.nullcontext():
         mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
 
     coords = _coords(design)
@@ -178,8 +176,11 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     adapter.model = None
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
-    loglik = log_likelihood(model, samples, design, observed, batch_ndims=2)
     per_session = _session_log_likelihood(samples, data, config, band)
+    # each participant's feedback log-likelihood is the sum over their sessions
+    sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
+        design.n_participants)
+    per_participant = per_session @ sessions_of
     samples = {k: np.asarray(v) for k, v in samples.items()}
 
     prior = _prior_draws(model, k_prior, design, config.prior_draws,
@@ -199,7 +200,7 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
-    groups["log_likelihood"] = dataset({"feedback": np.asarray(loglik["feedback"]),
+    groups["log_likelihood"] = dataset({"feedback": per_participant,
                                         "feedback_session": per_session},
                                        skip_event_dims=True)
     groups["prior"] = dataset(prior)
