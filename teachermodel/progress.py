@@ -59,6 +59,7 @@ class FitProgress:
         self._lock = threading.Lock()
         self._progress = self._task = None
         self._start = self._last_draw = 0.0
+        self._first = None  # time of the first report: compilation is over
         self._next_line = 0.1
         self._phase = "warm-up"
 
@@ -96,6 +97,8 @@ class FitProgress:
         """One chain finished iteration ``i`` (0-based, warm-up included)."""
         i = int(i)
         with self._lock:
+            if self._first is None:
+                self._first = time.monotonic()
             self.done += 1
             # a ring of the latest `chains` reports: about one per chain
             self._step[(self.done - 1) % self.chains] = float(step_size)
@@ -117,9 +120,15 @@ class FitProgress:
         share = self.done / self.total
         if share >= self._next_line or self.done == self.total:
             elapsed = now - self._start
-            left = elapsed * (1.0 - share) / share if share > 0 else float("nan")
+            left = self._time_left(now)
             print(f"NUTS {self.chains} chains  {self._phase}  {self.done}/{self.total}  "
                   f"step {step}  div {self.divergences}  {elapsed:.0f} s, about {left:.0f} s "
                   "left", file=self._stream, flush=True)
             while self._next_line <= share:
                 self._next_line += 0.1
+
+    def _time_left(self, now: float) -> float:
+        """Seconds left at the rate since the first report (compilation excluded)."""
+        if self._first is None or self.done < 2 or now <= self._first:
+            return float("nan")
+        return (self.total - self.done) * (now - self._first) / (self.done - 1)
