@@ -7,7 +7,8 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 2. fit `teacher_v2` with the ``population`` and the ``calibrated`` prior
    (`teachermodel.fit.run`, NUTS with progress bars) and write both posterior files to
    ``FITS/catch_study_<prior>.nc`` (`teachermodel.posterior.save`);
-3. diagnose both (`teachermodel.diagnostics.check`), summarise both
+3. diagnose both (`teachermodel.diagnostics.check`), measure their posterior predictive
+   coverage (`teachermodel.predictive.coverage`), summarise both
    (`teachermodel.summary.participants`) and compare them (`teachermodel.compare.fits`:
    LOO, prior → posterior shift, the §6.2.3 Spearman table, self-knowledge);
 4. draw the figures (`teachermodel.convergenceplots`, `teachermodel.attributeplots`): trace
@@ -168,7 +169,8 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     import pandas as pd
 
     from teachermodel import (attributeplots, compare, convergenceplots, curves, diagnostics,
-                              extract, logs, plots, posterior, simulate, summary, sweep)
+                              extract, logs, plots, posterior, predictive, simulate, summary,
+                              sweep)
     from teachermodel.qtamer import QTamerConfig
 
     settings = settings or (QUICK if quick else FULL)
@@ -218,6 +220,11 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
                    f"{result.problems[0]}; see diagnostics_{prior}.csv)")
         _say(f"demo: diagnose {prior}: {verdict}")
         made.append(logs.write_table(result.table, out / f"diagnostics_{prior}.csv"))
+        checked = predictive.coverage(tree, level=0.9)
+        share = float(checked["share"].iloc[-1])
+        _say(f"demo: posterior predictive check {prior}: {share:.0%} of participant × "
+             "statistic inside the 90% interval")
+        made.append(logs.write_table(checked, out / f"ppc_coverage_{prior}.csv"))
         summaries[prior] = summary.participants(tree, seed=seed)
         made.append(logs.write_table(summaries[prior], out / f"summary_{prior}.csv"))
     with warnings.catch_warnings(record=True) as caught:

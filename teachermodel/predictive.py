@@ -4,7 +4,8 @@
 presses with the one §4b sampler (`teachermodel.feedback.sample_presses`) on the study's own
 action sequences and returns their §4a statistics (`teachermodel.studydata.
 section4a_statistics`) per participant; `prior` draws them from a fit spec's prior alone
-(the prior predictive a fit file stores, without fitting).
+(the prior predictive a fit file stores, without fitting); `coverage` says how often the
+observed statistics of a posterior file fall inside their predictive intervals.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from teachermodel import feedback, studydata
 from teachermodel.model import STRAY_PLUS, teacher_v2
 from teachermodel.priors import ATTRIBUTES
 
-__all__ = ["max_strays", "prior", "statistics"]
+__all__ = ["coverage", "max_strays", "prior", "statistics"]
 
 _CHUNK = 64  # draws simulated per call of the compiled simulator (one compile per study)
 
@@ -117,3 +118,35 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
     out = {name: np.asarray(sampled[name])[None] for name in names}
     return out, statistics(k_sim, design, out, np.arange(draws),
                            max_strays(design, out["stray_rate"]))
+
+
+def coverage(tree, *, level: float = 0.9, group: str = "posterior_predictive"):
+    """Share of participants whose observed §4a statistic lies inside the equal-tailed
+    ``level`` interval of its predictive draws (``group`` of a posterior file vs
+    ``observed_data``), per statistic and over all of them (row ``"all"``).
+
+    A participant counts for a statistic where the observed value and at least one
+    predictive draw are defined (a §4a statistic can be NaN, e.g. strictness without a −1).
+    Returns a `pandas.DataFrame` with columns ``statistic``, ``inside``, ``defined`` and
+    ``share``.
+    """
+    import pandas as pd
+
+    predictive = tree[group].to_dataset()
+    observed = tree["observed_data"].to_dataset()
+    tail = (1.0 - level) / 2.0
+    rows = []
+    for name in [a for a in ATTRIBUTES if a in predictive.data_vars]:
+        draws = predictive[name].transpose("chain", "draw", "participant").values
+        draws = draws.reshape(-1, draws.shape[-1])
+        seen = observed[name].sel(participant=predictive["participant"]).values
+        defined = np.isfinite(seen) & np.isfinite(draws).any(0)
+        lo, hi = (np.full(seen.shape, np.nan) for _ in range(2))
+        if defined.any():
+            lo[defined], hi[defined] = np.nanquantile(draws[:, defined], [tail, 1.0 - tail], 0)
+        inside = defined & (seen >= lo) & (seen <= hi)
+        rows.append((name, int(inside.sum()), int(defined.sum())))
+    rows.append(("all", sum(r[1] for r in rows), sum(r[2] for r in rows)))
+    table = pd.DataFrame(rows, columns=["statistic", "inside", "defined"])
+    table["share"] = table["inside"] / table["defined"].where(table["defined"] > 0)
+    return table

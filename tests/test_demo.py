@@ -14,8 +14,8 @@ import pytest
 FITS = ["catch_study_population.nc", "catch_study_calibrated.nc"]
 OUT = [
     "extract.csv",
-    "diagnostics_population.csv", "summary_population.csv",
-    "diagnostics_calibrated.csv", "summary_calibrated.csv",
+    "diagnostics_population.csv", "ppc_coverage_population.csv", "summary_population.csv",
+    "diagnostics_calibrated.csv", "ppc_coverage_calibrated.csv", "summary_calibrated.csv",
     "compare/elpd.csv", "compare/shift.csv", "compare/spearman.csv",
     "compare/self_knowledge.csv",
     *(f"figures/{kind}_{prior}.png" for prior in ("population", "calibrated")
