@@ -37,6 +37,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+from teachermodel.cache import use_compilation_cache  # noqa: F401  (its old home)
+
 __all__ = ["FULL", "PRIORS", "QUICK", "Demo", "Settings", "run", "training_conditions",
            "use_compilation_cache"]
 
@@ -79,34 +81,6 @@ class Demo:
     artifacts: tuple[Path, ...]
     seconds: dict[str, float]
     settings: Settings
-
-
-def use_compilation_cache(path=None) -> Path | None:
-    """Keep JAX's compiled programs on disk so the next run skips most compilation.
-
-    Most of a small fit's time is XLA compiling (a tiny demo fit: ≈ 12 s with the cache,
-    ≈ 75 s without).  ``path`` defaults to ``$JAX_COMPILATION_CACHE_DIR`` when set, else
-    ``$XDG_CACHE_HOME/teachermodel/jax`` (``~/.cache/teachermodel/jax``).  Every program is
-    cached, however short its compilation.  Returns the folder, or None when JAX refused
-    (it has compiled already in this process with another setting).
-    """
-    import os
-
-    import jax
-
-    if path is None:
-        path = os.environ.get("JAX_COMPILATION_CACHE_DIR") or (
-            Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-            / "teachermodel" / "jax")
-    path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", str(path))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    except (OSError, RuntimeError, ValueError):
-        return None
-    return path
 
 
 def _say(message: str) -> None:
