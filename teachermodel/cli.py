@@ -271,7 +271,7 @@ def compare_command(
 # ---- Q-TAMER training and sweeps (teachermodel.conditions, sweep, engine, plots) --------
 
 
-def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str) -> None:
+def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str, cache: bool) -> None:
     """Run a sweep (JAX on every CPU core), write its curves and figure, print both paths."""
     from pathlib import Path
 
@@ -279,8 +279,11 @@ def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str) -> None:
 
     from teachermodel import engine as jax_engine
     from teachermodel import plots, sweep
+    from teachermodel.cache import use_compilation_cache
 
     jax_engine.use_cpu_cores()
+    if cache:
+        use_compilation_cache()
     curves = sweep.run(sw, out, resume=resume, engine=engine)
     print(curves)
     print(plots.learning_curves(pd.read_parquet(curves), Path(out) / png, title=sw.env_id))
@@ -313,6 +316,7 @@ def train_command(
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("train", "--out", metavar="DIR"),
     engine: str = typer.Option("jax", "--engine", help="jax, or reference (slow)."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
     """Train Q-TAMER with one teacher: OUT/curves.parquet and OUT/curves.png."""
     from teachermodel import conditions, sweep
@@ -325,7 +329,8 @@ def train_command(
     name = name if not settings else f"{name}({', '.join(settings)})"
     sw = sweep.Sweep(env_id, [conditions.Condition(name, who)], range(seeds), episodes,
                      _qtamer(rule))
-    _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png")
+    _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png",
+                    cache=not no_cache)
 
 
 @app.command("sweep")
@@ -343,6 +348,7 @@ def sweep_command(
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("figure3", "--out", metavar="DIR"),
     resume: bool = typer.Option(False, "--resume", help="Skip the runs already in OUT."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
     """Attribute sweep of Q-TAMER teachers: OUT/curves.parquet and OUT/figure3.png."""
     from teachermodel import conditions, sweep
@@ -358,7 +364,12 @@ def sweep_command(
         grid = conditions.attribute_sweep(base, attribute, conditions.parse_values(values))
         png = f"{attribute}.png"
     sw = sweep.Sweep(env_id, grid, range(seeds), episodes, _qtamer(rule))
-    _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png)
+    _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png, cache=not no_cache)
+
+
+from teachermodel.robustnesscli import robustness_command  # noqa: E402
+
+app.command("robustness", help=robustness_command.__doc__)(robustness_command)
 
 
 # ---- demo: the whole pipeline on the bundled study (teachermodel.demo) ------------------
@@ -371,6 +382,7 @@ def demo_command(
     fits: str = typer.Option("fits", "--fits", metavar="DIR", help="Posterior files go here."),
     quick: bool = typer.Option(False, "--quick", help="Tiny settings (a smoke test)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
     """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
     and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""
@@ -378,7 +390,8 @@ def demo_command(
     from teachermodel import fit  # noqa: F401, I001
     from teachermodel import demo
 
-    demo.use_compilation_cache()
+    if not no_cache:
+        demo.use_compilation_cache()
     result = demo.run(out, fits, quick=quick, seed=seed)
     steps = ", ".join(f"{name} {s:.0f} s" for name, s in result.seconds.items())
     print(f"made ({result.settings.describe()}; {steps}):", file=sys.stderr)
