@@ -1,0 +1,170 @@
+"""Robustness runs: teachers drawn from the shared tiny fit, tidy tables, resume, the report,
+what explains failure, and the command line (bad input: exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import shutil
+
+import fitted
+import numpy as np
+import pandas as pd
+import pytest
+from pngs import assert_png
+
+from teachermodel import envs, outcomes, robustness
+from teachermodel.errors import StudyError
+
+CATCH = envs.CATCH_SPHERO_ID
+PLAN = dict(env_id=CATCH, teachers=10, episodes=16, rules=("shaping", "biasing"), seed=3,
+            batch=4, references=3, curves=2)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return fitted.fit(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def done(tiny, tmp_path_factory):
+    """One small run shared by the tests: (out folder, paths, plan)."""
+    out = tmp_path_factory.mktemp("robustness")
+    plan = robustness.Plan(**PLAN)
+    return out, robustness.run(tiny.tree, plan, out, progress=False), plan
+
+
+def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tiny):
+    out, paths, plan = done
+    table = pd.read_parquet(paths["teachers"])
+    assert tuple(table.columns) == robustness.OUTCOME_COLUMNS
+    assert len(table) == 20 and list(table["rule"].unique()) == ["shaping", "biasing"]
+    seeds = robustness.run_seeds(3, 0, 10)
+    for _, part in table.groupby("rule"):
+        assert part["teacher"].tolist() == list(range(10))
+        assert (part["seed"].to_numpy() == seeds).all()  # same run seeds for every rule
+    drawn = robustness.draw_teachers(tiny.tree, 10, 3, n_actions=5)
+    assert table["name"].tolist()[:10] == [t.name for t in drawn]
+    assert np.allclose(table["delay"].to_numpy()[:10], [t.attributes.delay for t in drawn])
+    assert (table["participant"] == "new").all()
+    refs = pd.read_parquet(paths["references"])
+    assert tuple(refs.columns) == robustness.REFERENCE_COLUMNS
+    assert sorted(zip(refs["condition"], refs["rule"], strict=True)) == sorted(
+        [("none", "shaping")] * 3 + [("perfect", "shaping")] * 3 + [("perfect", "biasing")] * 3)
+    level = outcomes.failure_level(refs)
+    assert (table["failed"] == (table["final"] < level)).all()
+    reached = table["episodes_to_level"].dropna()
+    assert ((reached >= plan.window) & (reached <= plan.episodes)).all()
+    curves = pd.read_parquet(paths["curves"])
+    assert tuple(curves.columns) == robustness.CURVE_COLUMNS
+    kept = curves[curves["condition"] == "teacher"]
+    assert sorted(kept["teacher"].unique()) == [0, 1] and len(kept) == 2 * 2 * 16
+    first = kept[(kept["rule"] == "shaping") & (kept["teacher"] == 0)]["return"].to_numpy()
+    auc = table[(table["rule"] == "shaping") & (table["teacher"] == 0)]["auc"].item()
+    assert first.mean() == pytest.approx(auc)
+    assert not list(out.rglob("*.tmp*"))
+
+
+def test_report_and_figures(done):
+    out, paths, _ = done
+    text = (out / "report.md").read_text()
+    assert "**Failed**" in text and "| shaping | 10 |" in text and "| biasing | 10 |" in text
+    for name in ("outcomes.png", "attributes.png", "failure.png"):
+        assert_png(paths[name])
+    assert set(pd.read_csv(paths["bins"])["attribute"]) == set(outcomes.ATTRIBUTES)
+
+
+def test_teachers_are_seeded_and_do_not_depend_on_how_many_are_drawn(tiny):
+    few = robustness.draw_teachers(tiny.tree, 3, 1, n_actions=5)
+    assert few == robustness.draw_teachers(tiny.tree, 5, 1, n_actions=5)[:3]
+    assert few != robustness.draw_teachers(tiny.tree, 3, 2, n_actions=5)
+    fitted_ = robustness.draw_teachers(tiny.tree, 6, 1, participants=True, n_actions=5)
+    ids = [str(p) for p in tiny.tree["posterior"]["participant"].values]
+    assert [t.name.split("@")[0] for t in fitted_] == (ids * 2)[:6]
+
+
+def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, tiny, tmp_path):
+    out, paths, plan = done
+    copy = tmp_path / "again"
+    shutil.copytree(out, copy)
+    chunk = sorted((copy / "runs").glob("biasing__batch00001*.parquet"))
+    assert len(chunk) == 2  # the batch and its curves
+    for path in chunk:
+        path.unlink()
+    trained = []
+
+    def counting(task, batch):
+        trained.append((batch.condition, batch.rule, batch.start))
+        return robustness.train_batch(task, batch)
+
+    again = robustness.run(tiny.tree, plan, copy, resume=True, progress=False,
+                           batch_fn=counting)
+    assert trained == [("teacher", "biasing", 4)]
+    for name in ("teachers", "references", "curves"):
+        pd.testing.assert_frame_equal(pd.read_parquet(again[name]),
+                                      pd.read_parquet(paths[name]))
+
+
+def test_measure_on_known_curves():
+    returns = np.array([[0.0, 1, 2, 3, 4, 5], [5.0, 5, 5, -5, -5, -5]])
+    auc, final, first = outcomes.measure(returns, level=2.5, window=2)
+    assert auc.tolist() == [2.5, 0.0] and final.tolist() == [4.5, -5.0]
+    assert first[0] == 4 and first[1] == 2  # averages of episodes 3-4, and 1-2
+
+
+def test_explain_finds_the_attribute_that_drives_failure():
+    rng = np.random.default_rng(0)
+    n = 400
+    table = pd.DataFrame({a: rng.uniform(size=n) for a in outcomes.ATTRIBUTES})
+    table["rule"] = "shaping"
+    table["failed"] = rng.uniform(size=n) < 1 / (1 + np.exp(-8 * (table["delay"] - 0.5)))
+    coefficients, notes = outcomes.explain(table)
+    assert not notes
+    top = coefficients.loc[coefficients["coef"].abs().idxmax()]
+    assert top["attribute"] == "delay" and top["lo"] > 0
+    none, notes = outcomes.explain(table.assign(failed=False))
+    assert none.empty and notes == ["shaping: no run failed; nothing to explain"]
+
+
+def test_plan_rejects_bad_settings():
+    with pytest.raises(StudyError, match="--rule"):
+        robustness.Plan(CATCH, 3, 5, rules=("shaping", "shaping"))
+    with pytest.raises(StudyError, match="--teachers"):
+        robustness.Plan(CATCH, 0, 5)
+
+
+def test_cli_resumes_prints_the_share_that_fails_and_the_paths(cli, done, tiny, tmp_path):
+    out, paths, plan = done
+    copy = tmp_path / "cli"
+    shutil.copytree(out, copy)
+    code, stdout, err = cli("robustness", tiny.path,
+                            "--teachers", 10, "--episodes", 16, "--env", CATCH, "--rule",
+                            "shaping,biasing", "--seed", 3, "--batch", 4, "--references", 3,
+                            "--curves", 2, "--out", copy, "--resume", "--no-cache")
+    assert code == 0, err
+    assert "shaping: " in stdout and "teachers fail" in stdout
+    assert str(copy / "report.md") in stdout
+    pd.testing.assert_frame_equal(pd.read_parquet(copy / "teachers.parquet"),
+                                  pd.read_parquet(paths["teachers"]))
+
+
+@pytest.mark.parametrize("case", ["rule", "file", "env", "episodes"])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(cli, tiny, tmp_path, case):
+    args = {"rule": [tiny.path, "--rule", "shaping,nope"],
+            "file": [tiny.study.path / "actions.csv"],
+            "env": [tiny.path, "--env", "NoSuchEnv-v9"],
+            "episodes": [tiny.path, "--episodes", 0]}[case]
+    out = tmp_path / "out"
+    code, stdout, err = cli("robustness", *args, "--teachers", 2, "--out", out)
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    if case == "file":
+        assert "actions.csv" in err
+
+
+def test_compilation_cache_folder(monkeypatch, tmp_path):
+    from teachermodel import cache
+
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "a"))
+    assert cache.default_path() == tmp_path / "a"
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.default_path() == tmp_path / "xdg" / "teachermodel" / "jax"
