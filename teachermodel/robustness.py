@@ -47,11 +47,14 @@ BLOCK = 1024
 """Teachers drawn per generator (see the module docstring)."""
 
 OUTCOME_COLUMNS = ("rule", "teacher", "name", "participant", *ATTRIBUTES, "kappa",
-                   "delay_shape", "seed", "auc", "final", "episodes_to_level", "failed")
+                   "delay_shape", "seed", "auc", "final", "episodes_to_level", "failed",
+                   "agent_steps")
 """One row per teacher and rule: ``teacher`` its index, ``name`` its draw (``"new@1.27"``),
-``participant`` ``"new"`` or the fitted id, ``seed`` the run seed."""
+``participant`` ``"new"`` or the fitted id, ``seed`` the run seed, ``agent_steps`` the
+run's steps over all episodes."""
 
-REFERENCE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level")
+REFERENCE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level",
+                     "agent_steps")
 """One row per reference run (``condition`` ``"perfect"`` or ``"none"``)."""
 
 CURVE_COLUMNS = ("rule", "condition", "teacher", "seed", "episode", "return", "steps",
@@ -186,7 +189,8 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     index = np.arange(batch.start, batch.start + n)
     common = {"rule": pd.Series([batch.rule] * n, dtype="string")}
     stats = {"seed": np.asarray(batch.seeds, dtype=np.int64), "auc": auc, "final": final,
-             "episodes_to_level": to_level}
+             "episodes_to_level": to_level,
+             "agent_steps": runs.steps.sum(axis=1).astype(np.int64)}
     if batch.condition != "teacher":
         table = pd.DataFrame(common | {"condition": pd.Series([batch.condition] * n,
                                                                dtype="string")} | stats)
@@ -200,7 +204,7 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
             **{a: np.asarray([getattr(t.attributes, a) for t in ts]) for a in ATTRIBUTES},
             "kappa": np.asarray([t.kappa for t in ts]),
             "delay_shape": np.asarray([t.delay_shape for t in ts]),
-        } | stats | {"failed": final < batch.level})
+        } | stats | {"failed": final < batch.level, "agent_steps": stats["agent_steps"]})
         keep = np.flatnonzero(index < plan.curves)
     e = plan.episodes
     curves = pd.DataFrame({

@@ -17,7 +17,7 @@ import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 NAMES = ("01_fit_diagnostics", "02_posterior_predictive", "03_self_report_vs_behaviour",
-         "04_training_with_fitted_teachers")
+         "04_training_with_fitted_teachers", "05_robustness")
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +34,7 @@ def _parameters(name: str, tiny, out: Path) -> dict:
         "03_self_report_vs_behaviour": {"FIT_POPULATION": fit, "FIT_CALIBRATED": fit,
                                         "STUDY": str(tiny.study.path)},
         "04_training_with_fitted_teachers": {"FIT": fit, "EPISODES": 12, "SEEDS": 1},
+        "05_robustness": {"FIT": fit, "TEACHERS": 8, "EPISODES": 12, "FIGURE3_SEEDS": 1},
     }[name] | common
 
 
