@@ -220,6 +220,7 @@ def train(
     chunk: int = 2048,
     group: int = 4,
     callback: Callable[[list[int], Runs], None] | None = None,
+    width: int | None = None,
 ) -> Runs:
     """Train run ``r`` with teacher ``teachers[r]`` (``None``: no teacher) and ``seeds[r]``.
 
@@ -232,6 +233,9 @@ def train(
     each round, in order, with the indices of its runs and their results, so a caller can
     store them or show progress. Returns all runs' results in the order of the runs. Results
     depend only on each run's teacher, config and seed, not on grouping or devices.
+    ``width``: compile the kernels for credit kernels of at least this many steps (default:
+    the longest of the runs; wider only pads with zero step sizes, the results are the same),
+    so callers with varying teachers can reuse a few compiled programs.
     """
     n_runs = len(teachers)
     if len(seeds) != n_runs:
@@ -248,7 +252,7 @@ def train(
     widths = {}  # per kernel: the longest credit kernel of its runs
     for (tc, c), delayed in zip(pairs, delayed_run, strict=True):
         n = _credit(tc, c, step_seconds).size
-        widths[delayed] = max(widths.get(delayed, 1), n)
+        widths[delayed] = max(widths.get(delayed, 1), n, int(width or 1))
     built = [_params(tc, c, widths[d], step_seconds) for (tc, c), d in
              zip(pairs, delayed_run, strict=True)]
     if t.limit >= 4095 and any(delayed_run):

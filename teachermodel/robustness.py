@@ -178,12 +178,12 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     ``curves`` the curves of its sampled runs.  Pure: the same batch gives the same tables
     in any process.
     """
-    from teachermodel import engine
     from teachermodel.qtamer import QTamerConfig
 
     plan = batch.plan
-    runs = engine.train(task, list(batch.teachers), list(batch.seeds), plan.episodes,
-                        QTamerConfig(rule=batch.rule), step_seconds=plan.step_seconds)
+    config = QTamerConfig(rule=batch.rule)
+    runs = _train_bucketed(task, batch.teachers, batch.seeds, plan.episodes, config,
+                           plan.step_seconds)
     auc, final, to_level = outcomes.measure(runs.returns, batch.level, plan.window)
     n = len(batch.seeds)
     index = np.arange(batch.start, batch.start + n)
@@ -219,6 +219,28 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
         "presses": runs.presses[keep].ravel().astype(np.int64),
     })
     return table, curves, int(runs.steps.sum())
+
+
+def _train_bucketed(task, teachers, seeds, episodes, config, step_seconds):
+    """`engine.train` on groups of teachers whose credit kernels round up to the same power of
+    two (`engine.train`'s ``width``), so that a few compiled programs serve every batch; the
+    results are those of one call."""
+    from teachermodel import engine
+    from teachermodel.qtamer import credit_weights
+
+    buckets: dict[int, list[int]] = {}
+    for r, t in enumerate(teachers):
+        n = 1 if t is None else credit_weights(config, t, step_seconds).size
+        buckets.setdefault(1 << max(n - 1, 1).bit_length(), []).append(r)
+    parts = {w: engine.train(task, [teachers[r] for r in rs], [seeds[r] for r in rs],
+                             episodes, config, step_seconds=step_seconds, width=w)
+             for w, rs in buckets.items()}
+    out = {f: np.zeros((len(teachers), episodes)) for f in ("returns", "steps", "presses")}
+    for w, rs in buckets.items():
+        for f in out:
+            out[f][rs] = getattr(parts[w], f)
+    return engine.Runs(out["returns"], out["steps"].astype(np.int64),
+                       out["presses"].astype(np.int64), None, None)
 
 
 def run(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = None,
@@ -355,8 +377,14 @@ class _Progress:
     def __enter__(self):
         if self.show:
             from rich.console import Console
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                       TimeElapsedColumn, TimeRemainingColumn)
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
 
             self.bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
                                 TextColumn("runs  {task.fields[rate]} agent-steps/s"),

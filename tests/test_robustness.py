@@ -168,3 +168,17 @@ def test_compilation_cache_folder(monkeypatch, tmp_path):
     monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache.default_path() == tmp_path / "xdg" / "teachermodel" / "jax"
+
+
+def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
+    from teachermodel import engine
+    from teachermodel.qtamer import QTamerConfig
+
+    teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)
+    teachers[1] = teachers[1].replace(delay=6.0)  # a long credit kernel: another bucket
+    task = engine.task(CATCH)
+    seeds = [int(s) for s in robustness.run_seeds(3, 0, 4)]
+    one = engine.train(task, teachers, seeds, 16, QTamerConfig())
+    split = robustness._train_bucketed(task, teachers, seeds, 16, QTamerConfig(), 1.2)
+    for field in ("returns", "steps", "presses"):
+        assert np.array_equal(getattr(one, field), getattr(split, field))
