@@ -174,8 +174,11 @@ def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
     from teachermodel import engine
     from teachermodel.qtamer import QTamerConfig
 
-    teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)
-    teachers[1] = teachers[1].replace(delay=6.0)  # a long credit kernel: another bucket
+    from teachermodel.qtamer import credit_weights
+
+    teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)  # the shared run's
+    widths = {credit_weights(QTamerConfig(), t, 1.2).size for t in teachers}
+    assert len({1 << max(w - 1, 1).bit_length() for w in widths}) > 1  # several buckets
     task = engine.task(CATCH)
     seeds = [int(s) for s in robustness.run_seeds(3, 0, 4)]
     one = engine.train(task, teachers, seeds, 16, QTamerConfig())
