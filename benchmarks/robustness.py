@@ -86,8 +86,17 @@ def main() -> None:
     teachers, refs = tables["local"]
     steps = int(teachers["agent_steps"].sum() + refs["agent_steps"].sum())
     failed = teachers["failed"].mean()
+    from teachermodel import posterior
+
+    post = posterior.load(a.fit)["posterior"]
+    goal = ""
+    if a.teachers != 10_000:
+        per_teacher = local / a.teachers
+        goal = (f" Not run at 10,000 teachers: at this run's rate 10,000 × {a.episodes} would "
+                f"take about {per_teacher * 10_000:,.0f} s locally (extrapolated).")
     lines += [
-        f"Posterior `{Path(a.fit).name}` ({Path(a.fit).stat().st_size / 1e6:.1f} MB); "
+        f"Posterior `{Path(a.fit).name}` ({post.sizes['chain']} chains × "
+        f"{post.sizes['draw']} draws); "
         f"Taxi ({teachers['rule'].iloc[0]}), {a.teachers:,} new people × {a.episodes} "
         f"episodes + references: {steps:,} agent-steps; {failed:.1%} of the teachers fail.",
         "",
@@ -97,7 +106,8 @@ def main() -> None:
         f"| `--ray local` (2 workers) | {ray:.1f} | {steps / ray:,.0f} |",
         "",
         f"Ray / local wall time: **{ray / local:.2f}** (the tables are identical). "
-        f"Goal for the local run at 10,000 × 2000: ≤ 600 s.",
+        f"Goal for the local run at 10,000 × 2000: ≤ 600 s.{goal} Wall times are whole "
+        "CLI calls (imports, drawing the teachers, the report and figures included).",
         "",
         "Compilation cache (fresh processes; cold: an empty cache folder):",
         "",

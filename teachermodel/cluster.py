@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 
 from teachermodel.errors import StudyError
 
@@ -43,11 +44,15 @@ def connect(address: str):
         yield ray
         return
     try:
-        if address == "local":
-            ray.init(num_cpus=os.cpu_count() or 1, include_dashboard=False,
-                     log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
+        with warnings.catch_warnings():
+            # JAX warns of Ray forking its raylet from this (multithreaded) process; the raylet
+            # execs at once and runs no JAX
+            warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+            if address == "local":
+                ray.init(num_cpus=os.cpu_count() or 1, include_dashboard=False,
+                         log_to_driver=False)
+            else:
+                ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as err:
         raise StudyError(f"--ray {address}: cannot connect ({' '.join(str(err).split())})"
                          ) from None

@@ -172,9 +172,7 @@ def test_compilation_cache_folder(monkeypatch, tmp_path):
 
 def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
     from teachermodel import engine
-    from teachermodel.qtamer import QTamerConfig
-
-    from teachermodel.qtamer import credit_weights
+    from teachermodel.qtamer import QTamerConfig, credit_weights
 
     teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)  # the shared run's
     widths = {credit_weights(QTamerConfig(), t, 1.2).size for t in teachers}
