@@ -16,13 +16,14 @@ import warnings
 
 from teachermodel.errors import StudyError
 
-__all__ = ["MAX_RETRIES", "connect", "map_batches"]
+__all__ = ["MAX_RETRIES", "connect", "map_batches", "require"]
 
 MAX_RETRIES = 3
 """How often Ray runs a batch again when its worker is lost."""
 
 
-def _ray():
+def require():
+    """The ``ray`` module; `StudyError` (one line) when the ``ray`` extra is not installed."""
     try:
         import ray
     except ImportError:
@@ -39,7 +40,7 @@ def connect(address: str):
     disconnects at the end, the cluster stays).  When Ray is already initialised in this
     process (a notebook, the tests) that connection is used and left open.
     """
-    ray = _ray()
+    ray = require()
     if ray.is_initialized():
         yield ray
         return
@@ -78,7 +79,7 @@ def map_batches(fn, task, batches: dict, *, cache_dir=None, max_retries: int = M
     ``task`` (the engine's tables) is put in the object store once; ``cache_dir``: the JAX
     compilation cache of the workers (``None``: none).
     """
-    ray = _ray()
+    ray = require()
     remote = ray.remote(num_cpus=1, max_retries=max_retries)(_worker)
     shared = ray.put(task)
     pending = {remote.remote(fn, shared, batch, cache_dir): name

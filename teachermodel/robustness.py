@@ -133,7 +133,9 @@ def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
     total = int(post.sizes["chain"]) * n_draws
     n_actions = summary.n_actions(tree) if n_actions is None else int(n_actions)
     ids = [str(p) for p in post["participant"].values]
-    attrs = post["attributes"].sel(attribute=list(ATTRIBUTES)).values  # [C, D, P, 5]
+    order = ("chain", "draw", "participant")
+    attrs = post["attributes"].sel(attribute=list(ATTRIBUTES)).transpose(
+        *order, "attribute").values  # [C, D, P, 5]
     out: list[SimulatedTeacher] = []
     for block in range(-(-n // BLOCK)):
         rng = np.random.default_rng([seed, block])
@@ -142,8 +144,8 @@ def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
         if participants:
             who = (block * BLOCK + np.arange(BLOCK)) % len(ids)
             values = attrs[chain, draw, who]
-            kappa = post["kappa"].values[chain, draw, who]
-            shape = post["delay_shape"].values[chain, draw, who]
+            kappa = post["kappa"].transpose(*order).values[chain, draw, who]
+            shape = post["delay_shape"].transpose(*order).values[chain, draw, who]
             labels = [ids[w] for w in who]
         else:
             new = summary.new_participant(tree, rng, draws=flat)
@@ -356,7 +358,7 @@ def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, labe
                 store(name, result)
                 done[name] = result
                 bar.advance(len(job.seeds), result[2])
-        else:
+        elif todo:
             from teachermodel import cluster
 
             with cluster.connect(ray):

@@ -56,7 +56,7 @@ def robustness_command(
     if ray is not None:
         from teachermodel import cluster
 
-        cluster._ray()  # a missing extra is one error line, before anything is written
+        cluster.require()  # a missing extra is one error line, before anything is written
     paths = robustness.run(tree, plan, out, resume=resume, ray=ray, cache_dir=cache_dir)
     import pandas as pd
 
