@@ -62,6 +62,7 @@ def main() -> None:
     a = parser.parse_args()
     if not Path(a.fit).is_file():
         raise SystemExit(f"error: {a.fit}: no posterior file (run `make demo` or --fit FILE)")
+    load_start = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="robustness-bench-"))
     cache = tmp / "jax"
     lines = []
@@ -118,6 +119,13 @@ def main() -> None:
         f"| `robustness --teachers {small[0]} --episodes {small[1]}` | {small_cold:.1f} | "
         f"{small_warm:.1f} |",
     ]
+    verdict = "met" if fig_warm < 10 else "missed: the runs themselves, not compiling, take it"
+    lines += ["", f"Goal for the warm `sweep --figure3`: < 10 s ({verdict})."]
+    loads = (load_start, os.getloadavg()[0])
+    if max(loads) > (os.cpu_count() or 1):
+        lines += ["", f"Measured while other work ran on this machine (load average "
+                  f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end, on "
+                  f"{os.cpu_count()} cores): the times are upper bounds."]
     body = "\n".join(lines)
     print(body)
     if not a.no_write:
