@@ -89,15 +89,17 @@ def main() -> None:
     failed = teachers["failed"].mean()
     from teachermodel import posterior
 
-    post = posterior.load(a.fit)["posterior"]
+    tree = posterior.load(a.fit)
+    post = tree["posterior"]
     goal = ""
     if a.teachers != 10_000:
         per_teacher = local / a.teachers
         goal = (f" Not run at 10,000 teachers: at this run's rate 10,000 × {a.episodes} would "
                 f"take about {per_teacher * 10_000:,.0f} s locally (extrapolated).")
     lines += [
-        f"Posterior `{Path(a.fit).name}` ({post.sizes['chain']} chains × "
-        f"{post.sizes['draw']} draws); "
+        f"Posterior `{Path(a.fit).name}` ({tree.attrs['prior_mode']} prior, "
+        f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
+        f"{post.sizes['participant']} participants); "
         f"Taxi ({teachers['rule'].iloc[0]}), {a.teachers:,} new people × {a.episodes} "
         f"episodes + references: {steps:,} agent-steps; {failed:.1%} of the teachers fail.",
         "",
