@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +37,7 @@ import pandas as pd
 from teachermodel import feedback, outcomes
 from teachermodel.errors import StudyError
 from teachermodel.teacher import SimulatedTeacher
+from teachermodel.trainingprogress import TrainingProgress
 
 __all__ = ["BLOCK", "CURVE_COLUMNS", "OUTCOME_COLUMNS", "REFERENCE_COLUMNS", "Batch", "Plan",
            "draw_teachers", "run", "run_seeds", "train_batch"]
@@ -351,7 +351,7 @@ def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, labe
     done = {name: r for name in jobs if (r := stored(name)) is not None}
     todo = {name: job for name, job in jobs.items() if name not in done}
     runs = sum(len(j.seeds) for j in todo.values())
-    with _Progress(progress, runs, label) as bar:
+    with TrainingProgress(progress, runs, label) as bar:
         if ray is None:
             for name, job in todo.items():
                 result = fn(task, job)
@@ -367,42 +367,3 @@ def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, labe
                     done[name] = result
                     bar.advance(len(todo[name].seeds), result[2])
     return done
-
-
-class _Progress:
-    """A rich bar on stderr: runs done, agent-steps/s, elapsed and time left (or nothing)."""
-
-    def __init__(self, show: bool, total: int, label: str):
-        self.show, self.total, self.label = show and total > 0, total, label
-        self.steps, self.start = 0, time.perf_counter()
-
-    def __enter__(self):
-        if self.show:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self.bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
-                                TextColumn("runs  {task.fields[rate]} agent-steps/s"),
-                                TimeElapsedColumn(), TextColumn("<"), TimeRemainingColumn(),
-                                console=Console(stderr=True))
-            self.bar.__enter__()
-            self.task = self.bar.add_task(self.label, total=self.total, rate="-")
-        return self
-
-    def advance(self, runs: int, steps: int) -> None:
-        self.steps += steps
-        if self.show:
-            rate = self.steps / max(time.perf_counter() - self.start, 1e-9)
-            self.bar.update(self.task, advance=runs, rate=f"{rate:,.0f}")
-
-    def __exit__(self, *exc):
-        if self.show:
-            self.bar.__exit__(*exc)
-        return False

@@ -183,3 +183,17 @@ def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
     split = robustness._train_bucketed(task, teachers, seeds, 16, QTamerConfig(), 1.2)
     for field in ("returns", "steps", "presses"):
         assert np.array_equal(getattr(one, field), getattr(split, field))
+
+
+def test_progress_prints_plain_lines_off_a_terminal():
+    import io
+
+    from teachermodel.trainingprogress import TrainingProgress
+
+    stream = io.StringIO()
+    with TrainingProgress(True, 4, "Taxi", stream=stream) as bar:
+        for _ in range(4):
+            bar.advance(1, 1000)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 4 and lines[-1].startswith("Taxi: 4/4 runs")
+    assert "agent-steps/s" in lines[0] and "left" in lines[0]
