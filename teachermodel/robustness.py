@@ -25,6 +25,7 @@ for every rule (common random numbers across rules and with the references).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -276,7 +277,7 @@ def run(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = No
     dict of str to Path
         Every file written, by name.  Bad input raises `StudyError` before anything is written.
     """
-    from teachermodel import engine, logs, sweep
+    from teachermodel import engine, sweep
 
     out = Path(out_dir)
     for path in (out, out / "runs"):
@@ -292,6 +293,19 @@ def run(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = No
     teachers = draw_teachers(tree, plan.teachers, plan.seed, participants=plan.participants,
                              n_actions=n_actions)
     seeds = [int(s) for s in run_seeds(plan.seed, 0, plan.teachers)]
+    with contextlib.ExitStack() as stack:
+        if ray is not None:  # connected before anything is written: a bad address writes nothing
+            from teachermodel import cluster
+
+            stack.enter_context(cluster.connect(ray))
+        return _run(plan, out, key, text, task, teachers, seeds, n_actions, resume=resume,
+                    ray=ray, progress=progress, cache_dir=cache_dir, batch_fn=batch_fn)
+
+
+def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
+         progress, cache_dir, batch_fn):
+    from teachermodel import logs, sweep
+
     (out / "runs").mkdir(parents=True, exist_ok=True)
     sweep._write_text(out / "robustness.json", text)
     fn = train_batch if batch_fn is None else batch_fn
@@ -358,12 +372,11 @@ def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, labe
                 store(name, result)
                 done[name] = result
                 bar.advance(len(job.seeds), result[2])
-        elif todo:
+        elif todo:  # inside `cluster.connect` (see `run`)
             from teachermodel import cluster
 
-            with cluster.connect(ray):
-                for name, result in cluster.map_batches(fn, task, todo, cache_dir=cache_dir):
-                    store(name, result)
-                    done[name] = result
-                    bar.advance(len(todo[name].seeds), result[2])
+            for name, result in cluster.map_batches(fn, task, todo, cache_dir=cache_dir):
+                store(name, result)
+                done[name] = result
+                bar.advance(len(todo[name].seeds), result[2])
     return done
