@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -132,6 +133,7 @@ def main() -> None:
     print(body)
     if not a.no_write:
         report.write_section("Robustness at scale, Ray, the compilation cache", body)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":
