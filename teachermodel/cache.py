@@ -2,10 +2,10 @@
 
 Most of a short command's time is XLA compiling (a tiny demo fit: ≈ 12 s with the cache,
 ≈ 75 s without; a Figure-3 sweep compiles its two engine kernels once).  `use_compilation_cache`
-turns the cache on for the process; the CLI's ``sweep``, ``train``, ``robustness`` and ``demo``
-call it unless given ``--no-cache``.  The folder is ``$JAX_COMPILATION_CACHE_DIR`` when set,
-else ``$XDG_CACHE_HOME/teachermodel/jax`` (``~/.cache/teachermodel/jax``); delete it to start
-cold.
+turns the cache on for the process; the CLI's ``fit``, ``sweep``, ``train``, ``robustness``
+and ``demo`` call it unless given ``--no-cache``.  The folder is ``$JAX_COMPILATION_CACHE_DIR``
+when set, else ``$XDG_CACHE_HOME/teachermodel/jax`` (``~/.cache/teachermodel/jax``); delete it
+to start cold.
 """
 
 from __future__ import annotations

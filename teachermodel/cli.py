@@ -129,17 +129,21 @@ def fit_command(
     likelihood: str = typer.Option("latest", "--likelihood", help="latest or attribution."),
     chains: int = typer.Option(4, "--chains", min=1, help="NUTS chains (run in parallel)."),
     warmup: int = typer.Option(1000, "--warmup", min=1, help="Warm-up iterations per chain."),
-    draws: int = typer.Option(2000, "--draws", min=1, help="Kept draws per chain."),
+    draws: int = typer.Option(1000, "--draws", min=1, help="Kept draws per chain."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
     model: str | None = typer.Option(None, "--model", metavar="FILE.toml",
                                      help="Fit spec replacing models/fit/teacher_v2.toml."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
     """Fit the hierarchical teacher model (NUTS) and write one posterior file."""
     from pathlib import Path
 
     # fit first: importing it asks XLA for host devices (parallel chains) before JAX starts
     from teachermodel import fit, logs, posterior
+    from teachermodel.cache import use_compilation_cache
 
+    if not no_cache:
+        use_compilation_cache()
     if not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
     config = fit.make_config(model, prior=prior, likelihood=likelihood, chains=chains,
