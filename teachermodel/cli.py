@@ -139,11 +139,10 @@ def fit_command(
     from pathlib import Path
 
     # fit first: importing it asks XLA for host devices (parallel chains) before JAX starts
-    from teachermodel import fit, logs, posterior
-    from teachermodel.cache import use_compilation_cache
+    from teachermodel import cache, fit, logs, posterior
 
     if not no_cache:
-        use_compilation_cache()
+        cache.use_compilation_cache()
     if not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
     config = fit.make_config(model, prior=prior, likelihood=likelihood, chains=chains,
@@ -275,19 +274,19 @@ def compare_command(
 # ---- Q-TAMER training and sweeps (teachermodel.conditions, sweep, engine, plots) --------
 
 
-def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str, cache: bool) -> None:
+def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str,
+                    use_cache: bool) -> None:
     """Run a sweep (JAX on every CPU core), write its curves and figure, print both paths."""
     from pathlib import Path
 
     import pandas as pd
 
+    from teachermodel import cache, plots, sweep
     from teachermodel import engine as jax_engine
-    from teachermodel import plots, sweep
-    from teachermodel.cache import use_compilation_cache
 
     jax_engine.use_cpu_cores()
-    if cache:
-        use_compilation_cache()
+    if use_cache:
+        cache.use_compilation_cache()
     curves = sweep.run(sw, out, resume=resume, engine=engine)
     print(curves)
     print(plots.learning_curves(pd.read_parquet(curves), Path(out) / png, title=sw.env_id))
@@ -334,7 +333,7 @@ def train_command(
     sw = sweep.Sweep(env_id, [conditions.Condition(name, who)], range(seeds), episodes,
                      _qtamer(rule))
     _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png",
-                    cache=not no_cache)
+                    use_cache=not no_cache)
 
 
 @app.command("sweep")
@@ -368,7 +367,7 @@ def sweep_command(
         grid = conditions.attribute_sweep(base, attribute, conditions.parse_values(values))
         png = f"{attribute}.png"
     sw = sweep.Sweep(env_id, grid, range(seeds), episodes, _qtamer(rule))
-    _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png, cache=not no_cache)
+    _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png, use_cache=not no_cache)
 
 
 from teachermodel.robustnesscli import robustness_command  # noqa: E402
@@ -390,9 +389,7 @@ def demo_command(
 ) -> None:
     """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
     and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""
-    # fit first: it asks XLA for host devices (parallel chains) before JAX starts
-    from teachermodel import fit  # noqa: F401, I001
-    from teachermodel import demo
+    from teachermodel import demo, fit  # noqa: F401  (fit: host devices before JAX starts)
 
     if not no_cache:
         demo.use_compilation_cache()
