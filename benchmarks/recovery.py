@@ -167,6 +167,9 @@ def main(argv=None) -> None:
     if population is not None and not Path(population).exists():
         population = zoo.path("population", population)
 
+    from teachermodel.cache import use_compilation_cache
+
+    use_compilation_cache()  # the seeds' fits share their programs (same shapes)
     start = time.perf_counter()
     results = []
     for seed in range(args.seeds):

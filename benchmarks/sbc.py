@@ -7,7 +7,9 @@ prior (`numpyro.infer.Predictive`, population prior), simulates their presses wi
 likelihood with NUTS (``--chains`` × (``--warmup`` + ``--draws``), compiled once for all
 replications) and records the rank of each person's true attribute (F, D, S, B, A) among
 ``--thin`` evenly spaced posterior draws.  If the inference is right, the ranks are uniform
-on 0..thin.
+on 0..thin.  NumPyro compiles NUTS anew on every ``MCMC.run`` (≈ 30–70 s here); the
+replications share one program through JAX's persistent compilation cache
+(`teachermodel.cache`), so only the first pays it.
 
 `latest` is exact only while a delay stays shorter than the gap to the next action and no
 stray press lands before an answer, so the design spaces actions ``--spacing`` seconds apart
@@ -29,6 +31,8 @@ import argparse
 import time
 from functools import partial
 from pathlib import Path
+
+from teachermodel import fit  # noqa: F401  (first: host devices for parallel chains)
 
 HERE = Path(__file__).parent
 STRAY_RATE = 1e-6
@@ -62,9 +66,11 @@ def ranks(args) -> tuple:
     from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform
 
     from teachermodel import feedback
+    from teachermodel.cache import use_compilation_cache
     from teachermodel.model import teacher_v2
     from teachermodel.priors import load
 
+    use_compilation_cache()
     d = design(args.participants, args.actions, args.spacing, args.seed)
     model = condition(partial(teacher_v2, config=load(), likelihood="latest"),
                       {"stray_rate": STRAY_RATE})
