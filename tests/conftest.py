@@ -17,6 +17,30 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+#: the test files that take longest in a cold run (``make test``'s ``--durations``), longest
+#: first.  ``--dist loadfile`` runs each file on one xdist worker and hands the files out in
+#: collection order, so these start first and the short files fill in around them: a long
+#: file handed out last would otherwise keep one worker busy while the other sits idle.
+LONGEST_FIRST = (
+    "test_demo.py", "test_fit.py", "test_killed.py", "test_app_browser.py",
+    "test_hostile_input.py", "test_unusual_studies.py", "test_model.py", "test_feedback.py",
+    "test_hostile_files.py", "test_sweep.py", "test_engine.py", "test_robustness.py",
+    "test_notebooks.py",
+)
+
+
+def pytest_configure(config):
+    # keep the collection order below: xdist's default reorders files by their test count
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the files of `LONGEST_FIRST` first, in that order (the others alphabetically, as
+    collected; the tests of a file keep their order)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
 
 @pytest.fixture
 def rng():
