@@ -11,7 +11,6 @@ conftest.py shortens the later ones), so the kills are few and the settings tiny
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -31,18 +30,15 @@ KILLS = {"fit": 2, "sweep": 2, "simulate-study": 2}
 RNG = np.random.default_rng(17)
 
 
-def start(args, devices: int | None = None) -> subprocess.Popen:
-    env = dict(os.environ)
-    if devices is not None:
-        env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+def start(args) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "teachermodel", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def finish(args, devices: int | None = None, timeout: float = 1200) -> tuple[str, float]:
+def finish(args, timeout: float = 1200) -> tuple[str, float]:
     """Run to the end; return stderr and the seconds it took."""
     t = time.perf_counter()
-    proc = start(args, devices)
+    proc = start(args)
     _, err = proc.communicate(timeout=timeout)
     assert proc.returncode == 0, err
     return err, time.perf_counter() - t
@@ -75,32 +71,21 @@ def blanked(path: Path, out: Path, drop=("created_at",)) -> bytes:
     return posterior.save(tree, out).read_bytes()
 
 
-#: what ``teachermodel fit`` does, with the tiny predictive and prior draw counts the CLI
-#: does not offer (the file is written by the same `posterior.save`)
-FIT_SCRIPT = """
-import sys
-from teachermodel import fit, logs, posterior
-config = fit.make_config(chains=2, warmup=30, draws=30, predictive_draws=5, prior_draws=20)
-posterior.save(fit.run(logs.load(sys.argv[1]), config, 3, progress_bar=False), sys.argv[2])
-"""
-
-
-def fit_script(study, out, devices: int) -> float:
-    env = os.environ | {"XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", FIT_SCRIPT, str(study), str(out)], env=env,
-                   check=True, timeout=1200)
-    return time.perf_counter() - t
+#: the one fit of this file: the byte-for-byte test fits twice and the kill test once whole and
+#: twice killed, all with these arguments, so that only the first process compiles (the later
+#: ones read the persistent compilation cache of conftest.py)
+FIT = ["fit", TINY, "--chains", 2, "--warmup", 20, "--draws", 20, "--seed", 3]
 
 
 @pytest.fixture(scope="module")
 def fits(tmp_path_factory):
-    """``fits(name, devices)``: the fit script's file, fitted once per name."""
+    """``fits(name)``: the posterior file of ``teachermodel fit`` with `FIT`, made once per
+    name."""
     root, made = tmp_path_factory.mktemp("fits"), {}
 
-    def get(name: str, devices: int) -> Path:
+    def get(name: str) -> Path:
         if name not in made:
-            fit_script(TINY, root / f"{name}.nc", devices)
+            finish([*FIT, "--out", root / f"{name}.nc"])
             made[name] = root / f"{name}.nc"
         return made[name]
 
@@ -109,19 +94,18 @@ def fits(tmp_path_factory):
 
 @pytest.mark.slow
 def test_same_data_and_seed_give_the_same_bytes_but_created_at(fits, tmp_path):
-    one, again = fits("one", 1), fits("again", 1)
+    one, again = fits("one"), fits("again")
     assert posterior.load(one).attrs["created_at"] != "" and one.read_bytes() != b""
     assert blanked(one, tmp_path / "a.nc") == blanked(again, tmp_path / "b.nc")
 
 
 @pytest.mark.slow
 def test_fit_killed_at_random_moments_leaves_no_file(tmp_path):
-    args = ["fit", TINY, "--chains", 1, "--warmup", 20, "--draws", 20]
-    _, seconds = finish([*args, "--out", tmp_path / "whole.nc"])
+    _, seconds = finish([*FIT, "--out", tmp_path / "whole.nc"])
     for k in range(KILLS["fit"]):
         out = tmp_path / f"killed{k}"
         out.mkdir()
-        kill_after([*args, "--out", out / "fit.nc"], RNG.uniform(0.5, seconds))
+        kill_after([*FIT, "--out", out / "fit.nc"], RNG.uniform(0.5, seconds))
         assert visible(out) in ([], ["fit.nc"])  # nothing, or the finished file
         if (out / "fit.nc").exists():
             posterior.load(out / "fit.nc")
