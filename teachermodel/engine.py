@@ -15,18 +15,23 @@ XLA, may differ from NumPy's in its last bit, which moves a press to another ste
 
 How it is fast (DESIGN §7; the kernel is :mod:`teachermodel.kernel`). One run is a
 ``lax.while_loop`` over chunks of ``chunk`` steps, each a ``lax.scan`` whose inputs are all the
-agent-independent random numbers of the chunk (agent and env uniforms, the teacher's
-:class:`~teachermodel.feedback.Noise`), drawn in bulk; a group of runs is a ``lax.map``
+agent-independent random numbers of the chunk (agent and env uniforms, the teacher's answer
+to every rank and the lag of a press), drawn in bulk; a group of runs is a ``lax.map``
 (sequential runs keep each run's tables in place; ``vmap`` measured slower). Per step only
 a handful of table entries change (one Q entry, ``w + 1`` H entries, two slots of the queue
 of delayed presses); teachers without delay get a kernel without that queue. Runs are dealt
 out to all CPU devices, one ``shard_map`` program compiled once: call :func:`use_cpu_cores`
 before JAX starts (the CLI does) to get one device per core.
 
-Randomness: run ``r`` draws from ``jax.random.key(seed_r)`` only, so runs with the same seed
-share their env, agent and teacher noise across conditions (common random numbers). The
-numbers are not those of the reference loop (which uses NumPy generators); the two agree in
-distribution, and exactly under :func:`replay`.
+Randomness: run ``r`` draws from the Philox4x32-10 stream keyed by ``seed_r`` only
+(:mod:`teachermodel.philox`; step ``g``'s numbers are the two blocks of counter
+``(g, 0…1, 0, 0)``, uniforms of 32 bits, see :func:`teachermodel.kernel.draw`), so runs with
+the same seed share their env, agent and teacher noise across conditions (common random
+numbers). The numbers are not those of the reference loop (which uses NumPy generators), and
+the teacher's sign comes from one uniform against the probabilities of
+:func:`teachermodel.feedback.outcome_probabilities` rather than from ``respond``'s four (the
+same law for the one rank a step answers); the two agree in distribution, and exactly under
+:func:`replay`, which answers by ``respond`` on the reference's numbers.
 """
 
 from __future__ import annotations
@@ -205,6 +210,12 @@ def _tables(t: Task):
             jnp.asarray(t.terminated), jnp.asarray(t.init_cum), jnp.asarray(rank_index))
 
 
+def _keys(seeds: Sequence[int]) -> np.ndarray:
+    """The Philox keys ``uint32 [R, 2]`` of run seeds (64-bit integers: low word, high word)."""
+    bits = np.asarray(seeds, dtype=np.int64).view(np.uint64)
+    return np.stack([bits & 0xFFFFFFFF, bits >> 32], axis=1).astype(np.uint32)
+
+
 def _stack(items: Sequence[kernel.Params]) -> kernel.Params:
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *items)
 
@@ -238,6 +249,8 @@ def train(
     so callers with varying teachers can reuse a few compiled programs.
     """
     n_runs = len(teachers)
+    if chunk < 2 or chunk % 2:
+        raise ValueError(f"chunk must be even (normals come in pairs), got {chunk}")
     if len(seeds) != n_runs:
         raise ValueError(f"{n_runs} teachers but {len(seeds)} seeds")
     configs = [config or QTamerConfig()] * n_runs if not isinstance(config, Sequence) else config
@@ -285,7 +298,7 @@ def train(
                 slots += [(d * group + j, r) for j, r in enumerate(mine)]
                 padded += mine + [(mine or idx)[-1]] * (group - len(mine))  # pad: repeat
             params = _stack([built[r][0] for r in padded])
-            keys = jax.vmap(jax.random.key)(np.asarray([seeds[r] for r in padded]))
+            keys = _keys([seeds[r] for r in padded])
             pending.append((slots, fn(tables, params, keys, n_episodes)))
     for slots, result in pending:
         result = [np.asarray(x) for x in jax.block_until_ready(result)]
@@ -325,7 +338,7 @@ def replay(
     tables = _tables(t)
     static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit, width=width,
                   delayed=delayed, capacity=int(episodes))
-    xs = (jnp.asarray(noise.agent), jnp.asarray(noise.env),
+    xs = (jnp.asarray(noise.agent).T, jnp.asarray(noise.env).T,
           feedback.Noise(*(jnp.asarray(x) for x in noise.teacher)))
 
     @jax.jit  # the tables and parameters are arguments: constants would be folded
@@ -335,8 +348,11 @@ def replay(
         step = kernel.make_step(tables, params, trace=True, n_actions=t.n_actions,
                                 limit=t.limit, width=width, delayed=delayed,
                                 episodes=int(episodes))
-        xs = kernel.prepare(tables, params, *xs, n_actions=t.n_actions, limit=t.limit,
-                            step_seconds=float(step_seconds))
+        agent, env, teacher = xs
+        signs = kernel.responded_signs(teacher, params, t.n_actions)
+        xs = kernel.prepare(tables, params, agent, env, signs, teacher.delay_z,
+                            n_actions=t.n_actions, limit=t.limit,
+                            step_seconds=float(step_seconds), delayed=delayed)
         return lax.scan(step, carry, xs)
 
     carry, trace = run(tables, params, jnp.asarray(noise.initial), xs)

@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils import seeding
 from scipy import stats
 
-from teachermodel import agents, engine, envs, feedback, reference
+from teachermodel import agents, engine, envs, feedback, philox, reference
 from teachermodel.qtamer import QTamerConfig
 from teachermodel.teacher import SimulatedTeacher
 from teachermodel.wrappers import teacher_rng
@@ -44,6 +44,17 @@ def reference_noise(seed: int, steps: np.ndarray, agent_noise=None) -> engine.St
     g = np.arange(n)
     env = np.stack([stream[g + episode + 1], stream[g + episode + 2]], axis=1)
     return engine.StepNoise(agent, env, teacher, float(stream[0]))
+
+
+@pytest.mark.parametrize("counter, key, expected", [  # Random123's tests/kat_vectors
+    ([0, 0, 0, 0], [0, 0], [0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8]),
+    ([0xFFFFFFFF] * 4, [0xFFFFFFFF] * 2, [0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD]),
+    ([0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344], [0xA4093822, 0x299F31D0],
+     [0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1]),
+])
+def test_philox_gives_the_published_known_answers(counter, key, expected):
+    out = philox.philox4x32([np.uint32(c) for c in counter], [np.uint32(k) for k in key])
+    assert [int(w) for w in out] == expected
 
 
 @pytest.mark.parametrize("env_id", [envs.taxi_id(), CATCH])
