@@ -7,14 +7,20 @@ JAX engine again on a batch large enough to keep both cores busy; and the wall t
 whole Figure-3 sweep (``teachermodel sweep --figure3``: 27 conditions x 5 seeds x 2000
 episodes, goal < 60 s on 2 cores), compile and writing the curves included.
 
+With ``--baseline REV`` the engine of git revision ``REV`` (its ``engine.py`` and
+``kernel.py``) runs the big batch too, alternating with the current one in this process:
+their ratio per CPU-second is the before/after comparison, the least sensitive to load.
+
 Timings are medians of ``--repeats`` runs (the machine may be shared). Prints a report and
-appends it as a dated section to ``benchmarks/RESULTS.md``.
-Run: ``.venv/bin/python benchmarks/engine_speed.py [--episodes N] [--no-figure3] [--no-write]``.
+replaces the section "Q-TAMER engine speed" of ``benchmarks/RESULTS.md``.
+Run: ``.venv/bin/python benchmarks/engine_speed.py [--episodes N] [--baseline REV]
+[--no-figure3] [--no-write]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import platform
 import statistics
@@ -22,7 +28,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 from teachermodel import engine
@@ -36,8 +41,25 @@ import numpy as np  # noqa: E402
 from teachermodel import envs, feedback, reference  # noqa: E402
 from teachermodel.teacher import SimulatedTeacher  # noqa: E402
 
-RESULTS = Path(__file__).parent / "RESULTS.md"
-MACHINE = "2 CPU cores, 24 GiB"
+HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE))
+import report  # noqa: E402
+
+DESIGN = HERE / "engine_design.md"  # the design table, shown under the numbers
+
+
+def baseline_engine(rev: str):
+    """The engine of git revision ``rev`` (its ``engine.py`` and ``kernel.py``), imported
+    from a temporary folder as ``baseline_engine`` (it uses today's other modules)."""
+    folder = Path(tempfile.mkdtemp(prefix="engine-baseline-"))
+    for name in ("engine", "kernel"):
+        text = subprocess.run(["git", "show", f"{rev}:teachermodel/{name}.py"], check=True,
+                              capture_output=True, text=True, cwd=HERE.parent).stdout
+        text = text.replace("from teachermodel import feedback, kernel\n",
+                            "from teachermodel import feedback\nimport baseline_kernel as kernel\n")
+        (folder / f"baseline_{name}.py").write_text(text)
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("baseline_engine")
 
 
 def teachers(n_actions: int):
@@ -64,6 +86,7 @@ def main(argv=None) -> str:
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--big-seeds", type=int, default=64)
+    parser.add_argument("--baseline", help="git revision whose engine to compare with")
     parser.add_argument("--no-figure3", action="store_true")
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(argv)
@@ -91,15 +114,22 @@ def main(argv=None) -> str:
 
     big_who = [t for t in teachers(task.n_actions) for _ in range(args.big_seeds)]
     big_seeds = [s for _ in teachers(task.n_actions) for s in range(args.big_seeds)]
-    engine.train(task, big_who, big_seeds, args.episodes)  # compile this batch shape
-    big_s, big_cpu, big_runs = median_time(
-        lambda: engine.train(task, big_who, big_seeds, args.episodes), args.repeats)
-    big_steps = int(big_runs.steps.sum())
+    engines = {"current": engine}
+    if args.baseline:
+        engines[f"`{args.baseline}`"] = baseline_engine(args.baseline)
+    big = {name: [] for name in engines}
+    for mod in engines.values():
+        mod.train(task, big_who, big_seeds, args.episodes)  # compile this batch shape
+    for _ in range(args.repeats):  # alternating, so that both see the same load
+        for name, mod in engines.items():
+            big[name].append(median_time(
+                lambda mod=mod: mod.train(task, big_who, big_seeds, args.episodes), 1))
+    big_s = statistics.median(w for w, _, _ in big["current"])
+    big_cpu = statistics.median(c for _, c, _ in big["current"])
+    big_steps = int(big["current"][0][2].steps.sum())
 
     ref_rate, jax_rate, big_rate = ref_steps / ref_s, jax_steps / jax_s, big_steps / big_s
     lines = [
-        f"## Q-TAMER engine speed ({date.today().isoformat()}, {MACHINE})",
-        "",
         f"`benchmarks/engine_speed.py`: Python {platform.python_version()}, jax "
         f"{jax.__version__}, numpy {np.__version__}, gymnasium {gym.__version__}; "
         f"{CORES} CPU devices; medians of {args.repeats} runs.",
@@ -125,6 +155,20 @@ def main(argv=None) -> str:
         f"and {(big_steps / big_cpu) / (ref_steps / ref_cpu):,.0f}x. Machine load average at "
         f"the start: {load:.1f} (2 cores).",
     ]
+    if args.baseline:
+        base = f"`{args.baseline}`"
+        steps_base = int(big[base][0][2].steps.sum())
+        rates = {name: [int(r[2].steps.sum()) / r[1] for r in big[name]] for name in big}
+        ratios = [a / b for a, b in zip(rates["current"], rates[base], strict=True)]
+        lines += [
+            "",
+            f"Before/after on the {4 * args.big_seeds}-run batch, alternating in one process "
+            f"(agent-steps per CPU-second; the two draw different random numbers, so the "
+            f"step counts differ: {big_steps:,} and {steps_base:,}): current "
+            f"{statistics.median(rates['current']):,.0f}, engine of {base} "
+            f"{statistics.median(rates[base]):,.0f}: **{statistics.median(ratios):.2f}x** "
+            f"(median of {len(ratios)}; each: {', '.join(f'{r:.2f}' for r in ratios)}).",
+        ]
     if not args.no_figure3:
         times, steps = [], 0
         for _ in range(args.repeats):
@@ -144,13 +188,13 @@ def main(argv=None) -> str:
             f"**{statistics.median(times):.1f} s** (runs: "
             f"{', '.join(f'{t:.1f}' for t in times)} s; goal < 60 s on 2 cores).",
         ]
-    report = "\n".join(lines) + "\n"
-    print(report)
+    lines += ["", DESIGN.read_text(encoding="utf-8")]
+    body = "\n".join(lines) + "\n"
+    print(body)
     if not args.no_write:
-        with RESULTS.open("a") as fh:
-            fh.write("\n" + report)
-        print(f"appended to {RESULTS}")
-    return report
+        report.write_section("Q-TAMER engine speed", body)
+        print(f"wrote its section of {report.RESULTS}")
+    return body
 
 
 if __name__ == "__main__":
