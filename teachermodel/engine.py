@@ -249,6 +249,8 @@ def train(
     so callers with varying teachers can reuse a few compiled programs.
     """
     n_runs = len(teachers)
+    if t.n_actions > 26:  # the signs of all ranks share one float64 of a step's inputs
+        raise ValueError(f"the JAX engine takes at most 26 actions, the task has {t.n_actions}")
     if chunk < 2 or chunk % 2:
         raise ValueError(f"chunk must be even (normals come in pairs), got {chunk}")
     if len(seeds) != n_runs:
