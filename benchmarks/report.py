@@ -35,7 +35,7 @@ def write_section(name: str, body: str, *, path: Path = RESULTS) -> str:
     (``sys.argv``).  Returns the section's text.
     """
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    command = "python " + " ".join(Path(sys.argv[0]).as_posix().split("/")[-2:]) + \
+    command = "python " + "/".join(Path(sys.argv[0]).as_posix().split("/")[-2:]) + \
         "".join(f" {a}" for a in sys.argv[1:])
     section = (f"## {name} ({stamp})\n\n_Machine: {machine()}. Command: `{command}`._\n\n"
                f"{body.strip()}\n")

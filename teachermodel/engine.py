@@ -53,6 +53,7 @@ from teachermodel.qtamer import QTamerConfig, credit_weights
 from teachermodel.teacher import SimulatedTeacher
 
 __all__ = [
+    "STREAM",
     "Runs",
     "StepNoise",
     "Task",
@@ -61,6 +62,11 @@ __all__ = [
     "train",
     "use_cpu_cores",
 ]
+
+STREAM = "philox4x32-10"
+"""The engine's random stream: part of the resume keys of `teachermodel.sweep.run` and
+`teachermodel.robustness.run`, so runs stored under another stream are trained again, not
+mixed in."""
 
 
 def use_cpu_cores(n: int | None = None) -> int:

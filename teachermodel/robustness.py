@@ -283,7 +283,8 @@ def run(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = No
     for path in (out, out / "runs"):
         if path.exists() and not path.is_dir():
             raise StudyError("exists and is not a directory", file=path)
-    text = json.dumps(plan.describe(tree), indent=1, sort_keys=True)
+    text = json.dumps({**plan.describe(tree), "stream": engine.STREAM}, indent=1,
+                      sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:12]
     n_actions = sweep.n_actions(plan.env_id)
     try:

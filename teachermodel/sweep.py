@@ -208,7 +208,9 @@ def run(
     for path in (out, runs_dir):
         if path.exists() and not path.is_dir():
             raise StudyError("exists and is not a directory", file=path)
-    description = sweep.describe()
+    from teachermodel.engine import STREAM
+
+    description = {**sweep.describe(), "stream": STREAM if engine == "jax" else engine}
     text = json.dumps(description, indent=1, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:12]
     all_runs = sweep.runs

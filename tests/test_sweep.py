@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from teachermodel import conditions, envs, plots, sweep
+from teachermodel import conditions, engine, envs, plots, sweep
 from teachermodel.curves import moving_average, summarize
 from teachermodel.errors import StudyError
 
@@ -35,6 +37,8 @@ def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
             == curves.loc[curves["condition"] == "perfect", "steps"]).all()
     chunks = sorted((tmp_path / "runs").glob("*.parquet"))
     assert len(chunks) == 6 and not list(tmp_path.rglob("*.tmp*"))
+    # the resume key covers the engine's random stream: runs of another stream are retrained
+    assert json.loads((tmp_path / "sweep.json").read_text())["stream"] == engine.STREAM
 
     chunks[0].unlink()
     trained = []
