@@ -36,7 +36,8 @@ def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, pa
         ax.set_title(f"{rule}: {part['failed'].mean():.0%} fail")
         ax.set_xlabel("final return")
     axes[0][0].set_ylabel("teachers")
-    axes[0][-1].legend(fontsize=7)
+    # a fixed place: loc="best" searches the bars, which can take seconds (and warns)
+    axes[0][-1].legend(fontsize=7, loc="upper left")
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
@@ -62,7 +63,7 @@ def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
         axes[1][j].set_xlabel(name)
     axes[0][0].set_ylabel("final return")
     axes[1][0].set_ylabel("share failed")
-    axes[0][-1].legend(fontsize=7)
+    axes[0][-1].legend(fontsize=7, loc="upper right")
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
@@ -92,7 +93,7 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
         ax.axvline(0, color="grey", lw=0.8)
         ax.set_yticks(np.arange(len(names)), names)
         ax.set_xlabel("log odds of failing per sd (95% interval)")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="lower right")
     if title:
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
