@@ -95,6 +95,10 @@ def ranks(args) -> tuple:
         mcmc.run(k_fit, d, stats)
         draws = np.asarray(mcmc.get_samples()["attributes"])[keep]
         out[r] = (draws < attrs[None]).sum(0)
+        # every run leaves its compiled programs mapped in memory; after ≈ 45 runs LLVM could
+        # not map more (vm.max_map_count) and the process died. The next run reloads them
+        # from the persistent cache instead.
+        jax.clear_caches()
         if (r + 1) % 10 == 0:
             print(f"replication {r + 1}/{args.replications}, "
                   f"{time.perf_counter() - start:.0f} s", flush=True)
