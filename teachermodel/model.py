@@ -55,7 +55,7 @@ mu, tau             attribute                      population mean / sd of θ
 L, corr             attribute, attribute2          correlation of θ across people
 theta               participant, attribute         θ = (η, log D, logit S, Δ, logit A)
 attributes          participant, attribute         the derived attributes (F, D [s], S, B, A)
-kappa_mean/sd       —                              hierarchy of log κ
+kappa_mean/sd       —                              hierarchy of ε (log κ before the cap)
 kappa               participant                    decision sharpness
 delay_shape_mean/sd —                              hierarchy of log σ_δ
 delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
