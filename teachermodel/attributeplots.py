@@ -35,7 +35,7 @@ __all__ = ["PERFECT_ORACLE", "UNITS", "calibration", "figure5", "forest", "ppc"]
 
 PERFECT_ORACLE = {"frequency": 1.0, "delay": 0.0, "strictness": 1.0, "bias": 0.5,
                   "accuracy": 1.0}
-"""The perfect oracle's attributes (DESIGN §2), the reference line of every attribute panel."""
+"""The perfect oracle's attributes (docs/model.md §2): every attribute panel's reference."""
 
 UNITS = {"frequency": "responses per action", "delay": "mean delay (s)",
          "strictness": "rank threshold (1 = optimal only)",

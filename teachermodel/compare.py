@@ -1,4 +1,4 @@
-"""Fits side by side, and how well people know their own teaching (DESIGN §5, paper §6.2.3).
+"""Fits side by side, and how well people know their own teaching (docs/model.md §5, paper §6.2.3).
 
 Four tables, each a function returning a `pandas.DataFrame`; `fits` computes all of them
 for a set of posterior files (``teachermodel compare``):

@@ -44,7 +44,7 @@ __all__ = ["FULL", "PRIORS", "QUICK", "Demo", "Settings", "run", "training_condi
            "use_compilation_cache"]
 
 PRIORS = ("population", "calibrated")
-"""The prior modes the demo fits (DESIGN §5)."""
+"""The prior modes the demo fits (docs/model.md §5)."""
 
 
 @dataclass(frozen=True)

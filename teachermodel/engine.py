@@ -13,7 +13,7 @@ the tests): products that enter sums are rounded as NumPy rounds them
 XLA, may differ from NumPy's in its last bit, which moves a press to another step only when
 δ / step_seconds lies within that bit of an integer.
 
-How it is fast (DESIGN §7; the kernel is :mod:`teachermodel.kernel`). One run is a
+How it is fast (the kernel is :mod:`teachermodel.kernel`). One run is a
 ``lax.while_loop`` over chunks of ``chunk`` steps, each a ``lax.scan`` whose inputs are all the
 agent-independent random numbers of the chunk (agent and env uniforms, the teacher's answer
 to every rank and the lag of a press), drawn in bulk; a group of runs is a ``lax.map``

@@ -1,4 +1,4 @@
-"""The paper's §4.2 point extraction of the five attributes (DESIGN §4a).
+"""The paper's §4.2 point extraction of the five attributes.
 
 For participant with actions ``i`` (start ``t_i``, duration ``d_i``, rank ``r_i``, optimal or
 not) over all their sessions, ``N`` actions in all, and presses ``j`` (time ``τ_j``, value

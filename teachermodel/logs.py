@@ -1,4 +1,4 @@
-"""Study directories: load and validate them, write them atomically (DESIGN §3).
+"""Study directories: load and validate them, write them atomically.
 
 A study directory holds ``actions``, ``presses`` and optionally ``self_reports``, each as
 ``.csv`` or ``.parquet`` (not both), and an optional ``study.toml``.  Validation runs in two
@@ -165,7 +165,7 @@ def write(
         The study directory to create.  An existing empty directory is replaced; a non-empty
         one only with ``overwrite=True``.
     actions, presses, self_reports
-        The tables (DESIGN §3); rows are written sorted as `load` returns them.
+        The tables; rows are written sorted as `load` returns them.
     config
         Written as ``study.toml`` when given.
     overwrite

@@ -1,4 +1,4 @@
-"""`teacher_v2`: the hierarchical Bayesian model of human teachers (DESIGN §4b, §5).
+"""`teacher_v2`: the hierarchical Bayesian model of human teachers (docs/model.md).
 
 A plain NumPyro model function: no classes, no state, no I/O.  The observed feedback is an
 optional argument (``feedback=None`` gives the prior), so the same function serves `MCMC`,

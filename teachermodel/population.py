@@ -64,7 +64,7 @@ __all__ = [
 ]
 
 POPULATION_FILE = zoo.path("population", "study_v1.toml")
-"""The default population and study design (the model zoo, DESIGN §9)."""
+"""The default population and study design (the model zoo)."""
 
 TRUTH_COLUMNS = ("participant", *ATTRIBUTES, "kappa", "delay_shape")
 """Columns of ``truth.csv``: the true process parameters of each simulated participant."""

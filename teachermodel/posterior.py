@@ -1,4 +1,4 @@
-"""Posterior files: one NetCDF file per fit (an ArviZ 1.x `xarray.DataTree`, DESIGN §6).
+"""Posterior files: one NetCDF file per fit (an ArviZ 1.x `xarray.DataTree`, docs/model.md §7).
 
 `save` writes atomically (a temporary file in the target folder, then `os.replace`), so a
 crash or a bad tree never leaves a partial file behind; the file gets the permissions of any

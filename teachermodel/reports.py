@@ -1,4 +1,4 @@
-"""The calibrated mode's measurement model of self-reports (DESIGN §5).
+"""The calibrated mode's measurement model of self-reports (docs/model.md §5).
 
 ``report_pk ~ Normal(alpha_k + beta_k θ_pk, omega_k)`` on the link scale, with reports at or
 beyond a slider bound (``report_lower``/``report_upper`` of the fit spec) censored there.

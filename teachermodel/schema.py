@@ -1,4 +1,4 @@
-"""Pandera schemas of the three study tables (DESIGN §3) and their one-error validation.
+"""Pandera schemas of the three study tables and their one-error validation.
 
 `validate` checks one table against its schema (column presence, no unknown columns, types,
 NaN, ranges) and turns pandera's lazy error report into one `StudyError` naming the file,

@@ -80,7 +80,7 @@ _TIME_DECIMALS = 6  # action and press times are logged to the microsecond
 
 
 class SimulatedStudy(NamedTuple):
-    """The tables of a simulated study (DESIGN §3), plus the true parameters.
+    """The tables of a simulated study, plus the true parameters.
 
     actions, presses, self_reports: as `teachermodel.logs.load` returns them (sorted, default
     index); truth: one row per participant, columns `teachermodel.population.TRUTH_COLUMNS`.

@@ -1,4 +1,4 @@
-"""Simulated teachers: the DESIGN §4b feedback process as a sampler, with named presets.
+"""Simulated teachers: the feedback process of docs/model.md §2 as a sampler, with named presets.
 
 A :class:`SimulatedTeacher` is a frozen record of the process parameters (five attributes,
 decision sharpness ``kappa``, delay shape, the task's action count). It draws feedback with
@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 PRESET_DIR = zoo.path("teachers")
-"""Where the bundled presets live (the repository's model zoo, DESIGN §9)."""
+"""Where the bundled presets live (the repository's model zoo)."""
 
 PRESET_VERSION = 1
 """The preset file format this version reads (the ``version`` key)."""
@@ -105,7 +105,7 @@ def _load_preset(path: Path) -> TeacherPreset:
 
 @dataclass(frozen=True)
 class SimulatedTeacher:
-    """A simulated teacher giving binary feedback to a learning agent (DESIGN §4b, §7).
+    """A simulated teacher giving binary feedback to a learning agent (docs/model.md §2).
 
     ## Description
     For each robot action it decides whether to respond, whether it approves (a psychometric
@@ -128,7 +128,7 @@ class SimulatedTeacher:
     :meth:`from_preset` (``models/teachers/<name>.toml``; see :func:`list_presets`).
 
     ## Feedback semantics
-    :meth:`feedback` takes the rank ``r`` of each action (DESIGN §2: 1 optimal, 0 worst, from
+    :meth:`feedback` takes the rank ``r`` of each action (docs/model.md §1: 1 optimal, 0 worst, from
     the task's optimal action values, e.g. ``teachermodel.envs.action_ranks(q_star)``) and
     returns ``(sign, delay)`` per action:
 
@@ -232,7 +232,7 @@ class SimulatedTeacher:
                 draws) and, for a new person, seeds its ``z``; same seed ⇒ same teacher.
             n_actions: the task's action count; default the fitted study's
                 (``constant_data.n_actions``).  Another value moves the rank grid and so
-                the approval threshold ``c/2`` (DESIGN §4b).
+                the approval threshold ``c/2`` (docs/model.md §2).
 
         The name records where the teacher came from: ``"<participant>@<chain>.<draw>"``
         (``"new@<chain>.<draw>"`` for a new person).

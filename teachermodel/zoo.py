@@ -1,4 +1,4 @@
-"""The model zoo (DESIGN §9): where the versioned TOML files of ``models/`` are read from.
+"""The model zoo: where the versioned TOML files of ``models/`` are read from.
 
 A source checkout (and an editable install of it) reads the repository's top-level
 ``models/``; a wheel carries the same files as ``teachermodel/models/`` (``package-dir`` in

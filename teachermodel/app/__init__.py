@@ -1,4 +1,4 @@
-"""The study app (DESIGN §12): the paper's two interfaces as one local web app.
+"""The study app: the paper's two interfaces as one local web app.
 
 ``teachermodel app STUDY_DIR`` serves a feedback-collection page (the robot replays recorded
 CatchSphero trajectories, the participant presses +1/−1) and an oracle-modification page

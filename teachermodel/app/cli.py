@@ -26,7 +26,7 @@ class _ServeByDefault(TyperGroup):
 
 
 app = typer.Typer(cls=_ServeByDefault, no_args_is_help=True, add_completion=False,
-                  help="The study app (DESIGN §12): collect feedback and self-reports in a "
+                  help="The study app: collect feedback and self-reports in a "
                        "browser; `app STUDY_DIR` serves, `app export STUDY_DIR` exports.")
 
 

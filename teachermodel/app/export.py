@@ -1,4 +1,4 @@
-"""Export the study app's database as a study directory (DESIGN §3) that ``fit`` reads.
+"""Export the study app's database as a study directory that ``fit`` reads.
 
 `tables` turns the database into the §3 tables: the trials (the practice trial left out),
 their actions annotated with ``rank``/``optimal`` from ``q_star`` of the task

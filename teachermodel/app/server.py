@@ -153,7 +153,7 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         it exists).
     """
     app = FastAPI(title="teachermodel study app", version="1", docs_url=None, redoc_url=None,
-                  description="Collect binary feedback and self-reports (DESIGN §12).")
+                  description="Collect binary feedback and self-reports.")
     # (FastAPI's /docs pages load their scripts from a CDN; the app works offline)
     trials = int(settings["trials"])
 

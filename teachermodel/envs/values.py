@@ -1,7 +1,7 @@
 """Optimal action values, action ranks and the oracle's annotations of an actions table.
 
 ``q_star`` is value iteration on the env's own model (``env.unwrapped.P``); ``action_ranks``
-turns it into the normalised rank of DESIGN §2, which ``annotate`` writes into an actions table.
+turns it into the normalised rank (docs/model.md §1) that ``annotate`` writes into actions.
 
 Discounting. ``q_star`` defaults to ``gamma=1``: ``q[s, a]`` is then the expected *undiscounted*
 return-to-go, the objective the tasks are scored on. That is well defined and value iteration
@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 TIE_TOL = 1e-9
-"""Two action values closer than this are tied (DESIGN §2)."""
+"""Two action values closer than this are tied (docs/model.md §1)."""
 
 
 def taxi_id() -> str:
@@ -129,7 +129,7 @@ def optimal_return(
 
 
 def action_ranks(q: np.ndarray, tol: float = TIE_TOL) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised rank of every action among the actions of its state (DESIGN §2).
+    """Normalised rank of every action among the actions of its state (docs/model.md §1).
 
     ``rank[s, a] = k / (|A| - 1)`` for the k-th action from the worst (worst 0, best 1); ties
     (values within ``tol``) share the higher rank, so every action tied with the best has

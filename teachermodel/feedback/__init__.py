@@ -1,4 +1,4 @@
-"""The one implementation of the DESIGN §4b teacher process (JAX; 64-bit enabled on import).
+"""The one implementation of the teacher process (docs/model.md §2) (JAX; 64-bit enabled on import).
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from

@@ -81,7 +81,7 @@ def _log1m(x):
 
 def _log_rates(attributes, rates):
     """(log ρ₊, log ρ₋, log(1 − ρ₊), log(1 − ρ₋)): the per-sign response rates ρ₊ = F·k₊,
-    ρ₋ = F·k₋ (DESIGN §4b), from ``rates`` = (logit ρ₊, logit ρ₋) when given (smooth
+    ρ₋ = F·k₋ (docs/model.md §2), from ``rates`` = (logit ρ₊, logit ρ₋) when given (smooth
     everywhere: the coordinates of `teacher_v2`), else from frequency and bias (which have a
     corner at B = ½)."""
     if rates is not None:

@@ -1,4 +1,4 @@
-"""The DESIGN §4b teacher process: attributes, outcome probabilities and the sampler.
+"""The teacher process (docs/model.md §2): attributes, outcome probabilities and the sampler.
 
 Per action ``i`` (rank ``r_i``) a teacher with attributes (F, D, S, B, A), decision sharpness
 ``kappa`` and delay shape ``delay_shape`` (σ_δ):
