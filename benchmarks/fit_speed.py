@@ -6,7 +6,11 @@ model, one after the other on the same machine:
 
 1. a 1-warm-up, 1-draw NUTS run measures the compile time (NumPyro recompiles per run);
 2. the full run is timed; sampling time = full − compile;
-3. ESS (bulk, and the min tail; ArviZ) over ``mu``, ``tau``, every participant's ``theta``,
+3. the iterations' own wall time: from the first to the last iteration report of the fit's
+   progress callback (`teachermodel.progress.ReportingNUTS`, as in ``teachermodel fit``), a
+   direct measure that does not depend on the two runs compiling alike (the baseline's
+   script does not have it);
+4. ESS (bulk, and the min tail; ArviZ) over ``mu``, ``tau``, every participant's ``theta``,
    ``kappa`` and ``delay_shape``, its minimum per second of sampling, the max R-hat,
    divergences and mean leapfrog steps per draw.
 
@@ -44,20 +48,25 @@ def measure(study, chains: int, warmup: int, draws: int, seed: int) -> dict:
     import arviz_stats
     import jax
     import numpy as np
-    from numpyro.infer import MCMC, NUTS, init_to_uniform
+    from numpyro.infer import MCMC, init_to_uniform
 
     from teachermodel import studydata
     from teachermodel.model import DIMS, teacher_v2
     from teachermodel.priors import ATTRIBUTES
+    from teachermodel.progress import ReportingNUTS
 
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws)
     data = studydata.from_study(study)
     model = partial(teacher_v2, config=config.model, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
+    stamps = []  # host time of every iteration report (the fit's progress callback)
+
     def run(n_warmup, n_draws):
-        kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
-                      target_accept_prob=config.target_accept)
+        stamps.clear()
+        kernel = ReportingNUTS(model, init_strategy=init_to_uniform(radius=2.0),
+                               target_accept_prob=config.target_accept,
+                               report=lambda *_: stamps.append(time.perf_counter()))
         mcmc = MCMC(kernel, num_warmup=n_warmup, num_samples=n_draws, num_chains=chains,
                     chain_method=method, progress_bar=False)
         start = time.perf_counter()
@@ -79,7 +88,8 @@ def measure(study, chains: int, warmup: int, draws: int, seed: int) -> dict:
     extra = mcmc.get_extra_fields()
     sampling_s = max(full_s - compile_s, 1e-9)
     return {"model": "teacher_v2", "chain_method": method, "compile_s": compile_s,
-            "sampling_s": sampling_s, "ess_min": float(flat["ess"].min()),
+            "sampling_s": sampling_s, "iterations_s": stamps[-1] - stamps[0],
+            "ess_min": float(flat["ess"].min()),
             "ess_median": float(np.median(flat["ess"])),
             "tail_min": float(np.nanmin(flat["tail"])), "rhat_max": float(flat["rhat"].max()),
             "divergences": int(np.asarray(extra["diverging"]).sum()),
@@ -104,6 +114,10 @@ def measure_baseline(commit: str, chains: int, warmup: int, draws: int, seed: in
                             str(tree)], check=False, capture_output=True)
     row = next(ast.literal_eval(line) for line in out.splitlines() if line.startswith("{"))
     return {**row, "model": f"teacher_v1 ({commit})"}
+
+
+def _seconds(value) -> str:
+    return "—" if value is None else f"{value:.1f}"
 
 
 def main(argv=None) -> None:
@@ -131,16 +145,18 @@ def main(argv=None) -> None:
         f"Bundled simulated study ({len(study.participants)} participants, "
         f"{len(study.actions)} actions), population prior, `latest`, {args.chains} chains × "
         f"({args.warmup} warm-up + {args.draws} draws), seed {args.seed}. Compile = a "
-        "1 + 1-iteration run; sampling = full run − compile; ESS over mu, tau, theta, kappa, "
-        "delay_shape.\n",
-        "| model | chains | compile s | sampling s | ESS min | ESS median | tail ESS min | "
-        "min ESS/s | max R-hat | divergences | leapfrog steps per draw |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "1 + 1-iteration run; sampling = full run − compile; iterations = first to last "
+        "iteration report (teacher_v2 only, under the progress callback); ESS over mu, tau, "
+        "theta, kappa, delay_shape.\n",
+        "| model | chains | compile s | sampling s | iterations s | ESS min | ESS median | "
+        "tail ESS min | min ESS/s | max R-hat | divergences | leapfrog steps per draw |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['model']} | {r['chain_method']} | {r['compile_s']:.1f} | "
-            f"{r['sampling_s']:.1f} | {r['ess_min']:.0f} | {r['ess_median']:.0f} | "
+            f"{r['sampling_s']:.1f} | {_seconds(r.get('iterations_s'))} | "
+            f"{r['ess_min']:.0f} | {r['ess_median']:.0f} | "
             f"{r['tail_min']:.0f} | {r['ess_min'] / r['sampling_s']:.1f} | "
             f"{r['rhat_max']:.4f} | {r['divergences']} | {r['steps_mean']:.1f} |")
     if len(rows) == 2:
