@@ -18,13 +18,14 @@ separates the cost of the likelihood from the sampler's path length; and the max
 (over the population parameters, and over every element) and min bulk and tail ESS.  Every
 case runs once per hierarchy (``--hierarchies``: ``none`` for all non-centred, ``all`` for
 all centred, or a comma-separated list of the attributes sampled centred, e.g.
-``frequency,delay``).  Writes the section "Fit scaling" of ``benchmarks/RESULTS.md``.
+``frequency,delay``).  Writes the section ``--section`` (default "Fit scaling") of
+``benchmarks/RESULTS.md``.
 
 Usage::
 
     python benchmarks/fit_scaling.py [--chains 4 --warmup 500 --draws 500]
         [--big-warmup 500 --big-draws 500] [--cases 1x 10x 100x 1000p]
-        [--hierarchies none frequency,delay] [--no-write]
+        [--hierarchies none frequency,delay] [--section "Fit scaling"] [--no-write]
 """
 
 from __future__ import annotations
@@ -152,6 +153,8 @@ def main(argv=None) -> None:
     parser.add_argument("--big-draws", type=int, default=500, help="for 1000 participants")
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--hierarchies", nargs="+", default=["none"])
+    parser.add_argument("--section", default="Fit scaling",
+                        help="the RESULTS.md section written (e.g. one per run of 1000p)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -217,7 +220,7 @@ def main(argv=None) -> None:
     else:
         from report import write_section
 
-        print(write_section("Fit scaling", text))
+        print(write_section(args.section, text))
 
 
 if __name__ == "__main__":
