@@ -9,7 +9,9 @@ and `FitProgress` aggregates those reports into one line::
 
 (iterations summed over the chains, the mean step size of the latest reports, divergent
 transitions after warm-up, elapsed and remaining time).  On a terminal the line is redrawn
-in place (rich); elsewhere, e.g. in a log file, one plain line is printed at every 10%.
+in place (rich); elsewhere, e.g. in a log file, one plain line is printed at every 10%, and
+at least once a minute after the first iteration (so a long fit, e.g. of 1,000 people,
+shows its time left a minute after compiling).
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ import numpy as np
 from numpyro.infer import NUTS
 
 __all__ = ["FitProgress", "ReportingNUTS"]
+
+#: off a terminal, the longest gap between two plain lines once iterations are reported (s)
+PLAIN_EVERY_S = 60.0
 
 
 class ReportingNUTS(NUTS):
@@ -58,7 +63,7 @@ class FitProgress:
         self._stream = sys.stderr if stream is None else stream
         self._lock = threading.Lock()
         self._progress = self._task = None
-        self._start = self._last_draw = 0.0
+        self._start = self._last_draw = self._last_line = 0.0
         self._first = None  # time of the first report: compilation is over
         self._next_line = 0.1
         self._phase = "warm-up"
@@ -98,7 +103,7 @@ class FitProgress:
         i = int(i)
         with self._lock:
             if self._first is None:
-                self._first = time.monotonic()
+                self._first = self._last_line = time.monotonic()
             self.done += 1
             # a ring of the latest `chains` reports: about one per chain
             self._step[(self.done - 1) % self.chains] = float(step_size)
@@ -118,7 +123,9 @@ class FitProgress:
                                   step=step, div=self.divergences)
             return
         share = self.done / self.total
-        if share >= self._next_line or self.done == self.total:
+        if (share >= self._next_line or self.done == self.total
+                or now - self._last_line >= PLAIN_EVERY_S):
+            self._last_line = now
             elapsed = now - self._start
             left = self._time_left(now)
             print(f"NUTS {self.chains} chains  {self._phase}  {self.done}/{self.total}  "
