@@ -1,4 +1,10 @@
-"""fit.run: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command."""
+"""fit.run: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command.
+
+The layout and reproducibility tests read the shared tiny fit (`tests/fitted.py`) and fit
+again with its settings, so NUTS compiles its program once per test session (JAX's
+persistent cache serves the later fits); only the progress bar's program and the CLI's
+(``calibrated`` prior, ``attribution`` likelihood) compile anew here.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ import json
 from functools import partial
 
 import fitdata
+import fitted
 import numpy as np
 import pytest
 import xarray as xr
@@ -14,17 +21,28 @@ from teachermodel import fit, posterior
 from teachermodel.errors import StudyError
 from teachermodel.model import to_natural
 
-TINY = dict(chains=2, warmup=60, draws=40, predictive_draws=10, prior_draws=20)
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    return fitted.fit(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    return fitdata.study(tmp_path_factory.mktemp("fit") / "study")
+def study(shared):
+    return shared.study
 
 
 @pytest.fixture(scope="module")
-def tree(study):
-    return fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
+def tree(shared):
+    """The shared tiny fit (``calibrated`` prior, 2 chains × 50 draws), as its file holds it."""
+    return shared.tree
+
+
+@pytest.fixture(scope="module")
+def again(study):
+    """The shared fit's study, settings and seed fitted again in this process, not saved."""
+    return fit.run(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+                   progress_bar=False)
 
 
 def test_tree_layout(tree, study):
@@ -37,7 +55,7 @@ def test_tree_layout(tree, study):
     assert post["mu"].dims == ("chain", "draw", "attribute")
     assert post["corr"].dims == ("chain", "draw", "attribute", "attribute2")
     assert post["kappa"].dims == ("chain", "draw", "participant")
-    assert post.sizes["chain"] == 2 and post.sizes["draw"] == 40
+    assert post.sizes["chain"] == 2 and post.sizes["draw"] == 50
     assert list(tree["log_likelihood"].data_vars) == ["feedback", "feedback_session"]
     assert tree["log_likelihood"]["feedback"].dims == ("chain", "draw", "participant")
     assert tree["log_likelihood"]["feedback_session"].dims == ("chain", "draw", "session")
@@ -48,11 +66,15 @@ def test_tree_layout(tree, study):
         ds = tree[group]
         assert set(ds.data_vars) == {"frequency", "delay", "strictness", "bias", "accuracy"}
         assert ds["frequency"].dims == ("chain", "draw", "participant")
-    assert tree["posterior_predictive"].sizes["draw"] == 5  # 10 draws over 2 chains
+    assert tree["posterior_predictive"].sizes["draw"] == 2  # 4 draws over 2 chains
+    np.testing.assert_array_equal(tree["posterior_predictive"]["draw"], [0, 49])  # spaced
+    assert tree["prior"].sizes["draw"] == tree["prior_predictive"].sizes["draw"] == 100
     obs = tree["observed_data"]
     assert obs["frequency"].dims == ("participant",)
     assert obs["latest_counts"].dims == ("participant", "rank_level", "outcome")
     assert "self_report" in obs
+    for name in ("report_alpha", "report_beta", "report_omega"):  # the calibrated prior's
+        assert post[name].dims == ("chain", "draw", "attribute")
     assert tree["constant_data"]["rank"].dims == ("session", "action")
 
 
@@ -60,8 +82,8 @@ def test_root_attributes(tree, study):
     attrs = tree.attrs
     assert set(posterior.ROOT_ATTRS) <= set(attrs)
     assert attrs["model_name"] == "teacher_v2" and attrs["model_version"] == 1
-    assert attrs["prior_mode"] == "population" and attrs["likelihood"] == "latest"
-    assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == 3
+    assert attrs["prior_mode"] == "calibrated" and attrs["likelihood"] == "latest"
+    assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == fitted.SEED
     config = json.loads(attrs["config"])
     assert config["chains"] == 2 and config["model"]["model"] == "teacher_v2"
     assert attrs["created_at"].endswith("+00:00")
@@ -83,18 +105,19 @@ def test_draws_are_finite_and_in_range(tree):
     np.testing.assert_allclose(per_person, ll["feedback"].values, rtol=1e-9)
 
 
-def test_progress_bar_reports_every_iteration(study, capsys):
+def test_progress_bar_reports_every_iteration(study, again, capsys):
     """One bar (plain lines off a terminal) over all chains; the draws do not change."""
-    tree = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=True)
+    shown = fit.run(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+                    progress_bar=True)
     err = capsys.readouterr().err
     assert "NUTS 2 chains" in err and "200/200" in err and "div" in err
-    quiet = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
-    np.testing.assert_array_equal(tree["posterior"]["theta"].values,
-                                  quiet["posterior"]["theta"].values)
+    np.testing.assert_array_equal(shown["posterior"]["theta"].values,
+                                  again["posterior"]["theta"].values)
 
 
-def test_same_seed_same_draws(tree, study):
-    again = fit.run(study, fit.make_config(**TINY), seed=3, progress_bar=False)
+def test_same_seed_same_draws(tree, again):
+    """The fit made in this process equals the shared file (made by whichever process got
+    there first), group by group."""
     for group in posterior.GROUPS:
         xr.testing.assert_equal(tree[group].to_dataset(), again[group].to_dataset())
     # the chains start apart and stay distinct draws
@@ -102,23 +125,24 @@ def test_same_seed_same_draws(tree, study):
     assert not np.allclose(mu[0], mu[1])
 
 
-def test_save_load_round_trip(tree, tmp_path):
-    path = posterior.save(tree, tmp_path / "fit.nc")
+def test_save_load_round_trip(again, tmp_path):
+    path = posterior.save(again, tmp_path / "fit.nc")
     with xr.open_datatree(path, engine="h5netcdf") as raw:
         assert set(posterior.GROUPS) <= set(raw.children)
     back = posterior.load(path)
     for group in posterior.GROUPS:
-        xr.testing.assert_allclose(back[group].to_dataset(), tree[group].to_dataset())
-    assert back.attrs["data_sha256"] == tree.attrs["data_sha256"]
+        xr.testing.assert_allclose(back[group].to_dataset(), again[group].to_dataset())
+    assert back.attrs["data_sha256"] == again.attrs["data_sha256"]
     assert list(back["posterior"].coords["participant"].values) == list(
-        tree["posterior"].coords["participant"].values)
+        again["posterior"].coords["participant"].values)
 
 
 @pytest.mark.parametrize("prior", ["self-report", "calibrated"])
 def test_report_modes_without_reports_are_study_errors(tmp_path, prior):
     bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
     with pytest.raises(StudyError, match="needs self-reports"):
-        fit.run(bare, fit.make_config(prior=prior, **TINY), seed=0, progress_bar=False)
+        fit.run(bare, fit.make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
+                progress_bar=False)
 
 
 def test_make_config_rejects_bad_settings(tmp_path):
@@ -140,9 +164,11 @@ def fitdata_default() -> str:
 
 def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_path,
                                                                 monkeypatch):
-    # few predictive draws (the CLI has no option for them): the same compiled simulator
-    monkeypatch.setattr(fit, "make_config", partial(fit.make_config, predictive_draws=10,
-                                                    prior_draws=20))
+    # the shared fit's predictive and prior draw counts (the CLI has no option for them): on
+    # the same study its compiled prior sampler and simulator serve this fit too
+    monkeypatch.setattr(fit, "make_config", partial(
+        fit.make_config, predictive_draws=fitted.SETTINGS["predictive_draws"],
+        prior_draws=fitted.SETTINGS["prior_draws"]))
     out = tmp_path / "fit.nc"
     code, stdout, stderr = cli("fit", study.path, "--out", out, "--chains", 2, "--warmup", 30,
                                "--draws", 20, "--seed", 1, "--prior", "calibrated",
