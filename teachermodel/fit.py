@@ -267,10 +267,12 @@ def _prior_draws(model, key, design, n: int, names) -> dict:
     One jitted, vectorised call (``Predictive(parallel=True)`` under `jax.jit`): half the
     time of running it op by op (≈ 13 s against 26 s for the bundled study on 2 cores,
     mostly compiling NumPyro's LKJ sampler), and a compiled program that JAX's persistent
-    cache keeps for the next fit of the same shapes.
+    cache keeps for the next fit of the same shapes.  The design is an argument of the
+    program, not a constant in it, so that program serves every study of those shapes (and
+    prior mode), whatever its actions.
     """
     predictive = Predictive(model, num_samples=n, parallel=True)
-    draws = jax.jit(lambda k: predictive(k, design))(key)
+    draws = jax.jit(lambda k, d: predictive(k, d))(key, design)
     return {name: np.asarray(draws[name])[None] for name in names}
 
 
