@@ -50,8 +50,10 @@ def test_unusual_study_fits_without_nan_draws(name, tmp_path):
     actions, presses, reports = _variants()[name]
     study = logs.load(logs.write(tmp_path / "study", actions, presses, reports,
                                  logs.load(BASE).config))
+    # 500 prior draws, the CLI's default: two of these studies have the shapes of the bundled
+    # tiny study, so one compiled prior sampler serves them and test_killed's fits of it
     config = fit.make_config(chains=1, warmup=30, draws=30, predictive_draws=5,
-                             prior_draws=20, max_tree_depth=6)
+                             prior_draws=500, max_tree_depth=6)
     path = posterior.save(fit.run(study, config, 0, progress_bar=False), tmp_path / "fit.nc")
     tree = posterior.load(path)
     for group in tree.children:
