@@ -1,5 +1,4 @@
-"""Shared fixtures: CPU-only JAX (a persistent compilation cache, LLVM at its lowest
-optimisation level), seeded generators, and a CLI runner."""
+"""Shared fixtures: CPU-only JAX, seeded generators, and a CLI runner."""
 
 from __future__ import annotations
 
@@ -14,14 +13,6 @@ os.environ.setdefault(
     os.path.join(os.path.dirname(os.path.dirname(__file__)), ".pytest_cache", "jax"),
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
-# Most of the suite's time is XLA compiling programs that then run for a moment (tiny fits,
-# short training runs); LLVM's lowest optimisation level cuts that by about a third
-# (measured: a tiny fit 117 -> 77 CPU s) and only changes which floating-point rounding the
-# programs use — no test depends on it (the engine's replay is bit-exact by construction).
-# Set before JAX starts, here and in every process a test starts (they inherit it).
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""),
-                                        "--xla_backend_optimization_level=0"]).strip()
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

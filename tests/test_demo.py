@@ -44,8 +44,11 @@ def test_quick_demo_makes_every_listed_artifact(tmp_path, request):
     env = dict(os.environ, JAX_PLATFORMS="cpu", MPLBACKEND="Agg")
     # compiled XLA programs are kept between test sessions (the demo's own cache otherwise)
     env["JAX_COMPILATION_CACHE_DIR"] = str(request.config.cache.mkdir("jax-compilation"))
-    # (XLA_FLAGS, from conftest.py: the quick demo barely samples, so most of its time is XLA
-    # compiling, which LLVM's lowest optimisation level shortens)
+    # the quick demo barely samples, so most of its time is XLA compiling; LLVM's lowest
+    # optimisation level halves that (measured: a tiny fit 117 -> 77 CPU s) and only changes
+    # which floating-point rounding the programs use — what this test checks is unaffected
+    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""),
+                                 "--xla_backend_optimization_level=0"]).strip()
     run = subprocess.run(
         [sys.executable, "-m", "teachermodel", "demo", "--quick", "--out", "out",
          "--fits", "fits"],
