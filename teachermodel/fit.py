@@ -85,7 +85,7 @@ import numpyro  # noqa: E402
 from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform  # noqa: E402
 
 from teachermodel import __version__, predictive, progress, studydata  # noqa: E402
-from teachermodel.model import DIMS, feedback_log_likelihood, teacher_v2  # noqa: E402
+from teachermodel.model import DIMS, feedback_log_likelihood, for_prior, teacher_v2  # noqa: E402
 
 
 class FitConfig(BaseModel):
@@ -144,6 +144,8 @@ def run(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: 
     if config.prior != "population" and study.self_reports is None:
         raise StudyError(f"prior mode '{config.prior}' needs self-reports; the study has none",
                          file=study.path)
+    # the spec as the model uses it under this prior mode (what the file records)
+    config = config.model_copy(update={"model": for_prior(config.model, config.prior)})
     data = studydata.from_study(study)
     design, observed = data.design, data.observations(config.likelihood)
     band = None

@@ -28,9 +28,11 @@ Per participant p (plate ``participant``; plate ``attribute`` over the five slot
     stray_rate λ [1/s] ~ LogNormal                                (shared by everyone)
 
 θ_p is sampled non-centred (θ_p = mu + diag(tau) L z_p, z_p ~ N(0, I)) except for the
-attributes in ``hierarchy.centred``, which are sampled directly from their normal given the
-others (site ``theta_centred``, the others from ``z_rest``; all five: ``theta`` itself).  κ's
-hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default (``delay_shape_eta``).
+attributes in ``hierarchy.centred`` (by default frequency and delay), which are sampled
+directly from their normal given the others (site ``theta_centred``, the others from
+``z_rest``; all five: ``theta`` itself).  The self-report mode samples all five non-centred
+(`for_prior`).  κ's hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default
+(``delay_shape_eta``).
 
 Prior modes (``prior``):
 
@@ -165,6 +167,17 @@ def _vector(values):
     return jnp.asarray(values, dtype=float)
 
 
+def for_prior(config: ModelConfig, prior: str) -> ModelConfig:
+    """``config`` as the model uses it under ``prior``: the self-report mode samples θ
+    non-centred whatever ``hierarchy.centred`` says (a reported attribute's prior is centred
+    on the report, not the population normal a centred site is drawn from), so its
+    ``hierarchy.centred`` is emptied.  `teachermodel.fit.run` records this config."""
+    if prior == "self-report" and config.hierarchy.centred:
+        return config.model_copy(update={"hierarchy": config.hierarchy.model_copy(
+            update={"centred": ()})})
+    return config
+
+
 def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "population",
                likelihood: str = "latest", band: int | None = None):
     """The `teacher_v2` NumPyro model.
@@ -194,6 +207,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         raise ValueError(f"unknown likelihood {likelihood!r}; choose from {LIKELIHOODS}")
     if prior != "population" and not design.has_reports:
         raise StudyError(f"prior mode '{prior}' needs self-reports; the study has none")
+    config = for_prior(config, prior)
     attrs_cfg = config.attributes
     n_p, n_k = design.n_participants, len(ATTRIBUTES)
 
@@ -248,10 +262,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
 def _theta(design, mu, scale, config, prior):
     """θ [P, 5] under the hierarchy's parameterization (see the module docstring)."""
     n_p, n_k = design.n_participants, len(ATTRIBUTES)
-    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]
-    if prior == "self-report" and centred:
-        raise StudyError("prior mode 'self-report' needs the non-centred hierarchy "
-                         "(hierarchy.centred = [] in the fit spec)")
+    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # none: self-report
     if len(centred) == n_k:
         with numpyro.plate("participant", n_p):
             return numpyro.sample("theta", dist.MultivariateNormal(mu, scale_tril=scale))

@@ -122,8 +122,9 @@ class Calibration(_Strict):
 
 class Hierarchy(_Strict):
     centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
-        (), description="attributes (θ slots) sampled directly from their population normal "
-        "given the others, for everyone; the others non-centred (mu + tau·L·z_p)")
+        ("frequency", "delay"), description="attributes (θ slots) sampled directly from "
+        "their population normal given the others, for everyone; the others non-centred "
+        "(mu + tau·L·z_p)")
 
     @model_validator(mode="after")
     def _distinct(self):

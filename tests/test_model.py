@@ -20,6 +20,7 @@ from teachermodel.model import (
     LIKELIHOODS,
     PRIOR_MODES,
     feedback_log_likelihood,
+    for_prior,
     link_attributes,
     report_centre,
     report_link,
@@ -271,9 +272,15 @@ def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
         b = prior_draws("population")[name][:, 0].reshape(4000, -1)
         for k in range(a.shape[1]):  # same marginal prior as the non-centred form
             assert stats.ks_2samp(a[:, k], b[:, k]).pvalue > 1e-3, (name, k)
-    with pytest.raises(StudyError, match="non-centred"):
-        Predictive(partial(teacher_v2, config=centred, prior="self-report"),
-                   num_samples=2)(jax.random.key(0), data.design)
+    # the self-report mode samples θ non-centred whatever the spec says (`for_prior`)
+    plain = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy()})
+    got, expected = (Predictive(partial(teacher_v2, config=c, prior="self-report"),
+                                num_samples=2)(jax.random.key(0), data.design)
+                     for c in (centred, plain))
+    assert "z" in got and "theta_centred" not in got
+    np.testing.assert_array_equal(got["theta"], expected["theta"])
+    assert for_prior(centred, "self-report").hierarchy.centred == ()
+    assert for_prior(centred, "calibrated") is centred
 
 
 @pytest.mark.parametrize("centred", [("delay",), ("frequency", "accuracy")])
