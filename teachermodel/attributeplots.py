@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.plots import fit_label, pyplot, save_figure
+from teachermodel.posterior import SAMPLE_DIMS
 from teachermodel.priors import ATTRIBUTES
 
 __all__ = ["PERFECT_ORACLE", "UNITS", "calibration", "figure5", "forest", "ppc"]
@@ -46,7 +47,6 @@ _SHORT_UNITS = {"frequency": "per action", "delay": "s", "strictness": "rank",
                 "bias": "0 … 1", "accuracy": "probability"}
 _KIND = {"posterior_predictive": "posterior predictive", "prior_predictive": "prior predictive"}
 _ORACLE_STYLE = dict(color="black", lw=1.2, zorder=1)
-SAMPLE_DIMS = ("chain", "draw")
 
 
 def _rows(table: pd.DataFrame) -> pd.DataFrame:

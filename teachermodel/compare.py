@@ -38,12 +38,12 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.errors import StudyError
+from teachermodel.posterior import SAMPLE_DIMS
 from teachermodel.priors import ATTRIBUTES
 from teachermodel.summary import PROB
 
 __all__ = ["Comparison", "elpd", "fits", "self_knowledge", "shift", "spearman"]
 
-SAMPLE_DIMS = ("chain", "draw")
 #: the log-likelihood variable of each unit left out
 LOG_LIKELIHOOD = {"session": "feedback_session", "participant": "feedback"}
 #: Pareto k̂ above which a PSIS-LOO term is unreliable (Vehtari et al. 2024)

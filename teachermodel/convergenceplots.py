@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from teachermodel.plots import fit_label, pyplot, save_figure
+from teachermodel.posterior import SAMPLE_DIMS
 from teachermodel.priors import ATTRIBUTES
 
 __all__ = ["population_variables", "rank", "trace"]
@@ -39,7 +40,6 @@ _VARIABLE_UNITS = {
 }
 _LINK_NOTE = ("θ: frequency = η (responsiveness), bias = Δ (sign preference), logit of "
               "strictness and accuracy, log of delay [s]")
-SAMPLE_DIMS = ("chain", "draw")
 
 
 def population_variables(tree) -> list[str]:

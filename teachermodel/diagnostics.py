@@ -38,9 +38,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from teachermodel.posterior import SAMPLE_DIMS
+
 __all__ = ["Diagnostics", "Thresholds", "check", "elements"]
 
-SAMPLE_DIMS = ("chain", "draw")
 #: derived variables left out of the check (see the module docstring) → what covers them
 DERIVED = {"attributes": "theta"}
 

@@ -15,11 +15,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import shutil
 import tomllib
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -29,6 +26,7 @@ import pandas as pd
 import pydantic
 
 from teachermodel.errors import StudyError
+from teachermodel.outputs import atomic_directory, atomic_file
 from teachermodel.schema import validate
 
 __all__ = ["Study", "StudyConfig", "load", "write", "write_table"]
@@ -193,26 +191,14 @@ def write(
     names = {t: None if f is None else out / f"{t}.{format}" for t, f in given.items()}
     frames = {t: None if f is None else f.reset_index(drop=True) for t, f in given.items()}
     tables = dict(zip(TABLES, _check(frames, names, config), strict=True))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.mkdir()
-    try:
+    with atomic_directory(out) as stage:
         for table, frame in tables.items():
             if frame is not None:
-                _write_frame(frame, tmp / f"{table}.{format}", parquet=format == "parquet")
+                _write_frame(frame, stage / f"{table}.{format}", parquet=format == "parquet")
         settings = config.model_dump(exclude_none=True)
         if settings:
             text = "".join(f"{key} = {json.dumps(value)}\n" for key, value in settings.items())
-            (tmp / "study.toml").write_text(text)
-        if out.is_dir() and any(out.iterdir()):
-            old = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.old")
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            (stage / "study.toml").write_text(text)
     return out
 
 
@@ -223,12 +209,8 @@ def write_table(frame: pd.DataFrame, path) -> Path:
     ``path`` with `os.replace`.
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
+    with atomic_file(path) as tmp:
         _write_frame(frame, tmp, parquet=path.suffix == ".parquet")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

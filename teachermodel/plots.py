@@ -11,12 +11,12 @@ one PNG atomically; none computes anything a notebook could not get from the lib
 
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from teachermodel.outputs import atomic_file
 
 __all__ = ["fit_label", "learning_curves", "pyplot", "save_figure"]
 
@@ -64,12 +64,10 @@ def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
     plt = pyplot()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.tmp.png")
     try:
-        fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
     finally:
-        tmp.unlink(missing_ok=True)
         plt.close(fig)
     return path
 

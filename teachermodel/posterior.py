@@ -26,15 +26,17 @@ A `teacher_v1` file (teachermodel 0.1) is rejected with a message that says so.
 
 from __future__ import annotations
 
-import os
-import uuid
 import warnings
 from pathlib import Path
 
 from teachermodel.errors import StudyError
+from teachermodel.outputs import atomic_file
 from teachermodel.priors import MODEL_NAME, RETIRED, SUPPORTED_VERSIONS
 
-__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "load", "save", "validate"]
+__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "SAMPLE_DIMS", "load", "save", "validate"]
+
+#: the sample dimensions of every group of draws (posterior, prior, predictive)
+SAMPLE_DIMS = ("chain", "draw")
 
 #: groups every posterior file has
 GROUPS = (
@@ -115,9 +117,9 @@ def validate(tree, file=None) -> None:
 def save(tree, path: str | Path) -> Path:
     """Write ``tree`` to ``path`` (compressed NetCDF via h5netcdf) atomically.
 
-    The tree is validated first; the file appears only once it is complete (a hidden
-    temporary file in the same folder, then `os.replace`), with the permissions of any new
-    file (``0o666`` less the umask).  A missing parent folder is created.
+    The tree is validated first; the file appears only once it is complete
+    (`teachermodel.outputs.atomic_file`), with the permissions of any new file (``0o666``
+    less the umask).  A missing parent folder is created.
 
     Returns
     -------
@@ -127,15 +129,8 @@ def save(tree, path: str | Path) -> Path:
     path = Path(path)
     validate(tree, file=path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    # created exclusively, so never someone else's file or link; the mode obeys the umask
-    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-    try:
+    with atomic_file(path) as tmp:
         tree.to_netcdf(tmp, engine=_ENGINE, encoding=_compression(tree))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -8,14 +8,13 @@ the report, the CLI and the notebook show.
 
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from teachermodel import outcomes
+from teachermodel.outputs import atomic_file
 
 __all__ = ["summarize", "write"]
 
@@ -121,10 +120,6 @@ def markdown(plan, summary: pd.DataFrame, coefficients: pd.DataFrame, notes: lis
 
 
 def _write_text(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
+    with atomic_file(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

@@ -42,8 +42,6 @@ import functools
 import hashlib
 import json
 import os
-import shutil
-import uuid
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -52,6 +50,7 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.errors import StudyError
+from teachermodel.outputs import atomic_directory
 from teachermodel.population import (
     POPULATION_FILE,
     Design,
@@ -256,9 +255,7 @@ def write_study(
     design = population.design
     config = logs.StudyConfig(env_id=design.env_id, n_actions=int(_n_actions(design.env_id)),
                               action_duration=design.action_duration)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.stage")
-    try:
+    with atomic_directory(out) as stage:
         logs.write(stage, study.actions, study.presses, study.self_reports, config)
         logs.write_table(study.truth, stage / "truth.csv")
         settings = population.model_dump(mode="json")
@@ -272,17 +269,6 @@ def write_study(
             f"teachermodel_version = {_toml_value(__version__)}\n\n"
             + format_population(population)
         )
-        if out.is_dir() and any(out.iterdir()):
-            old = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.old")
-            os.replace(out, old)
-            os.replace(stage, out)
-            shutil.rmtree(old)
-        else:
-            if out.is_dir():
-                out.rmdir()
-            os.replace(stage, out)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
     return out
 
 

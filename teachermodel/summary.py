@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.errors import StudyError
+from teachermodel.posterior import SAMPLE_DIMS
 from teachermodel.priors import ATTRIBUTES, ModelConfig
 
 __all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions",
@@ -48,8 +49,6 @@ column)."""
 
 POPULATION_ROWS = ("population", "new_participant")
 """Participant labels of the rows after the fitted participants."""
-
-SAMPLE_DIMS = ("chain", "draw")
 
 
 def columns() -> list[str]:

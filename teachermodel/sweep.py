@@ -31,6 +31,7 @@ from teachermodel.conditions import (
     PosteriorTeacher,
 )
 from teachermodel.errors import StudyError
+from teachermodel.outputs import atomic_file
 from teachermodel.qtamer import QTamerConfig
 from teachermodel.teacher import SimulatedTeacher
 
@@ -314,12 +315,5 @@ class _progress:
 
 
 def _write_text(path: Path, text: str) -> None:
-    import os
-    import uuid
-
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
+    with atomic_file(path) as tmp:
         tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
