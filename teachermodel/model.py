@@ -28,8 +28,8 @@ Per participant p (plate ``participant``; plate ``attribute`` over the five slot
     stray_rate λ [1/s] ~ LogNormal                                (shared by everyone)
 
 θ_p is sampled non-centred (θ_p = mu + diag(tau) L z_p, z_p ~ N(0, I)) except for the
-attributes in ``hierarchy.centred`` (by default frequency and delay), which are sampled
-directly from their normal given the others (site ``theta_centred``, the others from
+attributes in ``hierarchy.centred`` (by default none), which are sampled directly from
+their normal given the others (site ``theta_centred``, the others from
 ``z_rest``; all five: ``theta`` itself).  The self-report mode samples all five non-centred
 (`for_prior`).  κ's hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default
 (``delay_shape_eta``).

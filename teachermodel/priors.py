@@ -122,9 +122,8 @@ class Calibration(_Strict):
 
 class Hierarchy(_Strict):
     centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
-        ("frequency", "delay"), description="attributes (θ slots) sampled directly from "
-        "their population normal given the others, for everyone; the others non-centred "
-        "(mu + tau·L·z_p)")
+        (), description="attributes (θ slots) sampled directly from their population normal "
+        "given the others, for everyone; the others non-centred (mu + tau·L·z_p)")
 
     @model_validator(mode="after")
     def _distinct(self):
