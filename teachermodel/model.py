@@ -262,7 +262,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
 def _theta(design, mu, scale, config, prior):
     """θ [P, 5] under the hierarchy's parameterization (see the module docstring)."""
     n_p, n_k = design.n_participants, len(ATTRIBUTES)
-    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # none: self-report
+    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # () under self-report
     if len(centred) == n_k:
         with numpyro.plate("participant", n_p):
             return numpyro.sample("theta", dist.MultivariateNormal(mu, scale_tril=scale))
