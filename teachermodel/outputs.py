@@ -21,8 +21,9 @@ __all__ = ["atomic_directory", "atomic_file"]
 
 
 def _sibling(path: Path, kind: str) -> Path:
-    """A hidden, unique name beside ``path`` that keeps its suffix (which some writers read)."""
-    return path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.{kind}{path.suffix}")
+    """A hidden, unique name beside ``path`` ending in ``.kind``, so that a temporary a killed
+    process leaves behind never matches the target's pattern (``*.parquet``, ``*.png``)."""
+    return path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.{kind}")
 
 
 @contextmanager
@@ -30,7 +31,8 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path to write; it replaces ``path`` when the block succeeds.
 
     The temporary exists (empty) when the block starts, so writers that overwrite files
-    (NetCDF, Parquet, matplotlib) can use it as is.
+    (NetCDF, Parquet, matplotlib) can use it as is; its name ends in ``.tmp``, so give
+    writers that go by the suffix the format explicitly.
     """
     path = Path(path)
     tmp = _sibling(path, "tmp")

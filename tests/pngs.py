@@ -17,4 +17,4 @@ def assert_png(path, min_pixels=(400, 300)):
     image = mpimg.imread(path)
     assert image.shape[1] >= min_pixels[0] and image.shape[0] >= min_pixels[1]
     assert np.ptp(image[..., :3]) > 0  # not blank
-    assert not list(path.parent.glob(".*.tmp.png"))
+    assert not list(path.parent.glob(".*.tmp"))

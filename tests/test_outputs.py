@@ -14,7 +14,8 @@ def test_a_file_is_replaced_only_when_the_block_succeeds(tmp_path):
     path = tmp_path / "table.csv"
     path.write_text("old")
     with atomic_file(path) as tmp:
-        assert tmp.parent == tmp_path and tmp.name.startswith(".") and tmp.suffix == ".csv"
+        assert tmp.parent == tmp_path and tmp.name.startswith(".table.csv.")
+        assert tmp.suffix == ".tmp"  # a leftover never matches *.csv
         assert tmp.exists() and path.read_text() == "old"  # not visible before the end
         tmp.write_text("new")
     assert path.read_text() == "new" and sorted(tmp_path.iterdir()) == [path]
