@@ -2,7 +2,7 @@
 ``diagnose --strict``?
 
 The bundled simulated study (22 participants, ``teachermodel/data/catch_study``) is fitted
-with `teachermodel.fit.run` (population prior, latest, ``--chains`` × (``--warmup`` +
+with `teachermodel.model.fit.fit_study` (population prior, latest, ``--chains`` × (``--warmup`` +
 ``--draws``), the defaults 4 × (1000 + 1000)) once per seed and variant.  Variants
 (``--variants``) change the default fit spec ``models/fit/teacher_v2.toml`` in one respect:
 
@@ -11,10 +11,10 @@ with `teachermodel.fit.run` (population prior, latest, ``--chains`` × (``--warm
 - ``frequency, delay centred``: ``hierarchy.centred = ["frequency", "delay"]``;
 - ``kappa max 100``: ``kappa.max = 100`` (teacher_v1's cap).
 
-Each fit is checked by `teachermodel.diagnostics.check`, the rules of ``teachermodel
+Each fit is checked by `teachermodel.analysis.diagnostics.check`, the rules of ``teachermodel
 diagnose``: R-hat ≤ 1.01, bulk and tail ESS ≥ 100 per chain, no divergences, E-BFMI ≥ 0.3,
 every posterior variable.  Reported per fit: the worst R-hat and bulk and tail ESS with
-their elements, divergences, mean leapfrog steps and the wall time of `fit.run` (compile,
+their elements, divergences, mean leapfrog steps and the wall time of `fit.fit_study` (compile,
 NUTS, predictive checks); per variant the number of seeds that pass.  Writes the section
 "The bundled study's bar" of ``benchmarks/RESULTS.md``.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from teachermodel import fit  # first: host devices for parallel chains
+from teachermodel.model import fit
 
 #: variant → fit-spec section → updates
 VARIANTS = {
@@ -53,10 +53,10 @@ def one_fit(study, variant: str, seed: int, **settings) -> dict:
     """Fit, check and time one variant at one seed."""
     import numpy as np
 
-    from teachermodel import diagnostics
+    from teachermodel.analysis import diagnostics
 
     start = time.perf_counter()
-    tree = fit.run(study, configure(variant, **settings), seed=seed, progress_bar=False)
+    tree = fit.fit_study(study, configure(variant, **settings), seed=seed, progress_bar=False)
     wall = time.perf_counter() - start
     result = diagnostics.check(tree)
     table = diagnostics.elements(tree)
@@ -81,8 +81,8 @@ def main(argv=None) -> None:
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
-    from teachermodel import logs
-    from teachermodel.simulate import bundled_study_path
+    from teachermodel.study import logs
+    from teachermodel.study.simulate import bundled_study_path
 
     study = logs.load(bundled_study_path())
     settings = dict(chains=args.chains, warmup=args.warmup, draws=args.draws)
@@ -92,10 +92,10 @@ def main(argv=None) -> None:
             rows.append(one_fit(study, variant, seed, **settings))
             print(rows[-1], flush=True)
     lines = [
-        f"Bundled study ({len(study.participants)} participants), `fit.run` (population "
+        f"Bundled study ({len(study.participants)} participants), `fit.fit_study` (population "
         f"prior, latest, {args.chains} × ({args.warmup} + {args.draws})), each fit checked by "
         "the `diagnose --strict` rules (R-hat ≤ 1.01, ESS ≥ 100 per chain, 0 divergences, "
-        "E-BFMI ≥ 0.3). Wall = the whole `fit.run` (compile, NUTS, predictive checks).\n",
+        "E-BFMI ≥ 0.3). Wall = the whole `fit.fit_study` (compile, NUTS, predictive checks).\n",
         "| variant | seed | passes | max R-hat | min bulk ESS | min tail ESS | divergences "
         "| leapfrog steps | wall s |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -119,4 +119,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

@@ -30,16 +30,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from teachermodel import engine
+import gymnasium as gym
+import jax
+import numpy as np
 
-CORES = engine.use_cpu_cores()  # before JAX starts: one CPU device per core
+import teachermodel
+from teachermodel import envs, feedback
+from teachermodel.training import engine, reference
+from teachermodel.training.teacher import SimulatedTeacher
 
-import gymnasium as gym  # noqa: E402
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-
-from teachermodel import envs, feedback, reference  # noqa: E402
-from teachermodel.teacher import SimulatedTeacher  # noqa: E402
+CORES = teachermodel.configure(cpu_devices=os.cpu_count() or 1).cpu_devices  # before JAX starts
 
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
@@ -49,14 +49,30 @@ DESIGN = HERE / "engine_design.md"  # the design table, shown under the numbers
 
 
 def baseline_engine(rev: str):
-    """The engine of git revision ``rev`` (its ``engine.py`` and ``kernel.py``), imported
-    from a temporary folder as ``baseline_engine`` (it uses today's other modules)."""
+    """The engine of git revision ``rev`` (its engine and its loop, at their paths of that
+    revision), imported from a temporary folder as ``baseline_engine``; it uses today's other
+    modules."""
     folder = Path(tempfile.mkdtemp(prefix="engine-baseline-"))
-    for name in ("engine", "kernel"):
-        text = subprocess.run(["git", "show", f"{rev}:teachermodel/{name}.py"], check=True,
-                              capture_output=True, text=True, cwd=HERE.parent).stdout
-        text = text.replace("from teachermodel import feedback, kernel\n",
-                            "from teachermodel import feedback\nimport baseline_kernel as kernel\n")
+    layouts = ({"engine": "training/engine/__init__.py", "kernel": "training/engine/loop.py"},
+               {"engine": "engine.py", "kernel": "kernel.py"})  # before and after 2026-12-17
+    for layout in layouts:
+        shown = {name: subprocess.run(["git", "show", f"{rev}:teachermodel/{path}"],
+                                      capture_output=True, text=True, cwd=HERE.parent)
+                 for name, path in layout.items()}
+        if all(s.returncode == 0 for s in shown.values()):
+            break
+    for name, shown_file in shown.items():
+        text = shown_file.stdout
+        for old, new in (("from teachermodel import feedback, kernel\n",
+                          "from teachermodel import feedback\nimport baseline_kernel as kernel\n"),
+                         ("from teachermodel.training.engine import loop\n",
+                          "import baseline_kernel as loop\n"),
+                         ("from teachermodel import feedback, philox\n",
+                          "from teachermodel import feedback\n"
+                          "from teachermodel.training.engine import philox\n"),
+                         ("from teachermodel.qtamer ", "from teachermodel.training.qtamer "),
+                         ("from teachermodel.teacher ", "from teachermodel.training.teacher ")):
+            text = text.replace(old, new)
         (folder / f"baseline_{name}.py").write_text(text)
     sys.path.insert(0, str(folder))
     return importlib.import_module("baseline_engine")

@@ -14,6 +14,7 @@ Run: ``.venv/bin/python benchmarks/figure3.py [--out DIR] [--episodes N] [--no-w
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -21,16 +22,16 @@ import time
 from datetime import date
 from pathlib import Path
 
-from teachermodel import engine
+import numpy as np
+import pandas as pd
 
-engine.use_cpu_cores()  # before JAX starts
+import teachermodel
+from teachermodel import envs, plots
+from teachermodel.training import conditions, sweep
+from teachermodel.training.curves import summarize
+from teachermodel.training.qtamer import QTamerConfig
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from teachermodel import conditions, envs, plots, sweep  # noqa: E402
-from teachermodel.curves import summarize  # noqa: E402
-from teachermodel.qtamer import QTamerConfig  # noqa: E402
+teachermodel.configure(cpu_devices=os.cpu_count() or 1)  # before JAX starts
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "RESULTS.md"
@@ -134,7 +135,7 @@ def run_sweep(taxi: str, config: QTamerConfig, seeds: int, episodes: int, out: P
     where = out if out is not None else Path(tempfile.mkdtemp(prefix="figure3-"))
     try:
         t0 = time.perf_counter()
-        curves = pd.read_parquet(sweep.run(sw, where, resume=out is not None))
+        curves = pd.read_parquet(sweep.train_conditions(sw, where, resume=out is not None))
         return curves, time.perf_counter() - t0
     finally:
         if out is None:

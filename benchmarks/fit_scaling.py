@@ -47,7 +47,7 @@ POPULATION = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean",
 
 def centred(hierarchy: str) -> tuple[str, ...]:
     """The attributes ``--hierarchies`` samples centred (``none``, ``all`` or a list)."""
-    from teachermodel.priors import ATTRIBUTES
+    from teachermodel.model.spec import ATTRIBUTES
 
     if hierarchy == "none":
         return ()
@@ -64,12 +64,10 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     import numpy as np
     from numpyro.infer import MCMC, NUTS, init_to_uniform
 
-    from teachermodel import (
-        fit,  # noqa: F401  (host devices for parallel chains)
-        logs,
-        studydata,
-    )
-    from teachermodel.model import DIMS, teacher_v2
+    from teachermodel.model import fit
+    from teachermodel.model.teacher_v2 import DIMS, teacher_v2
+    from teachermodel.study import arrays as studydata
+    from teachermodel.study import logs
 
     t0 = time.perf_counter()
     study = logs.load(path)
@@ -133,8 +131,8 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
 
 
 def _simulate(out: Path, participants: int, trials: int) -> float:
-    from teachermodel import simulate
-    from teachermodel.population import load_population
+    from teachermodel.study import simulate
+    from teachermodel.study.population import load_population
 
     pop = load_population(None)
     pop = pop.model_copy(update={"design": pop.design.model_copy(update={"trials": trials})})
@@ -224,4 +222,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

@@ -7,7 +7,7 @@ model, one after the other on the same machine:
 1. a 1-warm-up, 1-draw NUTS run measures the compile time (NumPyro recompiles per run);
 2. the full run is timed; sampling time = full − compile;
 3. the iterations' own wall time: from the first to the last iteration report of the fit's
-   progress callback (`teachermodel.progress.ReportingNUTS`, as in ``teachermodel fit``), a
+   progress callback (`teachermodel.model.progress.ReportingNUTS`, as in ``teachermodel fit``), a
    direct measure that does not depend on the two runs compiling alike (the baseline's
    script does not have it);
 4. ESS (bulk, and the min tail; ArviZ) over ``mu``, ``tau``, every participant's ``theta``,
@@ -36,7 +36,7 @@ import time
 from functools import partial
 from pathlib import Path
 
-from teachermodel import fit  # first: host devices for parallel chains
+from teachermodel.model import fit
 
 HERE = Path(__file__).parent
 BASELINE = "f3db2c7"  # the last teacher_v1 commit
@@ -50,13 +50,13 @@ def measure(study, chains: int, warmup: int, draws: int, seed: int) -> dict:
     import numpy as np
     from numpyro.infer import MCMC, init_to_uniform
 
-    from teachermodel import studydata
-    from teachermodel.model import DIMS, teacher_v2
-    from teachermodel.priors import ATTRIBUTES
-    from teachermodel.progress import ReportingNUTS
+    from teachermodel.model.progress import ReportingNUTS
+    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.model.teacher_v2 import DIMS, teacher_v2
+    from teachermodel.study import arrays
 
     config = fit.make_config(chains=chains, warmup=warmup, draws=draws)
-    data = studydata.from_study(study)
+    data = arrays.from_study(study)
     model = partial(teacher_v2, config=config.model, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
@@ -131,8 +131,8 @@ def main(argv=None) -> None:
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
-    from teachermodel import logs
-    from teachermodel.simulate import bundled_study_path
+    from teachermodel.study import logs
+    from teachermodel.study.simulate import bundled_study_path
 
     study = logs.load(bundled_study_path())
     size = (args.chains, args.warmup, args.draws, args.seed)
@@ -176,4 +176,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

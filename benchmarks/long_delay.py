@@ -25,7 +25,7 @@ from pathlib import Path
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
 
-from recovery import ATTRS, draw, recover  # noqa: E402  (first: host devices for parallel chains)
+from recovery import ATTRS, draw, recover  # noqa: E402  (benchmarks/ on the path first)
 
 from teachermodel import zoo  # noqa: E402
 
@@ -98,4 +98,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

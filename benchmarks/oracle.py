@@ -21,8 +21,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from teachermodel.agents import best_window_mean, evaluate, train_oracle
 from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star, taxi_id, transition_table
+from teachermodel.envs.qlearning import best_window_mean, evaluate, train_oracle
 from teachermodel.envs.values import action_ranks
 
 RESULTS = Path(__file__).parent / "RESULTS.md"

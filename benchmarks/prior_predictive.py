@@ -1,10 +1,10 @@
 """Prior predictive of teacher_v2: do its coordinates still cover plausible teachers?
 
-`teachermodel.predictive.prior` draws ``--draws`` people from the default fit spec's
+`teachermodel.model.predictive.prior` draws ``--draws`` people from the default fit spec's
 population prior on the bundled study's design (22 participants' action sequences) and
 simulates their presses with the §4b sampler; their §4a statistics (the paper's frequency,
 delay, strictness, bias, accuracy) are compared with the bundled study's observed ones
-(`teachermodel.extract`) and with the range real people span in the paper (§6.2).  Writes
+(`teachermodel.study.extract`) and with the range real people span in the paper (§6.2).  Writes
 ``benchmarks/figures/prior_predictive.png`` (one histogram per statistic, observed values as
 ticks) and the section "Prior predictive" of RESULTS.md (the 5–95% range of each statistic
 and the share of observed values inside it).  Usage::
@@ -17,17 +17,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from teachermodel import fit  # noqa: F401  (first: host devices)
-
 HERE = Path(__file__).parent
 
 
 def main(argv=None) -> None:
     import numpy as np
 
-    from teachermodel import extract, logs, plots, predictive
-    from teachermodel.priors import ATTRIBUTES
-    from teachermodel.simulate import bundled_study_path
+    from teachermodel import plots
+    from teachermodel.model import predictive
+    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.study import extract, logs
+    from teachermodel.study.simulate import bundled_study_path
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=500)
@@ -74,4 +74,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

@@ -1,11 +1,12 @@
 """Parameter recovery: fit simulated studies and compare the posterior with the truth.
 
-For each seed: `teachermodel.simulate.simulate_study` (``--population``: default
+For each seed: `teachermodel.study.simulate.simulate_study` (``--population``: default
 ``models/population/study_v1.toml``, the paper-like study; ``recovery_v1.toml`` draws every
 attribute from the fit model's own families, so it checks the inference alone), written to
-a temporary directory with `teachermodel.simulate.write_study` (through
-`teachermodel.logs.write`), loaded back with `teachermodel.logs.load`, fitted with
-`teachermodel.fit.run` (population prior), and `teachermodel.summary.participants`
+a temporary directory with `teachermodel.study.simulate.write_study` (through
+`teachermodel.study.logs.write`), loaded back with `teachermodel.study.logs.load`, fitted with
+`teachermodel.model.fit.fit_study` (population prior), and
+`teachermodel.analysis.summary.participants`
 (posterior mean, 90% equal-tailed interval) compared with ``truth``:
 
 - coverage: share of (participant, attribute) pairs whose true value lies in the 90% interval,
@@ -33,10 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from teachermodel import (
-    fit,  # first: host devices for parallel chains
-    zoo,
-)
+from teachermodel import zoo
+from teachermodel.model import fit
 
 HERE = Path(__file__).parent
 ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
@@ -55,8 +54,9 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     import arviz_stats as azs
     import numpy as np
 
-    from teachermodel import logs, simulate, summary
-    from teachermodel.population import load_population
+    from teachermodel.analysis import summary
+    from teachermodel.study import logs, simulate
+    from teachermodel.study.population import load_population
 
     pop = load_population(population)
     if trials is not None:
@@ -72,7 +72,7 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
                                                    model_copy(update={"centred": tuple(centred)})})
             config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
-        tree = fit.run(study, config, seed=seed, progress_bar=False)
+        tree = fit.fit_study(study, config, seed=seed, progress_bar=False)
         fit_s = time.perf_counter() - start
     table = summary.participants(tree).set_index("participant")
     truth = sim.truth.set_index("participant")
@@ -167,7 +167,7 @@ def main(argv=None) -> None:
     if population is not None and not Path(population).exists():
         population = zoo.path("population", population)
 
-    from teachermodel.cache import use_compilation_cache
+    from teachermodel.runtime import use_compilation_cache
 
     use_compilation_cache()  # the seeds' fits share their programs (same shapes)
     start = time.perf_counter()
@@ -224,7 +224,7 @@ def main(argv=None) -> None:
                   f"{args.participants} people")
     text = (
         f"Per seed `simulate_study` (population {name}), written and re-loaded through "
-        f"`logs.write`/`logs.load`, `fit.run` (population prior, {args.likelihood}, "
+        f"`logs.write`/`logs.load`, `fit.fit_study` (population prior, {args.likelihood}, "
         f"{args.chains} × ({args.warmup} + {args.draws}), chain method "
         f"{results[0]['chain_method']}), `summary.participants` vs `truth`. Coverage = share "
         "of true per-participant values inside the 90% equal-tailed interval (target "
@@ -243,4 +243,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

@@ -88,7 +88,7 @@ def main() -> None:
     teachers, refs = tables["local"]
     steps = int(teachers["agent_steps"].sum() + refs["agent_steps"].sum())
     failed = teachers["failed"].mean()
-    from teachermodel import posterior
+    from teachermodel.model import posterior
 
     tree = posterior.load(a.fit)
     post = tree["posterior"]

@@ -9,7 +9,7 @@ replications) and records the rank of each person's true attribute (F, D, S, B, 
 ``--thin`` evenly spaced posterior draws.  If the inference is right, the ranks are uniform
 on 0..thin.  NumPyro compiles NUTS anew on every ``MCMC.run`` (≈ 30–70 s here); the
 replications share one program through JAX's persistent compilation cache
-(`teachermodel.cache`), so only the first pays it.
+(`teachermodel.runtime`), so only the first pays it.
 
 `latest` is exact only while a delay stays shorter than the gap to the next action and no
 stray press lands before an answer, so the design spaces actions ``--spacing`` seconds apart
@@ -32,8 +32,6 @@ import time
 from functools import partial
 from pathlib import Path
 
-from teachermodel import fit  # noqa: F401  (first: host devices for parallel chains)
-
 HERE = Path(__file__).parent
 STRAY_RATE = 1e-6
 
@@ -43,7 +41,7 @@ def design(participants: int, actions: int, spacing: float, seed: int):
     import jax.numpy as jnp
     import numpy as np
 
-    from teachermodel.studydata import Design
+    from teachermodel.study.arrays import Design
 
     rng = np.random.default_rng(seed)
     rank = rng.integers(0, 5, (participants, actions)) / 4.0
@@ -66,9 +64,9 @@ def ranks(args) -> tuple:
     from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform
 
     from teachermodel import feedback
-    from teachermodel.cache import use_compilation_cache
-    from teachermodel.model import teacher_v2
-    from teachermodel.priors import load
+    from teachermodel.model.spec import load
+    from teachermodel.model.teacher_v2 import teacher_v2
+    from teachermodel.runtime import use_compilation_cache
 
     use_compilation_cache()
     d = design(args.participants, args.actions, args.spacing, args.seed)
@@ -111,7 +109,7 @@ def draw(ranks_, thin: int, bins: int, path: Path) -> Path:
     from scipy.stats import binom
 
     from teachermodel import plots
-    from teachermodel.priors import ATTRIBUTES
+    from teachermodel.model.spec import ATTRIBUTES
 
     plt = plots.pyplot()
     n = ranks_[..., 0].size
@@ -134,7 +132,7 @@ def main(argv=None) -> None:
     import numpy as np
     from scipy.stats import chisquare
 
-    from teachermodel.priors import ATTRIBUTES
+    from teachermodel.model.spec import ATTRIBUTES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replications", type=int, default=100)
@@ -174,4 +172,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    import teachermodel
+
+    teachermodel.configure(cpu_devices=4)  # before JAX starts: four chains in parallel
     main()

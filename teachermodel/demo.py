@@ -2,26 +2,28 @@
 
 A thin sequence of library calls, nothing else; every step is what a user would type:
 
-1. load the bundled 22-participant catching study (`teachermodel.simulate.bundled_study_path`)
-   and extract the paper's §4.2 values (`teachermodel.extract.extract`);
+1. load the bundled 22-participant catching study (`teachermodel.study.simulate.bundled_study_path`)
+   and extract the paper's §4.2 values (`teachermodel.study.extract.extract`);
 2. fit `teacher_v2` with the ``population`` and the ``calibrated`` prior
-   (`teachermodel.fit.run`, NUTS with progress bars) and write both posterior files to
-   ``FITS/catch_study_<prior>.nc`` (`teachermodel.posterior.save`);
-3. diagnose both (`teachermodel.diagnostics.check`), measure their posterior predictive
-   coverage (`teachermodel.predictive.coverage`), summarise both
-   (`teachermodel.summary.participants`) and compare them (`teachermodel.compare.fits`:
-   LOO, prior → posterior shift, the §6.2.3 Spearman table, self-knowledge);
-4. draw the figures (`teachermodel.convergenceplots`, `teachermodel.attributeplots`): trace
+   (`teachermodel.model.fit.fit_study`, NUTS with progress bars) and write both posterior files to
+   ``FITS/catch_study_<prior>.nc`` (`teachermodel.model.posterior.save`);
+3. diagnose both (`teachermodel.analysis.diagnostics.check`), measure their posterior predictive
+   coverage (`teachermodel.model.predictive.coverage`), summarise both
+   (`teachermodel.analysis.summary.participants`) and compare them
+   (`teachermodel.analysis.compare.fits`: LOO, prior → posterior shift, the §6.2.3 Spearman table,
+   self-knowledge);
+4. draw the figures (`teachermodel.plots.convergence`, `teachermodel.plots.attributes`): trace
    and rank plots, the forest plot of the attributes, the paper's Figure 5, posterior
    predictive checks, self-report calibration;
-5. train Q-TAMER on the study's task (`teachermodel.sweep.run`, the JAX engine) with four
+5. train Q-TAMER on the study's task (`teachermodel.training.sweep.train_conditions`, the JAX
+   engine) with four
    teachers — the perfect oracle, no teacher, one fitted participant and new people from
    the population, the last two drawn anew for every seed
-   (`teachermodel.conditions.PosteriorTeacher`) — and plot the learning curves
+   (`teachermodel.training.conditions.PosteriorTeacher`) — and plot the learning curves
    (`teachermodel.plots.learning_curves`, Figure-3 style; numbers by
-   `teachermodel.curves.summarize`).
+   `teachermodel.training.curves.summarize`).
 
-Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run`
+Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  `run_pipeline`
 returns the paths it made; the CLI prints them, one per line.
 
 Settings (`Settings`): the full demo fits 4 chains × 1000 warm-up × 1000 draws (the fit's
@@ -38,10 +40,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from teachermodel.cache import use_compilation_cache  # noqa: F401  (its old home)
-
-__all__ = ["FULL", "PRIORS", "QUICK", "Demo", "Settings", "run", "training_conditions",
-           "use_compilation_cache"]
+__all__ = ["FULL", "PRIORS", "QUICK", "Demo", "Settings", "run_pipeline", "training_conditions"]
 
 PRIORS = ("population", "calibrated")
 """The prior modes the demo fits (docs/model.md §5)."""
@@ -77,7 +76,7 @@ QUICK = Settings(chains=2, warmup=25, draws=25, max_tree_depth=4, predictive_dra
 
 @dataclass(frozen=True)
 class Demo:
-    """What `run` made: every path (posterior files first), and its wall time per step."""
+    """What `run_pipeline` made: every path (posterior files first), and its wall time per step."""
 
     artifacts: tuple[Path, ...]
     seconds: dict[str, float]
@@ -95,16 +94,17 @@ def _notes(step: str, notes) -> None:
 
 def training_conditions(tree, participant: str | None = None, *,
                         n_actions: int | None = None):
-    """The demo's four teachers as `teachermodel.conditions.Condition` s.
+    """The demo's four teachers as `teachermodel.training.conditions.Condition` s.
 
     The perfect oracle (``"perfect"``), no teacher (``"none"``), a fitted participant of
     ``tree`` (default the first) and new people from its population; the last two are
-    `teachermodel.conditions.PosteriorTeacher` s, one posterior draw per run.  ``n_actions``:
-    the task's action count (default the fitted study's).
+    `teachermodel.training.conditions.PosteriorTeacher` s, one posterior draw per run.
+    ``n_actions``: the task's action count (default the fitted study's).
     """
-    from teachermodel import feedback, summary
-    from teachermodel.conditions import Condition, PosteriorTeacher
-    from teachermodel.teacher import SimulatedTeacher
+    from teachermodel import feedback
+    from teachermodel.analysis import summary
+    from teachermodel.training.conditions import Condition, PosteriorTeacher
+    from teachermodel.training.teacher import SimulatedTeacher
 
     n_actions = summary.n_actions(tree) if n_actions is None else n_actions
     if participant is None:
@@ -118,8 +118,8 @@ def training_conditions(tree, participant: str | None = None, *,
     ]
 
 
-def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
-        settings: Settings | None = None, study_dir=None, progress: bool = True) -> Demo:
+def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
+                 settings: Settings | None = None, study_dir=None, progress: bool = True) -> Demo:
     """Run the demo (see the module docstring); returns the `Demo` record of what it made.
 
     Parameters
@@ -138,14 +138,18 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     progress
         NUTS and training progress bars (stderr).
     """
-    # fit first: it asks XLA for host devices (parallel chains) before JAX starts
-    from teachermodel import fit  # noqa: I001
     import pandas as pd
 
-    from teachermodel import (attributeplots, compare, convergenceplots, curves, diagnostics,
-                              extract, logs, plots, posterior, predictive, simulate, summary,
-                              sweep)
-    from teachermodel.qtamer import QTamerConfig
+    from teachermodel import plots, runtime
+    from teachermodel.analysis import compare, diagnostics, summary
+    from teachermodel.model import fit, posterior, predictive
+    from teachermodel.plots import attributes as attributeplots
+    from teachermodel.plots import convergence as convergenceplots
+    from teachermodel.study import extract, logs, simulate
+    from teachermodel.training import curves, sweep
+    from teachermodel.training.qtamer import QTamerConfig
+
+    runtime.ensure_configured()
 
     settings = settings or (QUICK if quick else FULL)
     out, fits = Path(out), Path(fits)
@@ -181,7 +185,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
             warmup=settings.warmup, draws=settings.draws,
             max_tree_depth=settings.max_tree_depth,
             predictive_draws=settings.predictive_draws, prior_draws=settings.prior_draws)
-        path = posterior.save(fit.run(study, config, seed, progress_bar=progress),
+        path = posterior.save(fit.fit_study(study, config, seed, progress_bar=progress),
                               fits / f"catch_study_{prior}.nc")
         made.insert(len(trees), path)
         trees[prior] = posterior.load(path)
@@ -230,7 +234,7 @@ def run(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
     conditions = training_conditions(trees["population"], n_actions=sweep.n_actions(env_id))
     plan = sweep.Sweep(env_id, conditions, range(seed, seed + settings.seeds),
                        settings.episodes, QTamerConfig())
-    curves_path = sweep.run(plan, out / "training", progress=progress)
+    curves_path = sweep.train_conditions(plan, out / "training", progress=progress)
     tidy = pd.read_parquet(curves_path)
     window = min(100, max(1, settings.episodes // 8))  # the paper: 100 of 2000 episodes
     made.append(curves_path)

@@ -17,6 +17,11 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import teachermodel  # noqa: E402
+
+# what the CLI's fit asks for: 64-bit floats and four CPU devices (chains in parallel)
+teachermodel.configure(cpu_devices=4)
+
 #: the test files that take longest in a cold run (``make test``'s ``--durations``), longest
 #: first.  ``--dist loadfile`` runs each file on one xdist worker and hands the files out in
 #: collection order, so these start first and the short files fill in around them: a long

@@ -1,8 +1,8 @@
 """Tiny studies with known attributes for the model, fit and posterior tests.
 
 Presses come from `teachermodel.feedback.sample_presses` (the one §4b process); the study is
-written with `teachermodel.logs.write` and read back with `teachermodel.logs.load`, so the
-tests fit exactly what a user's study directory would give.
+written with `teachermodel.study.logs.write` and read back with `teachermodel.study.logs.load`, so
+the tests fit exactly what a user's study directory would give.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from teachermodel.schema import ATTRIBUTES
+from teachermodel.study.schema import ATTRIBUTES
 
 N_ACTIONS = 5
 
@@ -71,7 +71,7 @@ def tables(n_participants=4, n_sessions=2, n_steps=15, seed=0, reports=True, del
 
 def study(path, **kw):
     """Write a tiny study to ``path`` and load it back as a validated `Study`."""
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     actions, presses, self_reports = tables(**kw)
     logs.write(path, actions, presses, self_reports,

@@ -4,7 +4,7 @@
 `fit(tmp_path_factory)` fits `tests/fitdata.py`'s tiny study (4 participants × 2 sessions
 × 15 actions, self-reports with a censored and a missing value) with the ``calibrated``
 prior — so every site, the self-knowledge parameters included, is in the file — on 2 chains
-× 50 draws, and writes it with `teachermodel.posterior.save`.  The fit runs once per test
+× 50 draws, and writes it with `teachermodel.model.posterior.save`.  The fit runs once per test
 session: the first process to ask fits and writes the file under pytest's shared base
 temporary directory (shared by xdist workers) while holding a lock; the others wait and
 read it.  Far too few draws to converge; that is not what these tests check.
@@ -26,7 +26,7 @@ _cache: dict[str, Fitted] = {}
 
 
 class Fitted(NamedTuple):
-    study: object  # teachermodel.logs.Study
+    study: object  # teachermodel.study.logs.Study
     path: Path  # the posterior file
     tree: object  # the posterior file, loaded
 
@@ -41,7 +41,7 @@ def fit(tmp_path_factory) -> Fitted:
     """The shared tiny fit (see the module docstring)."""
     if "fit" in _cache:
         return _cache["fit"]
-    from teachermodel import posterior
+    from teachermodel.model import posterior
 
     root = _root(tmp_path_factory) / "tiny_fit"
     root.mkdir(exist_ok=True)
@@ -50,11 +50,11 @@ def fit(tmp_path_factory) -> Fitted:
         fcntl.flock(lock, fcntl.LOCK_EX)
         study = fitdata.study(root / "study") if not (root / "study").is_dir() else None
         if study is None:
-            from teachermodel import logs
+            from teachermodel.study import logs
 
             study = logs.load(root / "study")
         if not path.is_file():
-            from teachermodel import fit as fitting
+            from teachermodel.model import fit as fitting
 
             config = fitting.make_config(**SETTINGS)
             posterior.save(fitting.run(study, config, SEED, progress_bar=False), path)

@@ -23,7 +23,7 @@ from pathlib import Path
 import pandas as pd
 from hypothesis import strategies as st
 
-from teachermodel import logs
+from teachermodel.study import logs
 
 BASE = Path(logs.__file__).parent / "data" / "tiny_study"
 TABLES = ("actions", "presses", "self_reports")

@@ -1,4 +1,5 @@
-"""Tabular Q-learning, the §4.3 oracle (teachermodel.agents) and Q-TAMER (teachermodel.qtamer)."""
+"""Tabular Q-learning, the §4.3 oracle (teachermodel.envs.qlearning) and Q-TAMER
+(teachermodel.training.qtamer)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import numpy as np
 import pytest
 
 from teachermodel import feedback
-from teachermodel.agents import (
+from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star
+from teachermodel.envs.qlearning import (
     QLearner,
     best_window_mean,
     evaluate,
@@ -15,9 +17,8 @@ from teachermodel.agents import (
     train_oracle,
     train_q_learning,
 )
-from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star
-from teachermodel.qtamer import QTamer, QTamerConfig, credit_weights
-from teachermodel.teacher import SimulatedTeacher
+from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
+from teachermodel.training.teacher import SimulatedTeacher
 
 
 def test_update_is_the_q_learning_rule(rng):
@@ -182,7 +183,8 @@ def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
 
 
 def test_perfect_oracle_teaches_taxi_faster_than_no_teacher():
-    from teachermodel import envs, reference
+    from teachermodel import envs
+    from teachermodel.training import reference
 
     taxi = envs.taxi_id()
     q = envs.q_star(taxi)

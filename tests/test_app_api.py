@@ -102,7 +102,7 @@ def test_the_database_is_sqlite_in_wal_mode(served):
 
 
 def test_export_marks_incomplete_trials(served, key, tmp_path, cli):
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     exported = call(served.url, "/api/researcher/export", {}, token=TOKEN)
     assert exported[0] == 200 and exported[1]["incomplete"] >= 1
@@ -148,7 +148,7 @@ def test_the_perfect_oracle_labels_exactly_the_optimal_actions(served, key):
 
 def _study(rows):
     """A `logs.Study` of replays: rows of (group, session, steps, [(t, value), ...])."""
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     actions, presses = [], []
     for group, session, steps, labels in rows:
@@ -167,8 +167,8 @@ def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, ke
     """Fixed slider values, 600 replays in 30 groups: the §4a statistics of the page's labels
     and of `SimulatedTeacher.feedback` on the same trajectories agree (Welch, |z| < 4)."""
     from teachermodel import feedback
-    from teachermodel.extract import extract
-    from teachermodel.teacher import SimulatedTeacher
+    from teachermodel.study.extract import extract
+    from teachermodel.training.teacher import SimulatedTeacher
 
     robot, groups, per_group = served.robot, 30, 20
     teacher = SimulatedTeacher(feedback.Attributes(**ATTRS), n_actions=5, kappa=math.inf)

@@ -106,10 +106,11 @@ def run(tmp_path_factory):
 
 
 def _fit(study_dir):
-    from teachermodel import fit, logs, posterior
+    from teachermodel.model import fit, posterior
+    from teachermodel.study import logs
 
     config = fit.make_config(chains=1, warmup=30, draws=30, predictive_draws=10, prior_draws=20)
-    tree = fit.run(logs.load(study_dir), config, seed=0, progress_bar=False)
+    tree = fit.fit_study(logs.load(study_dir), config, seed=0, progress_bar=False)
     posterior.save(tree, study_dir / "posterior.nc")
     return tree
 
@@ -119,7 +120,7 @@ def test_the_pages_got_no_errors(run):
 
 
 def test_export_is_a_study_with_the_presses_sent(run):
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     study = logs.load(run["dir"])
     assert study.participants == ("P01", "P02")
@@ -141,7 +142,7 @@ def test_export_is_a_study_with_the_presses_sent(run):
 
 
 def test_actions_follow_the_trial_clock(run):
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     actions = logs.load(run["dir"]).actions
     for _, session in actions.groupby("session"):
@@ -164,7 +165,7 @@ def test_two_participants_do_not_mix(run):
 def test_sliders_are_the_self_reports_and_their_path_is_logged(run):
     import pandas as pd
 
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     reports = logs.load(run["dir"]).self_reports.set_index("participant")
     moves = pd.read_csv(run["dir"] / "slider_events.csv")

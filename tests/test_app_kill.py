@@ -46,9 +46,9 @@ def _press(page, values):
 def test_every_acknowledged_press_survives_a_kill_exactly_once(tmp_path):
     from playwright.sync_api import sync_playwright
 
-    from teachermodel import logs
     from teachermodel.app.trials import load_robot
     from teachermodel.cli import main
+    from teachermodel.study import logs
 
     robot = load_robot(0, SCALE)  # a participant whose trial is long enough to kill it in
     who = next(p for p in (f"K{i:02d}" for i in range(1, 50))

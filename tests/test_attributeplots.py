@@ -1,4 +1,4 @@
-"""Every figure of `teachermodel.attributeplots` writes a non-empty PNG from the shared tiny
+"""Every figure of `teachermodel.plots.attributes` writes a non-empty PNG from the shared tiny
 fit."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import fitted
 import pytest
 from pngs import assert_png
 
-from teachermodel import attributeplots
 from teachermodel.errors import StudyError
+from teachermodel.plots import attributes
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,8 @@ def tiny(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tables(tiny):
-    from teachermodel import extract, summary
+    from teachermodel.analysis import summary
+    from teachermodel.study import extract
 
     with warnings.catch_warnings():
         # a tiny study may leave a §4.2 value undefined (ExtractionWarning, NaN): drawn as gaps
@@ -32,26 +33,26 @@ def tables(tiny):
 
 @pytest.mark.parametrize("group", ["posterior_predictive", "prior_predictive"])
 def test_ppc(group, tiny, tmp_path):
-    assert_png(attributeplots.ppc(tiny.tree, tmp_path / "ppc.png", group=group))
+    assert_png(attributes.ppc(tiny.tree, tmp_path / "ppc.png", group=group))
 
 
 def test_forest_one_fit_and_several(tiny, tables, tmp_path):
     extracted, summary = tables
     truth = fitdata.TRUTH.iloc[: len(extracted)]
-    assert_png(attributeplots.forest(summary, tmp_path / "one.png"))
-    assert_png(attributeplots.forest({"a": summary, "b": summary}, tmp_path / "two.png",
+    assert_png(attributes.forest(summary, tmp_path / "one.png"))
+    assert_png(attributes.forest({"a": summary, "b": summary}, tmp_path / "two.png",
                                      extracted=extracted, truth=truth, title="two fits"))
 
 
 def test_figure5(tiny, tables, tmp_path):
     extracted, summary = tables
-    assert_png(attributeplots.figure5(extracted, summary, tiny.study.self_reports,
+    assert_png(attributes.figure5(extracted, summary, tiny.study.self_reports,
                                       tmp_path / "f5.png"))
-    assert_png(attributeplots.figure5(extracted, path=tmp_path / "extracted_only.png"))
+    assert_png(attributes.figure5(extracted, path=tmp_path / "extracted_only.png"))
 
 
 def test_calibration(tiny, tables, tmp_path):
-    assert_png(attributeplots.calibration(tiny.tree, tmp_path / "cal.png", summary=tables[1]))
+    assert_png(attributes.calibration(tiny.tree, tmp_path / "cal.png", summary=tables[1]))
 
 
 def test_calibration_needs_a_calibrated_fit(tiny, tmp_path):
@@ -60,5 +61,5 @@ def test_calibration_needs_a_calibrated_fit(tiny, tmp_path):
         tiny.tree, posterior=post.drop_vars(["report_alpha", "report_beta", "report_omega"]))
     population.attrs["prior_mode"] = "population"
     with pytest.raises(StudyError, match="calibrated"):
-        attributeplots.calibration(population, tmp_path / "cal.png")
+        attributes.calibration(population, tmp_path / "cal.png")
     assert not (tmp_path / "cal.png").exists()

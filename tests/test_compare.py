@@ -1,4 +1,4 @@
-"""`teachermodel.compare` and ``teachermodel compare`` on a tiny real fit."""
+"""`teachermodel.analysis.compare` and ``teachermodel compare`` on a tiny real fit."""
 
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ import pandas as pd
 import pytest
 from scipy.stats import spearmanr
 
-from teachermodel import compare, posterior
+from teachermodel.analysis import compare
 from teachermodel.errors import StudyError
-from teachermodel.extract import extract
-from teachermodel.priors import ATTRIBUTES
+from teachermodel.model import posterior
+from teachermodel.model.spec import ATTRIBUTES
+from teachermodel.study.extract import extract
 
 slow = pytest.mark.slow
 

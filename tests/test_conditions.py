@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from teachermodel import conditions, feedback, sweep
+from teachermodel import feedback
 from teachermodel.errors import StudyError
-from teachermodel.teacher import SimulatedTeacher
+from teachermodel.training import conditions, sweep
+from teachermodel.training.teacher import SimulatedTeacher
 
 
 def test_figure3_grid_varies_one_attribute_at_a_time():

@@ -62,7 +62,7 @@ def test_quick_demo_makes_every_listed_artifact(tmp_path, request):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fits", "out"]  # nothing elsewhere
     assert "made (NUTS 2 chains" in run.stderr
 
-    from teachermodel import posterior
+    from teachermodel.model import posterior
 
     modes = {posterior.load(tmp_path / "fits" / f).attrs["prior_mode"] for f in FITS}
     assert modes == {"population", "calibrated"}

@@ -1,4 +1,4 @@
-"""`teachermodel.diagnostics.check` and ``teachermodel diagnose`` on a tiny real fit."""
+"""`teachermodel.analysis.diagnostics.check` and ``teachermodel diagnose`` on a tiny real fit."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from teachermodel import diagnostics, posterior
+from teachermodel.analysis import diagnostics
+from teachermodel.model import posterior
 
 slow = pytest.mark.slow
 

@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from teachermodel import logs
-from teachermodel.extract import ExtractionWarning, extract, net_feedback
+from teachermodel.study import logs
+from teachermodel.study.extract import ExtractionWarning, extract, net_feedback
 
 GOOD = Path(__file__).parent / "data" / "good_study"
 COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy"]

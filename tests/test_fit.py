@@ -1,4 +1,4 @@
-"""fit.run: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command.
+"""fit.fit_study: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command.
 
 The layout and reproducibility tests read the shared tiny fit (`tests/fitted.py`) and fit
 again with its settings, so NUTS compiles its program once per test session (JAX's
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from teachermodel import fit, posterior
 from teachermodel.errors import StudyError
-from teachermodel.model import to_natural
+from teachermodel.model import fit, posterior
+from teachermodel.model.teacher_v2 import to_natural
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def tree(shared):
 @pytest.fixture(scope="module")
 def again(study):
     """The shared fit's study, settings and seed fitted again in this process, not saved."""
-    return fit.run(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+    return fit.fit_study(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
                    progress_bar=False)
 
 
@@ -107,7 +107,7 @@ def test_draws_are_finite_and_in_range(tree):
 
 def test_progress_bar_reports_every_iteration(study, again, capsys):
     """One bar (plain lines off a terminal) over all chains; the draws do not change."""
-    shown = fit.run(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+    shown = fit.fit_study(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
                     progress_bar=True)
     err = capsys.readouterr().err
     assert "NUTS 2 chains" in err and "200/200" in err and "div" in err
@@ -141,7 +141,7 @@ def test_save_load_round_trip(again, tmp_path):
 def test_report_modes_without_reports_are_study_errors(tmp_path, prior):
     bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
     with pytest.raises(StudyError, match="needs self-reports"):
-        fit.run(bare, fit.make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
+        fit.fit_study(bare, fit.make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
                 progress_bar=False)
 
 
@@ -157,9 +157,9 @@ def test_make_config_rejects_bad_settings(tmp_path):
 
 
 def fitdata_default() -> str:
-    from teachermodel import priors
+    from teachermodel.model import spec
 
-    return priors.default_path().read_text()
+    return spec.default_path().read_text()
 
 
 def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_path,
@@ -219,7 +219,7 @@ def test_dispersed_chains_agree_on_a_simulated_study(tmp_path):
     import arviz_stats
 
     study = fitdata.study(tmp_path / "s", n_participants=5, n_sessions=4, n_steps=25, seed=11)
-    tree = fit.run(study, fit.make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
+    tree = fit.fit_study(study, fit.make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
                                           prior_draws=8), seed=0, progress_bar=False)
     rhat = arviz_stats.rhat(tree, var_names=["mu", "tau", "attributes", "kappa"])
     worst = max(float(rhat[v].max()) for v in rhat.data_vars)

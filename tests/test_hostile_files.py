@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 from test_hostile_input import run_cli, snapshot
 
-from teachermodel import envs, posterior
+from teachermodel import envs
+from teachermodel.model import posterior
 
 CATCH = envs.CATCH_SPHERO_ID
 
@@ -187,7 +188,7 @@ BAD_OPTIONS = [
 
 @pytest.mark.parametrize("args", BAD_OPTIONS, ids=[" ".join(map(str, a[:3])) for a in BAD_OPTIONS])
 def test_bad_options_exit_2_with_one_line_and_write_nothing(args, tmp_path):
-    from teachermodel.simulate import bundled_study_path
+    from teachermodel.study.simulate import bundled_study_path
 
     out = tmp_path / "out"
     (out / "full").mkdir(parents=True)

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from teachermodel import logs
 from teachermodel.errors import StudyError
+from teachermodel.study import logs
 
 #: generated cases through the library API (the README's reliability section quotes it)
 N_LIBRARY = 1000

@@ -21,7 +21,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from teachermodel import envs, logs, posterior
+from teachermodel import envs
+from teachermodel.model import posterior
+from teachermodel.study import logs
 
 TINY = Path(logs.__file__).parent / "data" / "tiny_study"
 CATCH = envs.CATCH_SPHERO_ID

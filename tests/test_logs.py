@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from teachermodel import logs
 from teachermodel.errors import StudyError
+from teachermodel.study import logs
 
 GOOD = Path(__file__).parent / "data" / "good_study"
 EXAMPLE = Path(__file__).parents[1] / "teachermodel" / "data" / "tiny_study"

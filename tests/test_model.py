@@ -13,9 +13,10 @@ from numpyro.infer import Predictive, log_likelihood
 from scipy import stats
 from scipy.special import expit, logit
 
-from teachermodel import extract, feedback, priors, studydata
+from teachermodel import feedback
 from teachermodel.errors import StudyError
-from teachermodel.model import (
+from teachermodel.model import spec as priors
+from teachermodel.model.teacher_v2 import (
     DIMS,
     LIKELIHOODS,
     PRIOR_MODES,
@@ -27,6 +28,8 @@ from teachermodel.model import (
     teacher_v2,
     to_natural,
 )
+from teachermodel.study import arrays as studydata
+from teachermodel.study import extract
 
 CONFIG = priors.load()
 
@@ -201,7 +204,7 @@ def test_report_link_clips_away_from_bounds():
 
 
 def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
-    from teachermodel.reports import log_likelihood as _report_log_likelihood
+    from teachermodel.model.selfreport import log_likelihood as _report_log_likelihood
 
     d = data.design
     theta = jnp.zeros((d.n_participants, 5)) + 0.3
@@ -252,7 +255,7 @@ def test_section4a_statistics_match_extract(tmp_path):
 
 
 def test_off_grid_ranks_are_a_study_error(tmp_path):
-    from teachermodel import logs
+    from teachermodel.study import logs
 
     actions, presses, _ = fitdata.tables(n_participants=1, reports=False)
     actions.loc[3, "rank"] = 0.3

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from teachermodel import posterior
 from teachermodel.errors import StudyError
+from teachermodel.model import posterior
 
 PARTICIPANTS = ["a", "b", "c"]
 ATTRIBUTES = ["frequency", "delay", "strictness", "bias", "accuracy"]
 
 
 def make_tree(**attrs):
-    """A small tree with the layout `fit.run` writes (random numbers, no fit)."""
+    """A small tree with the layout `fit.fit_study` writes (random numbers, no fit)."""
     rng = np.random.default_rng(0)
     coords = {"chain": [0, 1], "draw": np.arange(4), "participant": PARTICIPANTS,
               "attribute": ATTRIBUTES}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from teachermodel import predictive
+from teachermodel.model import predictive
 
 
 def _tree(observed):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import io
 
-from teachermodel import progress
+from teachermodel.model import progress
 
 
 def test_time_left_ignores_compilation(monkeypatch):

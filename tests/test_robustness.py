@@ -11,8 +11,9 @@ import pandas as pd
 import pytest
 from pngs import assert_png
 
-from teachermodel import envs, outcomes, robustness
+from teachermodel import envs
 from teachermodel.errors import StudyError
+from teachermodel.training import outcomes, robustness
 
 CATCH = envs.CATCH_SPHERO_ID
 PLAN = dict(env_id=CATCH, teachers=10, episodes=16, rules=("shaping", "biasing"), seed=3,
@@ -29,7 +30,7 @@ def done(tiny, tmp_path_factory):
     """One small run shared by the tests: (out folder, paths, plan)."""
     out = tmp_path_factory.mktemp("robustness")
     plan = robustness.Plan(**PLAN)
-    return out, robustness.run(tiny.tree, plan, out, progress=False), plan
+    return out, robustness.train_population(tiny.tree, plan, out, progress=False), plan
 
 
 def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tiny):
@@ -95,7 +96,7 @@ def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, 
         trained.append((batch.condition, batch.rule, batch.start))
         return robustness.train_batch(task, batch)
 
-    again = robustness.run(tiny.tree, plan, copy, resume=True, progress=False,
+    again = robustness.train_population(tiny.tree, plan, copy, resume=True, progress=False,
                            batch_fn=counting)
     assert trained == [("teacher", "biasing", 4)]
     for name in ("teachers", "references", "curves"):
@@ -161,18 +162,18 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(cli, tiny, tmp_path,
 
 
 def test_compilation_cache_folder(monkeypatch, tmp_path):
-    from teachermodel import cache
+    from teachermodel import runtime
 
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "a"))
-    assert cache.default_path() == tmp_path / "a"
+    assert runtime.default_cache_path() == tmp_path / "a"
     monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert cache.default_path() == tmp_path / "xdg" / "teachermodel" / "jax"
+    assert runtime.default_cache_path() == tmp_path / "xdg" / "teachermodel" / "jax"
 
 
 def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
-    from teachermodel import engine
-    from teachermodel.qtamer import QTamerConfig, credit_weights
+    from teachermodel.training import engine
+    from teachermodel.training.qtamer import QTamerConfig, credit_weights
 
     teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)  # the shared run's
     widths = {credit_weights(QTamerConfig(), t, 1.2).size for t in teachers}
@@ -188,7 +189,7 @@ def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
 def test_progress_prints_plain_lines_off_a_terminal():
     import io
 
-    from teachermodel.trainingprogress import TrainingProgress
+    from teachermodel.training.progress import TrainingProgress
 
     stream = io.StringIO()
     with TrainingProgress(True, 4, "Taxi", stream=stream) as bar:

@@ -10,7 +10,8 @@ import fitted
 import pandas as pd
 import pytest
 
-from teachermodel import envs, robustness
+from teachermodel import envs
+from teachermodel.training import robustness
 
 ray = pytest.importorskip("ray")
 
@@ -37,7 +38,7 @@ def tiny(tmp_path_factory):
 @pytest.fixture(scope="module")
 def local(tiny, tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    return out, robustness.run(tiny.tree, PLAN, out, progress=False)
+    return out, robustness.train_population(tiny.tree, PLAN, out, progress=False)
 
 
 def _same(a: dict, b: dict) -> None:
@@ -58,7 +59,7 @@ def test_ray_gives_the_local_tables_and_retries_a_lost_worker(cluster, tiny, loc
         return robustness.train_batch(task, batch)
 
     out = tmp_path / "ray"
-    paths = robustness.run(tiny.tree, PLAN, out, ray="local", progress=False,
+    paths = robustness.train_population(tiny.tree, PLAN, out, ray="local", progress=False,
                            batch_fn=dies_once)
     _same(local[1], paths)
     assert (marks / "teachershaping3").exists()  # the first try died; the retry finished
@@ -79,7 +80,7 @@ def test_resume_across_local_and_ray(cluster, tiny, local, tmp_path):
         (marks / f"{batch.condition}-{batch.start}").touch()
         return robustness.train_batch(task, batch)
 
-    paths = robustness.run(tiny.tree, PLAN, out, ray="local", resume=True, progress=False,
-                           batch_fn=counting)
+    paths = robustness.train_population(tiny.tree, PLAN, out, ray="local", resume=True,
+                                        progress=False, batch_fn=counting)
     assert sorted(p.name for p in marks.iterdir()) == ["teacher-0"]
     _same(local[1], paths)

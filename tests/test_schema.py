@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from teachermodel.errors import StudyError
-from teachermodel.schema import ATTRIBUTES, SCHEMAS, validate
+from teachermodel.study.schema import ATTRIBUTES, SCHEMAS, validate
 
 ACTIONS = """participant,session,step,state,action,t_start,duration,rank,optimal
 007,01,0,3,2,0,1.2,1.0,True

@@ -1,4 +1,4 @@
-"""``teachermodel.simulate`` and ``teachermodel.population``: the synthetic §5 study."""
+"""``teachermodel.study.simulate`` and ``teachermodel.study.population``: the synthetic §5 study."""
 
 from __future__ import annotations
 
@@ -12,11 +12,16 @@ import pandas as pd
 import pytest
 from scipy.stats import spearmanr
 
-from teachermodel import logs, simulate
 from teachermodel.errors import StudyError
-from teachermodel.extract import ExtractionWarning, extract
 from teachermodel.feedback import PERFECT_ORACLE
-from teachermodel.population import POPULATION_FILE, TRUTH_COLUMNS, Population, load_population
+from teachermodel.study import logs, simulate
+from teachermodel.study.extract import ExtractionWarning, extract
+from teachermodel.study.population import (
+    POPULATION_FILE,
+    TRUTH_COLUMNS,
+    Population,
+    load_population,
+)
 
 TABLES = ("actions", "presses", "self_reports", "truth")
 

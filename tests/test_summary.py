@@ -1,4 +1,4 @@
-"""`teachermodel.summary.participants` and ``teachermodel summary`` on a tiny real fit."""
+"""`teachermodel.analysis.summary.participants` and ``teachermodel summary`` on a tiny real fit."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from teachermodel import summary
-from teachermodel.model import to_natural
-from teachermodel.priors import ATTRIBUTES
+from teachermodel.analysis import summary
+from teachermodel.model.spec import ATTRIBUTES
+from teachermodel.model.teacher_v2 import to_natural
 
 slow = pytest.mark.slow
 COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy",

@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from teachermodel import conditions, engine, envs, plots, sweep
-from teachermodel.curves import moving_average, summarize
+from teachermodel import envs, plots
 from teachermodel.errors import StudyError
+from teachermodel.training import conditions, engine, sweep
+from teachermodel.training.curves import moving_average, summarize
 
 CATCH = envs.CATCH_SPHERO_ID
 
@@ -22,7 +23,7 @@ def small_sweep(episodes=4):
 
 def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
     sw = small_sweep()
-    path = sweep.run(sw, tmp_path, progress=False)
+    path = sweep.train_conditions(sw, tmp_path, progress=False)
     curves = pd.read_parquet(path)
     assert tuple(curves.columns) == sweep.CURVE_COLUMNS
     assert len(curves) == 3 * 2 * 4
@@ -42,18 +43,19 @@ def test_run_writes_tidy_curves_and_resume_trains_only_missing_runs(tmp_path):
 
     chunks[0].unlink()
     trained = []
-    again = sweep.run(sw, tmp_path, resume=True, progress=False,
+    again = sweep.train_conditions(sw, tmp_path, resume=True, progress=False,
                       on_run=lambda c, s: trained.append((c.name, s)))
     assert len(trained) == 1
     pd.testing.assert_frame_equal(pd.read_parquet(again), curves)  # same seeds, same runs
     trained.clear()
-    sweep.run(sw, tmp_path, resume=True, progress=False, on_run=lambda c, s: trained.append(s))
+    sweep.train_conditions(sw, tmp_path, resume=True, progress=False,
+                           on_run=lambda c, s: trained.append(s))
     assert trained == []  # all finished: nothing to train
 
 
 def test_an_interrupted_sweep_keeps_its_finished_runs_and_the_old_curves(tmp_path):
     sw = small_sweep()
-    old = pd.read_parquet(sweep.run(sw, tmp_path, progress=False))
+    old = pd.read_parquet(sweep.train_conditions(sw, tmp_path, progress=False))
     for chunk in (tmp_path / "runs").glob("*.parquet"):
         chunk.unlink()
 
@@ -61,19 +63,20 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_the_old_curves(tmp_pat
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        sweep.run(sw, tmp_path, progress=False, on_run=crash)
+        sweep.train_conditions(sw, tmp_path, progress=False, on_run=crash)
     assert len(list((tmp_path / "runs").glob("*.parquet"))) == 1  # stored before the crash
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "curves.parquet"), old)
     assert not list(tmp_path.rglob("*.tmp*"))
     done = []
-    sweep.run(sw, tmp_path, resume=True, progress=False, on_run=lambda c, s: done.append(s))
+    sweep.train_conditions(sw, tmp_path, resume=True, progress=False,
+                           on_run=lambda c, s: done.append(s))
     assert len(done) == 5
 
 
 def test_another_sweep_in_the_same_directory_does_not_reuse_runs(tmp_path):
-    sweep.run(small_sweep(episodes=4), tmp_path, progress=False)
+    sweep.train_conditions(small_sweep(episodes=4), tmp_path, progress=False)
     trained = []
-    curves = sweep.run(small_sweep(episodes=5), tmp_path, resume=True, progress=False,
+    curves = sweep.train_conditions(small_sweep(episodes=5), tmp_path, resume=True, progress=False,
                        on_run=lambda c, s: trained.append(s))
     assert len(trained) == 6 and len(pd.read_parquet(curves)) == 3 * 2 * 5
 
@@ -81,7 +84,8 @@ def test_another_sweep_in_the_same_directory_does_not_reuse_runs(tmp_path):
 def test_reference_engine_writes_the_same_curves_format(tmp_path):
     grid = conditions.attribute_sweep(conditions.teacher("perfect", 5), "bias", [1.0])
     sw = sweep.Sweep(CATCH, grid, seeds=(0,), episodes=3)
-    curves = pd.read_parquet(sweep.run(sw, tmp_path, engine="reference", progress=False))
+    curves = pd.read_parquet(sweep.train_conditions(sw, tmp_path, engine="reference",
+                                                    progress=False))
     assert tuple(curves.columns) == sweep.CURVE_COLUMNS and len(curves) == 9
 
 
@@ -213,7 +217,7 @@ def posterior_sweep(source, who, seeds=(0, 1)):
 @pytest.mark.slow
 def test_posterior_conditions_draw_one_teacher_per_run_in_both_engines(tiny, tmp_path,
                                                                        monkeypatch):
-    from teachermodel import engine, reference
+    from teachermodel.training import engine, reference
 
     used = {"jax": [], "reference": []}
     jax_train, reference_train = engine.train, reference.train
@@ -232,7 +236,7 @@ def test_posterior_conditions_draw_one_teacher_per_run_in_both_engines(tiny, tmp
     curves = {}
     for name in used:
         sw = posterior_sweep(tiny.path, who)
-        curves[name] = pd.read_parquet(sweep.run(sw, tmp_path / name, engine=name,
+        curves[name] = pd.read_parquet(sweep.train_conditions(sw, tmp_path / name, engine=name,
                                                  progress=False))
         assert used[name] == [(s, t) for (_, s), t in zip(sw.runs, sw.teachers, strict=True)]
     assert used["jax"] == used["reference"]  # both engines train the same teachers
@@ -250,19 +254,19 @@ def test_posterior_conditions_draw_one_teacher_per_run_in_both_engines(tiny, tmp
 @pytest.mark.slow
 def test_resuming_a_posterior_sweep_redraws_the_same_teachers(tiny, tmp_path):
     who = tiny.study.participants[1]
-    curves = pd.read_parquet(sweep.run(posterior_sweep(tiny.path, who), tmp_path,
+    curves = pd.read_parquet(sweep.train_conditions(posterior_sweep(tiny.path, who), tmp_path,
                                        progress=False))
     next(iter((tmp_path / "runs").glob("fitted__seed1__*.parquet"))).unlink()
     trained = []
-    again = sweep.run(posterior_sweep(tiny.path, who), tmp_path, resume=True, progress=False,
-                      on_run=lambda c, s: trained.append((c.name, s)))
+    again = sweep.train_conditions(posterior_sweep(tiny.path, who), tmp_path, resume=True,
+                                   progress=False, on_run=lambda c, s: trained.append((c.name, s)))
     assert trained == [("fitted", 1)]
     pd.testing.assert_frame_equal(pd.read_parquet(again), curves)
 
 
 @pytest.mark.slow
 def test_posterior_file_teachers(cli, tmp_path, tiny):
-    from teachermodel.teacher import SimulatedTeacher
+    from teachermodel.training.teacher import SimulatedTeacher
 
     who = tiny.study.participants[0]
     person = conditions.teacher(f"{tiny.path}:{who}", 5, draw_seed=3)

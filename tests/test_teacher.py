@@ -10,7 +10,7 @@ import pytest
 
 from teachermodel import envs, feedback
 from teachermodel.errors import StudyError
-from teachermodel.teacher import PRESET_DIR, SimulatedTeacher, list_presets
+from teachermodel.training.teacher import PRESET_DIR, SimulatedTeacher, list_presets
 
 EXPECTED_PRESETS = {
     "perfect",

@@ -6,9 +6,10 @@ import fitted
 import numpy as np
 import pytest
 
-from teachermodel import feedback, summary
+from teachermodel import feedback
+from teachermodel.analysis import summary
 from teachermodel.errors import StudyError
-from teachermodel.teacher import SimulatedTeacher
+from teachermodel.training.teacher import SimulatedTeacher
 
 pytestmark = pytest.mark.slow
 

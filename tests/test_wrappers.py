@@ -8,8 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from teachermodel import envs, feedback
-from teachermodel.teacher import SimulatedTeacher
-from teachermodel.wrappers import FeedbackEvent, FeedbackWrapper, delay_steps, teacher_rng
+from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training.wrappers import FeedbackEvent, FeedbackWrapper, delay_steps, teacher_rng
 
 CATCH = envs.CATCH_SPHERO_ID
 

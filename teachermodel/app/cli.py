@@ -68,9 +68,12 @@ def serve_command(
 
     import uvicorn
 
+    from teachermodel import runtime
     from teachermodel.app.server import create_app, new_token
     from teachermodel.app.store import Store
     from teachermodel.app.trials import load_robot
+
+    runtime.configure()
 
     chosen = settings(study_dir, trials=trials, seed=seed, time_scale=time_scale)
     robot = load_robot(chosen["seed"], chosen["time_scale"])

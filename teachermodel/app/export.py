@@ -9,11 +9,11 @@ marked ``complete = False`` in ``trials.csv``; a started trial without any actio
 listed there only (a session without actions is no session of the §3 tables).  Self-reports
 of participants with no exported action wait in the database.
 
-`write` validates the tables with `teachermodel.logs.write` in a hidden staging directory,
+`write` validates the tables with `teachermodel.study.logs.write` in a hidden staging directory,
 then moves each file into the study directory with `os.replace` (each file is replaced
 atomically, after all of them were written and validated).  Besides the §3 files it writes
 ``trials.csv`` and ``slider_events.csv`` (every slider move, with its time on the oracle
-page's clock), which `teachermodel.logs.load` ignores.
+page's clock), which `teachermodel.study.logs.load` ignores.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import pandas as pd
 
 from teachermodel.app.store import Store
 from teachermodel.app.trials import PRACTICE, Task
-from teachermodel.schema import ATTRIBUTES
+from teachermodel.study.schema import ATTRIBUTES
 
 __all__ = ["ExportTables", "tables", "write"]
 
@@ -49,7 +49,7 @@ class ExportTables(NamedTuple):
 
 def tables(store: Store, env_id: str) -> ExportTables:
     """The study tables of the database ``store`` of a study run on task ``env_id``, sorted
-    as `teachermodel.logs.load` returns them."""
+    as `teachermodel.study.logs.load` returns them."""
     from teachermodel.envs import annotate, q_star
 
     dump = store.dump()
@@ -101,8 +101,8 @@ def write(study_dir, store: Store, task: Task) -> ExportTables:
     teachermodel.errors.StudyError
         Nothing to export yet (no trial with an action), or tables that would not load.
     """
-    from teachermodel import logs
     from teachermodel.errors import StudyError
+    from teachermodel.study import logs
 
     out = Path(study_dir)
     result = tables(store, task.env_id)

@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from teachermodel.app import export
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
-from teachermodel.schema import ATTRIBUTES
+from teachermodel.study.schema import ATTRIBUTES
 
 __all__ = ["add_routes", "overview", "posterior_view"]
 
@@ -67,8 +67,8 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
 
 def overview(store: Store, robot: Robot, posterior: Path | None) -> dict:
     """The researcher page's data (see `add_routes`); NaN becomes None."""
-    from teachermodel import logs
-    from teachermodel.extract import extract
+    from teachermodel.study import logs
+    from teachermodel.study.extract import extract
 
     dump = store.dump()
     tables = export.tables(store, robot.task.env_id)

@@ -111,7 +111,7 @@ def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
                   replay: int) -> dict:
     """The simulated teacher's labels on one replayed trajectory (the oracle page's robot).
 
-    The teacher is `teachermodel.teacher.SimulatedTeacher` with the slider values, the
+    The teacher is `teachermodel.training.teacher.SimulatedTeacher` with the slider values, the
     paper's hard threshold (κ = ∞) and a fixed delay (σ_δ = 0); the trajectory is number
     ``replay`` modulo the recordings; the generator is seeded by ``(participant, replay)``.
 
@@ -122,7 +122,7 @@ def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
         ``{"step", "value", "t"}`` per press, ``t`` in seconds since the trajectory's start.
     """
     from teachermodel import feedback
-    from teachermodel.teacher import SimulatedTeacher
+    from teachermodel.training.teacher import SimulatedTeacher
 
     trajectory = robot.trajectories[replay % len(robot.trajectories)]
     teacher = SimulatedTeacher(feedback.Attributes(**attributes.model_dump()),

@@ -1,8 +1,8 @@
 """The recorded robot trajectories the study app replays, and each participant's trial plan.
 
-The robot is the one of `teachermodel.simulate` (a partly trained Q-learner on
+The robot is the one of `teachermodel.study.simulate` (a partly trained Q-learner on
 ``teachermodel/CatchSphero-v0``, its epsilon-greedy episodes recorded with
-`teachermodel.simulate.record_trajectories`), so the app replays the same trajectories as
+`teachermodel.study.simulate.record_trajectories`), so the app replays the same trajectories as
 ``teachermodel simulate-study --seed S`` with the same seed.  Timing follows the design of the
 population file: each move lasts ``action_duration`` seconds (1.2 s), the catch
 ``catch_duration``, then a pause of ``gap``; ``time_scale`` multiplies all three (1 for a
@@ -111,11 +111,11 @@ class Robot:
 
 def load_task(time_scale: float = 1.0, population=None) -> Task:
     """The `Task` of a population file's ``[design]`` (default
-    `teachermodel.population.POPULATION_FILE`) with durations times ``time_scale``."""
+    `teachermodel.study.population.POPULATION_FILE`) with durations times ``time_scale``."""
     import gymnasium as gym
 
     import teachermodel.envs  # noqa: F401  (registers the task)
-    from teachermodel.population import load_population
+    from teachermodel.study.population import load_population
 
     design = load_population(population).design
     env = gym.make(design.env_id)
@@ -134,15 +134,15 @@ def load_robot(seed: int = 0, time_scale: float = 1.0, population=None) -> Robot
     time_scale
         Factor on every duration and pause (> 0; 1 in a real study).
     population
-        A population file (default `teachermodel.population.POPULATION_FILE`): its
+        A population file (default `teachermodel.study.population.POPULATION_FILE`): its
         ``[design]`` gives the task, the robot's training and the timing.
     """
     import gymnasium as gym
 
     from teachermodel.envs import action_ranks, decode, q_star
     from teachermodel.envs.catch_sphero import CATCH, MOVES
-    from teachermodel.population import load_population
-    from teachermodel.simulate import record_trajectories
+    from teachermodel.study.population import load_population
+    from teachermodel.study.simulate import record_trajectories
 
     if not time_scale > 0:
         raise ValueError(f"time_scale must be > 0, got {time_scale}")

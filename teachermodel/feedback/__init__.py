@@ -1,4 +1,5 @@
-"""The one implementation of the teacher process (docs/model.md §2) (JAX; 64-bit enabled on import).
+"""The one implementation of the teacher process (docs/model.md §2) (JAX, in 64 bits:
+`teachermodel.configure`).
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from

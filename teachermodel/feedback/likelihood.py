@@ -24,8 +24,8 @@ action have non-zero likelihood): presses that answer no action form a Poisson p
 ``log λ + log P(sign)``, floored at ``STRAY_LOG_FLOOR`` = -1000 (so λ = 0 stays finite and
 differentiable: a stray then costs e^-1000), and each session ``-λ · span``, where ``span``
 defaults to the observed window ``max(last t_start, last press) - min(first t_start, first
-press)``. The exposure term is what keeps a fitted λ (`teachermodel.model` fits one rate for
-everyone) from growing to explain presses: it is Poisson, λ·span expected strays per session.
+press)``. The exposure term is what keeps a fitted λ (`teachermodel.model.teacher_v2` fits one rate
+for everyone) from growing to explain presses: it is Poisson, λ·span expected strays per session.
 
 **latest** (`log_density_latest`, `latest_statistics`, `log_density_latest_from_statistics`):
 each press answers the latest action with ``t_i < tau``; the first press assigned to an action

@@ -27,8 +27,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-jax.config.update("jax_enable_x64", True)
-
 __all__ = [
     "Attributes",
     "PERFECT_ORACLE",

@@ -1,0 +1,1 @@
+"""teachermodel.model.teacher_v2."""

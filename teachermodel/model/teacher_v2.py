@@ -1,0 +1,330 @@
+"""`teacher_v2`: the hierarchical Bayesian model of human teachers (docs/model.md).
+
+A plain NumPyro model function: no classes, no state, no I/O.  The observed feedback is an
+optional argument (``feedback=None`` gives the prior), so the same function serves `MCMC`,
+`Predictive` and `numpyro.infer.log_likelihood`.  The likelihood is the one §4b process of
+`teachermodel.feedback` (never re-implemented here).
+
+**Coordinates.**  In the attributes (F, B) the likelihood has a corner at B = ½ (k₊ = min(1,
+2B), k₋ = min(1, 2(1 − B))), which for a person who answers (nearly) every action is a spike
+or a valley that NUTS samples with a step size near 0.005.  teacher_v2 therefore samples the
+per-sign response rates ρ₊ = F·k₊, ρ₋ = F·k₋ (the same family of teachers: (F, B) ↔ (ρ₊, ρ₋)
+is a bijection of the unit square) as
+
+    η = ½ (logit ρ₊ + logit ρ₋)   (responsiveness; θ's "frequency" slot)
+    Δ = logit ρ₊ − logit ρ₋       (sign preference; θ's "bias" slot)
+
+in which every outcome probability is smooth (`teachermodel.feedback.outcome_log_probabilities`
+with ``rates``), and reports F = max(ρ₊, ρ₋) and B = ½ + ½ (ρ₊ − ρ₋)/F as derived values.
+There is no point mass at F = 1: a person who answers every action has a large η, and
+``P(F > 0.99)`` (`teachermodel.analysis.summary`) says how sure the fit is of that.
+
+Per participant p (plate ``participant``; plate ``attribute`` over the five slots)::
+
+    θ_p = (η, log D, logit S, Δ, logit A) ~ MultivariateNormal(mu, diag(tau) L Lᵀ diag(tau))
+    mu_k ~ Normal(mu_loc_k, mu_scale_k),  tau_k ~ HalfNormal(tau_scale_k),  L ~ LKJCholesky
+    log κ_p = log κ_max − softplus(log κ_max − ε_p),  ε_p ~ Normal(kappa_mean, kappa_sd)
+    log σ_δp ~ Normal(delay_shape_mean, delay_shape_sd)          (σ_δ: delay shape)
+    stray_rate λ [1/s] ~ LogNormal                                (shared by everyone)
+
+θ_p is sampled non-centred (θ_p = mu + diag(tau) L z_p, z_p ~ N(0, I)) except for the
+attributes in ``hierarchy.centred`` (by default none), which are sampled directly from
+their normal given the others (site ``theta_centred``, the others from
+``z_rest``; all five: ``theta`` itself).  The self-report mode samples all five non-centred
+(`for_prior`).  κ's hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default
+(``delay_shape_eta``).
+
+Prior modes (``prior``):
+
+- ``"population"``: the hierarchy above;
+- ``"self-report"``: θ_pk = m_pk + w_k z_pk where participant p reported attribute k,
+  m_pk the report in θ's coordinates (`report_centre`) and w_k = ``report_width``; no
+  pooling of the location (η and Δ need both the frequency and the bias report);
+- ``"calibrated"``: the population hierarchy plus the measurement model
+  ``report_pk ~ Normal(alpha_k + beta_k ℓ_pk, omega_k)`` where ℓ_p = (logit F, log D,
+  logit S, logit B, logit A) are the *derived* attributes on their link scale (so a report
+  of frequency is measured against F, with the kink of F at Δ = 0), censored at the slider
+  bounds.
+
+Sites (all but the standard normals ``z``, ``z_rest``, ``theta_centred``, ``kappa_z``,
+``delay_shape_z`` and ``delay_shape_eta``, which ``theta``, ``kappa`` and ``delay_shape``
+determine, become variables in the posterior file):
+
+==================  =============================  =========================================
+site                dims                           meaning
+==================  =============================  =========================================
+mu, tau             attribute                      population mean / sd of θ
+L, corr             attribute, attribute2          correlation of θ across people
+theta               participant, attribute         θ = (η, log D, logit S, Δ, logit A)
+attributes          participant, attribute         the derived attributes (F, D [s], S, B, A)
+kappa_mean/sd       —                              hierarchy of ε (log κ before the cap)
+kappa               participant                    decision sharpness
+delay_shape_mean/sd —                              hierarchy of log σ_δ
+delay_shape         participant                    σ_δ: log-sd of the LogNormal delay
+stray_rate          —                              stray presses per second
+report_alpha/beta/  attribute                      calibrated mode only
+report_omega
+feedback            participant                    log-likelihood of the feedback (factor)
+self_report         participant                    calibrated mode: log-likelihood of reports
+==================  =============================  =========================================
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpyro
+import numpyro.distributions as dist
+
+from teachermodel import feedback as fb
+from teachermodel.errors import StudyError
+from teachermodel.model import selfreport
+from teachermodel.model.selfreport import report_link
+from teachermodel.model.spec import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
+
+__all__ = [
+    "LIKELIHOODS",
+    "MODEL_NAME",
+    "MODEL_VERSION",
+    "PRIOR_MODES",
+    "DIMS",
+    "feedback_log_likelihood",
+    "link_attributes",
+    "report_centre",
+    "teacher_v2",
+    "to_natural",
+]
+
+PRIOR_MODES = ("population", "self-report", "calibrated")
+LIKELIHOODS = ("latest", "attribution")
+STRAY_PLUS = 0.5  # stray presses are +1 or −1 with equal probability (not fitted)
+_F, _B = ATTRIBUTES.index("frequency"), ATTRIBUTES.index("bias")
+_LOG2 = float(np.log(2.0))
+
+#: dims of every site beyond (chain, draw), for `arviz_base.from_numpyro`
+DIMS = {
+    "mu": ["attribute"],
+    "tau": ["attribute"],
+    "L": ["attribute", "attribute2"],
+    "corr": ["attribute", "attribute2"],
+    "z": ["participant", "attribute"],
+    "z_rest": ["participant", "attribute_rest"],
+    "theta_centred": ["participant", "attribute_centred"],
+    "theta": ["participant", "attribute"],
+    "attributes": ["participant", "attribute"],
+    "kappa_z": ["participant"],
+    "kappa": ["participant"],
+    "delay_shape_z": ["participant"],
+    "delay_shape_eta": ["participant"],
+    "delay_shape": ["participant"],
+    "report_alpha": ["attribute"],
+    "report_beta": ["attribute"],
+    "report_omega": ["attribute"],
+    "feedback": ["participant"],
+    "feedback_session": ["session"],  # the fit's leave-one-session-out log-likelihood
+    "self_report": ["participant"],
+}
+
+
+def _rates(theta):
+    """(logit ρ₊, logit ρ₋) of θ [..., 5]."""
+    eta, delta = theta[..., _F], theta[..., _B]
+    return eta + 0.5 * delta, eta - 0.5 * delta
+
+
+def to_natural(theta):
+    """θ [..., 5] → the attributes (F, D, S, B, A) [..., 5]: F and B from the per-sign rates
+    (`teachermodel.feedback.frequency_bias`), exp for delay, sigmoid for the other two."""
+    f, b = fb.frequency_bias(*map(jax.nn.sigmoid, _rates(theta)))
+    return jax.nn.sigmoid(theta).at[..., 1].set(jnp.exp(theta[..., 1])) \
+        .at[..., _F].set(f).at[..., _B].set(b)
+
+
+def link_attributes(theta):
+    """θ [..., 5] → the derived attributes on their link scale (logit F, log D, logit S,
+    logit B, logit A), computed in log space (finite while θ is)."""
+    plus, minus = _rates(theta)
+    high, low = jnp.maximum(plus, minus), jnp.minimum(plus, minus)
+    # 1 − B (B > ½) = ½ ρ_low / ρ_high: logit B = ±(log(1 − ½ r) − log(½ r)), r = ρ_low/ρ_high
+    log_r = jax.nn.log_sigmoid(low) - jax.nn.log_sigmoid(high)
+    size = jnp.log1p(-0.5 * jnp.exp(log_r)) - (log_r - _LOG2)
+    return theta.at[..., _F].set(high).at[..., _B].set(jnp.sign(plus - minus) * size)
+
+
+def report_centre(value, config: ModelConfig):
+    """Self-reports [..., 5] (natural scale) → θ's coordinates (η and Δ from the reported F
+    and B via the per-sign rates), clipped away from 0 and 1 like `report_link`."""
+    link = report_link(value, config)
+    eps = config.self_report.clip
+    f = jnp.clip(value[..., _F], eps, 1.0 - eps)
+    b = jnp.clip(value[..., _B], eps, 1.0 - eps)
+    plus, minus = (jax.scipy.special.logit(r) for r in fb.sign_rates(f, b))
+    return link.at[..., _F].set(0.5 * (plus + minus)).at[..., _B].set(plus - minus)
+
+
+def _vector(values):
+    return jnp.asarray(values, dtype=float)
+
+
+def for_prior(config: ModelConfig, prior: str) -> ModelConfig:
+    """``config`` as the model uses it under ``prior``: the self-report mode samples θ
+    non-centred whatever ``hierarchy.centred`` says (a reported attribute's prior is centred
+    on the report, not the population normal a centred site is drawn from), so its
+    ``hierarchy.centred`` is emptied.  `teachermodel.model.fit.fit_study` records this config."""
+    if prior == "self-report" and config.hierarchy.centred:
+        return config.model_copy(update={"hierarchy": config.hierarchy.model_copy(
+            update={"centred": ()})})
+    return config
+
+
+def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "population",
+               likelihood: str = "latest", band: int | None = None):
+    """The `teacher_v2` NumPyro model.
+
+    Parameters
+    ----------
+    design
+        `teachermodel.study.arrays.Design` (ranks, times, self-reports).
+    feedback
+        The observations for ``likelihood``: `teachermodel.feedback.LatestStatistics`
+        (``"latest"``) or `teachermodel.study.arrays.SessionPresses` (``"attribution"``);
+        ``None`` samples the prior only.
+    config
+        Priors (`teachermodel.model.spec.ModelConfig`).
+    prior
+        ``"population"``, ``"self-report"`` or ``"calibrated"``.
+    likelihood
+        ``"latest"`` or ``"attribution"``.
+    band
+        The `attribution` recursion's band: `teachermodel.feedback.attribution_band` of the
+        data for ``config.attribution.max_delay`` (``None`` computes it, which needs concrete
+        arrays, not tracers).
+    """
+    if prior not in PRIOR_MODES:
+        raise ValueError(f"unknown prior mode {prior!r}; choose from {PRIOR_MODES}")
+    if likelihood not in LIKELIHOODS:
+        raise ValueError(f"unknown likelihood {likelihood!r}; choose from {LIKELIHOODS}")
+    if prior != "population" and not design.has_reports:
+        raise StudyError(f"prior mode '{prior}' needs self-reports; the study has none")
+    config = for_prior(config, prior)
+    attrs_cfg = config.attributes
+    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+
+    with numpyro.plate("attribute", n_k):
+        mu = numpyro.sample("mu", dist.Normal(_vector(attrs_cfg.column("mu_loc")),
+                                              _vector(attrs_cfg.column("mu_scale"))))
+        tau = numpyro.sample("tau", dist.HalfNormal(_vector(attrs_cfg.column("tau_scale"))))
+    chol = numpyro.sample("L", dist.LKJCholesky(n_k, config.correlation.lkj_concentration))
+    numpyro.deterministic("corr", chol @ chol.T)
+
+    k_cfg, d_cfg = config.kappa, config.delay_shape
+    kappa_mean = numpyro.sample("kappa_mean", dist.Normal(k_cfg.mean_loc, k_cfg.mean_scale))
+    kappa_sd = numpyro.sample("kappa_sd", dist.HalfNormal(k_cfg.sd_scale))
+    shape_mean = numpyro.sample("delay_shape_mean",
+                                dist.Normal(d_cfg.mean_loc, d_cfg.mean_scale))
+    shape_sd = numpyro.sample("delay_shape_sd", dist.HalfNormal(d_cfg.sd_scale))
+    stray_rate = numpyro.sample(
+        "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
+
+    theta = _theta(design, mu, tau[:, None] * chol, config, prior)
+    with numpyro.plate("participant", n_p):
+        kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
+        if d_cfg.parameterization == "centred":
+            log_shape = numpyro.sample("delay_shape_eta", dist.Normal(shape_mean, shape_sd))
+        else:
+            shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
+            log_shape = shape_mean + shape_sd * shape_z
+    log_max = jnp.log(k_cfg.max)
+    kappa = numpyro.deterministic("kappa", jnp.exp(
+        log_max - jax.nn.softplus(log_max - (kappa_mean + kappa_sd * kappa_z))))
+    delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
+    numpyro.deterministic("attributes", to_natural(theta))
+
+    if prior == "calibrated":
+        c_cfg = config.calibration
+        with numpyro.plate("attribute", n_k):
+            alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
+            beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
+            omega = numpyro.sample("report_omega",
+                                   dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
+        with numpyro.plate("participant", n_p):
+            numpyro.factor("self_report", selfreport.log_likelihood(
+                design, link_attributes(theta), alpha, beta, omega, config))
+    if feedback is None:
+        return
+    ll = feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate,
+                                 likelihood=likelihood, config=config, band=band)
+    with numpyro.plate("participant", n_p):
+        numpyro.factor("feedback", ll)
+
+
+def _theta(design, mu, scale, config, prior):
+    """θ [P, 5] under the hierarchy's parameterization (see the module docstring)."""
+    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # () under self-report
+    if len(centred) == n_k:
+        with numpyro.plate("participant", n_p):
+            return numpyro.sample("theta", dist.MultivariateNormal(mu, scale_tril=scale))
+    if centred:
+        return numpyro.deterministic("theta", _partly_centred_theta(mu, scale, centred, n_p))
+    with numpyro.plate("participant", n_p):
+        z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
+    theta = mu + z @ scale.T
+    if prior == "self-report":
+        observed = design.report_observed
+        # η and Δ both come from the reported frequency and bias
+        both = observed[:, _F] & observed[:, _B]
+        observed = observed.at[:, _F].set(both).at[:, _B].set(both)
+        centre = report_centre(design.report_value, config)
+        width = _vector(config.attributes.column("report_width"))
+        theta = jnp.where(observed, centre + width * z, theta)
+    return numpyro.deterministic("theta", theta)
+
+
+def _partly_centred_theta(mu, scale, centred: list[int], n_p: int):
+    """θ_p ~ MultivariateNormal(mu, scale·scaleᵀ) [P, 5] with the attributes ``centred``
+    sampled directly from their normal given the rest (site ``theta_centred``) and the rest
+    non-centred (site ``z_rest``)."""
+    c = np.array(centred)
+    r = np.array([k for k in range(len(ATTRIBUTES)) if k not in centred])
+    cov = scale @ scale.T
+    chol_r = jnp.linalg.cholesky(cov[np.ix_(r, r)])
+    with numpyro.plate("participant", n_p):
+        z = numpyro.sample("z_rest", dist.Normal(0.0, 1.0).expand([len(r)]).to_event(1))
+    theta_r = mu[r] + z @ chol_r.T
+    gain = jax.scipy.linalg.cho_solve((chol_r, True), cov[np.ix_(r, c)])
+    loc = mu[c] + (theta_r - mu[r]) @ gain
+    chol_c = jnp.linalg.cholesky(cov[np.ix_(c, c)] - cov[np.ix_(c, r)] @ gain)
+    with numpyro.plate("participant", n_p):
+        theta_c = numpyro.sample("theta_centred", dist.MultivariateNormal(loc,
+                                                                          scale_tril=chol_c))
+    return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
+
+
+def feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate, *,
+                            likelihood, config, band, per_session: bool = False):
+    """Log-likelihood of the feedback at θ [P, 5], per participant [P] (or per session [S]).
+
+    ``feedback``: `teachermodel.feedback.LatestStatistics` for ``"latest"`` — per participant,
+    or per session with ``per_session`` (`teachermodel.study.arrays.StudyData.session_statistics`)
+    — or `teachermodel.study.arrays.SessionPresses` for ``"attribution"``.
+    """
+    natural = to_natural(theta)
+    attributes = fb.Attributes(*(natural[..., k] for k in range(len(ATTRIBUTES))))
+    rates = _rates(theta)
+    sp = design.session_participant
+    if likelihood == "latest":
+        if per_session:
+            attributes = fb.Attributes(*(a[sp] for a in attributes))
+            rates, kappa, delay_shape = tuple(r[sp] for r in rates), kappa[sp], delay_shape[sp]
+        return fb.log_density_latest_from_statistics(
+            feedback, attributes, kappa, delay_shape, design.n_actions,
+            stray_rate=stray_rate, stray_plus=STRAY_PLUS, rates=rates)
+    per = fb.log_density_attribution(
+        fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape[sp],
+        design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
+        action_mask=design.action_mask, press_mask=feedback.mask,
+        stray_rate=stray_rate, stray_plus=STRAY_PLUS,
+        max_delay=config.attribution.max_delay, band=band, rates=tuple(r[sp] for r in rates))
+    return per if per_session else jax.ops.segment_sum(per, sp, design.n_participants)

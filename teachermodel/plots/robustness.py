@@ -1,0 +1,102 @@
+"""Figures of a robustness run (`teachermodel.training.robustness`): each draws one PNG from tables
+the library computed (`teachermodel.training.outcomes`) and returns its path
+(`plots.save_figure`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from teachermodel import plots
+
+__all__ = ["attributes", "distribution", "failure"]
+
+
+def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, path, *,
+                 title: str | None = None) -> Path:
+    """Histogram of the teachers' final return per rule, with the perfect oracle's and no
+    teacher's mean final return and the failure level as vertical lines."""
+    plt = plots.pyplot()
+    rules = list(dict.fromkeys(table["rule"]))
+    fig, axes = plt.subplots(1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False,
+                             sharey=True)
+    lo = min(table["final"].min(), references["final"].min())
+    hi = max(table["final"].max(), references["final"].max())
+    edges = np.linspace(lo, hi if hi > lo else lo + 1, 31)
+    none = references.loc[references["condition"] == "none", "final"].mean()
+    for ax, rule in zip(axes[0], rules, strict=True):
+        part = table[table["rule"] == rule]
+        ax.hist(part["final"], bins=edges, color="tab:blue", alpha=0.8)
+        perfect = references.loc[(references["condition"] == "perfect")
+                                 & (references["rule"] == rule), "final"].mean()
+        ax.axvline(perfect, color="tab:green", label="perfect oracle")
+        ax.axvline(none, color="black", label="no teacher")
+        ax.axvline(level, color="tab:red", ls="--", label="failure level")
+        ax.set_title(f"{rule}: {part['failed'].mean():.0%} fail")
+        ax.set_xlabel("final return")
+    axes[0][0].set_ylabel("teachers")
+    # a fixed place: loc="best" searches the bars, which can take seconds (and warns)
+    axes[0][-1].legend(fontsize=7, loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
+    """Final return (mean, 95% interval) and the share failed (Wilson 95%) against each
+    attribute's quantile bins (`teachermodel.training.outcomes.binned`), one line per rule."""
+    plt = plots.pyplot()
+    names = list(dict.fromkeys(bins["attribute"]))
+    fig, axes = plt.subplots(2, len(names), figsize=(3.0 * len(names), 5.2), squeeze=False,
+                             sharey="row")
+    for j, name in enumerate(names):
+        for rule, part in bins[bins["attribute"] == name].groupby("rule", sort=False):
+            x = part["middle"].to_numpy()
+            for i, (col, lo, hi) in enumerate((("mean", "mean_lo", "mean_hi"),
+                                               ("failed", "failed_lo", "failed_hi"))):
+                y = part[col].to_numpy()
+                err = np.abs(np.vstack([y - part[lo].to_numpy(), part[hi].to_numpy() - y]))
+                axes[i][j].errorbar(x, y, yerr=np.nan_to_num(err), marker="o", ms=3,
+                                    capsize=2, label=rule)
+        axes[1][j].set_xlabel(name)
+    axes[0][0].set_ylabel("final return")
+    axes[1][0].set_ylabel("share failed")
+    axes[0][-1].legend(fontsize=7, loc="upper right")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Path:
+    """Logistic-regression coefficients of failure per standardised attribute with 95%
+    intervals (`teachermodel.training.outcomes.explain`), one marker per rule; an empty table
+    (nothing
+    to explain) gives a figure that says so."""
+    plt = plots.pyplot()
+    fig, ax = plt.subplots(figsize=(5.2, 3.2))
+    if coefficients.empty:
+        ax.text(0.5, 0.5, "no logistic regression (no failures, all failures,\n"
+                "or the fit failed: see report.md)", ha="center", va="center")
+        ax.set_axis_off()
+    else:
+        names = list(dict.fromkeys(coefficients["attribute"]))
+        rules = list(dict.fromkeys(coefficients["rule"]))
+        for k, rule in enumerate(rules):
+            part = coefficients[coefficients["rule"] == rule].set_index("attribute")
+            part = part.reindex(names)
+            y = np.arange(len(names)) + (k - (len(rules) - 1) / 2) * 0.15
+            ax.errorbar(part["coef"], y, xerr=np.abs(np.vstack(
+                [part["coef"] - part["lo"], part["hi"] - part["coef"]])), fmt="o", capsize=2,
+                label=rule)
+        ax.axvline(0, color="grey", lw=0.8)
+        ax.set_yticks(np.arange(len(names)), names)
+        ax.set_xlabel("log odds of failing per sd (95% interval)")
+        ax.legend(fontsize=7, loc="lower right")
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)

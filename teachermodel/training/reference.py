@@ -1,0 +1,83 @@
+"""The reference training loop of Q-TAMER: a plain loop over ``env.step``.
+
+Works for any gymnasium env with ``Discrete`` observations and actions. The teacher's
+feedback comes from :class:`teachermodel.training.wrappers.FeedbackWrapper` (delays in steps,
+pending presses delivered at the episode's end), the agent is
+:class:`teachermodel.training.qtamer.QTamer`. It is slow (one Python call per step) and obviously
+right; :mod:`teachermodel.training.engine` runs the same semantics vectorised in JAX, and the tests
+hold the two against each other.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import gymnasium as gym
+import numpy as np
+
+from teachermodel.envs.qlearning import _discrete_sizes, _seeds
+from teachermodel.envs.tables import make_env
+from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
+from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training.wrappers import FeedbackWrapper
+
+__all__ = ["Run", "train"]
+
+
+class Run(NamedTuple):
+    """One training run: per episode its return, length and number of presses received;
+    the final tables."""
+
+    returns: np.ndarray  # [episodes] float, undiscounted env reward (exploration included)
+    steps: np.ndarray  # [episodes] int
+    presses: np.ndarray  # [episodes] int, presses delivered to the agent in the episode
+    q: np.ndarray  # [n_states, n_actions]
+    h: np.ndarray  # [n_states, n_actions]
+
+
+def train(
+    env: gym.Env | str,
+    teacher: SimulatedTeacher | None,
+    episodes: int,
+    seed: int,
+    config: QTamerConfig | None = None,
+    *,
+    q: np.ndarray | None = None,
+    step_seconds: float = 1.2,
+) -> Run:
+    """Train :class:`QTamer` on ``env`` with feedback from ``teacher`` for ``episodes``.
+
+    ``teacher=None`` is the no-teacher baseline: Q-learning (H stays 0 and the rule's
+    ``beta`` and ``share`` are set to 0). ``q`` gives the
+    teacher's action ranks (default: ``teachermodel.envs.q_star`` of the env). Seeding:
+    ``seed`` splits into an env seed (passed to the first ``reset``; it also seeds the
+    wrapper's teacher generator) and the agent's generator, as
+    :func:`teachermodel.envs.qlearning.train_q_learning` does. Episodes end on termination or
+    truncation (make the env with its time limit).
+    """
+    config = QTamerConfig() if config is None else config
+    env = make_env(env)
+    n_states, n_actions = _discrete_sizes(env)
+    if teacher is not None:
+        env = FeedbackWrapper(env, teacher, q=q, step_seconds=step_seconds)
+    env_seed, rng = _seeds(seed)
+    if teacher is None:  # no teacher: plain Q-learning, whatever the rule
+        config = dataclasses.replace(config, beta=0.0, share=0.0)
+    agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds))
+    returns, steps = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
+    presses = np.zeros(episodes, dtype=np.int64)
+    for episode in range(episodes):
+        state, _ = env.reset(seed=env_seed if episode == 0 else None)
+        agent.begin_episode()
+        done = False
+        while not done:
+            action = agent.act(state, config.epsilon)
+            next_state, reward, terminated, truncated, info = env.step(action)
+            values = [event.value for event in info.get("feedback", ())]
+            agent.observe(state, action, float(reward), next_state, terminated, values)
+            returns[episode] += float(reward)
+            steps[episode] += 1
+            presses[episode] += len(values)
+            state, done = next_state, terminated or truncated
+    return Run(returns, steps, presses, agent.q, agent.h)

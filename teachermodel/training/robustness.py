@@ -1,0 +1,385 @@
+"""Robustness of Q-TAMER against a fitted population: many new teachers, one run each.
+
+A :class:`Plan` says what to train: ``teachers`` people drawn from a posterior file
+(:func:`draw_teachers`: new people from the population, or with ``participants`` the fitted
+participants in turn, each at a random posterior draw), one Q-TAMER run per teacher and
+combination rule on one env for ``episodes`` episodes, plus the perfect oracle and no teacher
+on the first ``references`` run seeds as references.  :func:`train_population` trains them in
+batches of ``batch`` teachers (each batch one call of :func:`train_batch`, the JAX engine), stores
+each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and writes the tidy tables
+(:data:`OUTCOME_COLUMNS`, :data:`REFERENCE_COLUMNS`, :data:`CURVE_COLUMNS`), ``report.md`` and the
+figures.  With ``ray`` the batches are Ray tasks (:mod:`teachermodel.training.cluster`); a run's
+result depends only on its teacher, rule and seed, so both give the same tables.
+
+Failure (:func:`teachermodel.training.outcomes.failure_level`): a run *fails* when its final return
+(the mean of the last ``window`` episodes) is below the no-teacher reference's mean final
+return less twice its standard deviation over the reference seeds, i.e. when the teacher left
+the agent clearly worse off than learning alone.  ``episodes_to_level`` is the first episode
+whose ``window``-episode average reaches that same level (NaN: never).
+
+Randomness: teacher ``i`` is drawn from ``numpy.random.default_rng([seed, i // 1024])``
+(blocks of 1024 teachers, so the first teachers are the same whatever ``teachers`` is); its
+run seed is ``SeedSequence([seed, i, 1])``'s first 32-bit word (:func:`run_seeds`), the same
+for every rule (common random numbers across rules and with the references).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from teachermodel import feedback
+from teachermodel.errors import StudyError
+from teachermodel.training import outcomes
+from teachermodel.training.progress import TrainingProgress
+from teachermodel.training.teacher import SimulatedTeacher
+
+__all__ = ["BLOCK", "CURVE_COLUMNS", "OUTCOME_COLUMNS", "REFERENCE_COLUMNS", "Batch", "Plan",
+           "draw_teachers", "train_population", "run_seeds", "train_batch"]
+
+ATTRIBUTES = feedback.Attributes._fields
+BLOCK = 1024
+"""Teachers drawn per generator (see the module docstring)."""
+
+OUTCOME_COLUMNS = ("rule", "teacher", "name", "participant", *ATTRIBUTES, "kappa",
+                   "delay_shape", "seed", "auc", "final", "episodes_to_level", "failed",
+                   "agent_steps")
+"""One row per teacher and rule: ``teacher`` its index, ``name`` its draw (``"new@1.27"``),
+``participant`` ``"new"`` or the fitted id, ``seed`` the run seed, ``agent_steps`` the
+run's steps over all episodes."""
+
+REFERENCE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level",
+                     "agent_steps")
+"""One row per reference run (``condition`` ``"perfect"`` or ``"none"``)."""
+
+CURVE_COLUMNS = ("rule", "condition", "teacher", "seed", "episode", "return", "steps",
+                 "presses")
+"""Learning curves of the references and the first ``Plan.curves`` teachers (``condition``
+``"teacher"``, ``"perfect"`` or ``"none"``; ``teacher`` the index, -1 for references)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`train_population` trains (see the module docstring); ``window`` defaults to
+    ``min(100, max(1, episodes // 8))``."""
+
+    env_id: str
+    teachers: int
+    episodes: int
+    rules: tuple[str, ...] = ("shaping",)
+    seed: int = 0
+    participants: bool = False
+    batch: int = 256
+    references: int = 10
+    curves: int = 20
+    window: int | None = None
+    step_seconds: float = 1.2
+
+    def __post_init__(self):
+        from teachermodel.training.qtamer import RULES
+
+        object.__setattr__(self, "rules", tuple(self.rules))
+        if self.window is None:
+            object.__setattr__(self, "window", min(100, max(1, self.episodes // 8)))
+        bad = [r for r in self.rules if r not in RULES]
+        if bad or not self.rules or len(set(self.rules)) != len(self.rules):
+            raise StudyError(f"--rule takes distinct names of {', '.join(RULES)}, got "
+                             f"{','.join(self.rules)!r}")
+        for name in ("teachers", "episodes", "batch", "references", "window"):
+            if getattr(self, name) < 1:
+                raise StudyError(f"--{name} must be at least 1, got {getattr(self, name)}")
+        if self.seed < 0 or self.curves < 0:
+            raise StudyError("--seed and --curves must not be negative")
+
+    def describe(self, tree) -> dict:
+        """A JSON description: what makes two runs the same (checked on resume)."""
+        fit = {k: str(tree.attrs[k]) for k in ("data_sha256", "created_at", "seed", "config")}
+        return {"plan": dataclasses.asdict(self), "posterior": fit,
+                "columns": [list(OUTCOME_COLUMNS), list(CURVE_COLUMNS)]}
+
+
+def run_seeds(seed: int, start: int, stop: int) -> np.ndarray:
+    """The run seeds of teachers ``start … stop - 1`` (int64, below 2³²)."""
+    return np.asarray([np.random.SeedSequence([seed, i, 1]).generate_state(1)[0]
+                       for i in range(start, stop)], dtype=np.int64)
+
+
+def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
+                  n_actions: int | None = None) -> list[SimulatedTeacher]:
+    """``n`` teachers from a posterior file's `xarray.DataTree`, each its own draw.
+
+    Parameters
+    ----------
+    tree
+        The posterior (`teachermodel.model.posterior.load`).
+    n, seed
+        How many, and the seed (see the module docstring for how it is used).
+    participants
+        ``False``: new people from the population (`teachermodel.analysis.summary.new_participant`,
+        the fit's correlations included).  ``True``: the fitted participants in turn
+        (teacher ``i`` is participant ``i mod P``) at a random posterior draw.
+    n_actions
+        The task's action count (default the fitted study's).
+    """
+    from teachermodel.analysis import summary
+
+    post = tree["posterior"]
+    n_draws = int(post.sizes["draw"])
+    total = int(post.sizes["chain"]) * n_draws
+    n_actions = summary.n_actions(tree) if n_actions is None else int(n_actions)
+    ids = [str(p) for p in post["participant"].values]
+    order = ("chain", "draw", "participant")
+    attrs = post["attributes"].sel(attribute=list(ATTRIBUTES)).transpose(
+        *order, "attribute").values  # [C, D, P, 5]
+    out: list[SimulatedTeacher] = []
+    for block in range(-(-n // BLOCK)):
+        rng = np.random.default_rng([seed, block])
+        flat = rng.integers(total, size=BLOCK)
+        chain, draw = np.divmod(flat, n_draws)
+        if participants:
+            who = (block * BLOCK + np.arange(BLOCK)) % len(ids)
+            values = attrs[chain, draw, who]
+            kappa = post["kappa"].transpose(*order).values[chain, draw, who]
+            shape = post["delay_shape"].transpose(*order).values[chain, draw, who]
+            labels = [ids[w] for w in who]
+        else:
+            new = summary.new_participant(tree, rng, draws=flat)
+            values, kappa, shape = new["attributes"], new["kappa"], new["delay_shape"]
+            labels = ["new"] * BLOCK
+        for j in range(min(BLOCK, n - block * BLOCK)):
+            out.append(SimulatedTeacher(
+                feedback.Attributes(*(float(v) for v in values[j])), n_actions=n_actions,
+                kappa=float(kappa[j]), delay_shape=float(shape[j]),
+                name=f"{labels[j]}@{chain[j]}.{draw[j]}"))
+    return out
+
+
+@dataclass(frozen=True)
+class Batch:
+    """One unit of work (a Ray task): teachers ``start …`` of ``plan`` under ``rule``;
+    ``teachers`` and ``seeds`` are theirs (``None`` teachers: a reference batch)."""
+
+    plan: Plan
+    rule: str
+    start: int
+    teachers: tuple
+    seeds: tuple[int, ...]
+    level: float
+    condition: str = "teacher"
+
+
+def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
+    """Train ``batch`` on the engine's ``task``; returns ``(outcomes, curves, agent_steps)``.
+
+    ``outcomes`` has :data:`OUTCOME_COLUMNS` (a reference batch: :data:`REFERENCE_COLUMNS`),
+    ``curves`` the curves of its sampled runs.  Pure: the same batch gives the same tables
+    in any process.
+    """
+    from teachermodel.training.qtamer import QTamerConfig
+
+    plan = batch.plan
+    config = QTamerConfig(rule=batch.rule)
+    runs = _train_bucketed(task, batch.teachers, batch.seeds, plan.episodes, config,
+                           plan.step_seconds)
+    auc, final, to_level = outcomes.measure(runs.returns, batch.level, plan.window)
+    n = len(batch.seeds)
+    index = np.arange(batch.start, batch.start + n)
+    common = {"rule": pd.Series([batch.rule] * n, dtype="string")}
+    stats = {"seed": np.asarray(batch.seeds, dtype=np.int64), "auc": auc, "final": final,
+             "episodes_to_level": to_level,
+             "agent_steps": runs.steps.sum(axis=1).astype(np.int64)}
+    if batch.condition != "teacher":
+        table = pd.DataFrame(common | {"condition": pd.Series([batch.condition] * n,
+                                                               dtype="string")} | stats)
+        keep = np.arange(n)
+    else:
+        ts = batch.teachers
+        table = pd.DataFrame(common | {
+            "teacher": index.astype(np.int64),
+            "name": pd.Series([t.name for t in ts], dtype="string"),
+            "participant": pd.Series([t.name.split("@")[0] for t in ts], dtype="string"),
+            **{a: np.asarray([getattr(t.attributes, a) for t in ts]) for a in ATTRIBUTES},
+            "kappa": np.asarray([t.kappa for t in ts]),
+            "delay_shape": np.asarray([t.delay_shape for t in ts]),
+        } | stats | {"failed": final < batch.level, "agent_steps": stats["agent_steps"]})
+        keep = np.flatnonzero(index < plan.curves)
+    e = plan.episodes
+    curves = pd.DataFrame({
+        "rule": pd.Series([batch.rule] * (len(keep) * e), dtype="string"),
+        "condition": pd.Series([batch.condition] * (len(keep) * e), dtype="string"),
+        "teacher": np.repeat(index[keep] if batch.condition == "teacher"
+                             else np.full(len(keep), -1), e).astype(np.int64),
+        "seed": np.repeat(np.asarray(batch.seeds, dtype=np.int64)[keep], e),
+        "episode": np.tile(np.arange(e, dtype=np.int64), len(keep)),
+        "return": runs.returns[keep].ravel().astype(float),
+        "steps": runs.steps[keep].ravel().astype(np.int64),
+        "presses": runs.presses[keep].ravel().astype(np.int64),
+    })
+    return table, curves, int(runs.steps.sum())
+
+
+def _train_bucketed(task, teachers, seeds, episodes, config, step_seconds):
+    """`engine.train` on groups of teachers whose credit kernels round up to the same power of
+    two (`engine.train`'s ``width``), so that a few compiled programs serve every batch; the
+    results are those of one call."""
+    from teachermodel.training import engine
+    from teachermodel.training.qtamer import credit_weights
+
+    buckets: dict[int, list[int]] = {}
+    for r, t in enumerate(teachers):
+        n = 1 if t is None else credit_weights(config, t, step_seconds).size
+        buckets.setdefault(1 << max(n - 1, 1).bit_length(), []).append(r)
+    parts = {w: engine.train(task, [teachers[r] for r in rs], [seeds[r] for r in rs],
+                             episodes, config, step_seconds=step_seconds, width=w)
+             for w, rs in buckets.items()}
+    out = {f: np.zeros((len(teachers), episodes)) for f in ("returns", "steps", "presses")}
+    for w, rs in buckets.items():
+        for f in out:
+            out[f][rs] = getattr(parts[w], f)
+    return engine.Runs(out["returns"], out["steps"].astype(np.int64),
+                       out["presses"].astype(np.int64), None, None)
+
+
+def train_population(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = None,
+        progress: bool = True, cache_dir=None, batch_fn=None) -> dict[str, Path]:
+    """Train ``plan`` with teachers of ``tree`` and write everything under ``out_dir``.
+
+    Parameters
+    ----------
+    tree
+        The posterior file (`teachermodel.model.posterior.load`).
+    plan
+        What to train.
+    out_dir
+        Folder of the outputs (created): ``teachers.parquet``, ``references.parquet``,
+        ``curves.parquet``, ``report.md``, PNGs, ``robustness.json``; ``runs/`` holds the
+        finished batches.
+    resume
+        Skip the batches already stored for this plan and posterior.
+    ray
+        ``None``: train here; ``"local"``, ``"auto"`` or an address: batches as Ray tasks
+        (`teachermodel.training.cluster.connect`).
+    progress
+        A progress bar on stderr (runs done, agent-steps/s, time left).
+    cache_dir
+        JAX compilation cache of Ray workers (`teachermodel.runtime`); ``None``: none.
+    batch_fn
+        Replaces :func:`train_batch` (same signature; for tests of lost workers).
+
+    Returns
+    -------
+    dict of str to Path
+        Every file written, by name.  Bad input raises `StudyError` before anything is written.
+    """
+    from teachermodel.training import engine, sweep
+
+    out = Path(out_dir)
+    for path in (out, out / "runs"):
+        if path.exists() and not path.is_dir():
+            raise StudyError("exists and is not a directory", file=path)
+    text = json.dumps({**plan.describe(tree), "stream": engine.STREAM}, indent=1,
+                      sort_keys=True)
+    key = hashlib.sha256(text.encode()).hexdigest()[:12]
+    n_actions = sweep.n_actions(plan.env_id)
+    try:
+        task = engine.task(plan.env_id)
+    except (TypeError, ValueError) as err:
+        raise StudyError(f"{plan.env_id} cannot be trained on: {err}") from err
+    teachers = draw_teachers(tree, plan.teachers, plan.seed, participants=plan.participants,
+                             n_actions=n_actions)
+    seeds = [int(s) for s in run_seeds(plan.seed, 0, plan.teachers)]
+    with contextlib.ExitStack() as stack:
+        if ray is not None:  # connected before anything is written: a bad address writes nothing
+            from teachermodel.training import cluster
+
+            stack.enter_context(cluster.connect(ray))
+        return _run(plan, out, key, text, task, teachers, seeds, n_actions, resume=resume,
+                    ray=ray, progress=progress, cache_dir=cache_dir, batch_fn=batch_fn)
+
+
+def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
+         progress, cache_dir, batch_fn):
+    from teachermodel.study import logs
+    from teachermodel.training import sweep
+
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    sweep._write_text(out / "robustness.json", text)
+    fn = train_batch if batch_fn is None else batch_fn
+
+    def chunk(name: str) -> Path:
+        return out / "runs" / f"{name}__{key}.parquet"
+
+    def stored(name: str):
+        if not (resume and chunk(name).exists()):
+            return None
+        try:
+            return (pd.read_parquet(chunk(name)), pd.read_parquet(chunk(name + "_curves")))
+        except (OSError, ValueError) as err:
+            raise StudyError(f"not a readable batch ({type(err).__name__}); delete it to "
+                             "train it again", file=chunk(name)) from None
+
+    def store(name: str, result) -> None:
+        logs.write_table(result[1], chunk(name + "_curves"))
+        logs.write_table(result[0], chunk(name))  # last: its presence marks the batch done
+
+    # the references first: their no-teacher runs set the failure level of every batch
+    ref_seeds = tuple(int(s) for s in run_seeds(plan.seed, 0, plan.references))
+    refs = [("none", plan.rules[0], None)] + [("perfect", r, _perfect(n_actions))
+                                               for r in plan.rules]
+    jobs = {f"reference_{c}_{r}": Batch(plan, r, 0, (t,) * len(ref_seeds), ref_seeds,
+                                        np.nan, condition=c) for c, r, t in refs}
+    done = _execute(task, jobs, stored, store, fn, ray, progress, cache_dir, "references",
+                    plan.episodes)
+    reference = pd.concat([done[k][0] for k in jobs], ignore_index=True)
+    level = outcomes.failure_level(reference)
+    reference = outcomes.with_level(reference, done, jobs, level, plan.window)
+    teacher_jobs = {}
+    for rule in plan.rules:
+        for start in range(0, plan.teachers, plan.batch):
+            stop = min(start + plan.batch, plan.teachers)
+            teacher_jobs[f"{rule}__batch{start // plan.batch:05d}"] = Batch(
+                plan, rule, start, tuple(teachers[start:stop]), tuple(seeds[start:stop]), level)
+    done |= _execute(task, teacher_jobs, stored, store, fn, ray, progress, cache_dir,
+                     f"{plan.env_id}: {plan.teachers} teachers × {len(plan.rules)} rules",
+                     plan.episodes)
+    table = pd.concat([done[k][0] for k in teacher_jobs], ignore_index=True)
+    curves = pd.concat([done[k][1] for k in [*jobs, *teacher_jobs]], ignore_index=True)
+    from teachermodel.plots import report as robustnessreport
+
+    return robustnessreport.write(out, plan, table[list(OUTCOME_COLUMNS)],
+                                  reference[list(REFERENCE_COLUMNS)],
+                                  curves[list(CURVE_COLUMNS)], level)
+
+
+def _perfect(n_actions: int) -> SimulatedTeacher:
+    return SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+
+
+def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, label,
+             episodes) -> dict:
+    """Run the ``jobs`` not already stored, here or on Ray; return every job's result."""
+    done = {name: r for name in jobs if (r := stored(name)) is not None}
+    todo = {name: job for name, job in jobs.items() if name not in done}
+    runs = sum(len(j.seeds) for j in todo.values())
+    with TrainingProgress(progress, runs, label) as bar:
+        if ray is None:
+            for name, job in todo.items():
+                result = fn(task, job)
+                store(name, result)
+                done[name] = result
+                bar.advance(len(job.seeds), result[2])
+        elif todo:  # inside `cluster.connect` (see `train_population`)
+            from teachermodel.training import cluster
+
+            for name, result in cluster.map_batches(fn, task, todo, cache_dir=cache_dir):
+                store(name, result)
+                done[name] = result
+                bar.advance(len(todo[name].seeds), result[2])
+    return done
