@@ -27,6 +27,7 @@ import pandas as pd
 
 import teachermodel
 from teachermodel import envs, plots
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.training import conditions, sweep
 from teachermodel.training.curves import summarize
 from teachermodel.training.qtamer import QTamerConfig
@@ -48,7 +49,7 @@ def fmt(mean, sd, digits=1):
 def table(summary: pd.DataFrame) -> list[str]:
     rows = ["| condition | auc | early (1-250) | final (last 100) | to 0 | n |",
             "|---|---|---|---|---|---|"]
-    for attribute in [None, *conditions.ATTRIBUTES]:
+    for attribute in [None, *ATTRIBUTES]:
         part = (summary[summary["attribute"].isna()] if attribute is None
                 else summary[summary["attribute"] == attribute].sort_values("value"))
         for r in part.itertuples():

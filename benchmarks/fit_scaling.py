@@ -47,7 +47,7 @@ POPULATION = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean",
 
 def centred(hierarchy: str) -> tuple[str, ...]:
     """The attributes ``--hierarchies`` samples centred (``none``, ``all`` or a list)."""
-    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.attributes import ATTRIBUTES
 
     if hierarchy == "none":
         return ()

@@ -50,8 +50,8 @@ def measure(study, chains: int, warmup: int, draws: int, seed: int) -> dict:
     import numpy as np
     from numpyro.infer import MCMC, init_to_uniform
 
+    from teachermodel.attributes import ATTRIBUTES
     from teachermodel.model.progress import ReportingNUTS
-    from teachermodel.model.spec import ATTRIBUTES
     from teachermodel.model.teacher_v2 import DIMS, teacher_v2
     from teachermodel.study import arrays
 

@@ -24,8 +24,8 @@ def main(argv=None) -> None:
     import numpy as np
 
     from teachermodel import plots
+    from teachermodel.attributes import ATTRIBUTES
     from teachermodel.model import predictive
-    from teachermodel.model.spec import ATTRIBUTES
     from teachermodel.study import extract, logs
     from teachermodel.study.simulate import bundled_study_path
 

@@ -41,12 +41,12 @@ def design(participants: int, actions: int, spacing: float, seed: int):
     import jax.numpy as jnp
     import numpy as np
 
-    from teachermodel.study.arrays import Design
+    from teachermodel.study.arrays import SessionActions
 
     rng = np.random.default_rng(seed)
     rank = rng.integers(0, 5, (participants, actions)) / 4.0
     t = np.broadcast_to(np.arange(actions) * spacing, rank.shape)
-    return Design(
+    return SessionActions(
         rank=jnp.asarray(rank), t_start=jnp.asarray(t), duration=jnp.full(rank.shape, 1.2),
         optimal=jnp.asarray(rank == 1.0), action_mask=jnp.ones(rank.shape, bool),
         session_participant=jnp.arange(participants),
@@ -109,7 +109,7 @@ def draw(ranks_, thin: int, bins: int, path: Path) -> Path:
     from scipy.stats import binom
 
     from teachermodel import plots
-    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.attributes import ATTRIBUTES
 
     plt = plots.pyplot()
     n = ranks_[..., 0].size
@@ -132,7 +132,7 @@ def main(argv=None) -> None:
     import numpy as np
     from scipy.stats import chisquare
 
-    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.attributes import ATTRIBUTES
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replications", type=int, default=100)

@@ -12,7 +12,7 @@ A thin sequence of library calls, nothing else; every step is what a user would 
    (`teachermodel.analysis.summary.participants`) and compare them
    (`teachermodel.analysis.compare.fits`: LOO, prior → posterior shift, the §6.2.3 Spearman table,
    self-knowledge);
-4. draw the figures (`teachermodel.plots.convergence`, `teachermodel.plots.attributes`): trace
+4. draw the figures (`teachermodel.plots.convergence`, `teachermodel.plots.fits`): trace
    and rank plots, the forest plot of the attributes, the paper's Figure 5, posterior
    predictive checks, self-report calibration;
 5. train Q-TAMER on the study's task (`teachermodel.training.sweep.train_conditions`, the JAX
@@ -61,6 +61,7 @@ class Settings:
     seeds: int = 5
 
     def describe(self) -> str:
+        """The settings in one line (printed with what the demo made)."""
         return (f"NUTS {self.chains} chains × {self.warmup} warm-up × {self.draws} draws, "
                 f"{self.likelihood} likelihood; Q-TAMER {self.episodes} episodes × "
                 f"{self.seeds} seeds per teacher")
@@ -143,8 +144,8 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     from teachermodel import plots, runtime
     from teachermodel.analysis import compare, diagnostics, summary
     from teachermodel.model import fit, posterior, predictive
-    from teachermodel.plots import attributes as attributeplots
     from teachermodel.plots import convergence as convergenceplots
+    from teachermodel.plots import fits as fit_figures
     from teachermodel.study import extract, logs, simulate
     from teachermodel.training import curves, sweep
     from teachermodel.training.qtamer import QTamerConfig
@@ -220,12 +221,12 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     for prior, tree in trees.items():
         made.append(convergenceplots.trace(tree, figs / f"trace_{prior}.png"))
         made.append(convergenceplots.rank(tree, figs / f"rank_{prior}.png"))
-        made.append(attributeplots.ppc(tree, figs / f"ppc_{prior}.png"))
-    made.append(attributeplots.forest(summaries, figs / "forest.png", extracted=extracted,
+        made.append(fit_figures.ppc(tree, figs / f"ppc_{prior}.png"))
+    made.append(fit_figures.forest(summaries, figs / "forest.png", extracted=extracted,
                                       truth=truth))
-    made.append(attributeplots.figure5(extracted, summaries["population"], study.self_reports,
+    made.append(fit_figures.figure5(extracted, summaries["population"], study.self_reports,
                                        figs / "figure5.png"))
-    made.append(attributeplots.calibration(trees["calibrated"], figs / "calibration.png",
+    made.append(fit_figures.calibration(trees["calibrated"], figs / "calibration.png",
                                            summary=summaries["calibrated"]))
     step("figures")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from teachermodel.study.schema import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 
 N_ACTIONS = 5
 

@@ -57,7 +57,7 @@ def fit(tmp_path_factory) -> Fitted:
             from teachermodel.model import fit as fitting
 
             config = fitting.make_config(**SETTINGS)
-            posterior.save(fitting.run(study, config, SEED, progress_bar=False), path)
+            posterior.save(fitting.fit_study(study, config, SEED, progress_bar=False), path)
         fcntl.flock(lock, fcntl.LOCK_UN)
     _cache["fit"] = Fitted(study=study, path=path, tree=posterior.load(path))
     return _cache["fit"]

@@ -10,9 +10,9 @@ import pytest
 from scipy.stats import spearmanr
 
 from teachermodel.analysis import compare
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model import posterior
-from teachermodel.model.spec import ATTRIBUTES
 from teachermodel.study.extract import extract
 
 slow = pytest.mark.slow

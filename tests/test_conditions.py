@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.training import conditions, sweep
 from teachermodel.training.teacher import SimulatedTeacher
@@ -23,7 +24,7 @@ def test_figure3_grid_varies_one_attribute_at_a_time():
                                          if c.attribute == "delay" else 0.0)
         assert c.teacher.kappa == np.inf and c.teacher.n_actions == 6
         assert c.teacher_for(0) is c.teacher and c.teacher_for(1) is c.teacher  # fixed
-    assert {c.attribute for c in grid[2:]} == set(conditions.ATTRIBUTES)
+    assert {c.attribute for c in grid[2:]} == set(ATTRIBUTES)
 
 
 def test_teacher_words_and_settings():

@@ -35,7 +35,7 @@ def reference_noise(seed: int, steps: np.ndarray, agent_noise=None) -> engine.St
     """The random numbers a reference run of ``seed`` with episode lengths ``steps`` used:
     the agent's 4 uniforms per step, the teacher generator's ``draw_noise`` per step, and the
     env's stream (one uniform per reset, one per step) laid out as the engine reads it."""
-    env_seed, rng = qlearning._seeds(seed)
+    env_seed, rng = qlearning.episode_seeds(seed)
     n, n_episodes = int(np.sum(steps)), len(steps)
     agent = rng.random((n, 4)) if agent_noise is None else agent_noise
     draws = [feedback.draw_noise(t_rng, ()) for t_rng in [teacher_rng(env_seed)] for _ in
@@ -66,7 +66,7 @@ def test_random_action_sequences_give_the_env_transitions(env_id, tasks):
     agent_noise = np.random.default_rng(0).random((4 * 200, 4))
     env = gym.make(env_id)
     n_actions = env.action_space.n
-    env_seed, _ = qlearning._seeds(seed)
+    env_seed, _ = qlearning.episode_seeds(seed)
     state, _ = env.reset(seed=env_seed)
     log, lengths, t = [], [], 0
     while len(lengths) < n_episodes:  # actions floor(u * |A|), as the engine explores

@@ -14,6 +14,7 @@ from scipy import stats
 from scipy.special import expit, logit
 
 from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model import spec as priors
 from teachermodel.model.teacher_v2 import (
@@ -266,7 +267,7 @@ def test_off_grid_ranks_are_a_study_error(tmp_path):
 
 def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
     centred = CONFIG.model_copy(
-        update={"hierarchy": priors.Hierarchy(centred=priors.ATTRIBUTES)})
+        update={"hierarchy": priors.Hierarchy(centred=ATTRIBUTES)})
     draws = Predictive(partial(teacher_v2, config=centred), num_samples=4000)(
         jax.random.key(1), data.design)
     assert "z" not in draws and draws["theta"].shape == (4000, data.design.n_participants, 5)
@@ -305,7 +306,7 @@ def test_partly_centred_hierarchy_samples_the_population_normal(data, centred):
     np.testing.assert_allclose(white.mean(0), 0.0, atol=0.03)
     np.testing.assert_allclose(np.cov(white.T), np.eye(5), atol=0.04)
     np.testing.assert_allclose(np.asarray(draws["theta_centred"])[:, 0], theta[:, [
-        priors.ATTRIBUTES.index(a) for a in centred]])  # sampled as θ itself
+        ATTRIBUTES.index(a) for a in centred]])  # sampled as θ itself
     with pytest.raises(ValueError, match="twice"):
         priors.Hierarchy(centred=("bias", "bias"))
 

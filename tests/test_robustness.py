@@ -12,7 +12,9 @@ import pytest
 from pngs import assert_png
 
 from teachermodel import envs
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
+from teachermodel.plots import report
 from teachermodel.training import outcomes, robustness
 
 CATCH = envs.CATCH_SPHERO_ID
@@ -30,7 +32,8 @@ def done(tiny, tmp_path_factory):
     """One small run shared by the tests: (out folder, paths, plan)."""
     out = tmp_path_factory.mktemp("robustness")
     plan = robustness.Plan(**PLAN)
-    return out, robustness.train_population(tiny.tree, plan, out, progress=False), plan
+    outcome = robustness.train_population(tiny.tree, plan, out, progress=False)
+    return out, report.write(out, plan, outcome), plan
 
 
 def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tiny):
@@ -70,7 +73,7 @@ def test_report_and_figures(done):
     assert "**Failed**" in text and "| shaping | 10 |" in text and "| biasing | 10 |" in text
     for name in ("outcomes.png", "attributes.png", "failure.png"):
         assert_png(paths[name])
-    assert set(pd.read_csv(paths["bins"])["attribute"]) == set(outcomes.ATTRIBUTES)
+    assert set(pd.read_csv(paths["bins"])["attribute"]) == set(ATTRIBUTES)
 
 
 def test_teachers_are_seeded_and_do_not_depend_on_how_many_are_drawn(tiny):
@@ -97,11 +100,10 @@ def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, 
         return robustness.train_batch(task, batch)
 
     again = robustness.train_population(tiny.tree, plan, copy, resume=True, progress=False,
-                           batch_fn=counting)
+                                        batch_fn=counting)
     assert trained == [("teacher", "biasing", 4)]
     for name in ("teachers", "references", "curves"):
-        pd.testing.assert_frame_equal(pd.read_parquet(again[name]),
-                                      pd.read_parquet(paths[name]))
+        pd.testing.assert_frame_equal(getattr(again, name), pd.read_parquet(paths[name]))
 
 
 def test_measure_on_known_curves():
@@ -114,7 +116,7 @@ def test_measure_on_known_curves():
 def test_explain_finds_the_attribute_that_drives_failure():
     rng = np.random.default_rng(0)
     n = 400
-    table = pd.DataFrame({a: rng.uniform(size=n) for a in outcomes.ATTRIBUTES})
+    table = pd.DataFrame({a: rng.uniform(size=n) for a in ATTRIBUTES})
     table["rule"] = "shaping"
     table["failed"] = rng.uniform(size=n) < 1 / (1 + np.exp(-8 * (table["delay"] - 0.5)))
     coefficients, notes = outcomes.explain(table)

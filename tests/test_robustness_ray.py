@@ -41,9 +41,9 @@ def local(tiny, tmp_path_factory):
     return out, robustness.train_population(tiny.tree, PLAN, out, progress=False)
 
 
-def _same(a: dict, b: dict) -> None:
+def _same(a, b) -> None:
     for name in ("teachers", "references", "curves"):
-        pd.testing.assert_frame_equal(pd.read_parquet(a[name]), pd.read_parquet(b[name]))
+        pd.testing.assert_frame_equal(getattr(a, name), getattr(b, name))
 
 
 def test_ray_gives_the_local_tables_and_retries_a_lost_worker(cluster, tiny, local, tmp_path):
@@ -60,7 +60,7 @@ def test_ray_gives_the_local_tables_and_retries_a_lost_worker(cluster, tiny, loc
 
     out = tmp_path / "ray"
     paths = robustness.train_population(tiny.tree, PLAN, out, ray="local", progress=False,
-                           batch_fn=dies_once)
+                                        batch_fn=dies_once)
     _same(local[1], paths)
     assert (marks / "teachershaping3").exists()  # the first try died; the retry finished
     assert len(list(marks.glob("trained-teachershaping3-*"))) == 1

@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.study.schema import ATTRIBUTES, SCHEMAS, validate
+from teachermodel.study.schema import SCHEMAS, validate
 
 ACTIONS = """participant,session,step,state,action,t_start,duration,rank,optimal
 007,01,0,3,2,0,1.2,1.0,True

@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 from teachermodel.analysis import summary
-from teachermodel.model.spec import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.teacher_v2 import to_natural
 
 slow = pytest.mark.slow

@@ -38,9 +38,9 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.analysis.summary import PROB
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.model.spec import ATTRIBUTES
 
 __all__ = ["Comparison", "elpd", "fits", "self_knowledge", "shift", "spearman"]
 

@@ -60,6 +60,7 @@ class Thresholds:
     bfmi_min: float = 0.3
 
     def ess_min(self, n_chains: int) -> int:
+        """The bulk and tail ESS a fit of ``n_chains`` chains must reach."""
         return self.ess_per_chain * n_chains
 
 
@@ -94,6 +95,7 @@ class Diagnostics:
 
     @property
     def passed(self) -> bool:
+        """Whether every threshold was met."""
         return not self.problems
 
     @property

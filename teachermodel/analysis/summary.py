@@ -33,9 +33,10 @@ import json
 import numpy as np
 import pandas as pd
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.model.spec import ATTRIBUTES, ModelConfig
+from teachermodel.model.spec import ModelConfig
 
 __all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions",
            "new_participant", "participants"]
@@ -75,14 +76,14 @@ def n_actions(tree) -> int:
 
 
 def _one_person_design(n: int):
-    """A `teachermodel.study.arrays.Design` of one participant and one action (no reports):
+    """A `teachermodel.study.arrays.SessionActions` of one participant and one action (no reports):
     all the prior needs to draw a new person."""
     import jax.numpy as jnp
 
-    from teachermodel.study.arrays import Design
+    from teachermodel.study.arrays import SessionActions
 
     one = jnp.ones((1, 1))
-    return Design(
+    return SessionActions(
         rank=one, t_start=0.0 * one, duration=one, optimal=one > 0, action_mask=one > 0,
         session_participant=jnp.zeros(1, dtype=int),
         report_value=jnp.full((1, len(ATTRIBUTES)), 0.5),

@@ -28,7 +28,7 @@ import pandas as pd
 
 from teachermodel.app.store import Store
 from teachermodel.app.trials import PRACTICE, Task
-from teachermodel.study.schema import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 
 __all__ = ["ExportTables", "tables", "write"]
 

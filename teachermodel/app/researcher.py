@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from teachermodel.app import export
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
-from teachermodel.study.schema import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 
 __all__ = ["add_routes", "overview", "posterior_view"]
 

@@ -213,7 +213,7 @@ def summary_command(
     if out is not None:
         print(logs.write_table(table, out))
         return
-    from teachermodel.model.spec import ATTRIBUTES
+    from teachermodel.attributes import ATTRIBUTES
 
     cells = table[["participant"]].copy()
     for a in ATTRIBUTES:

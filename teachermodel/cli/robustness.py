@@ -43,6 +43,7 @@ def robustness_command(
     no_cache: bool = typer.Option(False, "--no-cache",
                                   help="Do not use JAX's persistent compilation cache."),
 ) -> None:
+    """The ``robustness`` command (its help is `HELP`)."""
     import os
 
     from teachermodel import runtime
@@ -61,8 +62,8 @@ def robustness_command(
         from teachermodel.training import cluster
 
         cluster.require()  # a missing extra is one error line, before anything is written
-    paths = robustness.train_population(tree, plan, out, resume=resume, ray=ray,
-                                        cache_dir=cache_dir)
+    paths = robustnessreport.write(out, plan, robustness.train_population(
+        tree, plan, out, resume=resume, ray=ray, cache_dir=cache_dir))
     import pandas as pd
 
     summary = robustnessreport.summarize(pd.read_parquet(paths["teachers"]),

@@ -160,12 +160,14 @@ class CatchSpheroEnv(gym.Env):
         return [(1.0, self.encode(q_x, q_y, s_x - q_x, s_y - q_y), STEP_REWARD, False)]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode from the initial-state distribution (gymnasium API)."""
         super().reset(seed=seed)
         self.s = int(categorical_sample(self.initial_state_distrib, self.np_random))
         self.lastaction = None
         return self.s, {"prob": 1.0}
 
     def step(self, action):
+        """Move by the transition table (gymnasium API); ``info["prob"]`` is the outcome's."""
         if self.s is None:
             raise RuntimeError("call reset() before step()")
         outcomes = self.P[self.s][int(action)]
@@ -175,6 +177,7 @@ class CatchSpheroEnv(gym.Env):
         return self.s, reward, terminated, False, {"prob": prob}
 
     def render(self):
+        """The state as text (``render_mode="ansi"``)."""
         if self.render_mode is None:
             gym.logger.warn(
                 "render() called without a render_mode; "

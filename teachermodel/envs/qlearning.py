@@ -108,14 +108,15 @@ class QLearner:
         return float(error)
 
 
-def _discrete_sizes(env: gym.Env) -> tuple[int, int]:
+def discrete_sizes(env: gym.Env) -> tuple[int, int]:
+    """The numbers of states and actions of a tabular env (``TypeError`` if not Discrete)."""
     obs, act = env.observation_space, env.action_space
     if not isinstance(obs, gym.spaces.Discrete) or not isinstance(act, gym.spaces.Discrete):
         raise TypeError("tabular agents need Discrete observation and action spaces")
     return int(obs.n), int(act.n)
 
 
-def _seeds(seed: int) -> tuple[int, np.random.Generator]:
+def episode_seeds(seed: int) -> tuple[int, np.random.Generator]:
     """An env seed and an agent generator, independent streams of one seed."""
     env_seq, agent_seq = np.random.SeedSequence(seed).spawn(2)
     return int(env_seq.generate_state(1)[0]), np.random.default_rng(agent_seq)
@@ -136,8 +137,8 @@ def train_q_learning(
     the agent draws from an independent generator of the same seed. Episodes end on
     termination or truncation (make the env with its time limit, e.g. ``gymnasium.make``).
     """
-    n_states, n_actions = _discrete_sizes(env)
-    env_seed, rng = _seeds(seed)
+    n_states, n_actions = discrete_sizes(env)
+    env_seed, rng = episode_seeds(seed)
     agent = QLearner(n_states, n_actions, rng, alpha=alpha, gamma=gamma, q0=q0)
     returns = np.zeros(episodes)
     for episode in range(episodes):
@@ -188,7 +189,7 @@ def best_window_mean(returns: np.ndarray, window: int = 100) -> float:
 
 def evaluate(env: gym.Env, q: np.ndarray, episodes: int, seed: int) -> Evaluation:
     """Roll out the greedy policy of ``q`` (first maximum wins) for ``episodes`` episodes."""
-    env_seed, _ = _seeds(seed)
+    env_seed, _ = episode_seeds(seed)
     policy = np.argmax(q, axis=1)
     returns, lengths = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
     ended = np.zeros(episodes, dtype=bool)

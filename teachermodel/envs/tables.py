@@ -38,10 +38,12 @@ class TransitionTable:
 
     @property
     def n_states(self) -> int:
+        """S, the number of states."""
         return self.prob.shape[0]
 
     @property
     def n_actions(self) -> int:
+        """A, the number of actions."""
         return self.prob.shape[1]
 
     def expected_reward(self) -> np.ndarray:

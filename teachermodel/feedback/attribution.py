@@ -35,13 +35,13 @@ import numpy as np
 
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
-    _log_stray,
-    _per_session,
-    _per_session_rates,
-    _prepare,
     delay_log_cdf,
     delay_log_density,
     outcome_log_probabilities,
+    per_session,
+    per_session_rates,
+    prepare_presses,
+    stray_log_probability,
 )
 from teachermodel.feedback.process import Attributes
 
@@ -177,13 +177,13 @@ def log_density_attribution(
 def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
                              press_value, action_mask, press_mask, stray_rate, stray_plus, span,
                              max_delay, rates, *, n_actions, band):
-    rank, t, amask, tau, phi, pmask, span = _prepare(
+    rank, t, amask, tau, phi, pmask, span = prepare_presses(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
-    attrs = Attributes(*map(_per_session, attributes))
+    attrs = Attributes(*map(per_session, attributes))
     lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, rank, _per_session(kappa), n_actions, rates=_per_session_rates(rates))
-    log_s = jnp.where(pmask, _log_stray(phi, _per_session(stray_rate),
-                                        _per_session(stray_plus)), 0.0)
+        attrs, rank, per_session(kappa), n_actions, rates=per_session_rates(rates))
+    log_s = jnp.where(pmask, stray_log_probability(phi, per_session(stray_rate),
+                                        per_session(stray_plus)), 0.0)
     n = t.shape[-1]
     t_key = jnp.where(amask, t, jnp.inf)
     h = jnp.vectorize(partial(jnp.searchsorted, side="left"), signature="(n),(m)->(m)")(
@@ -197,7 +197,7 @@ def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, pres
 
     delta = tau[..., None] - gather(t)
     ok = pmask[..., None] & (c >= 0) & (c < h[..., None]) & (delta <= max_delay)
-    shape = _per_session(delay_shape)[..., None]
+    shape = per_session(delay_shape)[..., None]
     log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None], shape)
     log_delay = log_delay - delay_log_cdf(max_delay, attrs.delay[..., None], shape)
     lp = jnp.where(phi[..., None] > 0, gather(lp_plus), gather(lp_minus))

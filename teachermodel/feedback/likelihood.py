@@ -151,7 +151,9 @@ def delay_log_cdf(limit, mean, shape):
     return jnp.where(finite & pos_m, jax.scipy.special.log_ndtr(z), 0.0)
 
 
-def _log_stray(value, stray_rate, stray_plus):
+def stray_log_probability(value, stray_rate, stray_plus):
+    """Log-density of a stray press of sign ``value``: rate ``stray_rate`` per second, sign +1
+    with probability ``stray_plus``."""
     stray_plus = jnp.asarray(stray_plus, dtype=float)
     log_sign = jnp.where(value > 0, _log(stray_plus), _log1m(stray_plus))
     return jnp.maximum(_log(jnp.asarray(stray_rate, dtype=float)) + log_sign, STRAY_LOG_FLOOR)
@@ -198,7 +200,8 @@ _ASSIGN = jnp.vectorize(_latest_assign, signature="(n),(n),(m),(m),(m)->(n),(m),
 _SPAN = jnp.vectorize(_session_span, signature="(n),(n),(m),(m)->()")
 
 
-def _prepare(rank, t_start, press_time, press_value, action_mask, press_mask, span):
+def prepare_presses(rank, t_start, press_time, press_value, action_mask, press_mask, span):
+    """Masked, padded session arrays as both likelihoods read them (padding made harmless)."""
     amask, pmask = _masks(rank, press_time, action_mask, press_mask)
     rank = jnp.where(amask, jnp.asarray(rank, dtype=float), 1.0)
     t = jnp.where(amask, jnp.asarray(t_start, dtype=float), 0.0)
@@ -209,12 +212,14 @@ def _prepare(rank, t_start, press_time, press_value, action_mask, press_mask, sp
     return rank, t, amask, tau, phi, pmask, jnp.asarray(span, dtype=float)
 
 
-def _per_session(x):
+def per_session(x):
+    """A per-session parameter as a float array with a trailing axis (broadcasts over actions)."""
     return jnp.asarray(x, dtype=float)[..., None]
 
 
-def _per_session_rates(rates):
-    return None if rates is None else tuple(map(_per_session, rates))
+def per_session_rates(rates):
+    """`per_session` of each per-sign response rate, or ``None``."""
+    return None if rates is None else tuple(map(per_session, rates))
 
 
 @partial(jax.jit, static_argnames=("n_actions",))
@@ -237,17 +242,17 @@ def log_density_latest(
 ):
     """The `latest` log-likelihood of each session, computed from the presses: shape [...].
     ``rates`` (logit ρ₊, logit ρ₋) replace frequency and bias (`outcome_log_probabilities`)."""
-    rank, t, amask, tau, phi, pmask, span = _prepare(
+    rank, t, amask, tau, phi, pmask, span = prepare_presses(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
-    attrs = Attributes(*map(_per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, rank, _per_session(kappa), n_actions,
-                                             rates=_per_session_rates(rates)), -1)
+    attrs = Attributes(*map(per_session, attributes))
+    lp = jnp.stack(outcome_log_probabilities(attrs, rank, per_session(kappa), n_actions,
+                                             rates=per_session_rates(rates)), -1)
     lp_actions = jnp.take_along_axis(lp, outcome[..., None], -1)[..., 0]
     ll = jnp.sum(jnp.where(amask, lp_actions, 0.0), -1)
-    log_delay = delay_log_density(delay, attrs.delay, _per_session(delay_shape))
+    log_delay = delay_log_density(delay, attrs.delay, per_session(delay_shape))
     ll += jnp.sum(jnp.where(first, log_delay, 0.0), -1)
-    log_stray = _log_stray(phi, _per_session(stray_rate), _per_session(stray_plus))
+    log_stray = stray_log_probability(phi, per_session(stray_rate), per_session(stray_plus))
     ll += jnp.sum(jnp.where(stray, log_stray, 0.0), -1)
     return ll - jnp.asarray(stray_rate, dtype=float) * span
 
@@ -322,7 +327,7 @@ def _latest_statistics(rank, t_start, press_time, press_value, action_mask, pres
         jnp.atleast_2d, (rank, t_start, press_time, press_value))
     action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
                                for m in (action_mask, press_mask))
-    rank, t, amask, tau, phi, pmask, span = _prepare(
+    rank, t, amask, tau, phi, pmask, span = prepare_presses(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     if participant is None:
         participant = jnp.arange(rank.shape[0])
@@ -365,9 +370,9 @@ def log_density_latest_from_statistics(
     ``kappa``, ``delay_shape`` (and ``rates``, as in `log_density_latest`) broadcast against
     [P]. Equals summing `log_density_latest` over each participant's sessions."""
     levels = jnp.arange(n_actions) / (n_actions - 1)
-    attrs = Attributes(*map(_per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, levels, _per_session(kappa), n_actions,
-                                             rates=_per_session_rates(rates)), -1)
+    attrs = Attributes(*map(per_session, attributes))
+    lp = jnp.stack(outcome_log_probabilities(attrs, levels, per_session(kappa), n_actions,
+                                             rates=per_session_rates(rates)), -1)
     ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
     mean = jnp.asarray(attrs.delay[..., 0])
     sigma = jnp.asarray(delay_shape, dtype=float)
@@ -378,6 +383,6 @@ def log_density_latest_from_statistics(
                  - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2))
     atom = jnp.where(n > 0, -jnp.inf, 0.0)
     ll += jnp.where(pos_m, lognormal, atom)
-    ll += stats.n_stray_plus * _log_stray(1, stray_rate, stray_plus)
-    ll += stats.n_stray_minus * _log_stray(-1, stray_rate, stray_plus)
+    ll += stats.n_stray_plus * stray_log_probability(1, stray_rate, stray_plus)
+    ll += stats.n_stray_minus * stray_log_probability(-1, stray_rate, stray_plus)
     return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure

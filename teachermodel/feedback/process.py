@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from teachermodel.attributes import PERFECT_ORACLE, Attributes
+
 __all__ = [
     "Attributes",
     "PERFECT_ORACLE",
@@ -43,27 +45,6 @@ __all__ = [
 ]
 
 Array = Any
-
-
-class Attributes(NamedTuple):
-    """The five teacher attributes (a JAX pytree); each field broadcasts like an array.
-
-    frequency: probability of responding to an action, in [0, 1].
-    delay: mean delay in seconds, >= 0 (0: presses at the action's start exactly).
-    strictness: approval threshold on the rank scale, in [0, 1].
-    bias: in [0, 1]; 0.5 is unbiased, below 0.5 suppresses +1, above 0.5 suppresses -1.
-    accuracy: probability of emitting the intended sign, in [0, 1].
-    """
-
-    frequency: Array
-    delay: Array
-    strictness: Array
-    bias: Array
-    accuracy: Array
-
-
-PERFECT_ORACLE = Attributes(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
-"""The optimal-policy teacher (use with ``kappa = inf``): +1 for rank-1 actions, -1 otherwise."""
 
 
 def _sigmoid(x, xp):

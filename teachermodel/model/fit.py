@@ -50,9 +50,10 @@ from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from teachermodel import __version__, runtime
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model import predictive, progress
-from teachermodel.model.spec import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.model.spec import load as load_priors
 from teachermodel.model.teacher_v2 import DIMS, feedback_log_likelihood, for_prior, teacher_v2
 from teachermodel.study import arrays

@@ -19,7 +19,7 @@ import numpy as np
 from numpyro.infer import Predictive
 
 from teachermodel import feedback
-from teachermodel.model.spec import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.teacher_v2 import STRAY_PLUS, teacher_v2
 from teachermodel.study import arrays
 

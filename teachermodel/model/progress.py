@@ -39,6 +39,7 @@ class ReportingNUTS(NUTS):
         self._report = report
 
     def sample(self, state, model_args, model_kwargs):
+        """One NUTS transition, then a report of its iteration, step size and divergence."""
         state = super().sample(state, model_args, model_kwargs)
         jax.debug.callback(self._report, state.i, state.adapt_state.step_size, state.diverging)
         return state

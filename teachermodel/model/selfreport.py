@@ -13,7 +13,8 @@ import numpy as np
 import numpyro.distributions as dist
 from jax.scipy.special import log_ndtr
 
-from teachermodel.model.spec import IS_LOGIT, ModelConfig
+from teachermodel.attributes import IS_LOGIT
+from teachermodel.model.spec import ModelConfig
 
 __all__ = ["log_likelihood", "report_link"]
 

@@ -17,10 +17,10 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, model_validator
 
 from teachermodel import zoo
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 
 __all__ = [
-    "ATTRIBUTES",
     "MODEL_NAME",
     "MODEL_VERSION",
     "SUPPORTED_VERSIONS",
@@ -39,14 +39,6 @@ SUPPORTED_VERSIONS = (1,)
 RETIRED = {"teacher_v1": "teacher_v1 (point mass at F = 1, bias with a corner at B = ½) was "
            "replaced by teacher_v2 (smooth per-sign response rates) in teachermodel 0.2; "
            "refit the study, or use teachermodel 0.1 to read it"}
-#: attribute order of θ and of the derived attributes (the ``attribute`` coordinate)
-ATTRIBUTES = ("frequency", "delay", "strictness", "bias", "accuracy")
-#: the link of each derived attribute (self-reports are compared on this scale); θ's
-#: frequency and bias slots hold η and Δ instead (`teachermodel.model.teacher_v2`)
-LINKS = {"frequency": "logit", "delay": "log", "strictness": "logit", "bias": "logit",
-         "accuracy": "logit"}
-#: per attribute (in ATTRIBUTES order), whether its link is the logit (else the log)
-IS_LOGIT = tuple(LINKS[a] == "logit" for a in ATTRIBUTES)
 
 
 class _Strict(BaseModel):
@@ -70,7 +62,9 @@ class AttributePrior(_Strict):
         return self
 
 
-class Attributes(_Strict):
+class AttributePriors(_Strict):
+    """The population prior of each attribute (``[attributes.<name>]``)."""
+
     frequency: AttributePrior
     delay: AttributePrior
     strictness: AttributePrior
@@ -83,10 +77,14 @@ class Attributes(_Strict):
 
 
 class Correlation(_Strict):
+    """The LKJ prior on the correlations of θ across participants."""
+
     lkj_concentration: PositiveFloat
 
 
 class Kappa(_Strict):
+    """The hierarchical prior of each participant's sharpness κ, and its soft cap."""
+
     mean_loc: float
     mean_scale: PositiveFloat
     sd_scale: PositiveFloat
@@ -94,6 +92,8 @@ class Kappa(_Strict):
 
 
 class DelayShape(_Strict):
+    """The hierarchical prior of each participant's delay shape σ_δ."""
+
     mean_loc: float
     mean_scale: PositiveFloat
     sd_scale: PositiveFloat
@@ -103,16 +103,22 @@ class DelayShape(_Strict):
 
 
 class Stray(_Strict):
+    """The prior of the stray-press rate (presses that answer no action)."""
+
     rate_loc: float
     rate_scale: PositiveFloat
 
 
 class SelfReport(_Strict):
+    """The ``self-report`` prior mode: how reports are clipped before the link."""
+
     clip: float = Field(gt=0.0, lt=0.5)
     delay_floor: PositiveFloat
 
 
 class Calibration(_Strict):
+    """The ``calibrated`` mode's measurement model priors (α, β, ω per attribute)."""
+
     alpha_scale: PositiveFloat
     beta_loc: float
     beta_scale: PositiveFloat
@@ -121,6 +127,8 @@ class Calibration(_Strict):
 
 
 class Hierarchy(_Strict):
+    """Which θ slots are sampled centred (the others non-centred)."""
+
     centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
         (), description="attributes (θ slots) sampled directly from their population normal "
         "given the others, for everyone; the others non-centred (mu + tau·L·z_p)")
@@ -133,6 +141,8 @@ class Hierarchy(_Strict):
 
 
 class Attribution(_Strict):
+    """The ``attribution`` likelihood's band: the longest delay a press may have."""
+
     max_delay: PositiveFloat = Field(
         8.0, description="seconds: a press answers only an action started at most this long "
         "before it (the band of the attribution recursion); older ones leave it a stray")
@@ -143,7 +153,7 @@ class ModelConfig(_Strict):
 
     model: Literal["teacher_v2"]
     version: int
-    attributes: Attributes
+    attributes: AttributePriors
     correlation: Correlation
     kappa: Kappa
     delay_shape: DelayShape

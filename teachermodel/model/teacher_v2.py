@@ -78,10 +78,11 @@ import numpyro
 import numpyro.distributions as dist
 
 from teachermodel import feedback as fb
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.model import selfreport
 from teachermodel.model.selfreport import report_link
-from teachermodel.model.spec import ATTRIBUTES, MODEL_NAME, MODEL_VERSION, ModelConfig
+from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, ModelConfig
 
 __all__ = [
     "LIKELIHOODS",
@@ -185,7 +186,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     Parameters
     ----------
     design
-        `teachermodel.study.arrays.Design` (ranks, times, self-reports).
+        `teachermodel.study.arrays.SessionActions` (ranks, times, self-reports).
     feedback
         The observations for ``likelihood``: `teachermodel.feedback.LatestStatistics`
         (``"latest"``) or `teachermodel.study.arrays.SessionPresses` (``"attribution"``);

@@ -4,7 +4,7 @@ one PNG atomically; none computes anything a notebook could not get from the lib
 - :func:`save_figure`: the atomic PNG write every figure of the package goes through;
   :func:`pyplot` (matplotlib on the Agg backend) and :func:`fit_label` (a posterior file's
   settings, for titles), shared with :mod:`teachermodel.plots.convergence` and
-  :mod:`teachermodel.plots.attributes`;
+  :mod:`teachermodel.plots.fits`;
 - :func:`learning_curves`: Q-TAMER learning curves from tidy sweep curves
   (:mod:`teachermodel.training.sweep`), the paper's Figure 3 when given its grid.
 """
@@ -96,8 +96,8 @@ def learning_curves(
     """
     import matplotlib
 
+    from teachermodel.attributes import ATTRIBUTES
     from teachermodel.training.curves import moving_average
-    from teachermodel.training.sweep import ATTRIBUTES
 
     plt = pyplot()
     avg = moving_average(curves, window)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.model.spec import ATTRIBUTES
 from teachermodel.plots import fit_label, pyplot, save_figure
 
 __all__ = ["population_variables", "rank", "trace"]

@@ -1,9 +1,9 @@
 """The robustness report: tidy tables, ``report.md`` and three figures from the runs.
 
-:func:`write` is the last step of `teachermodel.training.robustness.train_population`: it writes the
+:func:`write` turns the `teachermodel.training.robustness.Outcome` of a run into files: the
 tables atomically (`teachermodel.study.logs.write_table`), then the figures
-(`teachermodel.plots.robustness`), then ``report.md``; :func:`summarize` is the per-rule table the
-report, the CLI and the notebook show.
+(`teachermodel.plots.robustness`), then ``report.md``; :func:`summarize` is the per-rule table
+the report, the CLI and the notebook show.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from teachermodel.outputs import atomic_file
+from teachermodel.attributes import ATTRIBUTES
+from teachermodel.outputs import write_text
 from teachermodel.training import outcomes
 
 __all__ = ["summarize", "write"]
@@ -40,11 +41,16 @@ def summarize(table: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write(out: Path, plan, table: pd.DataFrame, references: pd.DataFrame,
-          curves: pd.DataFrame, level: float) -> dict[str, Path]:
-    """Write the tables, figures and ``report.md`` of one robustness run; returns the paths."""
+def write(out: Path, plan, outcome) -> dict[str, Path]:
+    """Write the tables (``teachers.parquet``, ``references.parquet``, ``curves.parquet``,
+    ``summary.csv``, ``failure.csv``, ``attributes.csv``), figures and ``report.md`` of one
+    robustness run (`teachermodel.training.robustness.Outcome`) into ``out``; returns the
+    paths by name."""
     from teachermodel.plots import robustness as robustnessplots
     from teachermodel.study import logs
+
+    out = Path(out)
+    table, references, curves, level = outcome
 
     paths = {
         "teachers": logs.write_table(table, out / "teachers.parquet"),
@@ -55,7 +61,7 @@ def write(out: Path, plan, table: pd.DataFrame, references: pd.DataFrame,
     paths["summary"] = logs.write_table(summary, out / "summary.csv")
     coefficients, notes = outcomes.explain(table)
     paths["failure"] = logs.write_table(coefficients, out / "failure.csv")
-    bins = pd.concat([outcomes.binned(table, a) for a in outcomes.ATTRIBUTES],
+    bins = pd.concat([outcomes.binned(table, a) for a in ATTRIBUTES],
                      ignore_index=True)
     paths["bins"] = logs.write_table(bins, out / "attributes.csv")
     title = f"{plan.env_id}, {plan.teachers} teachers, {plan.episodes} episodes"
@@ -66,7 +72,7 @@ def write(out: Path, plan, table: pd.DataFrame, references: pd.DataFrame,
     paths["failure.png"] = robustnessplots.failure(coefficients, out / "failure.png",
                                                    title=title)
     text = markdown(plan, summary, coefficients, notes, bins, level)
-    paths["report"] = _write_text(out / "report.md", text)
+    paths["report"] = write_text(out / "report.md", text)
     return paths
 
 
@@ -118,9 +124,3 @@ def markdown(plan, summary: pd.DataFrame, coefficients: pd.DataFrame, notes: lis
               f"`curves.parquet` (the references and the first {plan.curves} teachers), "
               "`summary.csv`, `failure.csv`, `attributes.csv`."]
     return "\n".join(lines) + "\n"
-
-
-def _write_text(path: Path, text: str) -> Path:
-    with atomic_file(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return path

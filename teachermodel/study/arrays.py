@@ -2,7 +2,7 @@
 
 `from_study` builds, once and in NumPy, everything the fit reads:
 
-- `Design`: what the teacher saw — per session padded actions (rank, start, duration,
+- `SessionActions`: what the teacher saw — per session padded actions (rank, start, duration,
   optimal, mask), the participant of each session, and the self-reports (natural scale, with
   an ``observed`` mask).  The prior predictive needs only this.
 - `SessionPresses`: the observed presses per session, padded (the `attribution` likelihood
@@ -32,11 +32,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.model.spec import ATTRIBUTES
 
 __all__ = [
-    "Design",
+    "SessionActions",
     "SessionPresses",
     "StudyData",
     "from_study",
@@ -52,7 +52,7 @@ def _pytree(cls, meta=()):
 
 
 @dataclass(frozen=True)
-class Design:
+class SessionActions:
     """What the teachers saw, padded per session (S sessions, N actions, P participants).
 
     Attributes
@@ -89,10 +89,11 @@ class Design:
 
     @property
     def n_participants(self) -> int:
+        """P, the number of participants."""
         return len(self.participants)
 
 
-_pytree(Design, meta=("participants", "sessions", "n_actions", "has_reports"))
+_pytree(SessionActions, meta=("participants", "sessions", "n_actions", "has_reports"))
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,7 @@ _pytree(SessionPresses)
 class StudyData:
     """Everything the fit reads from one study (see the module docstring)."""
 
-    design: Design
+    design: SessionActions
     presses: SessionPresses
     latest: feedback.LatestStatistics
 
@@ -206,7 +207,7 @@ def from_study(study) -> StudyData:
             report_observed[k] = ~np.isnan(values)
             report_value[k] = np.where(report_observed[k], values, 0.5)
 
-    design = Design(
+    design = SessionActions(
         rank=jnp.asarray(_pad(cols["rank"], 1.0, float)),
         t_start=jnp.asarray(_pad(cols["t_start"], 0.0, float)),
         duration=jnp.asarray(_pad(cols["duration"], 0.0, float)),
@@ -233,7 +234,7 @@ def from_study(study) -> StudyData:
     return StudyData(design=design, presses=observed, latest=latest)
 
 
-def section4a_statistics(design: Design, press_time, press_value, press_mask) -> dict:
+def section4a_statistics(design: SessionActions, press_time, press_value, press_mask) -> dict:
     """The §4a statistics per participant from padded presses [S, M] (sorted by time).
 
     The same formulas as `teachermodel.study.extract.extract` (net feedback in the window

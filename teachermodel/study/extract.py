@@ -29,7 +29,7 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from teachermodel.study.schema import ATTRIBUTES
+from teachermodel.attributes import ATTRIBUTES
 
 __all__ = ["ExtractionWarning", "extract", "net_feedback"]
 

@@ -45,8 +45,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from teachermodel import zoo
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.study.schema import ATTRIBUTES
 
 __all__ = [
     "POPULATION_FILE",

@@ -22,10 +22,8 @@ import pandera.pandas as pa
 
 from teachermodel.errors import StudyError
 
-__all__ = ["ACTIONS", "PRESSES", "SELF_REPORTS", "SCHEMAS", "ATTRIBUTES", "validate"]
+__all__ = ["ACTIONS", "PRESSES", "SELF_REPORTS", "SCHEMAS", "validate"]
 
-#: The five feedback attributes, in the order used for columns everywhere.
-ATTRIBUTES = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 
 def _whole_floats_to_int(series: pd.Series) -> pd.Series:

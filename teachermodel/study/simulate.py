@@ -49,6 +49,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.outputs import atomic_directory
 from teachermodel.study.population import (
@@ -61,7 +62,6 @@ from teachermodel.study.population import (
     format_population,
     load_population,
 )
-from teachermodel.study.schema import ATTRIBUTES
 
 __all__ = [
     "SimulatedStudy",

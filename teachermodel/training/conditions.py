@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.training.teacher import SimulatedTeacher
 
@@ -23,7 +24,6 @@ if TYPE_CHECKING:
     import xarray as xr
 
 __all__ = [
-    "ATTRIBUTES",
     "FIGURE3_DELAY_SHAPE",
     "FIGURE3_VALUES",
     "Condition",
@@ -35,7 +35,6 @@ __all__ = [
     "teacher",
 ]
 
-ATTRIBUTES = feedback.Attributes._fields
 """The five teacher attributes, in the paper's order."""
 
 FIGURE3_VALUES = {

@@ -15,11 +15,9 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 
 __all__ = ["binned", "explain", "failure_level", "measure", "share", "with_level"]
-
-ATTRIBUTES = feedback.Attributes._fields
 
 
 def measure(returns: np.ndarray, level: float, window: int):

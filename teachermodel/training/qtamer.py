@@ -222,9 +222,11 @@ class QTamer(QLearner):
         self._recent: deque[tuple[int, int]] = deque(maxlen=credit.size)  # newest first
 
     def action_values(self, state: int) -> np.ndarray:
+        """Q(s, ·), plus the biasing weight times H(s, ·) under action biasing."""
         return self.q[state] + self._biasing * self.h[state]
 
     def act(self, state: int, epsilon: float = 0.0) -> int:
+        """An ε-greedy action (ties broken at random; control sharing may follow H)."""
         n_actions = self.q.shape[1]
         u_explore, u_action, u_tie, u_share = self.rng.random(4)
         if u_explore < epsilon:

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from teachermodel.envs.qlearning import _discrete_sizes, _seeds
+from teachermodel.envs.qlearning import discrete_sizes, episode_seeds
 from teachermodel.envs.tables import make_env
 from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
@@ -58,10 +58,10 @@ def train(
     """
     config = QTamerConfig() if config is None else config
     env = make_env(env)
-    n_states, n_actions = _discrete_sizes(env)
+    n_states, n_actions = discrete_sizes(env)
     if teacher is not None:
         env = FeedbackWrapper(env, teacher, q=q, step_seconds=step_seconds)
-    env_seed, rng = _seeds(seed)
+    env_seed, rng = episode_seeds(seed)
     if teacher is None:  # no teacher: plain Q-learning, whatever the rule
         config = dataclasses.replace(config, beta=0.0, share=0.0)
     agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds))

@@ -6,10 +6,11 @@ participants in turn, each at a random posterior draw), one Q-TAMER run per teac
 combination rule on one env for ``episodes`` episodes, plus the perfect oracle and no teacher
 on the first ``references`` run seeds as references.  :func:`train_population` trains them in
 batches of ``batch`` teachers (each batch one call of :func:`train_batch`, the JAX engine), stores
-each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and writes the tidy tables
-(:data:`OUTCOME_COLUMNS`, :data:`REFERENCE_COLUMNS`, :data:`CURVE_COLUMNS`), ``report.md`` and the
-figures.  With ``ray`` the batches are Ray tasks (:mod:`teachermodel.training.cluster`); a run's
-result depends only on its teacher, rule and seed, so both give the same tables.
+each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and returns the tidy tables
+(:class:`Outcome`: :data:`OUTCOME_COLUMNS`, :data:`REFERENCE_COLUMNS`, :data:`CURVE_COLUMNS`);
+`teachermodel.plots.report.write` writes them with ``report.md`` and the figures.  With
+``ray`` the batches are Ray tasks (:mod:`teachermodel.training.cluster`); a run's result
+depends only on its teacher, rule and seed, so both give the same tables.
 
 Failure (:func:`teachermodel.training.outcomes.failure_level`): a run *fails* when its final return
 (the mean of the last ``window`` episodes) is below the no-teacher reference's mean final
@@ -31,20 +32,22 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from teachermodel import feedback
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
+from teachermodel.outputs import write_text
 from teachermodel.training import outcomes
 from teachermodel.training.progress import TrainingProgress
 from teachermodel.training.teacher import SimulatedTeacher
 
 __all__ = ["BLOCK", "CURVE_COLUMNS", "OUTCOME_COLUMNS", "REFERENCE_COLUMNS", "Batch", "Plan",
-           "draw_teachers", "train_population", "run_seeds", "train_batch"]
+           "Outcome", "draw_teachers", "run_seeds", "train_batch", "train_population"]
 
-ATTRIBUTES = feedback.Attributes._fields
 BLOCK = 1024
 """Teachers drawn per generator (see the module docstring)."""
 
@@ -247,9 +250,22 @@ def _train_bucketed(task, teachers, seeds, episodes, config, step_seconds):
                        out["presses"].astype(np.int64), None, None)
 
 
-def train_population(tree, plan: Plan, out_dir, *, resume: bool = False, ray: str | None = None,
-        progress: bool = True, cache_dir=None, batch_fn=None) -> dict[str, Path]:
-    """Train ``plan`` with teachers of ``tree`` and write everything under ``out_dir``.
+class Outcome(NamedTuple):
+    """What :func:`train_population` trained: one row per teacher and rule
+    (`OUTCOME_COLUMNS`), per reference run (`REFERENCE_COLUMNS`), the kept curves
+    (`CURVE_COLUMNS`) and the failure level (`teachermodel.training.outcomes.failure_level`).
+    `teachermodel.plots.report.write` turns it into tables, figures and ``report.md``."""
+
+    teachers: pd.DataFrame
+    references: pd.DataFrame
+    curves: pd.DataFrame
+    level: float
+
+
+def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
+                     ray: str | None = None, progress: bool = True, cache_dir=None,
+                     batch_fn=None) -> Outcome:
+    """Train ``plan`` with teachers of ``tree``, each finished batch stored under ``out_dir``.
 
     Parameters
     ----------
@@ -258,8 +274,7 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False, ray: st
     plan
         What to train.
     out_dir
-        Folder of the outputs (created): ``teachers.parquet``, ``references.parquet``,
-        ``curves.parquet``, ``report.md``, PNGs, ``robustness.json``; ``runs/`` holds the
+        Folder of the run (created): ``robustness.json`` (the plan) and ``runs/``, the
         finished batches.
     resume
         Skip the batches already stored for this plan and posterior.
@@ -275,8 +290,9 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False, ray: st
 
     Returns
     -------
-    dict of str to Path
-        Every file written, by name.  Bad input raises `StudyError` before anything is written.
+    Outcome
+        The tables and the failure level.  Bad input raises `StudyError` before anything is
+        written.
     """
     from teachermodel.training import engine, sweep
 
@@ -307,10 +323,9 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False, ray: st
 def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
          progress, cache_dir, batch_fn):
     from teachermodel.study import logs
-    from teachermodel.training import sweep
 
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    sweep._write_text(out / "robustness.json", text)
+    write_text(out / "robustness.json", text)
     fn = train_batch if batch_fn is None else batch_fn
 
     def chunk(name: str) -> Path:
@@ -351,11 +366,8 @@ def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
                      plan.episodes)
     table = pd.concat([done[k][0] for k in teacher_jobs], ignore_index=True)
     curves = pd.concat([done[k][1] for k in [*jobs, *teacher_jobs]], ignore_index=True)
-    from teachermodel.plots import report as robustnessreport
-
-    return robustnessreport.write(out, plan, table[list(OUTCOME_COLUMNS)],
-                                  reference[list(REFERENCE_COLUMNS)],
-                                  curves[list(CURVE_COLUMNS)], level)
+    return Outcome(table[list(OUTCOME_COLUMNS)], reference[list(REFERENCE_COLUMNS)],
+                   curves[list(CURVE_COLUMNS)], level)
 
 
 def _perfect(n_actions: int) -> SimulatedTeacher:

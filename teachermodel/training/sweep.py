@@ -27,12 +27,8 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.errors import StudyError
-from teachermodel.outputs import atomic_file
-from teachermodel.training.conditions import (
-    ATTRIBUTES,  # noqa: F401  (teachermodel.plots imports it)
-    Condition,
-    PosteriorTeacher,
-)
+from teachermodel.outputs import write_text
+from teachermodel.training.conditions import Condition, PosteriorTeacher
 from teachermodel.training.qtamer import QTamerConfig
 from teachermodel.training.teacher import SimulatedTeacher
 
@@ -223,7 +219,7 @@ def train_conditions(
     # the task is checked before anything is written: bad input leaves OUT as it was
     task = _task(sweep.env_id, engine) if todo else None
     runs_dir.mkdir(parents=True, exist_ok=True)
-    _write_text(out / "sweep.json", text)
+    write_text(out / "sweep.json", text)
 
     def store(i: int, returns, steps, presses) -> None:
         condition, seed = all_runs[i]
@@ -314,8 +310,3 @@ class _progress:
         if self.show:
             self.bar.__exit__(*exc)
         return False
-
-
-def _write_text(path: Path, text: str) -> None:
-    with atomic_file(path) as tmp:
-        tmp.write_text(text)

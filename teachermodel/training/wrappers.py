@@ -121,6 +121,7 @@ class FeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._pending: list[tuple[int, float, FeedbackEvent]] = []  # (arrival, press time, ev)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Reset the env (and, with ``seed``, the teacher's generator); no feedback yet."""
         if seed is not None:
             self._rng = teacher_rng(seed)
         obs, info = self.env.reset(seed=seed, options=options)
@@ -130,6 +131,7 @@ class FeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, info
 
     def step(self, action):
+        """Step the env; ``info["feedback"]`` lists the presses arriving at this step."""
         if self._state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         state, step, action_index = self._state, self._step, int(action)

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.model.spec import ATTRIBUTES
 from teachermodel.plots import fit_label, pyplot, save_figure
 
 __all__ = ["PERFECT_ORACLE", "UNITS", "calibration", "figure5", "forest", "ppc"]
