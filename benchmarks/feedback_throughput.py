@@ -1,15 +1,13 @@
 """Throughput of the §4b process (`teachermodel.feedback`): sampling, and log-density with
 gradient for both likelihoods, at a few batch sizes (sessions of 40 actions, 1.2 s apart).
 
-Prints a table and appends a dated section to ``benchmarks/RESULTS.md``. Run on demand:
+Prints a table and replaces its section of ``benchmarks/RESULTS.md``. Run on demand:
 ``.venv/bin/python benchmarks/feedback_throughput.py [--quick]``.
 """
 
 from __future__ import annotations
 
-import datetime
 import os
-import platform
 import statistics
 import sys
 import time
@@ -20,13 +18,16 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
+import teachermodel  # noqa: E402
 from teachermodel import feedback as fb  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+import report  # noqa: E402
 
 N_ACTIONS, STEPS, STEP_SECONDS = 5, 40, 1.2
 ATTRS = fb.Attributes(0.7, 0.5, 0.6, 0.45, 0.85)
 KAPPA, SIGMA = 8.0, 0.4
 MAX_DELAY = 8.0  # s: the fit spec's default attribution.max_delay
-RESULTS = Path(__file__).with_name("RESULTS.md")
 
 
 def median_seconds(fn, *args, repeats, budget=3.0):
@@ -99,13 +100,7 @@ def main(quick: bool) -> None:
               + "  ".join(f"{k} {v:.3g}" for k, v in rates.items()) + " actions/s", flush=True)
     names = list(rows[0][2])
     lines = [
-        "",
-        f"## feedback throughput — {datetime.date.today().isoformat()}",
-        "",
-        f"Machine: 2 CPU cores, 24 GiB ({platform.machine()}, Python "
-        f"{platform.python_version()}), JAX {jax.__version__} on CPU, float64; load average "
-        f"{os.getloadavg()[0]:.1f} at the end (the machine is shared, so expect noise). "
-        f"`benchmarks/feedback_throughput.py{' --quick' if quick else ''}`: sessions of "
+        "JAX on CPU, float64 (the machine is shared, so expect noise). Sessions of "
         f"{STEPS} actions {STEP_SECONDS} s apart, {N_ACTIONS} actions per state, presses padded "
         f"to {rows[0][3]} per session, stray rate 1e-3/s, attribution with max_delay "
         f"{MAX_DELAY:g} s (band {max(r[4] for r in rows)} actions); median of up to {repeats} "
@@ -120,12 +115,10 @@ def main(quick: bool) -> None:
     for n_sessions, sample_rate, rates, _, _ in rows:
         lines.append(f"| {n_sessions} | {n_sessions * STEPS} | {sample_rate:.3g} | "
                      + " | ".join(f"{rates[n]:.3g}" for n in names) + " |")
-    if not RESULTS.exists():
-        RESULTS.write_text("# Benchmark results\n")
-    with RESULTS.open("a") as f:
-        f.write("\n".join(lines) + "\n")
-    print(f"appended to {RESULTS}")
+    report.write_section("Feedback throughput", "\n".join(lines))
+    print(f"wrote its section of {report.RESULTS}")
 
 
 if __name__ == "__main__":
+    teachermodel.configure()  # float64
     main("--quick" in sys.argv[1:])

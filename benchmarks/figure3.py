@@ -19,7 +19,6 @@ import shutil
 import sys
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +34,9 @@ from teachermodel.training.qtamer import QTamerConfig
 teachermodel.configure(cpu_devices=os.cpu_count() or 1)  # before JAX starts
 
 HERE = Path(__file__).parent
-RESULTS = HERE / "RESULTS.md"
 FIGURE = HERE / "figures" / "figure3.png"
-MACHINE = "2 CPU cores, 24 GiB"
+sys.path.insert(0, str(HERE))
+import report  # noqa: E402
 
 
 def fmt(mean, sd, digits=1):
@@ -200,10 +199,7 @@ def main(argv=None) -> str:
               else f"a uniform window of {config.window + 1} steps")
     grid = ", ".join(f"{a} {list(v)}" for a, v in conditions.FIGURE3_VALUES.items())
     lines = [
-        f"## Figure 3: Q-TAMER with one-attribute teachers ({date.today().isoformat()}, "
-        f"{MACHINE})",
-        "",
-        f"`benchmarks/figure3.py` (= `teachermodel sweep --figure3`): {taxi}, 27 conditions × "
+        f"`teachermodel sweep --figure3`: {taxi}, 27 conditions × "
         f"{args.seeds} seeds × {args.episodes} episodes, {int(curves['steps'].sum()):,} "
         f"agent-steps in {seconds:.1f} s. Q-TAMER defaults: {config.rule}, β "
         f"{config.beta:g}, H step {config.h_alpha:g}, credit by {credit}, α {config.alpha:g}, "
@@ -223,13 +219,12 @@ def main(argv=None) -> str:
     if args.compare:
         lines += ["", "Other rules and credit kernels on the same grid (auc / final, mean over "
                   "seeds):", "", *comparison(taxi, args.seeds, args.episodes, summary)]
-    report = "\n".join(lines) + "\n"
-    print(report)
+    text = "\n".join(lines) + "\n"
+    print(text)
     if not args.no_write:
-        with RESULTS.open("a") as fh:
-            fh.write("\n" + report)
-        print(f"appended to {RESULTS}")
-    return report
+        report.write_section("Figure 3: Q-TAMER with one-attribute teachers", text)
+        print(f"wrote its section of {report.RESULTS}")
+    return text
 
 
 if __name__ == "__main__":

@@ -6,14 +6,13 @@ the *exact optimal* policy over as many episodes is the baseline that explains w
 window exceeds the expected return. CatchSphero: the learned oracle's catch rate within 40
 steps (the study's goal: >= 90%).
 
-Prints a report and appends it as a dated section to ``benchmarks/RESULTS.md``.
+Prints a report and replaces its section of ``benchmarks/RESULTS.md`` (`report.write_section`).
 Run: ``.venv/bin/python benchmarks/oracle.py [--taxi-episodes N] [--no-write]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,8 +24,8 @@ from teachermodel.envs import CATCH_SPHERO_ID, optimal_return, q_star, taxi_id, 
 from teachermodel.envs.qlearning import best_window_mean, evaluate, train_oracle
 from teachermodel.envs.values import action_ranks
 
-RESULTS = Path(__file__).parent / "RESULTS.md"
-MACHINE = "2 CPU cores, 24 GiB"
+sys.path.insert(0, str(Path(__file__).parent))
+import report  # noqa: E402
 
 
 def start_state_agreement(env_id: str, q: np.ndarray, q_opt: np.ndarray) -> float:
@@ -122,12 +121,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-write", action="store_true", help="print only")
     args, _ = parser.parse_known_args(argv)  # under run_all, argv holds script names
-    date = subprocess.run(["date", "+%Y-%m-%d"], capture_output=True, text=True, check=True)
     lines = [
-        f"## Oracle: Q-learning vs exact optimum ({date.stdout.strip()}, {MACHINE})",
-        "",
-        "`benchmarks/oracle.py`: numpy tabular Q-learner over `env.step` (gymnasium "
-        f"{gym.__version__}).",
+        "A numpy tabular Q-learner over `env.step` (gymnasium "
+        f"{gym.__version__}) against the exact optimum by value iteration.",
         "",
     ]
     lines += taxi(args.taxi_episodes, args.seed)
@@ -135,11 +131,8 @@ def main(argv: list[str] | None = None) -> None:
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
-        if not RESULTS.exists():
-            RESULTS.write_text("# Benchmark results\n")
-        with RESULTS.open("a") as fh:
-            fh.write("\n" + text)
-        print(f"appended to {RESULTS}")
+        report.write_section("Oracle: Q-learning vs exact optimum", text)
+        print(f"wrote its section of {report.RESULTS}")
 
 
 if __name__ == "__main__":

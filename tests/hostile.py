@@ -23,9 +23,9 @@ from pathlib import Path
 import pandas as pd
 from hypothesis import strategies as st
 
-from teachermodel.study import logs
+import teachermodel
 
-BASE = Path(logs.__file__).parent / "data" / "tiny_study"
+BASE = Path(teachermodel.__file__).parent / "data" / "tiny_study"
 TABLES = ("actions", "presses", "self_reports")
 #: a directory stands in for the file
 DIRECTORY = object()

@@ -21,11 +21,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import teachermodel
 from teachermodel import envs
 from teachermodel.model import posterior
-from teachermodel.study import logs
 
-TINY = Path(logs.__file__).parent / "data" / "tiny_study"
+TINY = Path(teachermodel.__file__).parent / "data" / "tiny_study"
 CATCH = envs.CATCH_SPHERO_ID
 #: kills tried and files found corrupted, per command (the README quotes the totals)
 KILLS = {"fit": 2, "sweep": 2, "simulate-study": 2}

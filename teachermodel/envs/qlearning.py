@@ -61,13 +61,20 @@ def linear_epsilon(start: float, end: float, episodes: int) -> Callable[[int], f
 class QLearner:
     """Tabular Q-learning (Watkins) with epsilon-greedy exploration.
 
-    Parameters:
-        n_states, n_actions: table size.
-        alpha: learning rate. gamma: discount of the TD target.
-        rng: the generator for exploration and tie breaking (pass a seeded one).
-        q0: initial value of every entry (0 is optimistic for tasks with a cost per step).
-
     Randomness: all of it comes from ``rng``; greedy ties are broken uniformly at random.
+
+    Parameters
+    ----------
+    n_states, n_actions
+        Table size.
+    alpha
+        Learning rate.
+    gamma
+        Discount of the TD target.
+    rng
+        The generator for exploration and tie breaking (pass a seeded one).
+    q0
+        Initial value of every entry (0 is optimistic for tasks with a cost per step).
     """
 
     def __init__(

@@ -20,13 +20,20 @@ __all__ = ["TransitionTable", "make_env", "transition_table"]
 class TransitionTable:
     """The model of a tabular env, one row of outcomes per (state, action).
 
-    Attributes:
-        prob: ``[S, A, K]`` float, probability of each outcome (0 for padding).
-        next_state: ``[S, A, K]`` int, the state the outcome leads to.
-        reward: ``[S, A, K]`` float, the reward of the outcome.
-        terminated: ``[S, A, K]`` bool, whether the outcome ends the episode (no bootstrap).
-        initial: ``[S]`` float, the initial-state distribution ``reset`` samples from.
-        max_episode_steps: the registered time limit (``None`` when there is none).
+    Attributes
+    ----------
+    prob
+        ``[S, A, K]`` float, probability of each outcome (0 for padding).
+    next_state
+        ``[S, A, K]`` int, the state the outcome leads to.
+    reward
+        ``[S, A, K]`` float, the reward of the outcome.
+    terminated
+        ``[S, A, K]`` bool, whether the outcome ends the episode (no bootstrap).
+    initial
+        ``[S]`` float, the initial-state distribution ``reset`` samples from.
+    max_episode_steps
+        The registered time limit (``None`` when there is none).
     """
 
     prob: np.ndarray
@@ -66,8 +73,10 @@ def make_env(env: gym.Env | str) -> gym.Env:
 def transition_table(env: gym.Env | str) -> TransitionTable:
     """Read ``env.unwrapped.P`` and its initial-state distribution into a table.
 
-    Raises:
-        TypeError: the env has no ``P`` table or its spaces are not ``Discrete``.
+    Raises
+    ------
+    TypeError
+        The env has no ``P`` table or its spaces are not ``Discrete``.
     """
     env = make_env(env)
     base = env.unwrapped

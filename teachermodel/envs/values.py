@@ -55,9 +55,11 @@ def q_star(
     ``tol * (1 - gamma) / gamma``; for ``gamma = 1`` (see the module docstring) when a sweep
     changes them by at most ``tol``, exact for deterministic tasks with a step cost.
 
-    Raises:
-        RuntimeError: no convergence within ``max_iter`` sweeps (undiscounted task whose
-            policies can loop forever at no cost or for a profit: use ``gamma < 1``).
+    Raises
+    ------
+    RuntimeError
+        No convergence within ``max_iter`` sweeps (undiscounted task whose policies can loop
+        forever at no cost or for a profit: use ``gamma < 1``).
     """
     if not 0.0 < gamma <= 1.0:
         raise ValueError(f"gamma must be in (0, 1], got {gamma}")
@@ -135,8 +137,10 @@ def action_ranks(q: np.ndarray, tol: float = TIE_TOL) -> tuple[np.ndarray, np.nd
     (values within ``tol``) share the higher rank, so every action tied with the best has
     rank 1 and is ``optimal``.
 
-    Returns:
-        ``(rank, optimal)``: ``[S, A]`` float in [0, 1] and ``[S, A]`` bool.
+    Returns
+    -------
+    rank, optimal
+        ``[S, A]`` float in [0, 1] and ``[S, A]`` bool.
     """
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] < 1:
@@ -152,8 +156,10 @@ def action_ranks(q: np.ndarray, tol: float = TIE_TOL) -> tuple[np.ndarray, np.nd
 def annotate(actions: pd.DataFrame, q: np.ndarray, tol: float = TIE_TOL) -> pd.DataFrame:
     """A copy of an actions table with ``rank`` (float) and ``optimal`` (bool) from ``q``.
 
-    Raises:
-        StudyError: a ``state`` or ``action`` outside ``q``'s table (rows are 1-based).
+    Raises
+    ------
+    StudyError
+        A ``state`` or ``action`` outside ``q``'s table (rows are 1-based).
     """
     from teachermodel.errors import StudyError
 

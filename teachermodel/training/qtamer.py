@@ -62,7 +62,7 @@ class QTamerConfig:
       (uniform over the arrival step and the ``window`` steps before it, default 1).
 
     The defaults reproduce the paper's §4.3 findings best among the rules and settings we
-    measured (``benchmarks/RESULTS.md``, "Figure 3").
+    measured (``benchmarks/RESULTS.md``, "Figure 3"; docs/notes/2026-12-12-figure3.md).
     """
 
     rule: Literal["shaping", "biasing", "sharing"] = "shaping"

@@ -188,10 +188,12 @@ class SimulatedTeacher:
     ) -> SimulatedTeacher:
         """The preset ``name`` (``models/teachers/<name>.toml``) for a task of ``n_actions``.
 
-        Raises:
-            StudyError: unknown preset (the message lists the available ones), or a preset
-                file that is not valid (bad TOML, unknown or misspelt key, value out of range,
-                unsupported ``version``).
+        Raises
+        ------
+        StudyError
+            Unknown preset (the message lists the available ones), or a preset file that is
+            not valid (bad TOML, unknown or misspelt key, value out of range, unsupported
+            ``version``).
         """
         directory = PRESET_DIR if directory is None else Path(directory)
         path = directory / f"{name}.toml"
@@ -221,27 +223,33 @@ class SimulatedTeacher:
     ) -> SimulatedTeacher:
         """One posterior draw of a fitted participant, or a new person from the population.
 
-        Parameters:
-            path_or_tree: a posterior file (``teachermodel fit``) or its `xarray.DataTree`.
-            participant: a fitted participant's id: their ``attributes``, ``kappa`` and
-                ``delay_shape`` at one random posterior draw.  ``None``: a NEW person
-                — the population parameters at one random draw, then a fresh ``z ~ N(0, I)``,
-                ``kappa_z`` and σ_δ through the model itself
-                (θ = μ + diag(τ)·L·z, the bounded κ;
-                `teachermodel.analysis.summary.new_participant`).  For a ``self-report`` fit the
-                population parameters are informed only by participants without reports.
-            seed: ``numpy.random.default_rng(seed)`` picks the draw (uniform over chains ×
-                draws) and, for a new person, seeds its ``z``; same seed ⇒ same teacher.
-            n_actions: the task's action count; default the fitted study's
-                (``constant_data.n_actions``).  Another value moves the rank grid and so
-                the approval threshold ``c/2`` (docs/model.md §2).
-
         The name records where the teacher came from: ``"<participant>@<chain>.<draw>"``
         (``"new@<chain>.<draw>"`` for a new person).
 
-        Raises:
-            StudyError: the file is not a readable posterior file, or ``participant`` is not
-                one of its participants (the message lists them).
+        Parameters
+        ----------
+        path_or_tree
+            A posterior file (``teachermodel fit``) or its `xarray.DataTree`.
+        participant
+            A fitted participant's id: their ``attributes``, ``kappa`` and ``delay_shape`` at
+            one random posterior draw.  ``None``: a NEW person — the population parameters
+            at one random draw, then a fresh ``z ~ N(0, I)``, ``kappa_z`` and σ_δ through the
+            model itself (θ = μ + diag(τ)·L·z, the bounded κ;
+            `teachermodel.analysis.summary.new_participant`).  For a ``self-report`` fit the
+            population parameters are informed only by participants without reports.
+        seed
+            ``numpy.random.default_rng(seed)`` picks the draw (uniform over chains × draws)
+            and, for a new person, seeds its ``z``; same seed ⇒ same teacher.
+        n_actions
+            The task's action count; default the fitted study's
+            (``constant_data.n_actions``).  Another value moves the rank grid and so the
+            approval threshold ``c/2`` (docs/model.md §2).
+
+        Raises
+        ------
+        StudyError
+            The file is not a readable posterior file, or ``participant`` is not one of its
+            participants (the message lists them).
         """
         from teachermodel.analysis import summary
         from teachermodel.model import posterior
