@@ -26,6 +26,7 @@ teachermodel.configure(cpu_devices=4)
 #: first.  ``--dist loadfile`` runs each file on one xdist worker and hands the files out in
 #: collection order, so these start first and the short files fill in around them: a long
 #: file handed out last would otherwise keep one worker busy while the other sits idle.
+#: (Test files are found by name: tests/ mirrors the package, one folder per subpackage.)
 LONGEST_FIRST = (
     "test_demo.py", "test_fit.py", "test_killed.py", "test_app_browser.py",
     "test_hostile_input.py", "test_unusual_studies.py", "test_model.py", "test_feedback.py",

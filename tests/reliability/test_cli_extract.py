@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-GOOD = Path(__file__).parent / "data" / "good_study"
+GOOD = Path(__file__).parents[1] / "data" / "good_study"
 
 
 @pytest.fixture

@@ -12,8 +12,8 @@ import pytest
 from teachermodel.errors import StudyError
 from teachermodel.study import logs
 
-GOOD = Path(__file__).parent / "data" / "good_study"
-EXAMPLE = Path(__file__).parents[1] / "teachermodel" / "data" / "tiny_study"
+GOOD = Path(__file__).parents[1] / "data" / "good_study"
+EXAMPLE = Path(__file__).parents[2] / "teachermodel" / "data" / "tiny_study"
 
 
 @pytest.fixture

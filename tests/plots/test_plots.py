@@ -1,5 +1,5 @@
 """`teachermodel.plots.save_figure`: atomic, closes the figure, no partial file on failure.
-(Learning curves are tested with the sweeps, `tests/test_sweep.py`.)"""
+(Learning curves are tested with the sweeps, `tests/training/test_sweep.py`.)"""
 
 from __future__ import annotations
 

@@ -180,7 +180,7 @@ def run_benchmark(name, args):
     import runpy
     from pathlib import Path
 
-    script = Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    script = Path(__file__).parents[2] / "benchmarks" / f"{name}.py"
     return runpy.run_path(str(script), run_name=f"{name}_benchmark")["main"](args)
 
 

@@ -12,7 +12,7 @@ import pytest
 from teachermodel.study import logs
 from teachermodel.study.extract import ExtractionWarning, extract, net_feedback
 
-GOOD = Path(__file__).parent / "data" / "good_study"
+GOOD = Path(__file__).parents[1] / "data" / "good_study"
 COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy"]
 
 

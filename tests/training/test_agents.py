@@ -93,7 +93,7 @@ def test_oracle_benchmark_runs_with_tiny_settings(capsys):
     import runpy
     from pathlib import Path
 
-    script = Path(__file__).parents[1] / "benchmarks" / "oracle.py"
+    script = Path(__file__).parents[2] / "benchmarks" / "oracle.py"
     bench = runpy.run_path(str(script), run_name="oracle_benchmark")
     bench["main"](["--taxi-episodes", "300", "--catch-episodes", "300", "--no-write"])
     out = capsys.readouterr().out
