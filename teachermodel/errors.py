@@ -7,7 +7,7 @@ rows; the CLI prints it as ``error: <message>`` and exits with status 2.
 
 from __future__ import annotations
 
-__all__ = ["StudyError", "format_rows"]
+__all__ = ["StudyError", "format_rows", "from_validation"]
 
 
 def format_rows(rows, limit: int = 5) -> str:
@@ -49,3 +49,36 @@ class StudyError(ValueError):
         where = ", ".join(parts)
         text = f"{where}: {message}" if where else message
         super().__init__(" ".join(text.split()))
+
+
+def from_validation(exc, what: str, *, file=None, allowed=None, where=None) -> StudyError:
+    """A pydantic ``ValidationError`` as the one-line `StudyError` every config reader gives.
+
+    The first problem is named, a misspelt key first (it also explains a "missing" one):
+    ``<what> '<key>'<where>: <message> (found <value>) (and N more problems)``.
+
+    Parameters
+    ----------
+    exc
+        The ``pydantic.ValidationError``.
+    what
+        How the message names a key: ``"key"``, ``"fit setting"``, ...
+    file
+        The file the values came from.
+    allowed
+        The valid keys, listed when a key is unknown.
+    where
+        ``where(error) -> str`` adds a location to the key, e.g. ``", line 3"``.
+    """
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
+    key = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    if first["type"] == "extra_forbidden":
+        message = "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
+    elif first["type"] == "missing":
+        message = first["msg"]
+    else:
+        message = f"{first['msg']} (found {first['input']!r})"
+    more = f" (and {len(errors) - 1} more problems)" if len(errors) > 1 else ""
+    place = where(first) if where is not None else ""
+    return StudyError(f"{what} '{key}'{place}: {message}{more}", file=file)

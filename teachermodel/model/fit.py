@@ -51,7 +51,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from teachermodel import __version__, runtime
 from teachermodel.attributes import ATTRIBUTES
-from teachermodel.errors import StudyError
+from teachermodel.errors import StudyError, from_validation
 from teachermodel.model import predictive, progress
 from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.model.spec import load as load_priors
@@ -100,9 +100,7 @@ def make_config(model_file=None, **settings) -> FitConfig:
     try:
         return FitConfig(model=load_priors(model_file), **settings)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        key = ".".join(str(p) for p in err["loc"])
-        raise StudyError(f"fit setting '{key}': {err['msg']}") from None
+        raise from_validation(exc, "fit setting") from None
 
 
 def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress_bar: bool = True):

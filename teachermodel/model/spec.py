@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationErro
 
 from teachermodel import zoo
 from teachermodel.attributes import ATTRIBUTES
-from teachermodel.errors import StudyError
+from teachermodel.errors import StudyError, from_validation
 
 __all__ = [
     "MODEL_NAME",
@@ -198,8 +198,4 @@ def load(path: str | Path | None = None) -> ModelConfig:
     try:
         return ModelConfig.model_validate(raw)
     except ValidationError as exc:
-        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-        err = errors[0]  # a misspelt key first: it also explains a "missing" one
-        key = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        more = f" (and {exc.error_count() - 1} more problems)" if exc.error_count() > 1 else ""
-        raise StudyError(f"key '{key}': {err['msg']}{more}", file=path) from None
+        raise from_validation(exc, "key", file=path) from None

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 import pydantic
 
-from teachermodel.errors import StudyError
+from teachermodel.errors import StudyError, from_validation
 from teachermodel.outputs import atomic_directory, atomic_file
 from teachermodel.study.schema import validate
 
@@ -277,16 +277,14 @@ def _read_config(path: Path) -> StudyConfig:
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"not valid TOML: {exc}", file=path) from None
     except pydantic.ValidationError as exc:
-        error = exc.errors()[0]
-        key = ".".join(str(part) for part in error["loc"])
-        match = re.search(rf"^[ \t]*{re.escape(str(error['loc'][0]))}[ \t]*=", text, re.MULTILINE)
-        line = f", line {text.count(chr(10), 0, match.start()) + 1}" if match else ""
-        if error["type"] == "extra_forbidden":
-            allowed = ", ".join(StudyConfig.model_fields)
-            message = f"unknown key (allowed: {allowed})"
-        else:
-            message = f"{error['msg']} (found {error['input']!r})"
-        raise StudyError(f"key '{key}'{line}: {message}", file=path) from None
+
+        def line(error) -> str:
+            key = re.escape(str(error["loc"][0]))
+            match = re.search(rf"^[ \t]*{key}[ \t]*=", text, re.MULTILINE)
+            return f", line {text.count(chr(10), 0, match.start()) + 1}" if match else ""
+
+        raise from_validation(exc, "key", file=path, allowed=StudyConfig.model_fields,
+                              where=line) from None
 
 
 # ---- semantic checks ----------------------------------------------------------------------

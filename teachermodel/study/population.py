@@ -45,8 +45,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from teachermodel import zoo
-from teachermodel.attributes import ATTRIBUTES
-from teachermodel.errors import StudyError
+from teachermodel.attributes import ATTRIBUTES, LOGIT
+from teachermodel.errors import StudyError, from_validation
 
 __all__ = [
     "POPULATION_FILE",
@@ -71,7 +71,6 @@ TRUTH_COLUMNS = ("participant", *ATTRIBUTES, "kappa", "delay_shape")
 
 _PARAMETERS = (*ATTRIBUTES, "kappa", "delay_shape")  # in the order they are drawn
 _REPORT_DECIMALS = 3  # the sliders' resolution
-_LOGIT = {"frequency", "strictness", "bias", "accuracy"}
 
 
 # ---- the population file ----------------------------------------------------------------
@@ -125,7 +124,7 @@ class Traits(_Strict):
             if not math.isclose(total, 1.0, abs_tol=1e-9):
                 raise ValueError(f"{name}: component weights sum to {total}, not 1")
             for c in parts:
-                if name in _LOGIT:
+                if name in LOGIT:
                     ok = 0.0 < c.median < 1.0 or (c.median in (0.0, 1.0) and c.sd == 0.0)
                     where = "in (0, 1) (0 or 1 only with sd = 0: a point mass)"
                 else:
@@ -183,11 +182,7 @@ def load_population(path=None) -> Population:
     try:
         return Population.model_validate(raw)
     except ValidationError as err:
-        problems = "; ".join(
-            f"{'.'.join(str(part) for part in e['loc']) or '(top level)'}: "
-            + ("unknown key" if e["type"] == "extra_forbidden" else e["msg"])
-            for e in err.errors()[:3])
-        raise StudyError(f"invalid population: {problems}", file=path) from None
+        raise from_validation(err, "population key", file=path) from None
 
 
 def format_population(population: Population) -> str:
@@ -211,9 +206,9 @@ def draw_truth(traits: Traits, seq: np.random.SeedSequence, ids: list[str]) -> p
             u, z = g.random(), g.standard_normal()
             cum = np.cumsum([c.weight for c in parts])
             c = parts[min(int(np.searchsorted(cum, u * cum[-1], side="right")), len(parts) - 1)]
-            if name in _LOGIT and c.median in (0.0, 1.0):
+            if name in LOGIT and c.median in (0.0, 1.0):
                 row[name] = c.median  # a point mass at the boundary (sd = 0)
-            elif name in _LOGIT:
+            elif name in LOGIT:
                 logit = math.log(c.median / (1.0 - c.median)) + c.sd * z
                 row[name] = 0.5 + 0.5 * math.tanh(0.5 * logit)
             else:
@@ -240,7 +235,7 @@ def build_truth(attributes: pd.DataFrame, ids: list[str]) -> pd.DataFrame:
     if len(attributes) != len(ids):
         raise ValueError(f"attributes has {len(attributes)} rows for {len(ids)} participants")
     table = attributes[list(_PARAMETERS)].astype(float).reset_index(drop=True)
-    unit = table[[c for c in _PARAMETERS if c in _LOGIT]].to_numpy()
+    unit = table[[c for c in _PARAMETERS if c in LOGIT]].to_numpy()
     finite = table.drop(columns="kappa").to_numpy()
     ok = ((unit >= 0) & (unit <= 1)).all() and np.isfinite(finite).all() \
         and (table["delay"] >= 0).all() and (table["delay_shape"] >= 0).all() \

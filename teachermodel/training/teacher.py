@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from teachermodel import feedback, runtime, zoo
-from teachermodel.errors import StudyError
+from teachermodel.errors import StudyError, from_validation
 
 __all__ = [
     "PRESET_DIR",
@@ -97,10 +97,7 @@ def _load_preset(path: Path) -> TeacherPreset:
     try:
         return TeacherPreset.model_validate(raw)
     except ValidationError as err:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in err.errors()
-        )
-        raise StudyError(f"invalid preset: {problems}", file=path) from err
+        raise from_validation(err, "preset key", file=path) from None
 
 
 @dataclass(frozen=True)
