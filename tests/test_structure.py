@@ -148,3 +148,17 @@ print(settings.x64, settings.cpu_devices, jax.numpy.zeros(1).dtype)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT, env=_clean_env())
     assert out.stdout.split() == ["True", "3", "float64"]
+
+
+def test_library_entry_points_apply_the_defaults_when_nobody_configured():
+    code = """
+import jax
+from teachermodel import feedback
+from teachermodel.training.teacher import SimulatedTeacher
+before = jax.config.jax_enable_x64
+SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=5)
+print(before, jax.config.jax_enable_x64)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT, env=_clean_env())
+    assert out.stdout.split() == ["False", "True"]

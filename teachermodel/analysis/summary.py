@@ -114,8 +114,10 @@ def new_participant(tree, seed, *, draws=None):
     import jax
     from numpyro.infer import Predictive
 
+    from teachermodel import runtime
     from teachermodel.model.teacher_v2 import teacher_v2
 
+    runtime.ensure_configured()
     post = tree["posterior"].to_dataset()
     total = int(post.sizes["chain"]) * int(post.sizes["draw"])
     index = np.arange(total) if draws is None else np.atleast_1d(np.asarray(draws, dtype=int))

@@ -108,8 +108,10 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
         ``attributes`` [1, draws, P, 5], ``kappa``, ``delay_shape`` [1, draws, P] and
         ``stray_rate`` [1, draws]; the §4a statistics [chain, draw, participant].
     """
+    from teachermodel import runtime
     from teachermodel.model.fit import FitConfig
 
+    runtime.ensure_configured()
     config = FitConfig() if config is None else config
     design = arrays.from_study(study).design
     k_prior, k_sim = jax.random.split(jax.random.key(seed))

@@ -250,10 +250,12 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
     """
     import jax.numpy as jnp
 
+    from teachermodel import runtime
     from teachermodel.analysis import summary as summaries
     from teachermodel.errors import StudyError
     from teachermodel.model.teacher_v2 import report_link, to_natural
 
+    runtime.ensure_configured()
     post = tree["posterior"]
     if "report_beta" not in post.data_vars:
         raise StudyError("the calibration figure needs a calibrated fit (--prior calibrated); "

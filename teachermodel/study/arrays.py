@@ -161,6 +161,9 @@ def from_study(study) -> StudyData:
         When the study has no actions, or ranks do not lie on the grid ``k/(|A|−1)`` of its
         action count (the `latest` statistics and the §4b threshold assume that grid).
     """
+    from teachermodel import runtime
+
+    runtime.ensure_configured()
     actions, presses = study.actions, study.presses
     if len(actions) == 0:
         raise StudyError("the study has no actions", file=study.path)

@@ -64,11 +64,11 @@ def connect(address: str):
 
 
 def _worker(fn, task, batch, cache_dir):
-    """What a Ray task runs: the compilation cache first, then ``fn(task, batch)``."""
-    if cache_dir is not None:
-        from teachermodel.runtime import use_compilation_cache
+    """What a Ray task runs: the worker process's JAX settings (64 bits, the compilation
+    cache) first, then ``fn(task, batch)``."""
+    from teachermodel import runtime
 
-        use_compilation_cache(cache_dir)
+    runtime.configure(compilation_cache=False if cache_dir is None else cache_dir)
     return fn(task, batch)
 
 

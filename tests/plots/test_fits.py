@@ -1,5 +1,5 @@
 """Every figure of `teachermodel.plots.fits` writes a non-empty PNG from the shared tiny
-fit."""
+fit, and shows the numbers of the library tables it was drawn from."""
 
 from __future__ import annotations
 
@@ -7,11 +7,16 @@ import warnings
 
 import fitdata
 import fitted
+import numpy as np
 import pytest
-from pngs import assert_png
+from pngs import assert_png, capture_figures, labelled, legend_texts, segments
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
+from teachermodel.model.posterior import SAMPLE_DIMS
 from teachermodel.plots import fits
+
+POPULATION = ["population", "new_participant"]
 
 
 @pytest.fixture(scope="module")
@@ -31,28 +36,183 @@ def tables(tiny):
     return extracted, summary.participants(tiny.tree)
 
 
+@pytest.fixture
+def figures(monkeypatch):
+    return capture_figures(monkeypatch, fits)
+
+
+# ---- posterior predictive checks --------------------------------------------------------
+
+
 @pytest.mark.parametrize("group", ["posterior_predictive", "prior_predictive"])
-def test_ppc(group, tiny, tmp_path):
+def test_ppc(group, tiny, tmp_path, figures):
     assert_png(fits.ppc(tiny.tree, tmp_path / "ppc.png", group=group))
+    (fig,) = figures
+    kind = group.replace("_", " ")
+    draws, observed = tiny.tree[group].to_dataset(), tiny.tree["observed_data"]
+    people = [str(p) for p in draws["participant"].values]
+    n = draws.sizes["chain"] * draws.sizes["draw"]
+    assert fig._suptitle.get_text().startswith(f"{kind.capitalize()} check")
+    assert f"({n} simulated studies)" in fig._suptitle.get_text()
+    assert [ax.get_ylabel().split("\n")[0] for ax in fig.axes] == list(ATTRIBUTES)
+    assert [t.get_text() for t in fig.axes[-1].get_xticklabels()] == people
+    assert legend_texts(fig.axes[0].get_legend()) == [
+        "observed (§4a of the study's presses)", f"{kind} mean", f"{kind} 50% interval",
+        "90% interval"]
+    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
+        dots = labelled(ax, "observed (§4a of the study's presses)")
+        np.testing.assert_array_equal(dots.get_xdata(), np.arange(len(people)))
+        np.testing.assert_allclose(dots.get_ydata(), observed[a].sel(participant=people))
+        mean = labelled(ax, f"{kind} mean")
+        np.testing.assert_allclose(mean.get_ydata(), draws[a].mean(SAMPLE_DIMS, skipna=True))
+        for label, probs in ((f"{kind} 50% interval", [0.25, 0.75]),
+                             ("90% interval", [0.05, 0.95])):
+            ends = segments(labelled(ax, label))
+            np.testing.assert_array_equal(ends[..., 0], np.repeat(np.arange(len(people)), 2)
+                                          .reshape(-1, 2))
+            q = draws[a].quantile(probs, dim=SAMPLE_DIMS, skipna=True).values
+            np.testing.assert_allclose(ends[..., 1], q.T)
 
 
-def test_forest_one_fit_and_several(tiny, tables, tmp_path):
+# ---- forest -----------------------------------------------------------------------------
+
+
+def _participant_at(fig):
+    """``y -> participant`` of a forest plot: the participant tick nearest ``y``."""
+    ticks = fig.axes[0].get_yticks()
+    names = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+
+    def at(y):
+        i = int(np.argmin(np.abs(ticks - y)))
+        assert abs(ticks[i] - y) < 0.25
+        return names[i]
+
+    return at
+
+
+def _assert_forest(fig, fits_, marks):
+    """Each panel of ``fig`` shows, for every fit of ``fits_`` ({name: summary table}), each
+    participant's 90% interval and mean at that participant's row, and the points of
+    ``marks`` ({legend label: table}) likewise."""
+    at = _participant_at(fig)
+    first = next(iter(fits_.values()))
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(first["participant"])
+    assert legend_texts(fig.legends[0]) == ["perfect oracle",
+                                            *[f"{n}: mean, 90% interval" for n in fits_],
+                                            *marks]
+    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
+        assert ax.get_title() == a
+        np.testing.assert_array_equal(labelled(ax, "perfect oracle").get_xdata(),
+                                      [fits.PERFECT_ORACLE[a]] * 2)
+        means = [line for line in ax.lines if line.get_marker() == "o"]
+        assert len(means) == len(fits_)
+        for (name, table), dots in zip(fits_.items(), means, strict=True):
+            rows = table.set_index("participant")
+            ends = segments(labelled(ax, f"{name}: mean, 90% interval"))
+            np.testing.assert_array_equal(ends[:, 0, 1], ends[:, 1, 1])
+            shown = [at(y) for y in ends[:, 0, 1]]
+            assert sorted(shown) == sorted(rows.index)
+            np.testing.assert_allclose(ends[:, 0, 0], rows.loc[shown, f"{a}_lo"])
+            np.testing.assert_allclose(ends[:, 1, 0], rows.loc[shown, f"{a}_hi"])
+            np.testing.assert_allclose(dots.get_ydata(), ends[:, 0, 1])  # same rows
+            np.testing.assert_allclose(dots.get_xdata(), rows.loc[shown, a])
+        for label, table in marks.items():
+            line = labelled(ax, label)
+            shown = [at(y) for y in line.get_ydata()]
+            assert shown == list(table["participant"])
+            np.testing.assert_allclose(line.get_xdata(), table[a])
+
+
+def test_forest_one_fit_and_several(tiny, tables, tmp_path, figures):
     extracted, summary = tables
     truth = fitdata.TRUTH.iloc[: len(extracted)]
+    other = summary.copy()  # a second fit that differs from the first in every number
+    numbers = other.columns.drop(["participant", "answers_all"])
+    other[numbers] = other[numbers] * 0.5
     assert_png(fits.forest(summary, tmp_path / "one.png"))
-    assert_png(fits.forest({"a": summary, "b": summary}, tmp_path / "two.png",
-                                     extracted=extracted, truth=truth, title="two fits"))
+    assert_png(fits.forest({"a": summary, "b": other}, tmp_path / "two.png",
+                           extracted=extracted, truth=truth, title="two fits"))
+    one, two = figures
+    _assert_forest(one, {"posterior": summary}, {})
+    _assert_forest(two, {"a": summary, "b": other},
+                   {"§4a extracted": extracted, "true value (simulation)": truth})
+    assert two._suptitle.get_text() == "two fits"
 
 
-def test_figure5(tiny, tables, tmp_path):
+# ---- Figure 5 ---------------------------------------------------------------------------
+
+
+def _assert_blobs(fig, groups):
+    """Each panel of ``fig`` shows, per group of ``groups`` ({name: table}), one blob per
+    participants' value rounded to 0.01 (population rows left out) at the group's row, of
+    an area proportional to the participants with that value, as the legend says."""
+    area = []  # blob area / participants, over the whole figure
+    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
+        assert ax.get_title(loc="left") == a
+        rows = [t.get_text() for t in ax.get_yticklabels()]
+        assert rows == list(groups)[::-1]
+        assert [c.get_label() for c in ax.collections] == list(groups)
+        for blobs, (name, table) in zip(ax.collections, groups.items(), strict=True):
+            values = table.set_index("participant").drop(index=POPULATION, errors="ignore")[a]
+            values = values.to_numpy(dtype=float)
+            x, counts = np.unique(np.round(values[np.isfinite(values)], 2), return_counts=True)
+            np.testing.assert_allclose(blobs.get_offsets()[:, 0], x)
+            np.testing.assert_array_equal(blobs.get_offsets()[:, 1], rows.index(name))
+            area.extend(blobs.get_sizes() / counts)
+    np.testing.assert_allclose(area, area[0])
+    legend = fig.legends[0]
+    for handle, text in zip(legend.legend_handles, legend_texts(legend), strict=True):
+        if "participant" in text:
+            assert handle.get_markersize() ** 2 == pytest.approx(area[0] * int(text.split()[0]))
+
+
+def test_figure5(tiny, tables, tmp_path, figures):
     extracted, summary = tables
-    assert_png(fits.figure5(extracted, summary, tiny.study.self_reports,
-                                      tmp_path / "f5.png"))
+    reports = tiny.study.self_reports
+    assert_png(fits.figure5(extracted, summary, reports, tmp_path / "f5.png"))
     assert_png(fits.figure5(extracted, path=tmp_path / "extracted_only.png"))
+    three, one = figures
+    _assert_blobs(three, {"extracted (§4a)": extracted, "fitted (posterior mean)": summary,
+                          "self-reported": reports})
+    _assert_blobs(one, {"extracted (§4a)": extracted})
+    assert f"({len(extracted)} participants;" in three._suptitle.get_text()
 
 
-def test_calibration(tiny, tables, tmp_path):
+# ---- self-reports -----------------------------------------------------------------------
+
+
+def test_calibration(tiny, tables, tmp_path, figures):
     assert_png(fits.calibration(tiny.tree, tmp_path / "cal.png", summary=tables[1]))
+    (fig,) = figures
+    fitted_ = tables[1].set_index("participant")
+    reports = tiny.study.self_reports.set_index("participant")
+    people = list(reports.index)
+    beta = tiny.tree["posterior"]["report_beta"]
+    assert legend_texts(fig.legends[0]) == [
+        "participant (posterior mean, 90% interval)", "report at a slider bound (censored)",
+        "calibrated model: median report link⁻¹(α+β·θ), 90% band",
+        "report = fitted (perfect self-knowledge)"]
+    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
+        b = beta.sel(attribute=a)
+        lo, hi = b.quantile([0.05, 0.95], dim=SAMPLE_DIMS).values
+        assert ax.get_title() == f"{a}: β = {float(b.mean()):.2f} [{lo:.2f}, {hi:.2f}]"
+        inside = labelled(ax, "participant (posterior mean, 90% interval)")
+        bound = labelled(ax, "report at a slider bound (censored)")
+        # fitdata: every accuracy report is at the slider bound (1), no other report is
+        assert len(bound.get_xdata()) == (len(people) if a == "accuracy" else 0)
+        shown = np.r_[np.c_[inside.get_xdata(), inside.get_ydata()],
+                      np.c_[bound.get_xdata(), bound.get_ydata()]]
+        mean, report = fitted_.loc[people, a].to_numpy(), reports.loc[people, a].to_numpy()
+        np.testing.assert_allclose(shown[np.argsort(shown[:, 0])],
+                                   np.c_[mean, report][np.argsort(mean)])
+        ends = segments(ax.collections[0])  # the 90% intervals, at the report's height
+        given = np.isfinite(report)  # a missing report: no interval drawn
+        assert np.isnan(ends[~given]).all()
+        np.testing.assert_allclose(ends[given, 0, 1], report[given])
+        np.testing.assert_allclose(ends[given, 0, 0], fitted_.loc[people, f"{a}_lo"][given])
+        np.testing.assert_allclose(ends[given, 1, 0], fitted_.loc[people, f"{a}_hi"][given])
+        identity = labelled(ax, "report = fitted (perfect self-knowledge)")
+        np.testing.assert_array_equal(identity.get_xdata(), identity.get_ydata())
 
 
 def test_calibration_needs_a_calibrated_fit(tiny, tmp_path):

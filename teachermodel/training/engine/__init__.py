@@ -48,7 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from teachermodel import feedback
+from teachermodel import feedback, runtime
 from teachermodel.training.engine import loop
 from teachermodel.training.qtamer import QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
@@ -242,6 +242,7 @@ def train(
     the longest of the runs; wider only pads with zero step sizes, the results are the same),
     so callers with varying teachers can reuse a few compiled programs.
     """
+    runtime.ensure_configured()  # the engine's tables and draws are float64
     n_runs = len(teachers)
     if t.n_actions > 26:  # the signs of all ranks share one float64 of a step's inputs
         raise ValueError(f"the JAX engine takes at most 26 actions, the task has {t.n_actions}")
@@ -327,6 +328,7 @@ def replay(
     :class:`StepNoise`). Returns ``(Runs of one run, trace)`` with ``trace`` a tuple of
     per-step arrays ``(state, action, reward, sign, arrivals)``.
     """
+    runtime.ensure_configured()
     config = QTamerConfig() if config is None else config
     width = _credit(teacher, config, step_seconds).size
     params, delayed = _params(teacher, config, width, step_seconds)
