@@ -22,6 +22,7 @@ __all__ = ["fit_label", "learning_curves", "pyplot", "save_figure"]
 
 PERFECT_COLOR = "tab:red"
 NONE_COLOR = "0.35"
+BASE_COLOR = "black"
 
 
 def pyplot():
@@ -90,9 +91,10 @@ def learning_curves(
     mean over seeds with a ± 1 sd band.
 
     With an ``attribute`` column (a sweep): one panel per attribute varied, a colour per
-    value, the perfect oracle (condition ``"perfect"``) in red and the no-teacher baseline
-    (``"none"``) dashed grey in every panel. Without attributes: one panel, one line per
-    condition. Returns ``path``.
+    value, and in every panel the conditions that vary no attribute: the perfect oracle
+    (condition ``"perfect"``) in red, the no-teacher baseline (``"none"``) dashed grey, any
+    other (an attribute sweep's ``"base"`` teacher) dotted black. Without attributes: one
+    panel, one line per condition. Returns ``path``.
     """
     import matplotlib
 
@@ -104,6 +106,8 @@ def learning_curves(
     attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna())]
     refs = [c for c in ("perfect", "none") if c in set(avg["condition"])]
     if attributes:
+        refs += [c for c in avg.loc[avg["attribute"].isna(), "condition"].unique()
+                 if c not in refs]
         n = len(attributes)
         cols = min(n, 3)
         rows = int(np.ceil(n / cols))
@@ -146,7 +150,11 @@ def learning_curves(
 
 
 def _references(ax, avg: pd.DataFrame, refs: list[str]) -> None:
-    if "perfect" in refs:
-        _band(ax, avg[avg["condition"] == "perfect"], "perfect oracle", PERFECT_COLOR)
-    if "none" in refs:
-        _band(ax, avg[avg["condition"] == "none"], "no teacher", NONE_COLOR, ls="--")
+    for name in refs:
+        frame = avg[avg["condition"] == name]
+        if name == "perfect":
+            _band(ax, frame, "perfect oracle", PERFECT_COLOR)
+        elif name == "none":
+            _band(ax, frame, "no teacher", NONE_COLOR, ls="--")
+        else:
+            _band(ax, frame, name, BASE_COLOR, ls=":")

@@ -215,7 +215,8 @@ def ppc(tree, path, *, group: str = "posterior_predictive") -> Path:
             warnings.simplefilter("ignore", RuntimeWarning)  # a participant with no defined draw
             q = np.nanquantile(draws, [0.05, 0.25, 0.75, 0.95], axis=0)
             mean = np.nanmean(draws, axis=0)
-        ax.vlines(x, q[0], q[3], color="tab:blue", alpha=0.35, lw=4, label="90% interval")
+        ax.vlines(x, q[0], q[3], color="tab:blue", alpha=0.35, lw=4,
+                  label=f"{_KIND[group]} 90% interval")
         ax.vlines(x, q[1], q[2], color="tab:blue", lw=4, label=f"{_KIND[group]} 50% interval")
         ax.plot(x, mean, "o", color="tab:blue", ms=5, label=f"{_KIND[group]} mean")
         ax.plot(x, observed[a].sel(participant=predictive["participant"]).values, "o",

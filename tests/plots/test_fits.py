@@ -58,7 +58,7 @@ def test_ppc(group, tiny, tmp_path, figures):
     assert [t.get_text() for t in fig.axes[-1].get_xticklabels()] == people
     assert legend_texts(fig.axes[0].get_legend()) == [
         "observed (§4a of the study's presses)", f"{kind} mean", f"{kind} 50% interval",
-        "90% interval"]
+        f"{kind} 90% interval"]
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         dots = labelled(ax, "observed (§4a of the study's presses)")
         np.testing.assert_array_equal(dots.get_xdata(), np.arange(len(people)))
@@ -66,7 +66,7 @@ def test_ppc(group, tiny, tmp_path, figures):
         mean = labelled(ax, f"{kind} mean")
         np.testing.assert_allclose(mean.get_ydata(), draws[a].mean(SAMPLE_DIMS, skipna=True))
         for label, probs in ((f"{kind} 50% interval", [0.25, 0.75]),
-                             ("90% interval", [0.05, 0.95])):
+                             (f"{kind} 90% interval", [0.05, 0.95])):
             ends = segments(labelled(ax, label))
             np.testing.assert_array_equal(ends[..., 0], np.repeat(np.arange(len(people)), 2)
                                           .reshape(-1, 2))

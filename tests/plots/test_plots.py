@@ -107,8 +107,7 @@ def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
 
 def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
     figures = capture_figures(monkeypatch, plots)
-    curves = _curves()
-    curves = curves[curves["condition"] != "slow"]  # a sweep: attributes and references only
+    curves = _curves()  # an attribute sweep: its base teacher ("slow") is a reference too
     assert_png(plots.learning_curves(curves, tmp_path / "panels.png", window=4))
     (fig,) = figures
     visible = [ax for ax in fig.axes if ax.get_visible()]
@@ -116,8 +115,11 @@ def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
     shown = {"delay (s)": {"0.5": "delay=0.5", "1": "delay=1"}, "bias": {"1": "bias=1"}}
     for ax in visible:
         labels = shown[ax.get_title()]
-        assert legend_texts(ax.get_legend()) == [*labels, "perfect oracle", "no teacher"]
+        assert legend_texts(ax.get_legend()) == [*labels, "perfect oracle", "no teacher",
+                                                 "slow"]
         for label, condition in labels.items():
             _assert_band(ax, label, curves[curves["condition"] == condition], 4)
         _assert_references(ax, curves, 4)
+        base = _assert_band(ax, "slow", curves[curves["condition"] == "slow"], 4)
+        assert same_color(base.get_color(), plots.BASE_COLOR) and base.get_linestyle() == ":"
     assert visible[0].get_ylabel() == "return, mean of last 4 episodes"
