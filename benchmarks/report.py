@@ -12,6 +12,7 @@ import os
 import platform
 import re
 import sys
+import time
 from datetime import UTC, datetime
 from importlib.metadata import version
 from pathlib import Path
@@ -20,12 +21,23 @@ RESULTS = Path(__file__).parent / "RESULTS.md"
 _VERSIONS = ("teachermodel", "jax", "numpyro", "arviz-stats")
 
 
+def host_speed() -> float:
+    """Seconds a fixed pure-Python loop of 10⁷ additions takes now: how fast this (shared,
+    virtual) host runs at the time of the measurement, to compare sections across days."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(10_000_000):
+        total += i
+    return time.perf_counter() - start
+
+
 def machine() -> str:
     """A one-line description of this machine and the stack."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     stack = ", ".join(f"{name} {version(name)}" for name in _VERSIONS)
     return (f"{os.cpu_count()} CPU cores, {platform.machine()}, Python "
-            f"{platform.python_version()}; {stack}; load average {load:.1f} at the end")
+            f"{platform.python_version()}; {stack}; load average {load:.1f} at the end; "
+            f"a 10⁷-step Python loop took {host_speed():.2f} s")
 
 
 def write_section(name: str, body: str, *, path: Path = RESULTS) -> str:
