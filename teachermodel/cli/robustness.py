@@ -6,17 +6,6 @@ import typer
 
 __all__ = ["robustness_command"]
 
-HELP = """Train Q-TAMER against N teachers drawn from a fitted population (one run each) next
-to the perfect oracle and no teacher; writes OUT/teachers.parquet (one row per teacher and
-rule: five attributes, kappa, delay_shape, seed, auc, final, episodes_to_level, failed),
-references.parquet, curves.parquet (references and a sample of teachers), report.md and
-outcomes.png, attributes.png, failure.png.
-
-A run FAILED when its final return (mean of the last min(100, E/8) episodes) is below the
-no-teacher reference's mean final return less twice its sd over the reference seeds: the
-teacher left the agent clearly worse off than learning alone. episodes_to_level: the first
-episode whose moving average reaches that level.
-"""
 
 
 def robustness_command(
@@ -43,7 +32,17 @@ def robustness_command(
     no_cache: bool = typer.Option(False, "--no-cache",
                                   help="Do not use JAX's persistent compilation cache."),
 ) -> None:
-    """The ``robustness`` command (its help is `HELP`)."""
+    """Train Q-TAMER against N teachers drawn from a fitted population (one run each) next
+    to the perfect oracle and no teacher; writes OUT/teachers.parquet (one row per teacher and
+    rule: five attributes, kappa, delay_shape, seed, auc, final, episodes_to_level, failed),
+    references.parquet, curves.parquet (references and a sample of teachers), report.md and
+    outcomes.png, attributes.png, failure.png.
+
+    A run FAILED when its final return (mean of the last min(100, E/8) episodes) is below the
+    no-teacher reference's mean final return less twice its sd over the reference seeds: the
+    teacher left the agent clearly worse off than learning alone. episodes_to_level: the first
+    episode whose moving average reaches that level.
+    """
     import os
 
     from teachermodel import runtime
@@ -76,5 +75,3 @@ def robustness_command(
     for path in paths.values():
         print(path)
 
-
-robustness_command.__doc__ = HELP
