@@ -40,15 +40,10 @@ def test_settings_are_stated():
 
 
 @pytest.mark.slow
-def test_quick_demo_makes_every_listed_artifact(tmp_path, request):
+def test_quick_demo_makes_every_listed_artifact(tmp_path):
     env = dict(os.environ, JAX_PLATFORMS="cpu", MPLBACKEND="Agg")
-    # compiled XLA programs are kept between test sessions (the demo's own cache otherwise)
-    env["JAX_COMPILATION_CACHE_DIR"] = str(request.config.cache.mkdir("jax-compilation"))
-    # the quick demo barely samples, so most of its time is XLA compiling; LLVM's lowest
-    # optimisation level halves that (measured: a tiny fit 117 -> 77 CPU s) and only changes
-    # which floating-point rounding the programs use — what this test checks is unaffected
-    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""),
-                                 "--xla_backend_optimization_level=0"]).strip()
+    # conftest.py's compilation cache folder and XLA flags (the lowest optimisation level):
+    # the demo's programs are kept between test sessions, and it shares some with other tests
     run = subprocess.run(
         [sys.executable, "-m", "teachermodel", "demo", "--quick", "--out", "out",
          "--fits", "fits"],

@@ -73,22 +73,22 @@ def blanked(path: Path, out: Path, drop=("created_at",)) -> bytes:
     return posterior.save(tree, out).read_bytes()
 
 
-#: the one fit of this file: the byte-for-byte test fits twice and the kill test once whole and
-#: twice killed, all with these arguments, so that only the first process compiles (the later
-#: ones read the persistent compilation cache of conftest.py)
+#: the one fit of this file: the byte-for-byte test fits twice and the kill test kills it twice
+#: (at moments up to the second, warm fit's time), all with these arguments, so that only the
+#: first process compiles (the later ones read the persistent compilation cache of conftest.py)
 FIT = ["fit", TINY, "--chains", 2, "--warmup", 20, "--draws", 20, "--seed", 3]
 
 
 @pytest.fixture(scope="module")
 def fits(tmp_path_factory):
     """``fits(name)``: the posterior file of ``teachermodel fit`` with `FIT`, made once per
-    name."""
+    name, and the seconds its process took."""
     root, made = tmp_path_factory.mktemp("fits"), {}
 
-    def get(name: str) -> Path:
+    def get(name: str) -> tuple[Path, float]:
         if name not in made:
-            finish([*FIT, "--out", root / f"{name}.nc"])
-            made[name] = root / f"{name}.nc"
+            _, seconds = finish([*FIT, "--out", root / f"{name}.nc"])
+            made[name] = root / f"{name}.nc", seconds
         return made[name]
 
     return get
@@ -96,14 +96,15 @@ def fits(tmp_path_factory):
 
 @pytest.mark.slow
 def test_same_data_and_seed_give_the_same_bytes_but_created_at(fits, tmp_path):
-    one, again = fits("one"), fits("again")
+    (one, _), (again, _) = fits("one"), fits("again")
     assert posterior.load(one).attrs["created_at"] != "" and one.read_bytes() != b""
     assert blanked(one, tmp_path / "a.nc") == blanked(again, tmp_path / "b.nc")
 
 
 @pytest.mark.slow
-def test_fit_killed_at_random_moments_leaves_no_file(tmp_path):
-    _, seconds = finish([*FIT, "--out", tmp_path / "whole.nc"])
+def test_fit_killed_at_random_moments_leaves_no_file(fits, tmp_path):
+    fits("one")  # the first process compiles; the second's time is that of the kills' runs
+    _, seconds = fits("again")
     for k in range(KILLS["fit"]):
         out = tmp_path / f"killed{k}"
         out.mkdir()
