@@ -103,8 +103,9 @@ def learning_curves(
 
     plt = pyplot()
     avg = moving_average(curves, window)
-    attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna())]
-    refs = [c for c in ("perfect", "none") if c in set(avg["condition"])]
+    # (`unique` first: iterating a column of Arrow strings is slow, ≈ 2.5 µs a row)
+    attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna().unique())]
+    refs = [c for c in ("perfect", "none") if c in set(avg["condition"].unique())]
     if attributes:
         refs += [c for c in avg.loc[avg["attribute"].isna(), "condition"].unique()
                  if c not in refs]
