@@ -43,7 +43,7 @@ def test_settings_are_stated():
 def test_quick_demo_makes_every_listed_artifact(tmp_path):
     env = dict(os.environ, JAX_PLATFORMS="cpu", MPLBACKEND="Agg")
     # conftest.py's compilation cache folder and XLA flags (the lowest optimisation level):
-    # the demo's programs are kept between test sessions, and it shares some with other tests
+    # the demo's compiled programs are kept between test sessions
     run = subprocess.run(
         [sys.executable, "-m", "teachermodel", "demo", "--quick", "--out", "out",
          "--fits", "fits"],
