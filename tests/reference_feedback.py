@@ -88,6 +88,40 @@ def log_density_latest(attributes, kappa, delay_shape, rank, t_start, press_time
     return ll - stray_rate * span
 
 
+def fifo_assignments(t_start, press_time, max_delay=math.inf):
+    """Every first-in-first-out assignment of one tiny session: tuples with, per press, the
+    action it answers or -1 (a stray); answers are monotone, one per action, with delays in
+    (0, max_delay]."""
+    n, m = len(t_start), len(press_time)
+    for k in range(min(n, m) + 1):
+        for acts in itertools.combinations(range(n), k):
+            for prs in itertools.combinations(range(m), k):
+                if all(0 < press_time[j] - t_start[i] <= max_delay
+                       for i, j in zip(acts, prs, strict=True)):
+                    out = [-1] * m
+                    for i, j in zip(acts, prs, strict=True):
+                        out[j] = i
+                    yield tuple(out)
+
+
+def assignment_log_weight(assignment, attributes, kappa, delay_shape, rank, t_start,
+                          press_time, press_value, n_actions, stray_rate, stray_plus=0.5,
+                          max_delay=math.inf):
+    """log p(presses, assignment | teacher) of one session, without the exposure term; each
+    answer's delay density truncated to ``max_delay``."""
+    lw = 0.0
+    for j, i in enumerate(assignment):
+        if i < 0:
+            lw += stray_log_weight(press_value[j], stray_rate, stray_plus)
+        else:
+            lw += (_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
+                                      press_time[j], press_value[j], n_actions)
+                   - delay_log_cdf(max_delay, attributes[1], delay_shape))
+    answered = set(assignment)
+    return lw + sum(_log(outcome_probabilities(attributes, r, kappa, n_actions)[2])
+                    for i, r in enumerate(rank) if i not in answered)
+
+
 def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
                             press_value, n_actions, stray_rate, stray_plus=0.5, span=None,
                             max_delay=math.inf):
@@ -95,21 +129,8 @@ def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press
     are at most ``max_delay``, each delay's LogNormal truncated to ``max_delay``."""
     if span is None:
         span = default_span(t_start, press_time)
-    n, m = len(t_start), len(press_time)
-    p_none = [outcome_probabilities(attributes, r, kappa, n_actions)[2] for r in rank]
-    terms = []
-    for k in range(min(n, m) + 1):
-        for acts in itertools.combinations(range(n), k):
-            for prs in itertools.combinations(range(m), k):
-                if any(not 0 < press_time[j] - t_start[i] <= max_delay
-                       for i, j in zip(acts, prs, strict=True)):
-                    continue
-                lw = sum(_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
-                                            press_time[j], press_value[j], n_actions)
-                         - delay_log_cdf(max_delay, attributes[1], delay_shape)
-                         for i, j in zip(acts, prs, strict=True))
-                lw += sum(_log(p_none[i]) for i in range(n) if i not in acts)
-                lw += sum(stray_log_weight(press_value[j], stray_rate, stray_plus)
-                          for j in range(m) if j not in prs)
-                terms.append(lw)
+    terms = [assignment_log_weight(a, attributes, kappa, delay_shape, rank, t_start,
+                                   press_time, press_value, n_actions, stray_rate, stray_plus,
+                                   max_delay)
+             for a in fifo_assignments(t_start, press_time, max_delay)]
     return float(np.logaddexp.reduce(terms)) - stray_rate * span

@@ -3,7 +3,8 @@
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from
-sufficient statistics); `attribution` the banded sum over press → action assignments.
+sufficient statistics); `attribution` the banded sum over press → action assignments;
+`assignment` exact draws of that assignment and their sufficient statistics.
 Modelling choices (details in each docstring):
 
 - a press answers only an action that started strictly before it (t_i < tau, delay > 0);
@@ -15,7 +16,20 @@ Modelling choices (details in each docstring):
   ``max_delay`` (attribution >= latest when the latest delays are within it).
 """
 
-from teachermodel.feedback.attribution import attribution_band, log_density_attribution
+from teachermodel.feedback.assignment import (
+    Assignment,
+    assignment_statistics,
+    sample_assignment,
+)
+from teachermodel.feedback.attribution import (
+    AttributionData,
+    AttributionWeights,
+    attribution_band,
+    attribution_weights,
+    forward_filter,
+    log_density_attribution,
+    prepare_attribution,
+)
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     STRAY_LOG_FLOOR,
@@ -66,4 +80,12 @@ __all__ = [
     "log_density_latest_from_statistics",
     "log_density_attribution",
     "attribution_band",
+    "AttributionData",
+    "AttributionWeights",
+    "prepare_attribution",
+    "attribution_weights",
+    "forward_filter",
+    "Assignment",
+    "sample_assignment",
+    "assignment_statistics",
 ]

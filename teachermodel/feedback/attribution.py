@@ -13,6 +13,13 @@ is exact for the given ``max_delay`` (``inf``: no limit, the band grows to the s
 `attribution_band` computes the band from the data. Cost O(M · band²) per session, memory
 O(M · band).
 
+The recursion is split in three so that a fit pays for each part only as often as it
+changes: `prepare_attribution` (what depends only on the data: which actions each press can
+answer, their delays, the recursion's indices; once per fit), `attribution_weights` (the
+log-weights of every answer, silent action and stray under one teacher) and
+`forward_filter` (the recursion; with ``keep_states`` it also returns the state after every
+press, from which `teachermodel.feedback.assignment` samples an assignment backwards).
+
 The latest assignment is one of the FIFO assignments (when its delays are at most
 ``max_delay``), so then ``attribution >= latest``. They
 are equal exactly when no other FIFO assignment has positive weight, e.g. with no presses at
@@ -26,17 +33,20 @@ leaves those orders out, which is negligible in the same regime.)
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from functools import partial
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from teachermodel.feedback.likelihood import (
+    _HALF_LOG_2PI,
     DEFAULT_STRAY_RATE,
     delay_log_cdf,
-    delay_log_density,
     outcome_log_probabilities,
     per_session,
     per_session_rates,
@@ -45,10 +55,19 @@ from teachermodel.feedback.likelihood import (
 )
 from teachermodel.feedback.process import Attributes
 
-__all__ = ["attribution_band", "log_density_attribution"]
+__all__ = [
+    "AttributionData",
+    "AttributionWeights",
+    "attribution_band",
+    "attribution_weights",
+    "forward_filter",
+    "log_density_attribution",
+    "prepare_attribution",
+]
 
+Array = Any
 _TINY = 1e-300  # floor of linear-space sums (log ≈ -690)
-_NEG = -1e30  # "impossible" inside the recursion (finite: no NaN gradients)
+NEG = -1e30  # "impossible" inside the recursion (finite: no NaN gradients)
 
 
 def attribution_band(t_start, press_time, *, action_mask=None, press_mask=None,
@@ -66,65 +85,188 @@ def attribution_band(t_start, press_time, *, action_mask=None, press_mask=None,
     return max(1, int(ok.sum(-2).max(initial=0)))
 
 
-def _banded(lw, log_p_none, log_s, h, band):
-    """log Σ over FIFO assignments of a batch of sessions [B], by a forward recursion over
-    presses.
+@dataclass(frozen=True)
+class AttributionData:
+    """What the recursion needs from a batch of B sessions (N actions, M presses), computed
+    once from the data by `prepare_attribution`; a JAX pytree (``band`` is static).
 
-    ``lw`` [B, M, K]: log-weight of press j answering action ``c = h[j] - K + k + 1``
-    (1-based, k = 0..K-1; about -1e30 where not allowed), ``log_p_none`` [B, N]
-    silent-action log-weights (0 for padding), ``log_s`` [B, M] stray log-weights (0 for
-    padding), ``h`` [B, M] the number of actions started before each press (non-decreasing;
-    padding repeats the last value), ``band`` K.
+    Attributes
+    ----------
+    rank, action_mask : [B, N]
+        Action ranks (padding 1) and valid actions.
+    value, press_mask : [B, M]
+        Press signs (padding +1) and valid presses.
+    span : [B]
+        Each session's exposure for strays (seconds).
+    candidate : [B, M, K] int
+        The 0-based actions press j can answer, ``h_j - K + k`` for k = 0..K-1, where h_j
+        is the number of actions started before it (clipped into the row).
+    allowed : [B, M, K] bool
+        Whether press j may answer candidate k (a valid action, ``0 < delay <= max_delay``).
+    log_delay : [B, M, K]
+        log of the delay of press j after candidate k (0 where not allowed).
+    state_index : [B, M, K + 1] int
+        Index into the cumulative silent log-weights of the states after press j
+        (``b_j + o``, ``b_j = h_j - K``, clipped to [0, N]).
+    shift : [B, M] int
+        ``b_j - b_{j-1}``: how far the band moves at press j.
+    max_delay : float
+        The longest delay an answer may have (seconds).
+    band : int (static)
+        K, the candidates per press.
+    """
+
+    rank: Array
+    action_mask: Array
+    value: Array
+    press_mask: Array
+    span: Array
+    candidate: Array
+    allowed: Array
+    log_delay: Array
+    state_index: Array
+    shift: Array
+    max_delay: Array
+    band: int
+
+
+jax.tree_util.register_dataclass(
+    AttributionData, meta_fields=["band"],
+    data_fields=[f.name for f in dataclasses.fields(AttributionData) if f.name != "band"])
+
+
+class AttributionWeights(NamedTuple):
+    """Log-weights of one teacher per session: ``answer`` [B, M, K] (press j answers
+    candidate k: outcome probability of its sign times the truncated delay density; about
+    -1e30 where not allowed), ``silent`` [B, N] (an action nobody answers; 0 for padding),
+    ``stray`` [B, M] (press j answers nothing; 0 for padding)."""
+
+    answer: Array
+    silent: Array
+    stray: Array
+
+
+@partial(jax.jit, static_argnames=("band",))
+def prepare_attribution(rank, t_start, press_time, press_value, *, action_mask=None,
+                        press_mask=None, span=None, max_delay=math.inf,
+                        band: int) -> AttributionData:
+    """`AttributionData` of padded sessions [B, N] / [B, M] (1-D: one session), for a
+    recursion of ``band`` candidates per press (at least `attribution_band` of the data)."""
+    rank, t_start, press_time, press_value = map(
+        jnp.atleast_2d, (rank, t_start, press_time, press_value))
+    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
+                               for m in (action_mask, press_mask))
+    rank, t, amask, tau, phi, pmask, span = prepare_presses(
+        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    n = t.shape[-1]
+    t_key = jnp.where(amask, t, jnp.inf)
+    h = jax.vmap(partial(jnp.searchsorted, side="left"))(t_key, jnp.where(pmask, tau, -jnp.inf))
+    h = jax.lax.cummax(jnp.where(pmask, h, 0), axis=1)  # padding repeats the last
+    c = h[..., None] - band + jnp.arange(band)  # 0-based candidate actions [B, M, K]
+    ci = jnp.clip(c, 0, max(n - 1, 0))
+    delta = tau[..., None] - jnp.take_along_axis(t[:, None, :], ci, -1)
+    allowed = pmask[..., None] & (c >= 0) & (c < h[..., None]) & (delta <= max_delay)
+    b = h - band
+    b_prev = jnp.concatenate([jnp.full((b.shape[0], 1), -band), b[:, :-1]], -1)
+    return AttributionData(
+        rank=rank, action_mask=amask, value=phi, press_mask=pmask, span=span, candidate=ci,
+        allowed=allowed, log_delay=jnp.log(jnp.where(allowed, delta, 1.0)),
+        state_index=jnp.clip(b[..., None] + jnp.arange(band + 1), 0, n),
+        shift=b - b_prev, max_delay=jnp.asarray(max_delay, dtype=float), band=band)
+
+
+def attribution_weights(data: AttributionData, attributes, kappa, delay_shape, n_actions, *,
+                        stray_rate=DEFAULT_STRAY_RATE, stray_plus=0.5,
+                        rates=None) -> AttributionWeights:
+    """`AttributionWeights` of one teacher per session (attributes, ``kappa``,
+    ``delay_shape``, ``rates`` broadcast against [B]; ``stray_rate`` and ``stray_plus`` are
+    scalars or [B]). The delay density of an answer is the LogNormal truncated to
+    ``data.max_delay``."""
+    attrs = Attributes(*map(per_session, attributes))
+    lp_plus, lp_minus, lp_none = outcome_log_probabilities(
+        attrs, data.rank, per_session(kappa), n_actions, rates=per_session_rates(rates))
+
+    def gather(x):  # per action [B, N] -> per candidate [B, M, K]
+        x = jnp.broadcast_to(x, data.rank.shape)
+        return jnp.take_along_axis(x[:, None, :], data.candidate, -1)
+
+    mean, shape = attrs.delay[..., None], per_session(delay_shape)[..., None]  # [B, 1, 1]
+    pos = mean > 0
+    mu = jnp.log(jnp.where(pos, mean, 1.0)) - 0.5 * shape**2
+    z = (data.log_delay - mu) / shape
+    log_delay = jnp.where(pos, -data.log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2,
+                          -jnp.inf) - delay_log_cdf(data.max_delay, mean, shape)
+    lp = jnp.where(data.value[..., None] > 0, gather(lp_plus), gather(lp_minus))
+    answer = jnp.maximum(jnp.where(data.allowed, lp + log_delay, NEG), NEG)
+    silent = jnp.where(data.action_mask, jnp.maximum(lp_none, NEG), 0.0)
+    stray = jnp.where(data.press_mask, stray_log_probability(
+        data.value, per_session(stray_rate), per_session(stray_plus)), 0.0)
+    return AttributionWeights(answer, silent, jnp.broadcast_to(stray, data.value.shape))
+
+
+class Recursion(NamedTuple):
+    """What `forward_filter` computes per session: ``log_likelihood`` [B] (exposure term
+    included), and with ``keep_states`` the states ``alpha`` [M, K + 1, B] after every
+    press (``None`` otherwise), the cumulative silent log-weights ``silent_total`` at the
+    states of each press ``at_states`` [B, M, K + 1], and ``final`` [K + 1, B], the log-weight
+    of ending in each state after the last press."""
+
+    log_likelihood: Array
+    alpha: Array | None
+    at_states: Array
+    final: Array
+
+
+def forward_filter(data: AttributionData, weights: AttributionWeights, stray_rate=0.0, *,
+                   keep_states: bool = False) -> Recursion:
+    """log Σ over FIFO assignments of each session, by a forward recursion over presses.
 
     The state after press j is the last answered action c, kept for the K candidates
     ``b_j < c <= h_j`` (``b_j = h_j - K``) plus one aggregate for ``c <= b_j`` (every action
-    up to ``b_j`` resolved, the silent ones included). With P[c] = Σ_{l<=c} log p_none[l],
+    up to ``b_j`` resolved, the silent ones included). With P[c] = Σ_{l<=c} log silent[l],
     press j first moves the states that leave the band into the aggregate (the actions up to
     ``b_j`` they pass are silent: P[b_j] - P[c]), then either is a stray (c unchanged) or
     answers a candidate c' > c (the actions between are silent: P[c'-1] - P[c], a cumulative
-    logsumexp over c). Padded presses leave the state unchanged. Cost O(M · K²), memory
-    O(M · K); the scan runs over presses with the batch as the last (vectorised) axis.
+    logsumexp over c). Padded presses leave the state unchanged. The scan runs over presses
+    with the batch as the last (vectorised) axis. ``stray_rate`` (scalar or [B]) gives the
+    exposure term ``-stray_rate · span``.
     """
-    cum = jnp.concatenate([jnp.zeros((*h.shape[:-1], 1)), jnp.cumsum(log_p_none, -1)], -1)
-
-    def p_at(c):  # P[c] per session, c [B, M, ...] (P[c] = 0 for c <= 0)
-        idx = jnp.clip(c, 0, cum.shape[-1] - 1)
-        return jnp.take_along_axis(cum[:, None, :], idx.reshape(*idx.shape[:2], -1),
-                                   -1).reshape(idx.shape)
-
-    offs = jnp.arange(band + 1)
-    b = h - band
-    b_prev = jnp.concatenate([jnp.full((*b.shape[:-1], 1), -band), b[..., :-1]], -1)
-    p_new = p_at(b[..., None] + offs)  # [B, M, K+1] P at the new states
+    band = data.band
+    lw, log_s = weights.answer, weights.stray
+    cum = jnp.concatenate([jnp.zeros((lw.shape[0], 1)), jnp.cumsum(weights.silent, -1)], -1)
+    p_new = jnp.take_along_axis(cum, data.state_index.reshape(lw.shape[0], -1), -1).reshape(
+        data.state_index.shape)  # [B, M, K+1] P at the states after each press
     # P at the previous states: the previous press's new states (all c <= 0 before the first)
     p_old = jnp.concatenate([jnp.zeros_like(p_new[:, :1]), p_new[:, :-1]], 1)
     log_answer = lw + p_new[..., :-1]  # [B, M, K] with P[c' - 1]
-    shift = b - b_prev
+    offs = jnp.arange(band + 1)
 
     def step(alpha, press):  # alpha [K+1, B]
         shift, p_new, p_old, log_answer, log_s = press
         src = offs[1:, None] + shift
         kept = jnp.where(src <= band, jnp.take_along_axis(alpha, jnp.minimum(src, band), 0),
-                         _NEG)
+                         NEG)
         pooled = jax.nn.logsumexp(
-            jnp.where(offs[:, None] <= shift, alpha + p_new[0] - p_old, _NEG), axis=0)
+            jnp.where(offs[:, None] <= shift, alpha + p_new[0] - p_old, NEG), axis=0)
         beta = (jnp.concatenate([pooled[None], kept]) - p_new)[:-1]
         top = jax.lax.stop_gradient(jnp.max(beta, 0))
         # Σ over c < c' in linear space relative to the largest term (a term below e^-690 of
         # it underflows to the floor: negligible, and the gradient stays finite)
         before = top + jnp.log(jnp.maximum(jnp.cumsum(jnp.exp(beta - top), 0), _TINY))
         answered = jnp.logaddexp(log_s + kept, log_answer + before)
-        return jnp.maximum(jnp.concatenate([(log_s + pooled)[None], answered]), _NEG), None
+        alpha = jnp.maximum(jnp.concatenate([(log_s + pooled)[None], answered]), NEG)
+        return alpha, (alpha if keep_states else None)
 
     def major(x):  # [B, M, ...] -> [M, ..., B]
         return jnp.moveaxis(x, 0, -1)
 
-    alpha0 = jnp.broadcast_to(jnp.where(offs == band, 0.0, _NEG)[:, None],
-                              (band + 1, h.shape[0]))  # before any press: c = 0
-    alpha, _ = jax.lax.scan(step, alpha0, tuple(map(major, (shift, p_new, p_old, log_answer,
-                                                           log_s))))
-    final = cum[:, -1:] - p_new[:, -1]
-    return jax.nn.logsumexp(alpha.T + final, -1)
+    alpha0 = jnp.broadcast_to(jnp.where(offs == band, 0.0, NEG)[:, None],
+                              (band + 1, lw.shape[0]))  # before any press: c = 0
+    alpha, states = jax.lax.scan(step, alpha0, tuple(map(major, (
+        data.shift, p_new, p_old, log_answer, log_s))))
+    final = (cum[:, -1:] - p_new[:, -1]).T + alpha
+    ll = jax.nn.logsumexp(final, 0) - jnp.asarray(stray_rate, dtype=float) * data.span
+    return Recursion(ll, states, p_new, final)
 
 
 def log_density_attribution(
@@ -179,35 +321,23 @@ def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, pres
                              max_delay, rates, *, n_actions, band):
     rank, t, amask, tau, phi, pmask, span = prepare_presses(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
-    attrs = Attributes(*map(per_session, attributes))
-    lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, rank, per_session(kappa), n_actions, rates=per_session_rates(rates))
-    log_s = jnp.where(pmask, stray_log_probability(phi, per_session(stray_rate),
-                                        per_session(stray_plus)), 0.0)
-    n = t.shape[-1]
-    t_key = jnp.where(amask, t, jnp.inf)
-    h = jnp.vectorize(partial(jnp.searchsorted, side="left"), signature="(n),(m)->(m)")(
-        t_key, jnp.where(pmask, tau, -jnp.inf))
-    h = jax.lax.cummax(jnp.where(pmask, h, 0), axis=h.ndim - 1)  # padding repeats the last
-    c = h[..., None] - band + jnp.arange(band)  # 0-based candidate actions [..., M, K]
-    ci = jnp.clip(c, 0, max(n - 1, 0))
+    params = [Attributes(*map(jnp.asarray, attributes)), kappa, delay_shape, stray_rate,
+              stray_plus, None if rates is None else tuple(map(jnp.asarray, rates))]
+    batch = jnp.broadcast_shapes(rank.shape[:-1], tau.shape[:-1], *(
+        jnp.shape(x) for x in jax.tree_util.tree_leaves(params)))
+    n, m = rank.shape[-1], tau.shape[-1]
 
-    def gather(x):
-        return jnp.take_along_axis(x[..., None, :], ci, -1)
+    def flat(x, width=None):
+        x = jnp.asarray(x)
+        shape = batch if width is None else (*batch, width)
+        return jnp.broadcast_to(x, shape).reshape(-1, *shape[len(batch):])
 
-    delta = tau[..., None] - gather(t)
-    ok = pmask[..., None] & (c >= 0) & (c < h[..., None]) & (delta <= max_delay)
-    shape = per_session(delay_shape)[..., None]
-    log_delay = delay_log_density(jnp.where(ok, delta, 1.0), attrs.delay[..., None], shape)
-    log_delay = log_delay - delay_log_cdf(max_delay, attrs.delay[..., None], shape)
-    lp = jnp.where(phi[..., None] > 0, gather(lp_plus), gather(lp_minus))
-    lw = jnp.maximum(jnp.where(ok, lp + log_delay, _NEG), _NEG)
-    lp0 = jnp.where(amask, jnp.maximum(lp_none, _NEG), 0.0)
-    batch = jnp.broadcast_shapes(lw.shape[:-2], lp0.shape[:-1], log_s.shape[:-1])
-    lw = jnp.broadcast_to(lw, (*batch, *lw.shape[-2:]))
-    h = jnp.broadcast_to(h, (*batch, h.shape[-1]))
-    lp0 = jnp.broadcast_to(lp0, (*batch, n))
-    log_s = jnp.broadcast_to(log_s, (*batch, log_s.shape[-1]))
-    flat = [x.reshape(-1, *x.shape[len(batch):]) for x in (lw, lp0, log_s, h)]
-    ll = _banded(*flat, band=band).reshape(batch)
-    return ll - jnp.asarray(stray_rate, dtype=float) * span
+    data = prepare_attribution(flat(rank, n), flat(t, n), flat(tau, m), flat(phi, m),
+                               action_mask=flat(amask, n), press_mask=flat(pmask, m),
+                               span=flat(span), max_delay=max_delay, band=band)
+    attributes, kappa, delay_shape, stray_rate, stray_plus = (
+        jax.tree_util.tree_map(flat, x) for x in params[:5])
+    rates = None if rates is None else tuple(map(flat, params[5]))
+    weights = attribution_weights(data, attributes, kappa, delay_shape, n_actions,
+                                  stray_rate=stray_rate, stray_plus=stray_plus, rates=rates)
+    return forward_filter(data, weights, stray_rate).log_likelihood.reshape(batch)

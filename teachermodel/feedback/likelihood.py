@@ -365,10 +365,17 @@ def log_density_latest_from_statistics(
     stray_rate=DEFAULT_STRAY_RATE,
     stray_plus=0.5,
     rates=None,
+    max_delay=math.inf,
 ):
-    """The `latest` log-likelihood per participant [P] from `LatestStatistics`; attributes,
-    ``kappa``, ``delay_shape`` (and ``rates``, as in `log_density_latest`) broadcast against
-    [P]. Equals summing `log_density_latest` over each participant's sessions."""
+    """The log-likelihood per participant [P] of presses under the assignment that
+    `LatestStatistics` summarise; attributes, ``kappa``, ``delay_shape`` (and ``rates``, as
+    in `log_density_latest`) broadcast against [P].
+
+    With the statistics of `latest_statistics` and the default ``max_delay`` this equals
+    summing `log_density_latest` over each participant's sessions. With those of a sampled
+    FIFO assignment (`teachermodel.feedback.assignment_statistics`) and the `attribution`
+    likelihood's ``max_delay``, every delay density is truncated to (0, max_delay] as there,
+    and the value is log p(presses, assignment | teacher)."""
     levels = jnp.arange(n_actions) / (n_actions - 1)
     attrs = Attributes(*map(per_session, attributes))
     lp = jnp.stack(outcome_log_probabilities(attrs, levels, per_session(kappa), n_actions,
@@ -382,7 +389,7 @@ def log_density_latest_from_statistics(
     lognormal = (-s1 - n * (jnp.log(sigma) + _HALF_LOG_2PI)
                  - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2))
     atom = jnp.where(n > 0, -jnp.inf, 0.0)
-    ll += jnp.where(pos_m, lognormal, atom)
+    ll += jnp.where(pos_m, lognormal, atom) - n * delay_log_cdf(max_delay, mean, sigma)
     ll += stats.n_stray_plus * stray_log_probability(1, stray_rate, stray_plus)
     ll += stats.n_stray_minus * stray_log_probability(-1, stray_rate, stray_plus)
     return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure
