@@ -24,9 +24,10 @@ class Served(NamedTuple):
 
 
 @contextmanager
-def serve(study_dir, trials: int = 2, time_scale: float = FAST):
+def serve(study_dir, trials: int = 2, time_scale: float = FAST, idle: float | None = None):
     """Run the app of ``study_dir`` on a free port of 127.0.0.1 until the block ends (the
-    researcher page reads ``study_dir/posterior.nc`` when it exists)."""
+    researcher page reads ``study_dir/posterior.nc`` when it exists; ``idle``: seconds after
+    which a silent trial is interrupted, default the app's)."""
     import uvicorn
 
     from teachermodel.app.cli import settings
@@ -39,7 +40,7 @@ def serve(study_dir, trials: int = 2, time_scale: float = FAST):
     store = Store(study_dir)
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
-    web = create_app(store, robot, chosen, TOKEN, Path(study_dir) / "posterior.nc")
+    web = create_app(store, robot, chosen, TOKEN, Path(study_dir) / "posterior.nc", idle=idle)
     server = uvicorn.Server(uvicorn.Config(web, log_level="warning"))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()

@@ -1,6 +1,9 @@
 """``teachermodel app``: run the study app, export its study (registered by `teachermodel.cli`).
 
-``teachermodel app STUDY_DIR`` is short for ``teachermodel app serve STUDY_DIR``.
+``teachermodel app STUDY_DIR`` is short for ``teachermodel app serve STUDY_DIR``.  One server
+at a time serves a study: it holds ``STUDY_DIR/study.lock`` locked (``flock``, released when
+its process ends, however it ends) and writes its address to ``STUDY_DIR/server.json``, which
+a second server names in its refusal.
 """
 
 from __future__ import annotations
@@ -10,7 +13,13 @@ from typer.core import TyperGroup
 
 from teachermodel.errors import StudyError
 
-__all__ = ["app", "settings"]
+__all__ = ["LOCK_NAME", "SERVER_NAME", "app", "claim", "settings"]
+
+LOCK_NAME = "study.lock"
+"""The file a running server holds locked inside the study directory."""
+
+SERVER_NAME = "server.json"
+"""Where the running server writes its address and process id."""
 
 DEFAULTS = {"seed": 0, "trials": 10, "time_scale": 1.0}
 """A study's settings unless given when its first server starts."""
@@ -26,8 +35,10 @@ class _ServeByDefault(TyperGroup):
 
 
 app = typer.Typer(cls=_ServeByDefault, no_args_is_help=True, add_completion=False,
-                  help="The study app: collect feedback and self-reports in a "
-                       "browser; `app STUDY_DIR` serves, `app export STUDY_DIR` exports.")
+                  help="The study app: collect feedback and self-reports in a browser. "
+                       "`app STUDY_DIR [OPTIONS]` is `app serve STUDY_DIR [OPTIONS]` (serve "
+                       "the study; `app serve --help` lists the options and their defaults); "
+                       "`app export STUDY_DIR` writes its study tables.")
 
 
 def settings(study_dir: str, **given) -> dict:
@@ -45,39 +56,81 @@ def settings(study_dir: str, **given) -> dict:
     return stored
 
 
+def claim(study_dir: str) -> int:
+    """Lock ``study_dir`` for this process's server; the lock's file descriptor (kept open
+    for as long as the server runs).
+
+    Raises
+    ------
+    StudyError
+        Another process serves the study: names its address and process id.
+    """
+    import fcntl
+    import json
+    import os
+    from pathlib import Path
+
+    folder = Path(study_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        try:
+            running = json.loads((folder / SERVER_NAME).read_text(encoding="utf-8"))
+            who = f"at {running['url']} (process {running['pid']})"
+        except (OSError, ValueError, KeyError, TypeError):
+            who = "(still starting)"
+        raise StudyError(f"another server already serves this study {who}; stop it first",
+                         file=folder) from None
+    return fd
+
+
 @app.command("serve")
 def serve_command(
     study_dir: str = typer.Argument(..., metavar="STUDY_DIR",
                                     help="Study directory (created; holds study.sqlite)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind."),
     port: int = typer.Option(8000, "--port", min=0, max=65535, help="Port (0: any free one)."),
-    trials: int = typer.Option(None, "--trials", min=1,
-                               help="Trials per participant after the practice [default: 10]."),
-    seed: int = typer.Option(None, "--seed", min=0,
-                             help="Seed of the robot's recordings [default: 0]."),
+    trials: int = typer.Option(None, "--trials", min=1, show_default="10, or the study's",
+                               help="Trials per participant after the practice (fixed by the "
+                                    "study's first run)."),
+    seed: int = typer.Option(None, "--seed", min=0, show_default="0, or the study's",
+                             help="Seed of the robot's recordings (fixed by the first run)."),
     time_scale: float = typer.Option(
-        None, "--time-scale", min=0.001, max=1.0,
-        help="Factor on the 1.2 s action time (tests and demos; a study uses 1) [default: 1]."),
+        None, "--time-scale", min=0.001, max=1.0, show_default="1, or the study's",
+        help="Factor on the 1.2 s action time (tests and demos; a study uses 1; fixed by the "
+             "first run)."),
+    token: str = typer.Option(None, "--token", show_default="the study's, else a new one",
+                              help="Researcher token (at least 16 letters, digits, - or _); "
+                                   "stored with the study, so a restart keeps it."),
     posterior: str = typer.Option(None, "--posterior", metavar="FILE.nc",
-                                  help="Posterior file for the researcher page "
-                                       "[default: STUDY_DIR/posterior.nc]."),
+                                  show_default="STUDY_DIR/posterior.nc",
+                                  help="Posterior file for the researcher page."),
 ) -> None:
     """Serve the study app; prints the researcher page's address with its token."""
+    import json
+    import os
+    import re
     import socket
     from pathlib import Path
 
     import uvicorn
 
-    from teachermodel import runtime
-    from teachermodel.app.server import create_app, new_token
+    from teachermodel import outputs, runtime
+    from teachermodel.app.server import create_app
     from teachermodel.app.store import Store
     from teachermodel.app.trials import load_robot
 
+    if token is not None and not re.fullmatch(r"[A-Za-z0-9_-]{16,128}", token):
+        raise StudyError("--token must be 16 to 128 letters, digits, - or _")
+    claim(study_dir)  # the lock stays held until this process ends
     runtime.configure()
-
     chosen = settings(study_dir, trials=trials, seed=seed, time_scale=time_scale)
     robot = load_robot(chosen["seed"], chosen["time_scale"])
-    token = new_token()
+    store = Store(study_dir)
+    token = store.token(token)
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a restart may reuse the port
     try:
@@ -87,19 +140,30 @@ def serve_command(
         raise StudyError(f"cannot listen on {host}:{port}: {err.strerror}") from None
     shown = f"[{host}]" if ":" in host else host
     base = f"http://{shown}:{sock.getsockname()[1]}"
-    web = create_app(Store(study_dir), robot, chosen, token,
+    web = create_app(store, robot, chosen, token,
                      Path(posterior) if posterior else Path(study_dir) / "posterior.nc")
+    outputs.write_text(Path(study_dir) / SERVER_NAME,
+                       json.dumps({"url": base, "pid": os.getpid()}) + "\n")
     print(f"researcher page: {base}/researcher?token={token}", flush=True)
     print(f"token: {token}", flush=True)
-    uvicorn.Server(uvicorn.Config(web, log_level="warning")).run(sockets=[sock])
+    try:
+        uvicorn.Server(uvicorn.Config(web, log_level="warning")).run(sockets=[sock])
+    finally:
+        (Path(study_dir) / SERVER_NAME).unlink(missing_ok=True)
 
 
 @app.command("export")
 def export_command(
     study_dir: str = typer.Argument(..., metavar="STUDY_DIR", help="The app's study directory."),
+    with_reset: bool = typer.Option(False, "--with-reset",
+                                    help="Also export the trials the researcher reset (as "
+                                         "sessions <participant>-<session>-reset<k>)."),
 ) -> None:
-    """Write actions.csv, presses.csv, self_reports.csv, study.toml (and trials.csv,
-    slider_events.csv) into STUDY_DIR from its database; prints the directory."""
+    """Write the study tables into STUDY_DIR from its database; prints the directory.
+
+    The tables: actions.csv, presses.csv, self_reports.csv, study.toml (what fit reads), and
+    trials.csv, slider_events.csv, self_report_saves.csv.
+    """
     from pathlib import Path
 
     from teachermodel.app import export
@@ -109,7 +173,8 @@ def export_command(
     if not (Path(study_dir) / DB_NAME).is_file():
         raise StudyError(f"no {DB_NAME} here: not a study app directory", file=study_dir)
     stored = Store(study_dir).settings(DEFAULTS)
-    result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]))
+    result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]),
+                          with_reset)
     incomplete = int((~result.trials["complete"]).sum())
     print(f"{len(result.actions)} actions, {len(result.presses)} presses, "
           f"{len(result.trials)} trials ({incomplete} incomplete)", flush=True)

@@ -6,14 +6,18 @@ their actions annotated with ``rank``/``optimal`` from ``q_star`` of the task
 Sessions are named ``<participant>-<session>`` (``P01-T01``).  A trial the participant did not
 finish (a closed tab, a killed server) is kept with the actions and presses it has, and
 marked ``complete = False`` in ``trials.csv``; a started trial without any action yet is
-listed there only (a session without actions is no session of the §3 tables).  Self-reports
-of participants with no exported action wait in the database.
+listed there only (a session without actions is no session of the §3 tables).  A trial the
+researcher reset is listed there as ``<participant>-<session>-reset<k>`` with ``reset =
+True`` and left out of the §3 tables unless ``with_reset`` (``app export --with-reset``).
+Self-reports of participants with no exported action wait in the database.
 
 `write` validates the tables with `teachermodel.study.logs.write` in a hidden staging directory,
 then moves each file into the study directory with `os.replace` (each file is replaced
 atomically, after all of them were written and validated).  Besides the §3 files it writes
 ``trials.csv`` and ``slider_events.csv`` (every slider move, with its time on the oracle
-page's clock), which `teachermodel.study.logs.load` ignores.
+page's clock) and ``self_report_saves.csv`` (every save of the slider page, in order: the
+last one of each participant is their self-report), which `teachermodel.study.logs.load`
+ignores.
 """
 
 from __future__ import annotations
@@ -33,32 +37,38 @@ from teachermodel.attributes import ATTRIBUTES
 __all__ = ["ExportTables", "tables", "write"]
 
 _FILES = ("actions.csv", "presses.csv", "self_reports.csv", "study.toml", "trials.csv",
-          "slider_events.csv")
+          "slider_events.csv", "self_report_saves.csv")
 
 
 class ExportTables(NamedTuple):
     """The exported tables: §3 ``actions``, ``presses``, ``self_reports`` (None when nobody
-    has saved one), ``trials`` (one row per started trial) and ``slider_events``."""
+    has saved one), ``trials`` (one row per started trial), ``slider_events`` and
+    ``self_report_saves``."""
 
     actions: pd.DataFrame
     presses: pd.DataFrame
     self_reports: pd.DataFrame | None
     trials: pd.DataFrame
     slider_events: pd.DataFrame
+    self_report_saves: pd.DataFrame
 
 
-def tables(store: Store, env_id: str) -> ExportTables:
+def tables(store: Store, env_id: str, with_reset: bool = False) -> ExportTables:
     """The study tables of the database ``store`` of a study run on task ``env_id``, sorted
-    as `teachermodel.study.logs.load` returns them."""
+    as `teachermodel.study.logs.load` returns them; reset trials are in the §3 tables only
+    ``with_reset``."""
     from teachermodel.envs import annotate, q_star
 
     dump = store.dump()
     trials = pd.DataFrame(dump["trials"], columns=["id", "participant", "session", "trajectory",
                                                    "started", "finished"])
-    trials = trials[trials["session"] != PRACTICE]
+    planned = {r["trial"]: r["session"] for r in dump["resets"]}  # a reset trial's session
+    trials = trials[[planned.get(t, s) != PRACTICE
+                     for t, s in zip(trials["id"], trials["session"], strict=True)]]
     trials = trials.assign(session=trials["participant"] + "-" + trials["session"],
-                           complete=trials["finished"].notna())
-    by_id = trials.set_index("id")[["participant", "session"]]
+                           complete=trials["finished"].notna(),
+                           reset=trials["id"].isin(list(planned)))
+    by_id = trials[with_reset | ~trials["reset"]].set_index("id")[["participant", "session"]]
 
     actions = pd.DataFrame(dump["actions"], columns=["trial", "step", "state", "action",
                                                      "t_start", "duration", "received"])
@@ -81,19 +91,22 @@ def tables(store: Store, env_id: str) -> ExportTables:
     })
     trials = trials.join(counts, on="id").fillna({"actions": 0, "presses": 0})
     trials = trials.assign(exported=trials["id"].isin(exported))
-    trials = trials[["participant", "session", "trajectory", "complete", "exported", "actions",
-                     "presses"]].astype({"actions": int, "presses": int})
+    trials = trials[["participant", "session", "trajectory", "complete", "reset", "exported",
+                     "actions", "presses"]].astype({"actions": int, "presses": int})
 
     reports = pd.DataFrame(dump["self_reports"], columns=["participant", *ATTRIBUTES])
     reports = reports[reports["participant"].isin(actions["participant"])]
     sliders = pd.DataFrame(dump["slider_events"],
                            columns=["participant", "t", "attribute", "value"])
+    saves = pd.DataFrame(dump["self_report_saves"], columns=["participant", *ATTRIBUTES,
+                                                             "saved"])
     return ExportTables(actions, presses, None if reports.empty else reports.reset_index(
         drop=True), trials.sort_values(["participant", "session"], ignore_index=True),
-        sliders.sort_values(["participant", "t"], kind="stable", ignore_index=True))
+        sliders.sort_values(["participant", "t"], kind="stable", ignore_index=True),
+        saves.sort_values(["participant", "saved"], kind="stable", ignore_index=True))
 
 
-def write(study_dir, store: Store, task: Task) -> ExportTables:
+def write(study_dir, store: Store, task: Task, with_reset: bool = False) -> ExportTables:
     """Export the database into ``study_dir`` (see the module docstring); return the tables.
 
     Raises
@@ -105,7 +118,7 @@ def write(study_dir, store: Store, task: Task) -> ExportTables:
     from teachermodel.study import logs
 
     out = Path(study_dir)
-    result = tables(store, task.env_id)
+    result = tables(store, task.env_id, with_reset)
     if result.actions.empty:
         raise StudyError("nothing to export yet: no trial has an action", file=store.path)
     config = logs.StudyConfig(env_id=task.env_id, n_actions=task.n_actions,
@@ -115,6 +128,7 @@ def write(study_dir, store: Store, task: Task) -> ExportTables:
         logs.write(stage, result.actions, result.presses, result.self_reports, config)
         result.trials.to_csv(stage / "trials.csv", index=False)
         result.slider_events.to_csv(stage / "slider_events.csv", index=False)
+        result.self_report_saves.to_csv(stage / "self_report_saves.csv", index=False)
         for name in _FILES:
             if (stage / name).exists():
                 os.replace(stage / name, out / name)

@@ -1,6 +1,11 @@
-"""The researcher API: participants and their page keys, progress, §4a statistics so far, the
-Figure-5 view (posterior next to self-report) and the export button.  Every route needs the
-researcher token (``Authorization: Bearer TOKEN``).
+"""The researcher API: participants and their page keys, progress, resetting a trial, §4a
+statistics so far, the Figure-5 view (posterior next to self-report) and the export button.
+Every route needs the researcher token (``Authorization: Bearer TOKEN``).
+
+Participant ids are letters, digits and ``._-`` (`PARTICIPANT_ID`, which the researcher page's
+form also checks) and compared case-insensitively: adding ``p01`` when ``P01`` exists opens
+``P01``.  A reset trial keeps its actions and presses, marked as reset and left out of the
+export (``app export --with-reset`` keeps them); a running trial cannot be reset.
 
 The posterior is read thinly: the ``posterior`` group's ``attributes`` variable (dims
 ``chain, draw, participant, attribute``) of a file ``teachermodel fit`` wrote, summarised as
@@ -21,23 +26,39 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from teachermodel.app import export
 from teachermodel.app.store import Rejected, Store
-from teachermodel.app.trials import Robot
+from teachermodel.app.trials import PRACTICE, Robot
 from teachermodel.attributes import ATTRIBUTES
 
-__all__ = ["add_routes", "overview", "posterior_view"]
+__all__ = ["PARTICIPANT_ID", "add_routes", "overview", "posterior_view"]
+
+PARTICIPANT_ID = r"[A-Za-z0-9._\-]{1,40}"
+"""A participant id: 1 to 40 letters, digits, ``.``, ``_``, ``-`` (a regular expression that
+is valid in Python and as an HTML ``pattern``, which browsers compile with the ``v`` flag)."""
+
+Participant = Annotated[str, Field(pattern=f"^{PARTICIPANT_ID}$")]
 
 
-class NewParticipant(BaseModel):
-    """A participant id to register (letters, digits, ``._-``)."""
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
-    participant: Annotated[str, Field(pattern=r"^[A-Za-z0-9._-]{1,40}$")]
+class NewParticipant(_Body):
+    """A participant id to register (`PARTICIPANT_ID`)."""
+
+    participant: Participant
+
+
+class TrialReset(_Body):
+    """A trial to reset: the participant and the plan's session name."""
+
+    participant: Participant
+    session: Annotated[str, Field(max_length=40)]
 
 
 def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
-               posterior: Path | None) -> None:
-    """Add the ``/api/researcher/*`` routes to ``app``."""
+               posterior: Path | None, *, ranges: dict, idle: float) -> None:
+    """Add the ``/api/researcher/*`` routes to ``app`` (``ranges``: the sliders' ranges;
+    ``idle``: seconds of silence after which an unfinished trial is interrupted)."""
 
     def authorised(authorization: Annotated[str | None, Header()] = None) -> None:
         given = (authorization or "").removeprefix("Bearer ").strip()
@@ -48,13 +69,21 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
 
     @app.post("/api/researcher/participants", dependencies=guard)
     def add_participant(body: NewParticipant) -> dict:
-        """Register a participant (or find them): their id and page key."""
-        return {"participant": body.participant, "key": store.add_participant(body.participant)}
+        """Register a participant (or find them, whatever the case): their id and page key."""
+        who, key = store.add_participant(body.participant)
+        return {"participant": who, "key": key}
+
+    @app.post("/api/researcher/trials/reset", dependencies=guard)
+    def reset_trial(body: TrialReset) -> dict:
+        """Reset a participant's finished or interrupted trial so that they can do it again."""
+        return store.reset_trial(body.participant, body.session, idle)
 
     @app.get("/api/researcher/overview", dependencies=guard)
     def get_overview() -> dict:
-        """Every participant's progress, §4a statistics, self-report and posterior."""
-        return overview(store, robot, posterior)
+        """Every participant's progress and trials, §4a statistics, self-report and
+        posterior; the sliders' ranges and the participant id pattern."""
+        return {**overview(store, robot, posterior, idle), "ranges": ranges,
+                "participant_pattern": PARTICIPANT_ID}
 
     @app.post("/api/researcher/export", dependencies=guard)
     def export_study() -> dict:
@@ -65,8 +94,13 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
                 "incomplete": int((~result.trials["complete"]).sum())}
 
 
-def overview(store: Store, robot: Robot, posterior: Path | None) -> dict:
-    """The researcher page's data (see `add_routes`); NaN becomes None."""
+def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) -> dict:
+    """The researcher page's data (see `add_routes`); NaN becomes None.
+
+    Each participant's ``trials`` are their started trials, ``{"session", "status"}`` in
+    plan order (see `teachermodel.app.store.Store.sessions`), and ``resets`` counts their
+    reset trials.
+    """
     from teachermodel.study import logs
     from teachermodel.study.extract import extract
 
@@ -81,15 +115,21 @@ def overview(store: Store, robot: Robot, posterior: Path | None) -> dict:
             stats = extract(study)
     stats = stats.set_index("participant")
     reports = {r["participant"]: r for r in dump["self_reports"]}
+    reset_ids = {r["trial"] for r in dump["resets"]}
     fitted = posterior_view(posterior) if posterior is not None and posterior.is_file() else {}
     rows = []
     for p in dump["participants"]:
         who = p["participant"]
-        mine = tables.trials[tables.trials["participant"] == who]
+        mine = tables.trials[(tables.trials["participant"] == who) & ~tables.trials["reset"]]
+        status = store.sessions(who, idle)
         rows.append({
             "participant": who, "key": p["key"],
             "trials_started": len(mine), "trials_finished": int(mine["complete"].sum()),
             "presses": int(mine["presses"].sum()),
+            "trials": [{"session": s, "status": status[s]["status"]}
+                       for s in sorted(status, key=lambda s: (s != PRACTICE, s))],
+            "resets": sum(r["trial"] in reset_ids for r in dump["trials"]
+                          if r["participant"] == who),
             "slider_moves": sum(e["participant"] == who for e in dump["slider_events"]),
             "extracted": _clean(stats.loc[who].to_dict()) if who in stats.index else None,
             "self_report": ({a: reports[who][a] for a in ATTRIBUTES} if who in reports

@@ -2,19 +2,27 @@
 
 Participant pages (``/feedback``, ``/oracle``) authenticate with the participant's page key
 (header ``X-Participant-Key``), which the researcher page hands out; a key reaches only its own
-participant's plan and writes, never anybody's stored data.  The researcher API needs the
-token that ``teachermodel app`` prints at start (header ``Authorization: Bearer TOKEN``).
-Every write is one `teachermodel.app.store.Store` transaction, answered after its commit.
+participant's plan, saved self-report and writes, never anybody else's data.  The researcher
+API needs the study's token (`teachermodel.app.store.Store.token`; header ``Authorization:
+Bearer TOKEN``).  Every write is one `teachermodel.app.store.Store` transaction, answered
+after its commit.
+
+Bodies are strict JSON: a number must be a JSON number (``"1.5"`` and ``true`` are refused),
+an integer an integer.  A press, and an action's end, must lie within its trial's span: from
+0 to the end of the trial's last action plus the model's ``attribution.max_delay``
+(`teachermodel.model.spec`), the longest delay a press may answer an action with.  Slider
+values and self-reports must lie within the sliders' ranges (`slider_ranges`, which the
+oracle page reads from ``/api/oracle``).
 
 Bad requests get a 4xx and ``{"error": "<one line>"}`` and change nothing: an unknown key
-(404), malformed JSON or a missing, extra or out-of-range field (422), a press in a trial
-that has not started (404), a reused id with other content (409), a body over
-`MAX_BODY_BYTES` (413).  The API is described at ``/openapi.json``.
+(404), malformed JSON or a missing, extra, mistyped or out-of-range field (422), a press in a
+trial that has not started (404), a reused id with other content, a second trial while one
+runs, a write to a finished or reset trial (409), a body over `MAX_BODY_BYTES` (413).  The API
+is described at ``/openapi.json``.
 """
 
 
 import math
-import secrets
 import zlib
 from importlib import resources
 from pathlib import Path
@@ -25,27 +33,45 @@ from fastapi import Depends, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException
 
 from teachermodel.app import researcher
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
+from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
 
-__all__ = ["MAX_BODY_BYTES", "create_app", "new_token", "oracle_labels"]
+__all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "oracle_labels",
+           "slider_ranges"]
 
 MAX_BODY_BYTES = 16_384
 """Largest request body accepted (a press is under 200 bytes)."""
 
+SLIDERS = {"frequency": (0.0, 1.0, 0.01), "delay": (0.0, 3.0, 0.05),
+           "strictness": (0.0, 1.0, 0.01), "bias": (0.0, 1.0, 0.01),
+           "accuracy": (0.0, 1.0, 0.01)}
+"""Each slider's ``(min, max, step)`` at time scale 1: the one definition of the ranges the
+oracle page shows and the server accepts (the delay in seconds, scaled by `slider_ranges`)."""
+
+IDLE_S = 5.0
+"""Seconds of silence, beyond the longest action, after which an unfinished trial counts as
+interrupted rather than running (its page writes at every action)."""
+
 STATIC = Path(str(resources.files("teachermodel.app").joinpath("static")))
 
 ClientId = Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{8,64}$")]
-Seconds = Annotated[float, Field(ge=0.0, le=86_400.0, allow_inf_nan=False)]
-Unit = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+Seconds = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Value = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _sign(value: int) -> int:
+    if value not in (-1, 1):
+        raise ValueError("must be -1 or 1")
+    return value
 
 
 class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class TrialStart(_Body):
@@ -72,26 +98,27 @@ class Press(_Body):
     id: ClientId
     trial: ClientId
     t: Seconds
-    value: Literal[-1, 1]
+    value: Annotated[int, AfterValidator(_sign)]
 
 
 class SelfReport(_Body):
-    """Slider values: the five attributes (delay in seconds)."""
+    """Slider values: the five attributes (delay in seconds), each within its slider's range
+    (`slider_ranges`, checked by the routes)."""
 
-    frequency: Unit
-    delay: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
-    strictness: Unit
-    bias: Unit
-    accuracy: Unit
+    frequency: Value
+    delay: Value
+    strictness: Value
+    bias: Value
+    accuracy: Value
 
 
 class SliderEvent(_Body):
     """One slider move at ``t`` seconds on the oracle page's clock."""
 
     id: ClientId
-    t: Seconds
+    t: Annotated[float, Field(ge=0.0, le=86_400.0, allow_inf_nan=False)]
     attribute: Literal["frequency", "delay", "strictness", "bias", "accuracy"]
-    value: Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
+    value: Value
 
 
 class SavedReport(SelfReport):
@@ -105,6 +132,18 @@ class Replay(_Body):
 
     attributes: SelfReport
     replay: Annotated[int, Field(ge=0, le=1_000_000)]
+
+
+def slider_ranges(time_scale: float) -> dict[str, dict[str, float]]:
+    """The sliders' ranges in a study run at ``time_scale``: ``{name: {"min", "max",
+    "step"}}``; the delay's range and step are scaled like the robot's moves, so that a delay
+    is in seconds of the trial's clock, as the presses and the fitted delay are."""
+    out = {}
+    for name, (low, high, step) in SLIDERS.items():
+        factor = time_scale if name == "delay" else 1.0
+        out[name] = {"min": low, "max": round(high * factor, 9),
+                     "step": round(step * factor, 9)}
+    return out
 
 
 def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
@@ -135,7 +174,8 @@ def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
 
 
 def create_app(store: Store, robot: Robot, settings: dict, token: str,
-               posterior: Path | None = None) -> FastAPI:
+               posterior: Path | None = None, max_delay: float | None = None,
+               idle: float | None = None) -> FastAPI:
     """The ASGI app of one study.
 
     Parameters
@@ -151,11 +191,23 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     posterior
         A posterior file for the researcher page's self-report vs. posterior view (read when
         it exists).
+    max_delay
+        Seconds a press may come after its trial's last action ends; default: the
+        ``attribution.max_delay`` of the default fit spec (`teachermodel.model.spec.load`).
+    idle
+        Seconds of silence after which an unfinished trial is interrupted; default: the
+        longest action plus `IDLE_S`.
     """
+    from teachermodel.model import spec
+
     app = FastAPI(title="teachermodel study app", version="1", docs_url=None, redoc_url=None,
                   description="Collect binary feedback and self-reports.")
     # (FastAPI's /docs pages load their scripts from a CDN; the app works offline)
     trials = int(settings["trials"])
+    ranges = slider_ranges(float(settings["time_scale"]))
+    late = spec.load().attribution.max_delay if max_delay is None else float(max_delay)
+    if idle is None:
+        idle = max(s.duration for tr in robot.trajectories for s in tr.steps) + IDLE_S
 
     @app.middleware("http")
     async def limit_body(request: Request, call_next):
@@ -188,6 +240,12 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
 
     Who = Annotated[str, Depends(participant)]
 
+    def span(who: str, trial: str) -> tuple[float, int]:
+        """The trial's span (s) and action count; `Rejected` (404) if it has not started."""
+        row = store.trial(who, trial)
+        steps = dict(robot.plan(who, trials))[row["session"]].steps
+        return steps[-1].t_start + steps[-1].duration + late, len(steps)
+
     for page in ("feedback", "oracle", "researcher"):
         app.add_api_route(f"/{page}", _page(page), include_in_schema=False)
     app.add_api_route("/", _page("index"), include_in_schema=False)
@@ -195,20 +253,22 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
 
     @app.get("/api/plan")
     def get_plan(who: Who) -> dict:
-        """The participant's trials in order (practice first), and which are started/done."""
-        done = store.sessions(who)
+        """The participant's trials in order (practice first), each with its ``status``:
+        ``new``, ``running``, ``interrupted`` (unfinished, its page silent) or ``finished``."""
+        done = store.sessions(who, idle)
         return {"participant": who, "sessions": [
-            {"session": s, **t.public(), "started": s in done,
-             "finished": done.get(s, {}).get("finished", False)}
+            {"session": s, **t.public(), "status": done.get(s, {}).get("status", "new")}
             for s, t in robot.plan(who, trials)]}
 
     @app.post("/api/trials")
     def start_trial(body: TrialStart, who: Who) -> dict:
-        """Start a trial of the plan (its clock starts at 0 now, on the client)."""
+        """Start a trial of the plan (its clock starts at 0 now, on the client); refused while
+        another trial of the participant runs."""
         trajectory = dict(robot.plan(who, trials)).get(body.session)
         if trajectory is None:
             raise Rejected(404, f"session {body.session!r} is not in the plan")
-        return {"stored": store.start_trial(who, body.id, body.session, trajectory.index)}
+        return {"stored": store.start_trial(who, body.id, body.session, trajectory.index,
+                                            idle)}
 
     @app.post("/api/trials/{trial}/finish")
     def finish_trial(trial: ClientId, who: Who) -> dict:
@@ -218,41 +278,59 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
 
     @app.post("/api/actions")
     def add_action(body: Action, who: Who) -> dict:
-        """Record one action of a started trial (``rank``/``optimal`` come at export)."""
+        """Record one action of a started trial (``rank``/``optimal`` come at export); it
+        must end within the trial's span."""
         if body.state >= robot.n_states or body.action >= robot.task.n_actions:
             raise Rejected(422, "state or action outside the task")
+        limit, n_steps = span(who, body.trial)
+        if body.step >= n_steps:
+            raise Rejected(422, f"step: {body.step} is past the trial's {n_steps} actions")
+        if body.t_start + body.duration > limit:
+            raise Rejected(422, f"t_start: the action would end at "
+                                f"{body.t_start + body.duration:g} s, after the trial's span "
+                                f"({limit:g} s)")
         return {"stored": store.add_action(who, body.trial, body.step, body.state, body.action,
                                            body.t_start, body.duration)}
 
     @app.post("/api/presses")
     def add_press(body: Press, who: Who) -> dict:
-        """Record one press of a started trial."""
+        """Record one press of a started trial, at most ``max_delay`` after its last action."""
+        limit, _ = span(who, body.trial)
+        if body.t > limit:
+            raise Rejected(422, f"t: {body.t:g} s is after the trial's span ({limit:g} s: its "
+                                f"last action's end plus max_delay {late:g} s)")
         return {"stored": store.add_press(who, body.id, body.trial, body.t, body.value)}
+
+    @app.get("/api/oracle")
+    def get_oracle(who: Who) -> dict:
+        """The oracle page's sliders: their ranges, the perfect oracle they start at, and the
+        participant's saved self-report (None before the first save)."""
+        return {"participant": who, "ranges": ranges, "start": PERFECT_ORACLE._asdict(),
+                "saved": store.self_report(who)}
 
     @app.post("/api/oracle/replay")
     def replay(body: Replay, who: Who) -> dict:
         """One trajectory with the simulated teacher's labels for the slider values."""
+        _within(body.attributes.model_dump(), ranges)
         return oracle_labels(robot, body.attributes, who, body.replay)
 
     @app.post("/api/slider-events")
     def slider_event(body: SliderEvent, who: Who) -> dict:
         """Log one slider move."""
+        _within({body.attribute: body.value}, ranges)
         return {"stored": store.add_slider_event(who, body.id, body.t, body.attribute,
                                                  body.value)}
 
     @app.post("/api/self-report")
     def save_report(body: SavedReport, who: Who) -> dict:
-        """Save the slider values as the participant's self-report."""
+        """Save the slider values as the participant's self-report (a later save replaces
+        it; every save is kept)."""
         values = body.model_dump(exclude={"id"})
+        _within(values, ranges)
         return {"stored": store.save_self_report(who, body.id, values)}
 
-    researcher.add_routes(app, store, robot, token, posterior)
+    researcher.add_routes(app, store, robot, token, posterior, ranges=ranges, idle=idle)
     return app
-
-
-def new_token() -> str:
-    """A fresh researcher token."""
-    return secrets.token_urlsafe(24)
 
 
 def _page(name: str):
@@ -262,6 +340,13 @@ def _page(name: str):
         return FileResponse(path)
 
     return page
+
+
+def _within(values: dict, ranges: dict) -> None:
+    for name in ATTRIBUTES:
+        if name in values and not ranges[name]["min"] <= values[name] <= ranges[name]["max"]:
+            raise Rejected(422, f"{name}: {values[name]:g} is outside the slider's range "
+                                f"{ranges[name]['min']:g} to {ranges[name]['max']:g}")
 
 
 def _error(status: int, reason: str) -> JSONResponse:

@@ -7,6 +7,13 @@ trials, slider events, self-reports) or a natural key (an action is its trial an
 retried request with the same id and the same content is acknowledged again and stored once,
 the same id with other content is a conflict.  A problem with a request raises `Rejected`
 (an HTTP status and a one-line reason) and changes nothing.
+
+Participant ids are compared case-insensitively (``p01`` finds ``P01``, stored as first
+typed).  A trial is *finished* once its page says so, *running* while its page keeps
+writing (`Store.sessions`), else *interrupted*; a reset trial keeps its rows, is renamed
+``<session>-reset<k>`` and listed in the ``resets`` table, and its session can start again.
+Every self-report save is kept (``self_report_saves``); the latest is the self-report.
+The researcher token is a stored setting (`Store.token`).
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 
 __all__ = ["DB_NAME", "Rejected", "Store"]
@@ -48,7 +56,21 @@ CREATE TABLE IF NOT EXISTS self_reports (
     participant TEXT PRIMARY KEY REFERENCES participants, id TEXT UNIQUE NOT NULL,
     frequency REAL NOT NULL, delay REAL NOT NULL, strictness REAL NOT NULL, bias REAL NOT NULL,
     accuracy REAL NOT NULL, saved REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS self_report_saves (
+    id TEXT PRIMARY KEY, participant TEXT NOT NULL REFERENCES participants,
+    frequency REAL NOT NULL, delay REAL NOT NULL, strictness REAL NOT NULL, bias REAL NOT NULL,
+    accuracy REAL NOT NULL, saved REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS resets (
+    trial TEXT PRIMARY KEY REFERENCES trials, session TEXT NOT NULL, reset REAL NOT NULL);
+CREATE INDEX IF NOT EXISTS presses_by_trial ON presses (trial);
 """
+
+_SEEN = """SELECT t.id, t.session, max(t.started,
+    coalesce((SELECT max(received) FROM actions WHERE trial = t.id), 0),
+    coalesce((SELECT max(received) FROM presses WHERE trial = t.id), 0)) AS seen
+  FROM trials t WHERE t.participant = ? AND t.finished IS NULL
+  AND t.id NOT IN (SELECT trial FROM resets)"""
+"""The participant's unfinished trials that were not reset, each with its last write."""
 
 
 class Rejected(Exception):
@@ -108,7 +130,8 @@ class Store:
             conn.close()
 
     def settings(self, defaults: dict) -> dict:
-        """The study's settings (JSON values): those stored, else ``defaults``, now stored.
+        """The study's settings (JSON values) named in ``defaults``: those stored, else the
+        default, now stored.
 
         The first server run of a study fixes its settings (task, seed, trials, time scale),
         so that every participant gets the same design and ``app export`` knows it.
@@ -120,21 +143,32 @@ class Store:
                 if name not in stored:
                     conn.execute("INSERT INTO settings VALUES (?, ?)", (name, json.dumps(value)))
                     stored[name] = value
-            return stored
+            return {name: stored[name] for name in defaults}
+
+    def token(self, given: str | None = None) -> str:
+        """The researcher token: ``given`` (now stored), else the stored one, else a new one
+        (stored), so that a restarted server keeps its researcher pages working."""
+        with self.transaction() as conn:
+            row = conn.execute("SELECT value FROM settings WHERE name = 'token'").fetchone()
+            token = given or (json.loads(row["value"]) if row else secrets.token_urlsafe(24))
+            conn.execute("INSERT OR REPLACE INTO settings VALUES ('token', ?)",
+                         (json.dumps(token),))
+            return token
 
     # ---- participants -------------------------------------------------------------------
 
-    def add_participant(self, participant: str) -> str:
-        """Register ``participant`` (or find them); return their page key."""
+    def add_participant(self, participant: str) -> tuple[str, str]:
+        """Register ``participant`` (or find them, whatever the case); ``(id, page key)``, the
+        id as first registered."""
         with self.transaction() as conn:
-            row = conn.execute("SELECT key FROM participants WHERE participant = ?",
-                               (participant,)).fetchone()
+            row = conn.execute("SELECT participant, key FROM participants "
+                               "WHERE participant = ? COLLATE NOCASE", (participant,)).fetchone()
             if row is not None:
-                return row["key"]
+                return row["participant"], row["key"]
             key = secrets.token_urlsafe(18)
             conn.execute("INSERT INTO participants VALUES (?, ?, ?)",
                          (participant, key, time.time()))
-            return key
+            return participant, key
 
     def participant(self, key: str) -> str:
         """The participant whose page key is ``key``; `Rejected` (404) if none."""
@@ -145,18 +179,40 @@ class Store:
             raise Rejected(404, "unknown participant key")
         return row["participant"]
 
-    def sessions(self, participant: str) -> dict[str, dict]:
-        """The participant's trials by session: ``{"id", "finished"}``."""
+    def sessions(self, participant: str, idle: float) -> dict[str, dict]:
+        """The participant's trials that were not reset, by session: ``{"id", "status"}``.
+
+        ``status`` is ``"finished"``, ``"running"`` (unfinished, and its page wrote less than
+        ``idle`` seconds ago) or ``"interrupted"`` (unfinished and silent longer).
+        """
         with self.transaction(write=False) as conn:
-            rows = conn.execute("SELECT id, session, finished FROM trials WHERE participant = ?",
+            rows = conn.execute("SELECT id, session, finished FROM trials WHERE participant = ?"
+                                " AND id NOT IN (SELECT trial FROM resets)",
                                 (participant,)).fetchall()
-        return {r["session"]: {"id": r["id"], "finished": r["finished"] is not None}
-                for r in rows}
+            seen = {r["id"]: r["seen"] for r in conn.execute(_SEEN, (participant,))}
+        now = time.time()
+        return {r["session"]: {"id": r["id"], "status": (
+            "finished" if r["finished"] is not None
+            else "running" if now - seen[r["id"]] < idle else "interrupted")} for r in rows}
+
+    def trial(self, participant: str, trial: str) -> dict:
+        """Trial ``trial`` of ``participant``: its row, ``session`` as in the plan, ``reset``
+        (when it was reset, or None); `Rejected` (404) if there is none."""
+        with self.transaction(write=False) as conn:
+            row = _trial(conn, participant, trial)
+            reset = conn.execute("SELECT * FROM resets WHERE trial = ?", (trial,)).fetchone()
+        return {**dict(row), "session": reset["session"] if reset else row["session"],
+                "reset": reset["reset"] if reset else None}
 
     # ---- feedback collection ------------------------------------------------------------
 
-    def start_trial(self, participant: str, trial: str, session: str, trajectory: int) -> bool:
-        """Record that ``session`` started as trial ``trial``; False if already recorded."""
+    def start_trial(self, participant: str, trial: str, session: str, trajectory: int,
+                    idle: float) -> bool:
+        """Record that ``session`` started as trial ``trial``; False if already recorded.
+
+        Refused (409) when the session was started before and not reset, or while another
+        trial of the participant is running (see `sessions`; e.g. in a second tab).
+        """
         with self.transaction() as conn:
             old = conn.execute("SELECT * FROM trials WHERE id = ?", (trial,)).fetchone()
             if old is not None:
@@ -164,9 +220,15 @@ class Store:
                 return False
             if conn.execute("SELECT 1 FROM trials WHERE participant = ? AND session = ?",
                             (participant, session)).fetchone():
-                raise Rejected(409, f"session {session} was already started")
+                raise Rejected(409, f"session {session} was already started (the researcher "
+                                    "can reset it)")
+            now = time.time()
+            for other in conn.execute(_SEEN, (participant,)):
+                if now - other["seen"] < idle:
+                    raise Rejected(409, f"trial {other['session']} is running in another "
+                                        "page of this participant")
             conn.execute("INSERT INTO trials VALUES (?, ?, ?, ?, ?, NULL)",
-                         (trial, participant, session, trajectory, time.time()))
+                         (trial, participant, session, trajectory, now))
             return True
 
     def finish_trial(self, participant: str, trial: str) -> None:
@@ -176,13 +238,50 @@ class Store:
             conn.execute("UPDATE trials SET finished = ? WHERE id = ? AND finished IS NULL",
                          (time.time(), trial))
 
+    def reset_trial(self, participant: str, session: str, idle: float) -> dict:
+        """Reset the participant's trial of ``session`` so that it can be done again.
+
+        Its actions and presses are kept; the trial is renamed ``<session>-reset<k>`` and
+        listed in ``resets`` (left out of the export unless asked).  Refused while it is
+        running (409) and when the participant (found whatever the case) or their trial of
+        the session does not exist (404).
+
+        Returns
+        -------
+        dict
+            ``{"participant", "session", "renamed", "presses"}``.
+        """
+        with self.transaction() as conn:
+            found = conn.execute("SELECT participant FROM participants WHERE participant = ? "
+                                 "COLLATE NOCASE", (participant,)).fetchone()
+            if found is None:
+                raise Rejected(404, f"no participant {participant}")
+            participant = found["participant"]
+            row = conn.execute("SELECT * FROM trials WHERE participant = ? AND session = ?",
+                               (participant, session)).fetchone()
+            if row is None:
+                raise Rejected(404, f"{participant} has no trial {session} to reset")
+            seen = {r["id"]: r["seen"] for r in conn.execute(_SEEN, (participant,))}
+            if row["id"] in seen and time.time() - seen[row["id"]] < idle:
+                raise Rejected(409, f"trial {session} of {participant} is still running")
+            k = 1 + conn.execute("SELECT count(*) FROM resets r JOIN trials t ON t.id = r.trial"
+                                 " WHERE t.participant = ? AND r.session = ?",
+                                 (participant, session)).fetchone()[0]
+            renamed = f"{session}-reset{k}"
+            conn.execute("UPDATE trials SET session = ? WHERE id = ?", (renamed, row["id"]))
+            conn.execute("INSERT INTO resets VALUES (?, ?, ?)", (row["id"], session, time.time()))
+            presses = conn.execute("SELECT count(*) FROM presses WHERE trial = ?",
+                                   (row["id"],)).fetchone()[0]
+            return {"participant": participant, "session": session, "renamed": renamed,
+                    "presses": presses}
+
     def add_action(self, participant: str, trial: str, step: int, state: int, action: int,
                    t_start: float, duration: float) -> bool:
         """Store one action of a trial; False if this step was already stored alike."""
         with self.transaction() as conn:
-            _trial(conn, participant, trial)
             old = conn.execute("SELECT * FROM actions WHERE trial = ? AND step = ?",
                                (trial, step)).fetchone()
+            _trial(conn, participant, trial, writing=old is None)
             if old is not None:
                 _same(old, state=state, action=action, t_start=t_start, duration=duration)
                 return False
@@ -201,7 +300,7 @@ class Store:
         """Store one press; False if press ``press`` was already stored alike."""
         with self.transaction() as conn:
             old = conn.execute("SELECT * FROM presses WHERE id = ?", (press,)).fetchone()
-            row = _trial(conn, participant, trial)
+            row = _trial(conn, participant, trial, writing=old is None)
             if old is not None:
                 _same(old, trial=trial, t=t, value=value)
                 return False
@@ -226,16 +325,30 @@ class Store:
             return True
 
     def save_self_report(self, participant: str, report: str, values: dict) -> bool:
-        """Save the participant's self-report (a later save replaces it); False on a retry."""
+        """Save the participant's self-report; False on a retry.
+
+        A later save becomes the self-report (``self_reports``); every save stays in
+        ``self_report_saves``, so a replaced self-report keeps its history.
+        """
         with self.transaction() as conn:
-            old = conn.execute("SELECT * FROM self_reports WHERE id = ?", (report,)).fetchone()
-            if old is not None:
-                _same(old, participant=participant, **values)
-                return False
+            for table in ("self_report_saves", "self_reports"):
+                old = conn.execute(f"SELECT * FROM {table} WHERE id = ?", (report,)).fetchone()
+                if old is not None:
+                    _same(old, participant=participant, **values)
+                    return False
+            reported, now = [values[a] for a in ATTRIBUTES], time.time()
+            conn.execute("INSERT INTO self_report_saves VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                         (report, participant, *reported, now))
             conn.execute("INSERT OR REPLACE INTO self_reports VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                         (participant, report, values["frequency"], values["delay"],
-                          values["strictness"], values["bias"], values["accuracy"], time.time()))
+                         (participant, report, *reported, now))
             return True
+
+    def self_report(self, participant: str) -> dict | None:
+        """The participant's saved self-report (the five values), or None."""
+        with self.transaction(write=False) as conn:
+            row = conn.execute("SELECT * FROM self_reports WHERE participant = ?",
+                               (participant,)).fetchone()
+        return None if row is None else {a: row[a] for a in ATTRIBUTES}
 
     # ---- reading everything (researcher, export) ----------------------------------------
 
@@ -244,14 +357,18 @@ class Store:
         with self.transaction(write=False) as conn:
             return {table: [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
                     for table in ("participants", "trials", "actions", "presses",
-                                  "slider_events", "self_reports")}
+                                  "slider_events", "self_reports", "self_report_saves",
+                                  "resets")}
 
 
-def _trial(conn: sqlite3.Connection, participant: str, trial: str) -> sqlite3.Row:
+def _trial(conn: sqlite3.Connection, participant: str, trial: str,
+           writing: bool = False) -> sqlite3.Row:
     row = conn.execute("SELECT * FROM trials WHERE id = ? AND participant = ?",
                        (trial, participant)).fetchone()
     if row is None:
         raise Rejected(404, f"trial {trial} has not started")
+    if writing and conn.execute("SELECT 1 FROM resets WHERE trial = ?", (trial,)).fetchone():
+        raise Rejected(409, "the trial was reset by the researcher")
     return row
 
 

@@ -69,7 +69,8 @@ def test_bad_requests_get_a_4xx_and_one_line_and_change_nothing(served, key):
     assert served.store.dump() == before
 
 
-def test_a_retried_request_is_stored_once(served, key):
+def test_a_retried_request_is_stored_once(served):
+    key = participant(served, "A02")  # (A01's trial runs: one trial at a time per person)
     steps = _start(served, key, "trial-retry-1", "T02")
     assert _action(served, key, "trial-retry-1", 0, steps[0]) == (200, {"stored": True})
     assert _action(served, key, "trial-retry-1", 0, steps[0]) == (200, {"stored": False})
@@ -92,7 +93,8 @@ def test_a_participant_reaches_only_their_own_data(served, key):
     assert call(served.url, "/api/researcher/overview", token=key)[0] == 401
     paths = call(served.url, "/openapi.json")[1]["paths"]
     readable = {p for p, ops in paths.items() if "get" in ops}
-    assert readable == {"/api/plan", "/api/researcher/overview"}
+    assert readable == {"/api/plan", "/api/oracle", "/api/researcher/overview"}
+    assert call(served.url, "/api/oracle", key=key)[1]["participant"] == "A01"
 
 
 def test_the_database_is_sqlite_in_wal_mode(served):
@@ -110,7 +112,7 @@ def test_export_marks_incomplete_trials(served, key, tmp_path, cli):
     trials = pd.read_csv(served.store.path.parent / "trials.csv")
     assert not trials["complete"].any()  # no trial of this module was finished
     assert set(study.actions["session"]) == set(trials.loc[trials["exported"], "session"])
-    assert {"A01-T01", "A01-T02", "B01-T01"} <= set(study.actions["session"])
+    assert {"A01-T01", "A02-T02", "B01-T01"} <= set(study.actions["session"])
     code, _, err = cli("app", "export", tmp_path)
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
 

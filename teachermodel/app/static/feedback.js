@@ -68,21 +68,59 @@ async function runTrial(s) {
   startButton.disabled = true;
   const trial = newId();
   const r = await outbox.push("/api/trials", {id: trial, session: s.session});
-  if (!r.ok) return;
+  if (!r.ok) {  // e.g. a trial of this participant runs in another tab
+    study.refused = r.data.error || ("HTTP " + r.status);
+    next();
+    return;
+  }
+  study.refused = null;
   study.trial = trial; study.t0 = performance.now(); study.session = s.session;
   buttons.forEach((b) => { b.disabled = false; });
   await play(s);
   study.trial = null;  // presses from now on belong to no trial
   buttons.forEach((b) => { b.disabled = true; });
   await outbox.push(`/api/trials/${trial}/finish`, {id: trial});
-  s.finished = true; s.started = true;
   study.sessions.push(s.session);
   next();
 }
 
-let plan = [];
-function next() {
-  const s = plan.find((x) => !x.started);
+function notice(text) {
+  const box = document.getElementById("notice");
+  box.textContent = text; box.hidden = !text;
+}
+
+const label = (s) => (s.session === "practice" ? "the practice trial" : "trial " + s.session);
+
+// Show the next trial of the plan (fetched afresh: another tab or the researcher may have
+// changed it).  A trial running elsewhere blocks this page until it stops; an interrupted
+// one is reported, and the page goes on with the next new trial.
+async function next() {
+  let plan;
+  try {
+    const data = await getJson("/api/plan", headers);
+    plan = data.sessions; study.participant = data.participant;
+  } catch (e) {  // a wrong key stops here; a server that is down is asked again
+    status.textContent = "error: " + e.message; status.className = "status error";
+    if (e instanceof TypeError) setTimeout(next, 1000);
+    return;
+  }
+  study.ready = null;
+  startButton.disabled = true;
+  const running = plan.find((x) => x.status === "running");
+  if (running) {
+    study.blocked = running.session;
+    notice(`Your ${label(running)} is running in another tab or window. Go on there, or `
+           + "close it: this page waits until that trial has stopped.");
+    setTimeout(next, 1000);
+    return;
+  }
+  study.blocked = null;
+  const lost = plan.filter((x) => x.status === "interrupted").map(label);
+  notice((study.refused ? "Could not start: " + study.refused + ". " : "")
+         + (lost.length ? `${lost.join(", ")} ${lost.length > 1 ? "were" : "was"} interrupted `
+           + "(the page was closed or reloaded while it ran). What you pressed is kept; the "
+           + "researcher can reset it so that you can do it again." : ""));
+  const s = plan.find((x) => x.status === "new");
   if (!s) {
     document.getElementById("trial-name").innerHTML = "<b>All trials done. Thank you!</b>";
     document.getElementById("oracle-link").href = "/oracle?key=" + encodeURIComponent(key);
@@ -99,8 +137,4 @@ function next() {
   study.ready = s.session;
 }
 
-getJson("/api/plan", headers).then((data) => {
-  plan = data.sessions;
-  study.participant = data.participant;
-  next();
-}).catch((e) => { status.textContent = "error: " + e.message; status.className = "status error"; });
+next();

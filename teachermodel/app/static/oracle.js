@@ -1,6 +1,8 @@
 // The oracle-modification page (paper §5.1.2): the sliders' values go to the server, which
 // runs the §4b simulated teacher on a replayed trajectory and returns its labels; the page
-// only draws them at their times.  Every slider change is logged with its time.
+// only draws them at their times.  Every slider change is logged with its time.  The
+// sliders' ranges, and the values they start at (the saved self-report, else the perfect
+// oracle), come from the server (/api/oracle).
 "use strict";
 
 const NAMES = ["frequency", "delay", "strictness", "bias", "accuracy"];
@@ -8,11 +10,10 @@ const key = pageKey();
 const headers = {"X-Participant-Key": key};
 const canvas = document.getElementById("scene");
 const status = document.getElementById("status");
+const saveButton = document.getElementById("save");
+function say(text, error) { status.textContent = text; status.className = error ? "status error" : "status"; }
 const outbox = new Outbox(headers, () => {
-  if (outbox.errors.length) {
-    status.textContent = "error: " + outbox.errors[outbox.errors.length - 1];
-    status.className = "status error";
-  }
+  if (outbox.errors.length) say("error: " + outbox.errors[outbox.errors.length - 1], true);
 });
 const t0 = performance.now();
 const oracle = window.oracle = {outbox, replays: 0, saved: false, labelsShown: 0};
@@ -38,6 +39,7 @@ for (const n of NAMES) {
   input.addEventListener("change", () => {
     outbox.push("/api/slider-events", {id: newId(), t: (performance.now() - t0) / 1000,
       attribute: n, value: Number(input.value)});
+    if (oracle.saved || oracle.restored) say("Changed since your last save: press Save to keep these values.");
     oracle.saved = false;
     loop();  // replay at once with the new values
   });
@@ -47,7 +49,8 @@ async function loop() {
   const mine = ++generation;
   while (mine === generation) {
     const r = await post("/api/oracle/replay", {attributes: values(), replay: replay++}, headers);
-    if (!r.ok) { await new Promise((ok) => setTimeout(ok, 500)); continue; }
+    if (r.status === 0 || r.status >= 500) { await new Promise((ok) => setTimeout(ok, 500)); continue; }
+    if (!r.ok) { say("error: " + (r.data.error || r.status), true); return; }
     oracle.replays += 1;
     await play(r.data, mine);
   }
@@ -74,13 +77,24 @@ function play(data, mine) {
   });
 }
 
-document.getElementById("save").addEventListener("click", async () => {
+saveButton.addEventListener("click", async () => {
   const r = await outbox.push("/api/self-report", Object.assign({id: newId()}, values()));
-  if (r.ok) {
-    oracle.saved = true;
-    status.textContent = "Saved. Thank you!"; status.className = "status";
-  }
+  if (r.ok) { oracle.saved = true; say("Saved. Thank you!"); }
 });
 
-show();
-loop();
+getJson("/api/oracle", headers).then((data) => {
+  const from = data.saved || data.start;
+  for (const n of NAMES) {
+    const input = document.getElementById("s-" + n), range = data.ranges[n];
+    input.min = range.min; input.max = range.max; input.step = range.step;
+    input.value = from[n]; input.disabled = false;
+  }
+  oracle.ranges = data.ranges; oracle.restored = data.saved !== null;
+  saveButton.disabled = false;
+  if (oracle.restored) say("Your saved values are shown: move a slider to change them, then press Save again.");
+  show();
+  loop();
+}).catch((e) => {
+  say("error: " + e.message + ". Ask the researcher for your link to this page.", true);
+  drawScene(canvas, 5, null, 0, 0, "This page cannot start: see the message.");
+});

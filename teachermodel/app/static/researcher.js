@@ -6,7 +6,7 @@ const params = new URLSearchParams(location.search);
 if (params.get("token")) sessionStorage.setItem("token", params.get("token"));
 const headers = {"Authorization": "Bearer " + (sessionStorage.getItem("token") || "")};
 const status = document.getElementById("status");
-const RANGE = {frequency: 1, delay: 3, strictness: 1, bias: 1, accuracy: 1};
+const esc = (text) => String(text).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
 
 function say(text, error) { status.textContent = text; status.className = error ? "status error" : "status"; }
 const fmt = (v) => (v === null || v === undefined ? "–" : Number(v).toFixed(2));
@@ -16,6 +16,7 @@ async function refresh() {
   try { data = await getJson("/api/researcher/overview", headers); }
   catch (e) { say("error: " + e.message, true); return; }
   window.overview = data;
+  document.getElementById("new-participant").pattern = data.participant_pattern;
   const a = data.attributes;
   const head = ["participant", "pages", "trials", "presses", "slider moves",
     ...a.map((x) => `${x}<br><small>§4a · self · post.</small>`)];
@@ -23,9 +24,14 @@ async function refresh() {
     "<tr>" + head.map((h) => `<th>${h}</th>`).join("") + "</tr>";
   document.querySelector("#participants tbody").innerHTML = data.participants.map((p) => {
     const k = encodeURIComponent(p.key);
-    const cells = [p.participant,
+    const trials = p.trials.map((t) => t.status === "interrupted"
+      ? `${esc(t.session)} interrupted <button class="reset" data-participant="${esc(p.participant)}" data-session="${esc(t.session)}">reset</button>`
+      : `${esc(t.session)} ${t.status === "finished" ? "done" : esc(t.status)}`);
+    const cells = [esc(p.participant),
       `<a href="/feedback?key=${k}" target="_blank">feedback</a> · <a href="/oracle?key=${k}" target="_blank">sliders</a>`,
-      `${p.trials_finished}/${p.trials_started}`, p.presses, p.slider_moves,
+      `${p.trials_finished}/${p.trials_started}` + (p.resets ? ` (${p.resets} reset)` : "")
+        + (trials.length ? "<br><small>" + trials.join(" · ") + "</small>" : ""),
+      p.presses, p.slider_moves,
       ...a.map((x) => [fmt(p.extracted && p.extracted[x]), fmt(p.self_report && p.self_report[x]),
                        fmt(p.posterior && p.posterior[x][0])].join(" · "))];
     return "<tr>" + cells.map((c) => `<td>${c}</td>`).join("") + "</tr>";
@@ -46,13 +52,15 @@ function drawCharts(data) {
     c.width = 300; c.height = 60 + 22 * Math.max(data.participants.length, 1);
     box.appendChild(c);
     const ctx = c.getContext("2d"), left = 70, right = c.width - 14, top = 34;
-    const x = (v) => left + (right - left) * Math.min(Math.max(v / RANGE[attr], 0), 1);
+    const axisMax = data.ranges[attr].max;
+    const x = (v) => left + (right - left) * Math.min(Math.max(v / axisMax, 0), 1);
     ctx.font = "bold 13px system-ui"; ctx.fillStyle = "#1d2330"; ctx.fillText(attr, 8, 16);
     ctx.font = "11px system-ui"; ctx.strokeStyle = "#b8c0cc";
     for (let i = 0; i <= 4; i++) {
-      const v = RANGE[attr] * i / 4;
+      const v = axisMax * i / 4;
       ctx.beginPath(); ctx.moveTo(x(v), top - 6); ctx.lineTo(x(v), c.height - 10); ctx.stroke();
-      ctx.fillStyle = "#4a5468"; ctx.textAlign = "center"; ctx.fillText(String(v), x(v), top - 10);
+      ctx.fillStyle = "#4a5468"; ctx.textAlign = "center";
+      ctx.fillText(String(Number(v.toPrecision(3))), x(v), top - 10);
     }
     data.participants.forEach((p, i) => {
       const y = top + 12 + 22 * i;
@@ -82,7 +90,19 @@ document.getElementById("add-form").addEventListener("submit", async (ev) => {
   const id = document.getElementById("new-participant").value.trim();
   const r = await post("/api/researcher/participants", {participant: id}, headers);
   if (!r.ok) { say("error: " + r.data.error, true); return; }
-  say(`participant ${id}: feedback page /feedback?key=${r.data.key}`);
+  const same = r.data.participant === id ? "" : ` (the id ${id} differs only in case)`;
+  say(`participant ${r.data.participant}${same}: feedback page /feedback?key=${r.data.key}`);
+  refresh();
+});
+
+document.querySelector("#participants tbody").addEventListener("click", async (ev) => {
+  const b = ev.target.closest("button.reset");
+  if (!b) return;
+  const body = {participant: b.dataset.participant, session: b.dataset.session};
+  const r = await post("/api/researcher/trials/reset", body, headers);
+  if (!r.ok) { say("error: " + r.data.error, true); return; }
+  say(`${r.data.participant}'s trial ${r.data.session} was reset: they can do it again; its `
+      + `${r.data.presses} presses stay in the database as ${r.data.renamed}`);
   refresh();
 });
 
