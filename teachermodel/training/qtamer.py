@@ -2,7 +2,9 @@
 
 - :class:`QTamer` with :class:`QTamerConfig`: Q-learning plus a TAMER model of the teacher's
   feedback (Knox & Stone's TAMER+RL), the agent of the paper's §4.3; :func:`credit_weights`
-  is its credit-assignment kernel.
+  is its credit-assignment kernel. The teacher-aware rule ``"aware"`` (Bayesian policy
+  shaping with the teacher model the agent believes in) is specified in
+  :mod:`teachermodel.training.aware`.
 
 NumPy only. The reference loop of :class:`QTamer` over ``env.step`` is
 :func:`teachermodel.training.reference.train`; the vectorised JAX engine with the same semantics is
@@ -15,14 +17,13 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 
 from teachermodel.envs.qlearning import QLearner
-
-if TYPE_CHECKING:
-    from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training import aware
+from teachermodel.training.teacher import SimulatedTeacher
 
 __all__ = [
     "CREDITS",
@@ -35,8 +36,9 @@ __all__ = [
 ]
 
 
-RULES = ("shaping", "biasing", "sharing")
-"""Q-TAMER's combination rules of Q and H (Knox & Stone's TAMER+RL names)."""
+RULES = ("shaping", "biasing", "sharing", "aware")
+"""Q-TAMER's combination rules of Q and H: Knox & Stone's TAMER+RL three, and the
+teacher-aware ``"aware"`` (:mod:`teachermodel.training.aware`)."""
 
 CREDITS = ("window", "delay")
 """Q-TAMER's credit-assignment kernels (see :func:`credit_weights`)."""
@@ -49,9 +51,15 @@ class QTamerConfig:
     - ``rule``: how H enters, one of :data:`RULES` (default ``"shaping"``):
       ``"shaping"``: Q learns from ``r + beta * H(s, a)``;
       ``"biasing"``: the policy maximises ``Q(s, .) + beta * H(s, .)``, Q learns from ``r``;
-      ``"sharing"``: with probability ``share`` the policy follows ``argmax H(s, .)``.
+      ``"sharing"``: with probability ``share`` the policy follows ``argmax H(s, .)``;
+      ``"aware"``: H is the posterior probability that the action is optimal (less 1/|A|)
+      from the teacher model the agent believes in (:mod:`teachermodel.training.aware`),
+      the policy maximises ``Q(s, .) + aware_beta * H(s, .)``, Q learns from ``r``.
     - ``beta``: weight of H in shaping and biasing (default 10: a verdict outweighs the
       step cost of 1, so the teacher's ±1 dominates what Q learns early).
+    - ``aware_beta``: weight of H under ``"aware"`` (default 1: H is a probability, the
+      teacher breaks near-ties of Q; larger values fail more teachers, see
+      :mod:`teachermodel.training.aware`).
     - ``share``: control-sharing probability ``p`` (default 0.5; only for ``"sharing"``).
     - ``alpha``, ``gamma``, ``epsilon``, ``q0``: Q-learning's step size (0.1), discount
       (0.99), exploration rate (0.1, constant) and initial value (0).
@@ -60,12 +68,16 @@ class QTamerConfig:
     - ``credit``: the credit-assignment kernel (:func:`credit_weights`), ``"delay"``
       (default: TAMER's credit by the teacher's delay distribution) or ``"window"``
       (uniform over the arrival step and the ``window`` steps before it, default 1).
+    - ``belief``: the teacher model of ``"aware"`` (:func:`aware.belief_teacher`):
+      ``"teacher"`` (default: the run's teacher), ``"oracle"``, or a `SimulatedTeacher`
+      (e.g. :func:`aware.population_mean`); its delay distribution is the credit kernel.
+      Not used by the other rules.
 
     The defaults reproduce the paper's §4.3 findings best among the rules and settings we
     measured (``benchmarks/RESULTS.md``, "Figure 3"; docs/notes/2026-12-12-figure3.md).
     """
 
-    rule: Literal["shaping", "biasing", "sharing"] = "shaping"
+    rule: Literal["shaping", "biasing", "sharing", "aware"] = "shaping"
     beta: float = 10.0
     share: float = 0.5
     alpha: float = 0.1
@@ -75,6 +87,8 @@ class QTamerConfig:
     h_alpha: float = 1.0
     credit: Literal["window", "delay"] = "delay"
     window: int = 1
+    belief: str | SimulatedTeacher = "teacher"
+    aware_beta: float = 1.0
 
     def __post_init__(self):
         if self.rule not in RULES:
@@ -85,19 +99,31 @@ class QTamerConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {value}")
-        if not (math.isfinite(self.beta) and math.isfinite(self.q0)):
-            raise ValueError("beta and q0 must be finite")
+        if not all(math.isfinite(v) for v in (self.beta, self.q0, self.aware_beta)):
+            raise ValueError("beta, aware_beta and q0 must be finite")
         if int(self.window) != self.window or self.window < 0:
             raise ValueError(f"window must be an integer >= 0, got {self.window}")
+        if not (isinstance(self.belief, SimulatedTeacher) or self.belief in aware.BELIEFS):
+            raise ValueError(f"belief must be one of {aware.BELIEFS} or a SimulatedTeacher, "
+                             f"got {self.belief!r}")
 
     @property
     def coefficients(self) -> tuple[float, float, float]:
-        """``(shaping beta, biasing beta, sharing p)``: the active rule's, 0 for the others."""
+        """``(shaping beta, biasing beta, sharing p)``: the active rule's, 0 for the others
+        (``"aware"`` biases the policy by ``aware_beta``)."""
+        biasing = {"biasing": self.beta, "aware": self.aware_beta}.get(self.rule, 0.0)
         return (
             self.beta if self.rule == "shaping" else 0.0,
-            self.beta if self.rule == "biasing" else 0.0,
+            biasing,
             self.share if self.rule == "sharing" else 0.0,
         )
+
+    def believed(self, teacher: SimulatedTeacher | None) -> SimulatedTeacher | None:
+        """Whose delay distribution gives the credit kernel: under ``"aware"`` the
+        belief (:func:`aware.belief_teacher`), under the other rules ``teacher``."""
+        if self.rule == "aware":
+            return aware.belief_teacher(self.belief, teacher)
+        return teacher
 
 
 DELAY_COVERAGE = 0.999
@@ -135,7 +161,11 @@ def credit_weights(
       is not used.
     - ``"window"``: the teacher's delay unknown, uniform ``c[d] = 1 / (w + 1)`` over
       ``w = config.window`` steps before the arrival step.
+
+    Under the rule ``"aware"`` the kernel is that of the teacher the agent believes in
+    (:meth:`QTamerConfig.believed`), not of ``teacher`` itself.
     """
+    teacher = config.believed(teacher)
     if config.credit == "window":
         n = int(config.window) + 1
         return np.full(n, 1.0 / n)
@@ -162,6 +192,8 @@ class QTamer(QLearner):
     - ``credit``: the kernel ``c[0..w]`` (default :func:`credit_weights` ``(config)``, which
       for ``credit="delay"`` knows no teacher and gives ``[1]``: pass
       ``credit_weights(config, teacher)``).
+    - ``table``: under ``"aware"``, the believed outcome probabilities
+      (:func:`aware.outcome_table` ``(config.believed(teacher), n_actions)``; required).
 
     ## Combination rules (``config.rule``; β = ``beta``, p = ``share``)
     - **reward shaping** (default): Q learns from ``r + β·H(s, a)``, the policy is
@@ -174,6 +206,11 @@ class QTamer(QLearner):
     - **action biasing**: Q learns from ``r``; the policy is ε-greedy in ``Q + β·H``.
     - **control sharing**: Q learns from ``r``; the non-exploring policy follows
       ``argmax H(s, ·)`` with probability p, ``argmax Q(s, ·)`` otherwise.
+    - **teacher-aware** (``"aware"``): Q learns from ``r``; the policy is ε-greedy in
+      ``Q + aware_beta·H`` where H is the posterior probability that the action is optimal
+      (less 1/|A|) under a posterior over each action's rank, updated by Bayes' rule with the believed teacher's outcome probabilities and
+      delay distribution (:mod:`teachermodel.training.aware`; its feedback semantics replace
+      the mean-of-arrivals update below).
 
     ## Feedback semantics
     The agent sees the presses delivered at step ``t`` (``info["feedback"]`` of
@@ -197,6 +234,7 @@ class QTamer(QLearner):
 
     ## Version History
     - v1: initial version (three rules, delay and window kernels, mean-of-arrivals update).
+    - v2: the teacher-aware rule ``"aware"`` and :meth:`end_episode`.
     """
 
     def __init__(
@@ -206,6 +244,7 @@ class QTamer(QLearner):
         rng: np.random.Generator,
         config: QTamerConfig | None = None,
         credit: Sequence[float] | None = None,
+        table: np.ndarray | None = None,
     ):
         config = QTamerConfig() if config is None else config
         super().__init__(
@@ -219,7 +258,13 @@ class QTamer(QLearner):
         self.credit = credit
         self._step_size = config.h_alpha * credit  # h_alpha * c[d], as the JAX engine
         self._shaping, self._biasing, self._sharing = config.coefficients
-        self._recent: deque[tuple[int, int]] = deque(maxlen=credit.size)  # newest first
+        self._recent: deque = deque(maxlen=credit.size)  # newest first
+        self.table = None
+        if config.rule == "aware":
+            if table is None or np.shape(table) != (4, n_actions):
+                raise ValueError("the aware rule needs its outcome table [4, n_actions]")
+            self.table = np.asarray(table, dtype=float)
+            self.posterior = np.full((n_states, n_actions, n_actions), 1.0 / n_actions)
 
     def action_values(self, state: int) -> np.ndarray:
         """Q(s, ·), plus the biasing weight times H(s, ·) under action biasing."""
@@ -239,12 +284,24 @@ class QTamer(QLearner):
         """Forget the steps of the previous episode (feedback never credits across episodes)."""
         self._recent.clear()
 
+    def end_episode(self) -> None:
+        """The episode ended (after its last :meth:`observe`): under ``"aware"`` the steps
+        still in the window get their silence evidence, newest first."""
+        if self.table is not None:
+            for entry in self._recent:
+                aware.silence(self.posterior, self.h, entry, self.table)
+
     def learn_feedback(self, values: Sequence[int]) -> None:
         """Credit the presses arriving now (signs ``values``) to the recent steps."""
         if len(values) == 0:
             return
+        if self.table is not None:  # one press after the other, the +1s first
+            for sign in sorted((int(v) for v in values), reverse=True):
+                aware.press(self.posterior, self.h, self._recent, self.credit, self.table,
+                            sign)
+            return
         net = float(sum(int(v) for v in values)) / len(values)
-        for (state, action), step in zip(self._recent, self._step_size, strict=False):
+        for (state, action, _), step in zip(self._recent, self._step_size, strict=False):
             h = self.h[state, action]
             self.h[state, action] = h + step * (net - h)
 
@@ -258,7 +315,9 @@ class QTamer(QLearner):
         feedback: Sequence[int] = (),
     ) -> float:
         """One step: credit the presses delivered with it, then the Q update; the TD error."""
-        self._recent.appendleft((state, action))
+        if self.table is not None and len(self._recent) == self._recent.maxlen:
+            aware.silence(self.posterior, self.h, self._recent[-1], self.table)  # leaves
+        self._recent.appendleft([state, action, 0.0])  # the step, and its answered mass
         self.learn_feedback(feedback)
         shaped = reward + self._shaping * self.h[state, action]
         return self.update(state, action, shaped, next_state, terminated)

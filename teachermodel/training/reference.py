@@ -18,6 +18,7 @@ import numpy as np
 
 from teachermodel.envs.qlearning import discrete_sizes, episode_seeds
 from teachermodel.envs.tables import make_env
+from teachermodel.training import aware
 from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
 from teachermodel.training.wrappers import FeedbackWrapper
@@ -63,8 +64,10 @@ def train(
         env = FeedbackWrapper(env, teacher, q=q, step_seconds=step_seconds)
     env_seed, rng = episode_seeds(seed)
     if teacher is None:  # no teacher: plain Q-learning, whatever the rule
-        config = dataclasses.replace(config, beta=0.0, share=0.0)
-    agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds))
+        config = dataclasses.replace(config, rule="shaping", beta=0.0, share=0.0)
+    table = aware.outcome_table(config.believed(teacher), n_actions)
+    agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds),
+                   table)
     returns, steps = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
     presses = np.zeros(episodes, dtype=np.int64)
     for episode in range(episodes):
@@ -80,4 +83,5 @@ def train(
             steps[episode] += 1
             presses[episode] += len(values)
             state, done = next_state, terminated or truncated
+        agent.end_episode()
     return Run(returns, steps, presses, agent.q, agent.h)

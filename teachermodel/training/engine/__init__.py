@@ -49,6 +49,7 @@ import numpy as np
 from jax import lax
 
 from teachermodel import feedback, runtime
+from teachermodel.training import aware as believing
 from teachermodel.training.engine import loop
 from teachermodel.training.qtamer import QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
@@ -157,12 +158,20 @@ def _credit(teacher, config: QTamerConfig, step_seconds: float) -> np.ndarray:
     return np.ones(1) if teacher is None else credit_weights(config, teacher, step_seconds)
 
 
+def _aware(teacher, config: QTamerConfig) -> bool:
+    """Whether a run uses the teacher-aware kernel (without a teacher: plain Q-learning)."""
+    return teacher is not None and config.rule == "aware"
+
+
 def _params(
-    teacher: SimulatedTeacher | None, config: QTamerConfig, width: int, step_seconds: float
+    teacher: SimulatedTeacher | None, config: QTamerConfig, width: int, step_seconds: float,
+    n_actions: int,
 ) -> tuple[loop.Params, bool]:
     credit = _credit(teacher, config, step_seconds)
     step_size = np.zeros(width)
-    step_size[: credit.size] = config.h_alpha * credit
+    aware = _aware(teacher, config)
+    step_size[: credit.size] = credit if aware else config.h_alpha * credit
+    table = believing.outcome_table(config.believed(teacher) if aware else None, n_actions)
     if teacher is None:
         attrs, kappa, shape, delayed = _NO_TEACHER, np.inf, 0.0, False
     else:
@@ -172,7 +181,7 @@ def _params(
     params = loop.Params(
         feedback.Attributes(*(float(v) for v in attrs)), float(kappa), float(shape),
         shaping, biasing, sharing, config.alpha, config.gamma, config.epsilon, config.q0,
-        step_size, np.int64(0),
+        step_size, np.int64(0), table, np.int64(credit.size),
     )
     return params, delayed
 
@@ -258,14 +267,15 @@ def train(
             raise ValueError(f"a teacher for {teacher.n_actions} actions, the task has "
                              f"{t.n_actions}")
     pairs = list(zip(teachers, configs, strict=True))
-    delayed_run = [tc is not None and tc.attributes.delay > 0.0 for tc in teachers]
+    # one kernel per (delayed teacher, aware rule): runs of one kernel share a program
+    kinds = [(tc is not None and tc.attributes.delay > 0.0, _aware(tc, c)) for tc, c in pairs]
     widths = {}  # per kernel: the longest credit kernel of its runs
-    for (tc, c), delayed in zip(pairs, delayed_run, strict=True):
+    for (tc, c), k in zip(pairs, kinds, strict=True):
         n = _credit(tc, c, step_seconds).size
-        widths[delayed] = max(widths.get(delayed, 1), n, int(width or 1))
-    built = [_params(tc, c, widths[d], step_seconds) for (tc, c), d in
-             zip(pairs, delayed_run, strict=True)]
-    if t.limit >= 4095 and any(delayed_run):
+        widths[k] = max(widths.get(k, 1), n, int(width or 1))
+    built = [_params(tc, c, widths[k], step_seconds, t.n_actions)[0] for (tc, c), k in
+             zip(pairs, kinds, strict=True)]
+    if t.limit >= 4095 and any(d for d, _ in kinds):
         raise ValueError("delayed teachers need an episode step limit below 4095")
     static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit,
                   capacity=_capacity(episodes), step_seconds=float(step_seconds),
@@ -281,11 +291,12 @@ def train(
     pending = []
     # Rounds of `group` runs per device: one program for all devices, dispatched at once
     # (JAX runs them asynchronously, each device through its own queue of shards).
-    for delayed in (True, False):
-        idx = [r for r in range(n_runs) if built[r][1] == delayed]
+    for k_delayed, k_aware in [(d, a) for d in (True, False) for a in (False, True)]:
+        idx = [r for r in range(n_runs) if kinds[r] == (k_delayed, k_aware)]
         if not idx:
             continue
-        kind = dict(static, delayed=delayed, width=widths[delayed])
+        kind = dict(static, delayed=k_delayed, aware=k_aware,
+                    width=widths[k_delayed, k_aware])
         fn = _sharded(mesh, tuple(sorted(kind.items())))
         per_dev = [idx[d::n_dev] for d in range(n_dev)]  # interleaved, for balance
         for k in range(-(-max(map(len, per_dev)) // group)):
@@ -294,7 +305,7 @@ def train(
                 mine = per_dev[d][k * group:(k + 1) * group]
                 slots += [(d * group + j, r) for j, r in enumerate(mine)]
                 padded += mine + [(mine or idx)[-1]] * (group - len(mine))  # pad: repeat
-            params = _stack([built[r][0] for r in padded])
+            params = _stack([built[r] for r in padded])
             keys = _keys([seeds[r] for r in padded])
             pending.append((slots, fn(tables, params, keys, n_episodes)))
     for slots, result in pending:
@@ -331,11 +342,12 @@ def replay(
     runtime.ensure_configured()
     config = QTamerConfig() if config is None else config
     width = _credit(teacher, config, step_seconds).size
-    params, delayed = _params(teacher, config, width, step_seconds)
+    params, delayed = _params(teacher, config, width, step_seconds, t.n_actions)
     params = jax.tree.map(jnp.asarray, params)
     tables = _tables(t)
+    aware = _aware(teacher, config)
     static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit, width=width,
-                  delayed=delayed, capacity=int(episodes))
+                  delayed=delayed, capacity=int(episodes), aware=aware)
     xs = (jnp.asarray(noise.agent).T, jnp.asarray(noise.env).T,
           feedback.Noise(*(jnp.asarray(x) for x in noise.teacher)))
 
@@ -344,8 +356,8 @@ def replay(
         s0 = loop.first_above(tables[4], initial)
         carry = loop.initial_carry(tables, params, s0, **static)
         step = loop.make_step(tables, params, trace=True, n_actions=t.n_actions,
-                                limit=t.limit, width=width, delayed=delayed,
-                                episodes=int(episodes))
+                              limit=t.limit, width=width, delayed=delayed,
+                              episodes=int(episodes), aware=aware)
         agent, env, teacher = xs
         signs = loop.responded_signs(teacher, params, t.n_actions)
         xs = loop.prepare(tables, params, agent, env, signs, teacher.delay_z,

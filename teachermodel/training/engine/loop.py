@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from teachermodel import feedback
-from teachermodel.training.engine import philox
+from teachermodel.training.engine import believe, philox
 
 __all__ = ["Params", "draw", "drawn_signs", "first_above", "group", "initial_carry",
            "initial_uniform", "make_step", "prepare", "responded_signs"]
@@ -34,8 +34,10 @@ class Params(NamedTuple):
     gamma: object
     epsilon: object
     q0: object
-    step_size: object  # [W] h_alpha * c[d]
+    step_size: object  # [W] h_alpha * c[d] (the aware rule: c[d] of its belief)
     zero: object  # int 0, unknown to the compiler (see `rounded`)
+    outcome: object  # [4, |A|] the aware rule's `aware.outcome_table` (zeros otherwise)
+    n_credit: object  # int, the aware rule's kernel length n (its window)
 
 
 def first_above(cum, u):
@@ -159,9 +161,12 @@ _PLUS, _COUNT, _KEY = 0, 12, 24  # bit fields of a ring-buffer slot (see `make_s
 _EPISODE, _HIST = 2, 6  # in a run's integer vector (see `initial_carry`)
 
 
-def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace):
+def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace,
+              aware=False):
     """The scan body of one run (closes over the env tables and the run's parameters); its
-    inputs per step are those of :func:`prepare`."""
+    inputs per step are those of :func:`prepare`. ``aware``: the teacher-aware rule
+    (:mod:`teachermodel.training.engine.believe`) in place of the mean-of-arrivals update of
+    H."""
     cum_prob, next_state, reward, terminated, _, rank_index = tables
     n_out = cum_prob.shape[1]
     a_n = n_actions
@@ -194,8 +199,8 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
         done = term | (t + 1 >= limit)
         sign = ((signs >> (2 * rank_index[i])) & 3) - 1
         pressed = sign != 0
-        hist = ints[_HIST:]
-        hist = jnp.concatenate([i[None], hist[:-1]]) if width > 1 else i[None]
+        previous = ints[_HIST:]
+        hist = jnp.concatenate([i[None], previous[:-1]]) if width > 1 else i[None]
         if delayed:
             # A slot packs (arrival key, presses, +1 presses) of one arrival step; the
             # barrier reads what arrives now before the slot is written in place.
@@ -221,13 +226,34 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
             pend_plus = jnp.where(done, 0, pend_plus - arr_plus)
         else:
             arr_sum, arr_cnt = sign, pressed.astype(jnp.int64)
-        net = arr_sum / jnp.maximum(arr_cnt, 1)
-        credit = active & (arr_cnt > 0)
-        for d in range(width):
-            j = hist[d]
-            hj = h[j]
-            new = hj + rounded(p.step_size[d] * (net - hj), zero)
-            h = h.at[j].set(jnp.where(credit & (d <= t), new, hj))
+        if aware:
+            post, got = c["post"], c["got"]
+            n = p.n_credit
+            post, h = believe.silence(post, h, previous[n - 1], got[n - 1], p.outcome,
+                                      active & (t >= n), zero, rounded)  # leaves the window
+            got = jnp.concatenate([jnp.zeros(1), got[:-1]]) if width > 1 else jnp.zeros(1)
+            valid = jnp.arange(width) <= t
+            post, h, got = believe.presses(post, h, got, hist, p.step_size, valid,
+                                           jnp.where(active, arr_cnt, 0),
+                                           (arr_sum + arr_cnt) // 2, p.outcome, zero, rounded)
+
+            def end(tables):  # the episode's end: the window's silence, newest first
+                post, h = tables
+                for d in range(width):
+                    post, h = believe.silence(post, h, hist[d], got[d], p.outcome,
+                                              valid[d] & (d < n), zero, rounded)
+                return post, h
+
+            post, h = lax.cond(active & done, end, lambda tables: tables, (post, h))
+            c.update(post=post, got=got)
+        else:
+            net = arr_sum / jnp.maximum(arr_cnt, 1)
+            credit = active & (arr_cnt > 0)
+            for d in range(width):
+                j = hist[d]
+                hj = h[j]
+                new = hj + rounded(p.step_size[d] * (net - hj), zero)
+                h = h.at[j].set(jnp.where(credit & (d <= t), new, hj))
         after = lax.dynamic_slice(q, (s2 * a_n,), (a_n,))
         qmax = maximum([after[j] for j in range(a_n)])
         target = (r + rounded(p.shaping * h[i], zero)) + jnp.where(
@@ -250,11 +276,13 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
     return step
 
 
-def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, delayed, capacity):
+def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, delayed, capacity,
+                  aware=False):
     """A run's state before its first step: the tables, the episode results so far, the
     current episode's return, and one integer vector (state, step, episode, presses, pending
     presses and their +1s, then the ``width`` most recent table indices: one loop value, not
-    nine), with the queue of delayed presses if ``delayed``."""
+    nine), with the queue of delayed presses if ``delayed``, and with ``aware`` the rank
+    posteriors (uniform) and the window's answered masses."""
     n = n_states * n_actions
     ints = jnp.zeros(_HIST + width, dtype=jnp.int64).at[0].set(s0)
     carry = {
@@ -266,24 +294,27 @@ def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, dela
     }
     if delayed:
         carry["ring"] = jnp.full(limit + 1, -1, dtype=jnp.int64)  # key -1: empty
+    if aware:
+        carry["post"] = jnp.full((n, n_actions), 1.0 / n_actions)
+        carry["got"] = jnp.zeros(width)
     return carry
 
 
 def group(tables, params, keys, episodes, *, n_states, n_actions, limit, width, delayed, capacity,
-           step_seconds, chunk):
+          step_seconds, chunk, aware=False):
     """Train a group of runs one after the other (``lax.map``); per run a ``while_loop`` over
     chunks of ``chunk`` steps, each a ``scan`` over bulk-drawn noise, until ``episodes``
     (a traced number, at most the static ``capacity``: one compile serves many lengths).
     Returns per run ``out [capacity + 1, 3]`` (return, steps, presses per episode), Q, H."""
     static = dict(n_states=n_states, n_actions=n_actions, limit=limit, width=width,
-                  delayed=delayed, capacity=capacity)
+                  delayed=delayed, capacity=capacity, aware=aware)
 
     def one(args):
         run_params, key = args
         s0 = first_above(tables[4], initial_uniform(key))
         carry = initial_carry(tables, run_params, s0, **static)
         step = make_step(tables, run_params, trace=False, n_actions=n_actions, limit=limit,
-                         width=width, delayed=delayed, episodes=episodes)
+                         width=width, delayed=delayed, episodes=episodes, aware=aware)
 
         def body(state):
             carry, n = state
