@@ -208,9 +208,10 @@ class QTamer(QLearner):
       ``argmax H(s, ·)`` with probability p, ``argmax Q(s, ·)`` otherwise.
     - **teacher-aware** (``"aware"``): Q learns from ``r``; the policy is ε-greedy in
       ``Q + aware_beta·H`` where H is the posterior probability that the action is optimal
-      (less 1/|A|) under a posterior over each action's rank, updated by Bayes' rule with the believed teacher's outcome probabilities and
-      delay distribution (:mod:`teachermodel.training.aware`; its feedback semantics replace
-      the mean-of-arrivals update below).
+      (less 1/|A|) under a posterior over each action's rank, updated by Bayes' rule with
+      the believed teacher's outcome probabilities and delay distribution
+      (:mod:`teachermodel.training.aware`; its feedback semantics replace the
+      mean-of-arrivals update below).
 
     ## Feedback semantics
     The agent sees the presses delivered at step ``t`` (``info["feedback"]`` of
