@@ -1,10 +1,14 @@
-"""Helpers of the study app's tests: a server on 127.0.0.1 in a thread, and JSON requests."""
+"""Helpers of the study app's tests: a server on 127.0.0.1 in a thread or as ``teachermodel
+app`` in a subprocess, and JSON requests."""
 
 from __future__ import annotations
 
 import json
 import socket
+import subprocess
+import sys
 import threading
+import time
 import urllib.error
 import urllib.request
 from contextlib import contextmanager
@@ -78,3 +82,25 @@ def participant(served: Served, who: str) -> str:
                           token=TOKEN)
     assert status == 200, answer
     return answer["key"]
+
+
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def start(study_dir: Path, port: int, *options: str) -> tuple[subprocess.Popen, str]:
+    """``teachermodel app study_dir --port port *options`` in a subprocess (output to a log
+    file in ``study_dir``) once it listens, and the token it printed."""
+    log = study_dir / f"server-{time.monotonic_ns()}.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "teachermodel", "app", str(study_dir), "--port", str(port),
+             *options], stdout=out, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 120
+    while "token: " not in log.read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.05)
+    return proc, log.read_text().split("token: ", 1)[1].split()[0]

@@ -63,8 +63,8 @@ def tables(store: Store, env_id: str, with_reset: bool = False) -> ExportTables:
     trials = pd.DataFrame(dump["trials"], columns=["id", "participant", "session", "trajectory",
                                                    "started", "finished"])
     planned = {r["trial"]: r["session"] for r in dump["resets"]}  # a reset trial's session
-    trials = trials[[planned.get(t, s) != PRACTICE
-                     for t, s in zip(trials["id"], trials["session"], strict=True)]]
+    trials = trials[pd.Series([planned.get(t, s) != PRACTICE for t, s in zip(
+        trials["id"], trials["session"], strict=True)], index=trials.index, dtype=bool)]
     trials = trials.assign(session=trials["participant"] + "-" + trials["session"],
                            complete=trials["finished"].notna(),
                            reset=trials["id"].isin(list(planned)))

@@ -128,7 +128,7 @@ def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) ->
             "presses": int(mine["presses"].sum()),
             "trials": [{"session": s, "status": status[s]["status"]}
                        for s in sorted(status, key=lambda s: (s != PRACTICE, s))],
-            "resets": sum(r["trial"] in reset_ids for r in dump["trials"]
+            "resets": sum(r["id"] in reset_ids for r in dump["trials"]
                           if r["participant"] == who),
             "slider_moves": sum(e["participant"] == who for e in dump["slider_events"]),
             "extracted": _clean(stats.loc[who].to_dict()) if who in stats.index else None,

@@ -218,15 +218,15 @@ class Store:
             if old is not None:
                 _same(old, participant=participant, session=session, trajectory=trajectory)
                 return False
-            if conn.execute("SELECT 1 FROM trials WHERE participant = ? AND session = ?",
-                            (participant, session)).fetchone():
-                raise Rejected(409, f"session {session} was already started (the researcher "
-                                    "can reset it)")
             now = time.time()
             for other in conn.execute(_SEEN, (participant,)):
                 if now - other["seen"] < idle:
                     raise Rejected(409, f"trial {other['session']} is running in another "
                                         "page of this participant")
+            if conn.execute("SELECT 1 FROM trials WHERE participant = ? AND session = ?",
+                            (participant, session)).fetchone():
+                raise Rejected(409, f"session {session} was already started (the researcher "
+                                    "can reset it)")
             conn.execute("INSERT INTO trials VALUES (?, ?, ?, ?, ?, NULL)",
                          (trial, participant, session, trajectory, now))
             return True

@@ -194,3 +194,12 @@ def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, ke
         assert abs(a.mean() - b.mean()) <= 4 * se + 1e-12, attribute
     # and the page did run these attributes, not the perfect oracle it starts from
     assert ours["frequency"].mean() < 0.9 and ours["accuracy"].mean() < 0.9
+
+
+def test_the_overview_of_a_study_without_trials(tmp_path):
+    with serve(tmp_path, trials=1) as fresh:
+        status, answer = call(fresh.url, "/api/researcher/overview", token=TOKEN)
+        assert (status, answer["participants"]) == (200, [])
+        participant(fresh, "N01")
+        status, answer = call(fresh.url, "/api/researcher/overview", token=TOKEN)
+        assert status == 200 and answer["participants"][0]["trials"] == []

@@ -6,35 +6,17 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
-from app_server import call
+from app_server import call, free_port, start
 
 CHROMIUM = "/usr/bin/chromium"
 SCALE = 0.2  # a 1.2 s action lasts 0.24 s
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium "
                                 "(make test installs it)")
-
-
-def _start(study_dir, port):
-    """The server as ``teachermodel app`` runs it (output to a log file), and its token."""
-    log = study_dir / f"server-{time.monotonic_ns()}.log"
-    with open(log, "w") as out:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "teachermodel", "app", str(study_dir), "--port", str(port),
-             "--trials", "1", "--time-scale", str(SCALE)],
-            stdout=out, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 120
-    while "token: " not in log.read_text():
-        assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
-        time.sleep(0.05)
-    return proc, log.read_text().split("token: ", 1)[1].split()[0]
 
 
 def _press(page, values):
@@ -53,11 +35,10 @@ def test_every_acknowledged_press_survives_a_kill_exactly_once(tmp_path):
     robot = load_robot(0, SCALE)  # a participant whose trial is long enough to kill it in
     who = next(p for p in (f"K{i:02d}" for i in range(1, 50))
                if len(robot.plan(p, 1)[1][1].steps) >= 30)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_port()
     url = f"http://127.0.0.1:{port}"
-    server, token = _start(tmp_path, port)
+    options = ("--trials", "1", "--time-scale", str(SCALE))
+    server, token = start(tmp_path, port, *options)
     try:
         key = call(url, "/api/researcher/participants", {"participant": who},
                    token=token)[1]["key"]
@@ -77,7 +58,7 @@ def test_every_acknowledged_press_survives_a_kill_exactly_once(tmp_path):
             _press(page, [-1, -1, 1])  # the page queues these while the server is down
             page.wait_for_function("window.study.outbox.offline")
             assert page.evaluate("window.study.trial") is not None
-            server, _ = _start(tmp_path, port)
+            server, _ = start(tmp_path, port, *options)
             page.wait_for_function("window.study.done && window.study.outbox.pending() === 0",
                                    timeout=60_000)
             sent = page.evaluate("window.study.presses")

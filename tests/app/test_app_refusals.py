@@ -189,6 +189,10 @@ def test_a_reset_trial_keeps_its_presses_apart_and_can_be_done_again(served, tmp
                 key=key)[0] == 200
     assert call(served.url, "/api/trials/trial-reset-2/finish", {}, key=key)[0] == 200
 
+    shown = {p["participant"]: p for p in call(served.url, "/api/researcher/overview",
+                                               token=TOKEN)[1]["participants"]}["S06"]
+    assert (shown["resets"], shown["trials_started"], shown["trials_finished"]) == (1, 1, 1)
+    assert shown["trials"] == [{"session": "T01", "status": "finished"}]
     plain = export.write(tmp_path, served.store, served.robot.task)
     trials = pd.read_csv(tmp_path / "trials.csv").set_index("session")
     assert trials.loc["S06-T01-reset1", "reset"] and not trials.loc["S06-T01-reset1",

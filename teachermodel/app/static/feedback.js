@@ -109,8 +109,10 @@ async function next() {
   const running = plan.find((x) => x.status === "running");
   if (running) {
     study.blocked = running.session;
-    notice(`Your ${label(running)} is running in another tab or window. Go on there, or `
-           + "close it: this page waits until that trial has stopped.");
+    const what = label(running);
+    notice((study.refused ? "Could not start: " + study.refused + ". " : "")
+           + `${what[0].toUpperCase() + what.slice(1)} is running in another tab or window `
+           + "of yours. Go on there, or close it: this page waits until that trial has stopped.");
     setTimeout(next, 1000);
     return;
   }

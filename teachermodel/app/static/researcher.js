@@ -11,10 +11,12 @@ const esc = (text) => String(text).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(
 function say(text, error) { status.textContent = text; status.className = error ? "status error" : "status"; }
 const fmt = (v) => (v === null || v === undefined ? "–" : Number(v).toFixed(2));
 
+let refreshFailed = false;
 async function refresh() {
   let data;
   try { data = await getJson("/api/researcher/overview", headers); }
-  catch (e) { say("error: " + e.message, true); return; }
+  catch (e) { say("error: " + e.message, true); refreshFailed = true; return; }
+  if (refreshFailed) { say(""); refreshFailed = false; }  // e.g. the server was restarted
   window.overview = data;
   document.getElementById("new-participant").pattern = data.participant_pattern;
   const a = data.attributes;
