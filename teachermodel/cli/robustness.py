@@ -15,7 +15,11 @@ def robustness_command(
     episodes: int = typer.Option(2000, "--episodes", min=1, metavar="E"),
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
     rule: str = typer.Option("shaping", "--rule", metavar="RULE[,RULE…]",
-                             help="shaping, biasing, sharing, or several side by side."),
+                             help="shaping, biasing, sharing, aware (teacher-aware), or "
+                             "several side by side."),
+    belief: str = typer.Option("teacher", "--belief", metavar="teacher|mean|oracle",
+                               help="The teacher model the aware rule believes in: each run's "
+                               "own teacher, the population's mean teacher, or the oracle."),
     seed: int = typer.Option(0, "--seed", min=0, metavar="S",
                              help="Seeds the teachers' draws and the runs."),
     out: str = typer.Option("robustness", "--out", metavar="DIR"),
@@ -36,7 +40,7 @@ def robustness_command(
     to the perfect oracle and no teacher; writes OUT/teachers.parquet (one row per teacher and
     rule: five attributes, kappa, delay_shape, seed, auc, final, episodes_to_level, failed),
     references.parquet, curves.parquet (references and a sample of teachers), report.md and
-    outcomes.png, attributes.png, failure.png.
+    outcomes.png, curves.png, attributes.png, failure.png.
 
     A run FAILED when its final return (mean of the last min(100, E/8) episodes) is below the
     no-teacher reference's mean final return less twice its sd over the reference seeds: the
@@ -55,7 +59,7 @@ def robustness_command(
     cache_dir = settings.compilation_cache
     rules = tuple(r.strip() for r in rule.split(",") if r.strip())
     plan = robustness.Plan(sweep.env_id(env), teachers, episodes, rules, seed, participants,
-                           batch, references, curves)
+                           batch, references, curves, belief=belief)
     tree = posterior.load(posterior_file)
     if ray is not None:
         from teachermodel.training import cluster

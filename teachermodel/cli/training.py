@@ -29,12 +29,15 @@ def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str,
     print(plots.learning_curves(pd.read_parquet(curves), Path(out) / png, title=sw.env_id))
 
 
-def _qtamer(rule: str):
+def _qtamer(rule: str, belief: str):
+    from teachermodel.training.aware import BELIEFS
     from teachermodel.training.qtamer import RULES, QTamerConfig
 
     if rule not in RULES:
         raise StudyError(f"--rule must be one of {', '.join(RULES)}, got {rule!r}")
-    return QTamerConfig(rule=rule)
+    if belief not in BELIEFS:
+        raise StudyError(f"--belief must be one of {', '.join(BELIEFS)}, got {belief!r}")
+    return QTamerConfig(rule=rule, belief=belief)
 
 
 def train_command(
@@ -47,7 +50,11 @@ def train_command(
     settings: Annotated[list[str] | None, typer.Option(
         "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
     )] = None,
-    rule: str = typer.Option("shaping", "--rule", help="shaping, biasing or sharing."),
+    rule: str = typer.Option("shaping", "--rule",
+                             help="shaping, biasing, sharing or aware (teacher-aware)."),
+    belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
+                               help="The aware rule's teacher model: the run's own, or the "
+                               "perfect oracle."),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("train", "--out", metavar="DIR"),
@@ -64,7 +71,7 @@ def train_command(
     name = who.name if isinstance(who, conditions.PosteriorTeacher) else teacher
     name = name if not settings else f"{name}({', '.join(settings)})"
     sw = sweep.Sweep(env_id, [conditions.Condition(name, who)], range(seeds), episodes,
-                     _qtamer(rule))
+                     _qtamer(rule, belief))
     _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png",
                     use_cache=not no_cache)
 
@@ -78,7 +85,11 @@ def sweep_command(
     teacher: str = typer.Option(
         "perfect", "--teacher", help="Base of --attribute: a preset or FILE.nc[:PARTICIPANT]."),
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
-    rule: str = typer.Option("shaping", "--rule", help="shaping, biasing or sharing."),
+    rule: str = typer.Option("shaping", "--rule",
+                             help="shaping, biasing, sharing or aware (teacher-aware)."),
+    belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
+                               help="The aware rule's teacher model: the run's own, or the "
+                               "perfect oracle."),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("figure3", "--out", metavar="DIR"),
@@ -98,5 +109,5 @@ def sweep_command(
         base = conditions.teacher(teacher, n_actions)
         grid = conditions.attribute_sweep(base, attribute, conditions.parse_values(values))
         png = f"{attribute}.png"
-    sw = sweep.Sweep(env_id, grid, range(seeds), episodes, _qtamer(rule))
+    sw = sweep.Sweep(env_id, grid, range(seeds), episodes, _qtamer(rule, belief))
     _sweep_and_plot(sw, out, resume=resume, engine="jax", png=png, use_cache=not no_cache)

@@ -67,6 +67,7 @@ def write(out: Path, plan, outcome) -> dict[str, Path]:
     title = f"{plan.env_id}, {plan.teachers} teachers, {plan.episodes} episodes"
     paths["outcomes.png"] = robustnessplots.distribution(table, references, level,
                                                          out / "outcomes.png", title=title)
+    paths["curves.png"] = robustnessplots.curves(curves, out / "curves.png", title=title)
     paths["attributes.png"] = robustnessplots.attributes(bins, out / "attributes.png",
                                                          title=title)
     paths["failure.png"] = robustnessplots.failure(coefficients, out / "failure.png",
@@ -83,8 +84,9 @@ def markdown(plan, summary: pd.DataFrame, coefficients: pd.DataFrame, notes: lis
     lines = [
         f"# Robustness of Q-TAMER on {plan.env_id}", "",
         f"{plan.teachers} teachers ({who}, seed {plan.seed}) × {plan.episodes} episodes, "
-        f"rules {', '.join(plan.rules)}; references: the perfect oracle and no teacher on "
-        f"{plan.references} seeds.", "",
+        f"rules {', '.join(plan.rules)}"
+        + (f" (the aware rule believes in: {plan.belief})" if "aware" in plan.rules else "")
+        + f"; references: the perfect oracle and no teacher on {plan.references} seeds.", "",
         f"**Failed**: final return (mean of the last {plan.window} episodes) below "
         f"{level:.2f} = the no-teacher mean final return less twice its sd over the "
         "reference seeds. **Episodes to level**: the first episode whose "
@@ -119,7 +121,8 @@ def markdown(plan, summary: pd.DataFrame, coefficients: pd.DataFrame, notes: lis
         lines.append(f"| {r.rule} | {r.attribute} | {r.lo:.3g}–{r.hi:.3g} | {r.n} | "
                      f"{r.mean:.2f} [{r.mean_lo:.2f}, {r.mean_hi:.2f}] | {r.failed:.0%} "
                      f"[{r.failed_lo:.0%}, {r.failed_hi:.0%}] |")
-    lines += ["", "Figures: `outcomes.png`, `attributes.png`, `failure.png`. Tables: "
+    lines += ["", "Figures: `outcomes.png`, `curves.png` (learning curves per rule), "
+              "`attributes.png`, `failure.png`. Tables: "
               "`teachers.parquet` (one row per teacher and rule), `references.parquet`, "
               f"`curves.parquet` (the references and the first {plan.curves} teachers), "
               "`summary.csv`, `failure.csv`, `attributes.csv`."]

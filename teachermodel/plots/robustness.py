@@ -11,7 +11,7 @@ import pandas as pd
 
 from teachermodel import plots
 
-__all__ = ["attributes", "distribution", "failure"]
+__all__ = ["attributes", "curves", "distribution", "failure"]
 
 
 def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, path, *,
@@ -39,6 +39,43 @@ def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, pa
     axes[0][0].set_ylabel("teachers")
     # a fixed place: loc="best" searches the bars, which can take seconds (and warns)
     axes[0][-1].legend(fontsize=7, loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = None) -> Path:
+    """Learning curves per rule (one panel each): the kept teachers' mean moving-average
+    return with its 10–90% range over teachers, the perfect oracle under that rule and no
+    teacher (``curves.parquet`` of a robustness run)."""
+    from teachermodel.training.curves import moving_average
+
+    plt = plots.pyplot()
+    # per rule: the rules' runs share their seeds (common random numbers)
+    avg = pd.concat([moving_average(part, window) for _, part in
+                     table.groupby("rule", sort=False)], ignore_index=True)
+    rules = list(dict.fromkeys(avg["rule"]))
+    fig, axes = plt.subplots(1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False,
+                             sharey=True)
+    none = avg[avg["condition"] == "none"].groupby("episode")["average"].mean()
+    for ax, rule in zip(axes[0], rules, strict=True):
+        part = avg[(avg["rule"] == rule) & (avg["condition"] == "teacher")]
+        wide = part.pivot_table(index="episode", columns="teacher", values="average")
+        x = wide.index.to_numpy() + 1
+        ax.plot(x, wide.mean(axis=1), color="tab:blue", label="teachers (mean)")
+        ax.fill_between(x, wide.quantile(0.1, axis=1), wide.quantile(0.9, axis=1),
+                        color="tab:blue", alpha=0.2, lw=0, label="teachers 10–90%")
+        perfect = avg[(avg["rule"] == rule) & (avg["condition"] == "perfect")]
+        ax.plot(perfect.groupby("episode")["average"].mean(), color=plots.PERFECT_COLOR,
+                label="perfect oracle")
+        ax.plot(none, color=plots.NONE_COLOR, ls="--", label="no teacher")
+        ax.set_title(rule)
+        ax.set_xlabel("episode")
+        ax.set_ylim(max(ax.get_ylim()[0], -300.0), ax.get_ylim()[1])
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel(f"return, mean of last {window} episodes")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()

@@ -84,6 +84,7 @@ class Plan:
     curves: int = 20
     window: int | None = None
     step_seconds: float = 1.2
+    belief: str = "teacher"  # the aware rule's: "teacher", "mean" (the population's), "oracle"
 
     def __post_init__(self):
         from teachermodel.training.qtamer import RULES
@@ -95,6 +96,8 @@ class Plan:
         if bad or not self.rules or len(set(self.rules)) != len(self.rules):
             raise StudyError(f"--rule takes distinct names of {', '.join(RULES)}, got "
                              f"{','.join(self.rules)!r}")
+        if self.belief not in ("teacher", "mean", "oracle"):
+            raise StudyError(f"--belief takes teacher, mean or oracle, got {self.belief!r}")
         for name in ("teachers", "episodes", "batch", "references", "window"):
             if getattr(self, name) < 1:
                 raise StudyError(f"--{name} must be at least 1, got {getattr(self, name)}")
@@ -176,6 +179,7 @@ class Batch:
     seeds: tuple[int, ...]
     level: float
     condition: str = "teacher"
+    belief: object = "teacher"  # `QTamerConfig.belief`
 
 
 def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
@@ -188,7 +192,7 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     from teachermodel.training.qtamer import QTamerConfig
 
     plan = batch.plan
-    config = QTamerConfig(rule=batch.rule)
+    config = QTamerConfig(rule=batch.rule, belief=batch.belief)
     runs = _train_bucketed(task, batch.teachers, batch.seeds, plan.episodes, config,
                            plan.step_seconds)
     auc, final, to_level = outcomes.measure(runs.returns, batch.level, plan.window)
@@ -316,11 +320,16 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
             from teachermodel.training import cluster
 
             stack.enter_context(cluster.connect(ray))
-        return _run(plan, out, key, text, task, teachers, seeds, n_actions, resume=resume,
+        belief = plan.belief
+        if belief == "mean":  # the population's mean teacher (`aware.population_mean`)
+            from teachermodel.training.aware import population_mean
+
+            belief = population_mean(tree, n_actions, plan.seed)
+        return _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, resume=resume,
                     ray=ray, progress=progress, cache_dir=cache_dir, batch_fn=batch_fn)
 
 
-def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
+def _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, *, resume, ray,
          progress, cache_dir, batch_fn):
     from teachermodel.study import logs
 
@@ -349,7 +358,8 @@ def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
     refs = [("none", plan.rules[0], None)] + [("perfect", r, _perfect(n_actions))
                                                for r in plan.rules]
     jobs = {f"reference_{c}_{r}": Batch(plan, r, 0, (t,) * len(ref_seeds), ref_seeds,
-                                        np.nan, condition=c) for c, r, t in refs}
+                                        np.nan, condition=c, belief=belief)
+            for c, r, t in refs}
     done = _execute(task, jobs, stored, store, fn, ray, progress, cache_dir, "references",
                     plan.episodes)
     reference = pd.concat([done[k][0] for k in jobs], ignore_index=True)
@@ -360,7 +370,8 @@ def _run(plan, out, key, text, task, teachers, seeds, n_actions, *, resume, ray,
         for start in range(0, plan.teachers, plan.batch):
             stop = min(start + plan.batch, plan.teachers)
             teacher_jobs[f"{rule}__batch{start // plan.batch:05d}"] = Batch(
-                plan, rule, start, tuple(teachers[start:stop]), tuple(seeds[start:stop]), level)
+                plan, rule, start, tuple(teachers[start:stop]), tuple(seeds[start:stop]), level,
+                belief=belief)
     done |= _execute(task, teacher_jobs, stored, store, fn, ray, progress, cache_dir,
                      f"{plan.env_id}: {plan.teachers} teachers × {len(plan.rules)} rules",
                      plan.episodes)

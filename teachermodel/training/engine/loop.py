@@ -233,18 +233,10 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
                                       active & (t >= n), zero, rounded)  # leaves the window
             got = jnp.concatenate([jnp.zeros(1), got[:-1]]) if width > 1 else jnp.zeros(1)
             valid = jnp.arange(width) <= t
-            post, h, got = believe.presses(post, h, got, hist, p.step_size, valid,
-                                           jnp.where(active, arr_cnt, 0),
-                                           (arr_sum + arr_cnt) // 2, p.outcome, zero, rounded)
-
-            def end(tables):  # the episode's end: the window's silence, newest first
-                post, h = tables
-                for d in range(width):
-                    post, h = believe.silence(post, h, hist[d], got[d], p.outcome,
-                                              valid[d] & (d < n), zero, rounded)
-                return post, h
-
-            post, h = lax.cond(active & done, end, lambda tables: tables, (post, h))
+            post, h, got = believe.window(post, h, got, hist, p.step_size, valid,
+                                          jnp.where(active, arr_cnt, 0),
+                                          (arr_sum + arr_cnt) // 2, active & done, n,
+                                          p.outcome, zero, rounded)
             c.update(post=post, got=got)
         else:
             net = arr_sum / jnp.maximum(arr_cnt, 1)
