@@ -305,7 +305,8 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     def get_oracle(who: Who) -> dict:
         """The oracle page's sliders: their ranges, the perfect oracle they start at, and the
         participant's saved self-report (None before the first save)."""
-        return {"participant": who, "ranges": ranges, "start": PERFECT_ORACLE._asdict(),
+        start = dict(zip(ATTRIBUTES, PERFECT_ORACLE, strict=True))
+        return {"participant": who, "ranges": ranges, "start": start,
                 "saved": store.self_report(who)}
 
     @app.post("/api/oracle/replay")

@@ -13,10 +13,11 @@ from app_server import TOKEN, call, serve
 
 CHROMIUM = "/usr/bin/chromium"
 SCALE = 0.15  # a 1.2 s action lasts 0.18 s: the practice 1.2 s, a 40-action trial 8 s
-SLIDERS = {  # per participant: where each slider is moved, in this order (the first twice)
-    "P01": [("frequency", 0.9), ("frequency", 0.8), ("delay", 0.5), ("strictness", 0.6),
+SLIDERS = {  # per participant: where each slider is moved, in this order (the first twice;
+    # the delay in seconds of this time scale, on its slider's 0 to 0.45 s in steps of 7.5 ms)
+    "P01": [("frequency", 0.9), ("frequency", 0.8), ("delay", 0.3), ("strictness", 0.6),
             ("bias", 0.6), ("accuracy", 0.85)],
-    "P02": [("frequency", 0.5), ("frequency", 0.65), ("delay", 0.8), ("strictness", 0.75),
+    "P02": [("frequency", 0.5), ("frequency", 0.65), ("delay", 0.375), ("strictness", 0.75),
             ("bias", 0.45), ("accuracy", 0.95)],
 }
 SCREENSHOTS = os.environ.get("TEACHERMODEL_APP_SCREENSHOTS")  # a folder: copy the PNGs there
@@ -37,10 +38,10 @@ def _press_during_trials(pages, sent, screenshot=None):
     for i in range(2):
         for who, page in pages.items():
             value = 1 if (i + len(who)) % 2 else -1
-            before = page.evaluate("window.study.clock()")
+            before, count = page.evaluate("[window.study.clock(), window.study.presses.length]")
             page.keyboard.press("ArrowUp" if value > 0 else "ArrowDown")
-            after, running = page.evaluate("[window.study.clock(), window.study.trial !== null]")
-            if running:  # (on a slow machine the trial may be over: the page ignores the key)
+            after, now = page.evaluate("[window.study.clock(), window.study.presses.length]")
+            if now > count:  # (on a slow machine the trial may be over: the page ignores the key)
                 sent.append((who, sessions[who], before, after, value))
     if screenshot:
         pages["P01"].screenshot(path=screenshot)

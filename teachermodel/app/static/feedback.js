@@ -65,7 +65,7 @@ function play(s) {
 }
 
 async function runTrial(s) {
-  startButton.disabled = true;
+  startButton.disabled = true; study.ready = null;
   const trial = newId();
   const r = await outbox.push("/api/trials", {id: trial, session: s.session});
   if (!r.ok) {  // e.g. a trial of this participant runs in another tab
