@@ -8,8 +8,11 @@ the worst value over its elements of
 - **bulk ESS** and **tail ESS** (``arviz_stats.ess(method="bulk")``, ``method="tail"``;
   tail = the smaller of the ESS of the 5% and 95% quantiles);
 
-and from ``sample_stats`` the number of **divergent** transitions and the **E-BFMI** of each
-chain (``arviz_stats.bfmi`` of ``energy``).
+and from ``sample_stats`` the number of **divergent** transitions, the **E-BFMI** of each
+chain (``arviz_stats.bfmi`` of ``energy``) and **minor modes**: a chain whose median log
+density (``lp``) lies far below the other chains' sits in another, worse mode of the
+posterior (with few rank levels strictness, accuracy and κ trade off), which R-hat reports
+only as a large value on many variables; `check` names the chain and how far below it is.
 
 Thresholds (`Thresholds`, the defaults of ``diagnose``):
 
@@ -18,6 +21,8 @@ R-hat               ≤ 1.01 for every element
 bulk and tail ESS   ≥ 100 per chain (400 for the usual 4 chains; Vehtari et al.)
 divergences         none (0)
 E-BFMI              ≥ 0.3 in every chain
+minor mode          no chain's median ``lp`` more than 4 within-chain sd (and at
+                    least 5 nats) below the median of the other chains'
 ==================  ===========================================================
 
 Elements that are constant over all draws (the upper triangle and the first entry of the
@@ -40,7 +45,7 @@ import pandas as pd
 
 from teachermodel.model.posterior import SAMPLE_DIMS
 
-__all__ = ["Diagnostics", "Thresholds", "check", "elements"]
+__all__ = ["Diagnostics", "Thresholds", "check", "elements", "minor_modes"]
 
 #: derived variables left out of the check (see the module docstring) → what covers them
 DERIVED = {"attributes": "theta"}
@@ -58,6 +63,8 @@ class Thresholds:
     ess_per_chain: int = 100
     max_divergences: int = 0
     bfmi_min: float = 0.3
+    minor_mode_sd: float = 4.0
+    minor_mode_nats: float = 5.0
 
     def ess_min(self, n_chains: int) -> int:
         """The bulk and tail ESS a fit of ``n_chains`` chains must reach."""
@@ -224,5 +231,30 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
                if not v >= thresholds.bfmi_min]
         if low:
             problems.append(f"E-BFMI below {thresholds.bfmi_min} ({', '.join(low)})")
+    if "lp" in stats:
+        problems += minor_modes(stats["lp"], thresholds)
     return Diagnostics(table=table, divergences=divergences, bfmi=bfmi, n_chains=n_chains,
                        n_draws=n_draws, thresholds=thresholds, problems=tuple(problems))
+
+
+def minor_modes(lp, thresholds: Thresholds | None = None) -> list[str]:
+    """One line per chain whose log density ``lp`` (chain, draw) sits in a minor mode: its
+    median more than ``minor_mode_sd`` within-chain standard deviations and
+    ``minor_mode_nats`` below the median of the other chains' medians."""
+    thresholds = Thresholds() if thresholds is None else thresholds
+    values = np.asarray(lp.transpose(*SAMPLE_DIMS).values, dtype=float)
+    chains = list(lp["chain"].values) if "chain" in lp.coords else list(range(len(values)))
+    if len(values) < 2:
+        return []
+    medians = np.median(values, axis=1)
+    spread = float(np.sqrt(np.mean(np.var(values, axis=1))))
+    out = []
+    for c, median in enumerate(medians):
+        gap = float(np.median(np.delete(medians, c)) - median)
+        if gap > max(thresholds.minor_mode_nats, thresholds.minor_mode_sd * spread):
+            out.append(f"chain {chains[c]} is in a minor mode: its log density is {gap:.0f} "
+                       "below the other chains' (median over draws); its draws describe "
+                       "another, worse explanation of the data: rerun with another --seed "
+                       "or a longer --warmup, or compare that chain's attributes with the "
+                       "others'")
+    return out

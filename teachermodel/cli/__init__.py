@@ -126,7 +126,12 @@ def fit_command(
     out: str = typer.Option(..., "--out", metavar="FILE.nc", help="Posterior file to write."),
     prior: str = typer.Option("population", "--prior",
                               help="Prior mode: population, self-report or calibrated."),
-    likelihood: str = typer.Option("latest", "--likelihood", help="latest or attribution."),
+    likelihood: str = typer.Option(
+        "auto", "--likelihood", help="auto (attribution where some press can answer several "
+        "actions, else latest), latest or attribution."),
+    sampler: str = typer.Option(
+        "gibbs", "--sampler", help="For attribution: gibbs (NUTS within Gibbs over which "
+        "action each press answers) or nuts (NUTS on the marginal; slow)."),
     chains: int = typer.Option(4, "--chains", min=1, help="NUTS chains (run in parallel)."),
     warmup: int = typer.Option(1000, "--warmup", min=1, help="Warm-up iterations per chain."),
     draws: int = typer.Option(1000, "--draws", min=1, help="Kept draws per chain."),
@@ -135,7 +140,7 @@ def fit_command(
                                      help="Fit spec replacing models/fit/teacher_v2.toml."),
     no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
-    """Fit the hierarchical teacher model (NUTS) and write one posterior file."""
+    """Fit the hierarchical teacher model (MCMC) and write one posterior file."""
     from pathlib import Path
 
     from teachermodel import runtime
@@ -145,8 +150,8 @@ def fit_command(
     runtime.configure(cpu_devices=fit.chain_devices(), compilation_cache=not no_cache)
     if not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
-    config = fit.make_config(model, prior=prior, likelihood=likelihood, chains=chains,
-                             warmup=warmup, draws=draws)
+    config = fit.make_config(model, prior=prior, likelihood=likelihood, sampler=sampler,
+                             chains=chains, warmup=warmup, draws=draws)
     study = logs.load(study_dir)
     print(posterior.save(fit.fit_study(study, config, seed), out))
 

@@ -2,9 +2,15 @@
 
 One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
 
-1. NUTS (`numpyro.infer.MCMC`), ``chains`` chains from dispersed starting points
-   (`init_to_uniform`: every unconstrained coordinate uniform in [−2, 2]), with one progress
-   bar over all chains (`teachermodel.model.progress`);
+1. MCMC (`numpyro.infer.MCMC`), ``chains`` chains, each started at the median of 15 prior
+   draws of its own (`init_to_median`: dispersed, but away from the prior's far corners where
+   a chain started uniformly in [−2, 2] could settle in a minor mode), with one progress bar
+   over all chains (`teachermodel.model.progress`).  The likelihood (``likelihood="auto"``):
+   the exact `attribution` whenever some press could answer more than one action (its
+   recursion's band exceeds 1), else `latest`, exact there.  `attribution` is sampled by
+   `teachermodel.model.kernel.AssignmentGibbs` (NUTS within Gibbs over the press → action
+   assignment; ``sampler="gibbs"``) or by NUTS on the marginal (``sampler="nuts"``, slow);
+   `latest` by NUTS;
 2. `arviz_base.from_numpyro` → ``posterior``, ``sample_stats``, ``log_likelihood``:
    ``feedback`` (dims chain, draw, participant: the log-likelihood of each participant's
    feedback, for leave-one-participant-out) and ``feedback_session`` (dims chain, draw,
@@ -38,6 +44,7 @@ import contextlib
 import json
 import math
 import os
+import time
 from datetime import UTC, datetime
 from functools import partial
 from typing import Literal
@@ -46,13 +53,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import numpyro
-from numpyro.infer import MCMC, NUTS, Predictive, init_to_uniform
+from numpyro.infer import MCMC, NUTS, Predictive, init_to_median
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from teachermodel import __version__, runtime
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError, from_validation
 from teachermodel.model import predictive, progress
+from teachermodel.model.kernel import AssignmentGibbs
 from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, ModelConfig
 from teachermodel.model.spec import load as load_priors
 from teachermodel.model.teacher_v2 import DIMS, feedback_log_likelihood, for_prior, teacher_v2
@@ -78,7 +86,11 @@ class FitConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     prior: Literal["population", "self-report", "calibrated"] = "population"
-    likelihood: Literal["latest", "attribution"] = "latest"
+    likelihood: Literal["auto", "latest", "attribution"] = Field(
+        "auto", description="auto: attribution where some press can answer several actions")
+    sampler: Literal["gibbs", "nuts"] = Field(
+        "gibbs", description="for attribution: NUTS within Gibbs over the assignment, or "
+        "NUTS on the marginal")
     chains: int = Field(4, ge=1)
     warmup: int = Field(1000, ge=1)
     draws: int = Field(1000, ge=1, description="kept draws per chain")
@@ -132,26 +144,41 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     # the spec as the model uses it under this prior mode (what the file records)
     config = config.model_copy(update={"model": for_prior(config.model, config.prior)})
     data = arrays.from_study(study)
-    design, observed = data.design, data.observations(config.likelihood)
-    band = None
-    if config.likelihood == "attribution":
-        band = data.attribution_band(config.model.attribution.max_delay)
+    max_delay = config.model.attribution.max_delay
+    band = data.attribution_band(max_delay)
+    if config.likelihood == "auto":
+        likelihood = "attribution" if band > 1 else "latest"
+        config = config.model_copy(update={"likelihood": likelihood})
+    design = data.design
+    sampler = "assignment-gibbs" if (config.likelihood == "attribution"
+                                     and config.sampler == "gibbs") else "nuts"
+    observed = (data.latest if sampler == "assignment-gibbs"
+                else data.observations(config.likelihood, max_delay))
     model = partial(teacher_v2, config=config.model, prior=config.prior,
-                    likelihood=config.likelihood, band=band)
+                    likelihood=config.likelihood)
     keys = jax.random.split(jax.random.key(seed), 4)
     k_mcmc, k_prior, k_prior_pc, k_post_pc = keys
 
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
     bar = progress.FitProgress(config.chains, config.warmup, config.draws)
-    options = dict(init_strategy=init_to_uniform(radius=2.0),
+    options = dict(init_strategy=init_to_median(num_samples=15),
                    target_accept_prob=config.target_accept,
                    max_tree_depth=config.max_tree_depth)
     kernel = (progress.ReportingNUTS(model, report=bar.report, **options) if progress_bar
               else NUTS(model, **options))
+    extra_fields = _EXTRA_FIELDS
+    if sampler == "assignment-gibbs":
+        # starts from the latest assignment's statistics; every iteration draws a new one
+        kernel = AssignmentGibbs(kernel, data.attribution(max_delay), design)
+        extra_fields = (*_EXTRA_FIELDS, "shift_accepted")
     mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
                 num_chains=config.chains, chain_method=chain_method, progress_bar=False)
+    start = time.monotonic()
     with bar if progress_bar else contextlib.nullcontext():
-        mcmc.run(k_mcmc, design, observed, extra_fields=_EXTRA_FIELDS)
+        mcmc.run(k_mcmc, design, observed, extra_fields=extra_fields)
+    # seconds of sampling without compiling: from the first iteration reported (without the
+    # progress bar nothing is reported, and the time includes compiling)
+    sampling_time = time.monotonic() - (bar.first_report or start)
 
     coords = _coords(design)
     # ArviZ's converter would trace the model once with values drawn from the prior (to
@@ -163,7 +190,7 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     adapter.model = None
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
-    per_session = _session_log_likelihood(samples, data, config, band)
+    per_session = _session_log_likelihood(samples, data, config)
     # each participant's feedback log-likelihood is the sum over their sessions
     sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
         design.n_participants)
@@ -187,6 +214,7 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    groups["posterior"].attrs["sampling_time"] = float(sampling_time)
     groups["log_likelihood"] = dataset({"feedback": per_participant,
                                         "feedback_session": per_session},
                                        skip_event_dims=True)
@@ -205,6 +233,8 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
         "model_version": MODEL_VERSION,
         "prior_mode": config.prior,
         "likelihood": config.likelihood,
+        "sampler": sampler,
+        "attribution_band": int(band),
         "data_sha256": study.sha256,
         "config": json.dumps(config.model_dump(mode="json"), sort_keys=True),
         "seed": int(seed),
@@ -216,17 +246,18 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     return out
 
 
-def _session_log_likelihood(samples, data, config, band) -> np.ndarray:
-    """The feedback log-likelihood of each session at every posterior draw [C, D, S]."""
+def _session_log_likelihood(samples, data, config) -> np.ndarray:
+    """The feedback log-likelihood of each session at every posterior draw [C, D, S]: for
+    `attribution` the exact marginal over assignments, whichever sampler drew θ."""
     design = data.design
     observed = (data.session_statistics() if config.likelihood == "latest"
-                else data.observations(config.likelihood))
+                else data.observations("attribution", config.model.attribution.max_delay))
 
     @jax.jit
     def one(theta, kappa, delay_shape, stray_rate):
         return feedback_log_likelihood(
             design, observed, theta, kappa, delay_shape, stray_rate,
-            likelihood=config.likelihood, config=config.model, band=band, per_session=True)
+            likelihood=config.likelihood, config=config.model, per_session=True)
 
     names = ("theta", "kappa", "delay_shape", "stray_rate")
     chains, draws = np.shape(samples["theta"])[:2]

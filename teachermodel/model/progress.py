@@ -1,9 +1,11 @@
 """The fit's progress bar: one bar over all chains with step size and divergences so far.
 
 NumPyro's own bar shows one line per chain and nothing of the sampler's state.  `ReportingNUTS`
-is NUTS that, after every iteration of every chain, hands the iteration, the step size and
-whether the transition diverged to the host (`jax.debug.callback`; the draws are unchanged),
-and `FitProgress` aggregates those reports into one line::
+is NUTS that hands the iteration, the step size and whether the transition diverged to the
+host (`jax.debug.callback`; the draws are unchanged) after every `REPORT_EVERY`-th iteration
+of every chain and after every divergent one (a callback per iteration cost more than the
+sampling itself: 27 s against 11 s for the bundled study), and `FitProgress` aggregates those
+reports into one line::
 
     NUTS 4 chains  sampling ━━━━━━━━━━━━━━╸━━━━ 6912/8000  step 0.21  div 0  0:00:12 < 0:00:02
 
@@ -28,20 +30,27 @@ __all__ = ["FitProgress", "ReportingNUTS"]
 
 #: off a terminal, the longest gap between two plain lines once iterations are reported (s)
 PLAIN_EVERY_S = 60.0
+#: iterations per chain between two reports
+REPORT_EVERY = 10
 
 
 class ReportingNUTS(NUTS):
-    """`numpyro.infer.NUTS` that calls ``report(i, step_size, diverging)`` on the host after
-    every iteration (one call per chain and iteration)."""
+    """`numpyro.infer.NUTS` that calls ``report(i, step_size, diverging, periodic)`` on the
+    host after every `REPORT_EVERY`-th iteration of a chain (``periodic``: it stands for
+    `REPORT_EVERY` iterations) and after every divergent transition."""
 
     def __init__(self, *args, report, **kwargs):
         super().__init__(*args, **kwargs)
         self._report = report
 
     def sample(self, state, model_args, model_kwargs):
-        """One NUTS transition, then a report of its iteration, step size and divergence."""
+        """One NUTS transition, then, now and then, a report of its iteration, step size and
+        divergence."""
         state = super().sample(state, model_args, model_kwargs)
-        jax.debug.callback(self._report, state.i, state.adapt_state.step_size, state.diverging)
+        periodic = (state.i + 1) % REPORT_EVERY == 0
+        jax.lax.cond(periodic | state.diverging, lambda: jax.debug.callback(
+            self._report, state.i, state.adapt_state.step_size, state.diverging, periodic),
+            lambda: None)
         return state
 
 
@@ -66,6 +75,7 @@ class FitProgress:
         self._progress = self._task = None
         self._start = self._last_draw = self._last_line = 0.0
         self._first = None  # time of the first report: compilation is over
+        self._done_first = self._reports = 0
         self._next_line = 0.1
         self._phase = "warm-up"
 
@@ -93,21 +103,34 @@ class FitProgress:
                                                  step="-", div=0)
         return self
 
-    def __exit__(self, *exc):
-        if self._progress is not None:
+    def __exit__(self, exc_type, *exc):
+        finished = exc_type is None and self._first is not None and self.done < self.total
+        if finished:
+            self.done = self.total  # the iterations after the last periodic report
+        if self._progress is not None or finished:
             self._draw(force=True)
+        if self._progress is not None:
             self._progress.stop()
         return False
 
-    def report(self, i, step_size, diverging) -> None:
-        """One chain finished iteration ``i`` (0-based, warm-up included)."""
+    @property
+    def first_report(self) -> float | None:
+        """`time.monotonic` of the first report (compilation is over), or ``None``."""
+        return self._first
+
+    def report(self, i, step_size, diverging, periodic=True) -> None:
+        """One chain finished iteration ``i`` (0-based, warm-up included); ``periodic``: the
+        report stands for `REPORT_EVERY` iterations (else only for a divergence)."""
         i = int(i)
         with self._lock:
+            self.done = min(self.total, self.done + REPORT_EVERY * bool(periodic))
             if self._first is None:
                 self._first = self._last_line = time.monotonic()
-            self.done += 1
+                # the chains run side by side: each is about this far at the first report
+                self._done_first = min(self.total, self.chains * REPORT_EVERY)
             # a ring of the latest `chains` reports: about one per chain
-            self._step[(self.done - 1) % self.chains] = float(step_size)
+            self._reports += 1
+            self._step[(self._reports - 1) % self.chains] = float(step_size)
             if bool(diverging) and i >= self.warmup:
                 self.divergences += 1
             self._phase = "warm-up" if i < self.warmup else "sampling"
@@ -137,6 +160,6 @@ class FitProgress:
 
     def _time_left(self, now: float) -> float:
         """Seconds left at the rate since the first report (compilation excluded)."""
-        if self._first is None or self.done < 2 or now <= self._first:
+        if self._first is None or self.done <= self._done_first or now <= self._first:
             return float("nan")
-        return (self.total - self.done) * (now - self._first) / (self.done - 1)
+        return (self.total - self.done) * (now - self._first) / (self.done - self._done_first)

@@ -93,6 +93,7 @@ __all__ = [
     "feedback_log_likelihood",
     "link_attributes",
     "report_centre",
+    "session_teachers",
     "teacher_v2",
     "to_natural",
 ]
@@ -180,7 +181,7 @@ def for_prior(config: ModelConfig, prior: str) -> ModelConfig:
 
 
 def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "population",
-               likelihood: str = "latest", band: int | None = None):
+               likelihood: str = "latest"):
     """The `teacher_v2` NumPyro model.
 
     Parameters
@@ -188,19 +189,16 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     design
         `teachermodel.study.arrays.SessionActions` (ranks, times, self-reports).
     feedback
-        The observations for ``likelihood``: `teachermodel.feedback.LatestStatistics`
-        (``"latest"``) or `teachermodel.study.arrays.SessionPresses` (``"attribution"``);
-        ``None`` samples the prior only.
+        The observations for ``likelihood`` (`feedback_log_likelihood`):
+        `teachermodel.feedback.LatestStatistics` (``"latest"``, or ``"attribution"`` given a
+        sampled assignment) or `teachermodel.feedback.AttributionData` (``"attribution"``,
+        the exact marginal); ``None`` samples the prior only.
     config
         Priors (`teachermodel.model.spec.ModelConfig`).
     prior
         ``"population"``, ``"self-report"`` or ``"calibrated"``.
     likelihood
         ``"latest"`` or ``"attribution"``.
-    band
-        The `attribution` recursion's band: `teachermodel.feedback.attribution_band` of the
-        data for ``config.attribution.max_delay`` (``None`` computes it, which needs concrete
-        arrays, not tracers).
     """
     if prior not in PRIOR_MODES:
         raise ValueError(f"unknown prior mode {prior!r}; choose from {PRIOR_MODES}")
@@ -255,7 +253,7 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     if feedback is None:
         return
     ll = feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate,
-                                 likelihood=likelihood, config=config, band=band)
+                                 likelihood=likelihood, config=config)
     with numpyro.plate("participant", n_p):
         numpyro.factor("feedback", ll)
 
@@ -303,29 +301,46 @@ def _partly_centred_theta(mu, scale, centred: list[int], n_p: int):
     return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
+def session_teachers(design, theta, kappa, delay_shape):
+    """Each session's teacher from the participants' θ [P, 5], κ [P], σ_δ [P]: the derived
+    attributes, κ, σ_δ and the per-sign rates (logit ρ₊, logit ρ₋), each indexed by session."""
+    sp = design.session_participant
+    natural = to_natural(theta)
+    attributes = fb.Attributes(*(natural[sp, k] for k in range(len(ATTRIBUTES))))
+    return attributes, kappa[sp], delay_shape[sp], tuple(r[sp] for r in _rates(theta))
+
+
 def feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate, *,
-                            likelihood, config, band, per_session: bool = False):
+                            likelihood, config, per_session: bool = False):
     """Log-likelihood of the feedback at θ [P, 5], per participant [P] (or per session [S]).
 
-    ``feedback``: `teachermodel.feedback.LatestStatistics` for ``"latest"`` — per participant,
-    or per session with ``per_session`` (`teachermodel.study.arrays.StudyData.session_statistics`)
-    — or `teachermodel.study.arrays.SessionPresses` for ``"attribution"``.
+    ``feedback`` is one of
+
+    - `teachermodel.feedback.LatestStatistics`: the statistics of one assignment, per
+      participant — or per session with ``per_session``
+      (`teachermodel.study.arrays.StudyData.session_statistics`). Under ``"latest"`` the
+      latest assignment; under ``"attribution"`` one drawn by
+      `teachermodel.model.kernel.AssignmentGibbs`, its delays truncated at
+      ``config.attribution.max_delay`` (the value is log p(presses, assignment | θ));
+    - `teachermodel.feedback.AttributionData` (``"attribution"``): the exact marginal over
+      assignments (`teachermodel.study.arrays.StudyData.attribution`).
     """
+    if isinstance(feedback, fb.AttributionData):
+        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa,
+                                                                 delay_shape)
+        weights = fb.attribution_weights(feedback, attributes, kappa, delay_shape,
+                                         design.n_actions, stray_rate=stray_rate,
+                                         stray_plus=STRAY_PLUS, rates=rates)
+        per = fb.forward_filter(feedback, weights, stray_rate).log_likelihood
+        return per if per_session else jax.ops.segment_sum(
+            per, design.session_participant, design.n_participants)
     natural = to_natural(theta)
     attributes = fb.Attributes(*(natural[..., k] for k in range(len(ATTRIBUTES))))
     rates = _rates(theta)
-    sp = design.session_participant
-    if likelihood == "latest":
-        if per_session:
-            attributes = fb.Attributes(*(a[sp] for a in attributes))
-            rates, kappa, delay_shape = tuple(r[sp] for r in rates), kappa[sp], delay_shape[sp]
-        return fb.log_density_latest_from_statistics(
-            feedback, attributes, kappa, delay_shape, design.n_actions,
-            stray_rate=stray_rate, stray_plus=STRAY_PLUS, rates=rates)
-    per = fb.log_density_attribution(
-        fb.Attributes(*(a[sp] for a in attributes)), kappa[sp], delay_shape[sp],
-        design.rank, design.t_start, feedback.time, feedback.value, design.n_actions,
-        action_mask=design.action_mask, press_mask=feedback.mask,
-        stray_rate=stray_rate, stray_plus=STRAY_PLUS,
-        max_delay=config.attribution.max_delay, band=band, rates=tuple(r[sp] for r in rates))
-    return per if per_session else jax.ops.segment_sum(per, sp, design.n_participants)
+    if per_session:
+        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa,
+                                                                 delay_shape)
+    max_delay = config.attribution.max_delay if likelihood == "attribution" else np.inf
+    return fb.log_density_latest_from_statistics(
+        feedback, attributes, kappa, delay_shape, design.n_actions, stray_rate=stray_rate,
+        stray_plus=STRAY_PLUS, rates=rates, max_delay=max_delay)

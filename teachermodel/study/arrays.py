@@ -24,6 +24,7 @@ check it against `teachermodel.study.extract.extract`.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -117,13 +118,23 @@ class StudyData:
     presses: SessionPresses
     latest: feedback.LatestStatistics
 
-    def observations(self, likelihood: str):
-        """The observed data the model's ``feedback`` argument takes for ``likelihood``."""
+    def observations(self, likelihood: str, max_delay: float = math.inf):
+        """The observed data the model's ``feedback`` argument takes for ``likelihood``:
+        the `latest` statistics, or for ``"attribution"`` the sessions prepared for the exact
+        marginal with answers up to ``max_delay`` seconds (`attribution`)."""
         if likelihood == "latest":
             return self.latest
         if likelihood == "attribution":
-            return self.presses
+            return self.attribution(max_delay)
         raise ValueError(f"unknown likelihood {likelihood!r}")
+
+    def attribution(self, max_delay: float) -> feedback.AttributionData:
+        """The sessions prepared once for the `attribution` recursion
+        (`teachermodel.feedback.prepare_attribution`), its band from the data."""
+        d, p = self.design, self.presses
+        return feedback.prepare_attribution(
+            d.rank, d.t_start, p.time, p.value, action_mask=d.action_mask, press_mask=p.mask,
+            max_delay=max_delay, band=self.attribution_band(max_delay))
 
     def session_statistics(self) -> feedback.LatestStatistics:
         """The `latest` sufficient statistics per session (P = the sessions), for a

@@ -130,7 +130,7 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
     """The factor is the feedback module's own log-likelihood at the derived attributes
     (F, D, S, B, A): the smooth coordinates are the same §4b teacher."""
     model = _model(likelihood=likelihood)
-    obs = data.observations(likelihood)
+    obs = data.observations(likelihood, CONFIG.attribution.max_delay)
     draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design, obs)
     ll = log_likelihood(model, draws, data.design, obs)
     assert set(ll) == {"feedback"}
@@ -156,17 +156,17 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_session_log_likelihood_sums_to_the_participants(data, likelihood):
     draws = Predictive(_model(), num_samples=2)(jax.random.key(4), data.design)
+    max_delay = CONFIG.attribution.max_delay
     obs = (data.session_statistics() if likelihood == "latest"
-           else data.observations(likelihood))
-    band = data.attribution_band(CONFIG.attribution.max_delay)
+           else data.observations(likelihood, max_delay))
     for i in range(2):
         args = (draws["theta"][i], draws["kappa"][i], draws["delay_shape"][i],
                 draws["stray_rate"][i])
-        kw = dict(likelihood=likelihood, config=CONFIG, band=band)
+        kw = dict(likelihood=likelihood, config=CONFIG)
         per_session = np.asarray(feedback_log_likelihood(data.design, obs, *args, **kw,
                                                          per_session=True))
         per_person = np.asarray(feedback_log_likelihood(
-            data.design, data.observations(likelihood), *args, **kw))
+            data.design, data.observations(likelihood, max_delay), *args, **kw))
         assert per_session.shape == (len(data.design.sessions),)
         np.testing.assert_allclose(
             np.bincount(np.asarray(data.design.session_participant), weights=per_session),

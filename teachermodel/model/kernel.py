@@ -1,0 +1,293 @@
+"""`AssignmentGibbs`: the exact `attribution` posterior by data augmentation (HMC within Gibbs).
+
+Marginalising which action each press answers inside every gradient costs hundreds of times
+`latest`; treating the first-in-first-out assignment as a discrete latent variable costs one
+recursion per iteration instead.  Each iteration of `AssignmentGibbs`, for every chain:
+
+1. **shift** — a Metropolis move per person that crosses the one-action-off mode: a person
+   whose presses are all read as answering the action before (D too large by the spacing of
+   actions) sits behind a valley of ~100 nats along D that neither Gibbs nor NUTS crosses.
+   It proposes D′ = D + s·u·(±1), with s the person's median action spacing and u ~ U(¾, 5⁄4),
+   and σ_δ′ = σ_δ·D/D′ (the same spread on the log scale), keeping the other attributes
+   fixed, and accepts on the exact marginal likelihood (`teachermodel.feedback.forward_filter`)
+   times the prior, with the Jacobian D/D′.  Given the population parameters people are
+   independent, so all people are proposed at once and accepted one by one;
+2. **assignment** — one exact draw of every session's assignment given θ by forward
+   filtering (the recursion of step 1, reused) and backward sampling
+   (`teachermodel.feedback.sample_assignment`), summarised as per-person sufficient
+   statistics (`teachermodel.feedback.assignment_statistics`);
+3. **NUTS** — one transition of every continuous parameter given those statistics, whose
+   likelihood is `latest`'s statistics likelihood with delays truncated at ``max_delay``
+   (the model's ``feedback`` argument is the statistics).
+
+Each step leaves p(θ, assignment | data) invariant, so the draws of θ are draws of the
+`attribution` posterior.  The move in step 1 works in whatever coordinates the model samples
+(non-centred ``z``, partly or fully centred θ, the self-report mode's ``z``; centred or
+non-centred σ_δ): given the population parameters each person's θ and log σ_δ are an affine
+function of that person's sampled values, whose 6 × 6 matrix one forward-mode derivative per
+column gives.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpyro.handlers import substitute, trace
+from numpyro.infer.mcmc import MCMCKernel
+
+from teachermodel import feedback as fb
+from teachermodel.model.teacher_v2 import STRAY_PLUS, session_teachers
+
+__all__ = ["AssignmentGibbs", "AssignmentGibbsState"]
+
+Array = Any
+#: the per-person sites that determine θ (in this order) and σ_δ, whichever the model has
+THETA_SITES = ("z", "z_rest", "theta_centred", "theta")
+SHAPE_SITES = ("delay_shape_eta", "delay_shape_z")
+_DELAY = 1  # θ's delay slot (log D)
+JITTER = 0.25  # the shift's size is the spacing times U(1 - JITTER, 1 + JITTER)
+
+
+class AssignmentGibbsState(NamedTuple):
+    """State of `AssignmentGibbs`: the inner NUTS state, the statistics of the current
+    assignment, the share of people whose shift was accepted at this iteration, and the
+    key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
+    ``extra_fields`` name the same fields as for NUTS."""
+
+    hmc_state: Any
+    statistics: fb.LatestStatistics
+    shift_accepted: Array
+    rng_key: Array
+
+    @property
+    def z(self):  # noqa: D102
+        return self.hmc_state.z
+
+    @property
+    def i(self):  # noqa: D102
+        return self.hmc_state.i
+
+    @property
+    def diverging(self):  # noqa: D102
+        return self.hmc_state.diverging
+
+    @property
+    def accept_prob(self):  # noqa: D102
+        return self.hmc_state.accept_prob
+
+    @property
+    def mean_accept_prob(self):  # noqa: D102
+        return self.hmc_state.mean_accept_prob
+
+    @property
+    def energy(self):  # noqa: D102
+        return self.hmc_state.energy
+
+    @property
+    def potential_energy(self):  # noqa: D102
+        return self.hmc_state.potential_energy
+
+    @property
+    def num_steps(self):  # noqa: D102
+        return self.hmc_state.num_steps
+
+    @property
+    def adapt_state(self):  # noqa: D102
+        return self.hmc_state.adapt_state
+
+
+class AssignmentGibbs(MCMCKernel):
+    """HMC within Gibbs over the press → action assignment (see the module docstring).
+
+    Parameters
+    ----------
+    inner
+        A `numpyro.infer.NUTS` (or `teachermodel.model.progress.ReportingNUTS`) of the
+        model with ``likelihood="attribution"``, whose ``feedback`` argument takes
+        `teachermodel.feedback.LatestStatistics`.
+    data
+        The sessions, prepared once (`teachermodel.study.arrays.StudyData.attribution`).
+    design
+        `teachermodel.study.arrays.SessionActions` of the same sessions.
+    shift
+        Whether to make the shift move (step 1); without it, one recursion per iteration
+        less, and chains can stay in the one-action-off mode.
+
+    The model's arguments are ``(design, statistics)``: start with the statistics of any
+    assignment, e.g. `latest`'s.
+    """
+
+    def __init__(self, inner, data: fb.AttributionData, design, *, shift: bool = True):
+        self.inner = inner
+        self._data = data
+        self._shift = shift
+        self._n_actions = design.n_actions
+        self._participant = jnp.asarray(design.session_participant)
+        self._n_participants = design.n_participants
+        self._spacing = jnp.asarray(_median_spacing(design))
+
+    @property
+    def model(self):
+        """The inner kernel's model."""
+        return self.inner.model
+
+    @property
+    def sample_field(self):
+        """The field of the state MCMC collects: the unconstrained values ``z``."""
+        return "z"
+
+    @property
+    def default_fields(self):
+        """The fields MCMC collects by default."""
+        return ("z", "diverging")
+
+    @property
+    def _sample_fn(self):  # MCMC re-initialises a kernel whose `_sample_fn` is None
+        return self.inner._sample_fn
+
+    def get_diagnostics_str(self, state):
+        """NUTS's diagnostics of the inner state."""
+        return self.inner.get_diagnostics_str(state.hmc_state)
+
+    def postprocess_fn(self, model_args, model_kwargs):
+        """Unconstrained values → constrained and deterministic sites (the inner kernel's)."""
+        return self.inner.postprocess_fn(model_args, model_kwargs)
+
+    def init(self, rng_key, num_warmup, init_params, model_args, model_kwargs):
+        """Initialise NUTS on the model given the statistics in ``model_args``."""
+        key, k_inner = jax.random.split(rng_key)
+        hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args,
+                                    model_kwargs)
+        return AssignmentGibbsState(hmc_state, model_args[1], jnp.zeros(()), key)
+
+    def sample(self, state, model_args, model_kwargs):
+        """One iteration: shift, assignment, NUTS (see the module docstring)."""
+        design = model_args[0]
+        key, k_shift, k_draw = jax.random.split(state.rng_key, 3)
+        z, weights, recursion, accepted = self._shift_and_filter(
+            k_shift, state.hmc_state.z, design)
+        assignment = fb.sample_assignment(k_draw, self._data, weights, recursion)
+        statistics = fb.assignment_statistics(self._data, assignment, self._n_actions,
+                                              self._participant, self._n_participants)
+        args = (design, statistics)
+        hmc_state = self.inner.refresh(state.hmc_state._replace(z=z), args, model_kwargs)
+        hmc_state = self.inner.sample(hmc_state, args, model_kwargs)
+        return AssignmentGibbsState(hmc_state, statistics, accepted, key)
+
+    # -- the pieces -------------------------------------------------------------------------
+
+    def _local(self, z, design):
+        """θ [P, 5], log σ_δ [P], κ [P], λ and each person's log prior density [P] (every
+        site in the participant plate) at the unconstrained values ``z``."""
+        values = self.inner.get_constrain_fn()(z)
+        sites = trace(substitute(self.model, data=values)).get_trace(design, None)
+        local = jnp.zeros(self._n_participants)
+        for site in sites.values():
+            if site["type"] == "sample" and any(
+                    f.name == "participant" for f in site["cond_indep_stack"]):
+                local = local + site["fn"].log_prob(site["value"])
+        return (sites["theta"]["value"], jnp.log(sites["delay_shape"]["value"]),
+                sites["kappa"]["value"], sites["stray_rate"]["value"], local)
+
+    def _filter(self, design, theta, log_shape, kappa, stray_rate):
+        """Weights and forward recursion (states kept) of every session at θ."""
+        attrs, k, shape, rates = session_teachers(design, theta, kappa, jnp.exp(log_shape))
+        weights = fb.attribution_weights(self._data, attrs, k, shape, self._n_actions,
+                                         stray_rate=stray_rate, stray_plus=STRAY_PLUS,
+                                         rates=rates)
+        return weights, fb.forward_filter(self._data, weights, stray_rate, keep_states=True)
+
+    def _shift_and_filter(self, key, z, design):
+        theta, log_shape, kappa, stray_rate, local = self._local(z, design)
+        if not self._shift:
+            weights, recursion = self._filter(design, theta, log_shape, kappa, stray_rate)
+            return z, weights, recursion, jnp.zeros(())
+        k_sign, k_size, k_accept = jax.random.split(key, 3)
+        n_p = self._n_participants
+        v, unflatten = _person_block(z)
+        matrix = self._affine_matrix(z, design, v, unflatten)  # [P, 6, 6]
+        delay = jnp.exp(theta[:, _DELAY])
+        size = jax.random.uniform(k_size, (n_p,), minval=1 - JITTER, maxval=1 + JITTER)
+        proposed = delay + jnp.where(jax.random.bernoulli(k_sign, 0.5, (n_p,)), 1.0,
+                                     -1.0) * size * self._spacing
+        valid = proposed > 0
+        step = jnp.log(jnp.where(valid, proposed, delay)) - theta[:, _DELAY]
+        target = jnp.zeros((n_p, 6)).at[:, _DELAY].set(step).at[:, 5].set(-step)
+        v_new = v + jnp.linalg.solve(matrix, target[..., None])[..., 0]
+        z_new = unflatten(v_new)
+        theta_new, log_shape_new, _, _, local_new = self._local(z_new, design)
+        weights, recursion = jax.vmap(
+            lambda t, s: self._filter(design, t, s, kappa, stray_rate))(
+            jnp.stack([theta, theta_new]), jnp.stack([log_shape, log_shape_new]))
+        ll = jax.vmap(lambda x: jax.ops.segment_sum(x, self._participant, n_p))(
+            recursion.log_likelihood)
+        log_ratio = local_new + ll[1] - local - ll[0] - step  # Jacobian D / D' = e^(-step)
+        accept = valid & (jnp.log(jax.random.uniform(k_accept, (n_p,))) < log_ratio)
+        z = unflatten(jnp.where(accept[:, None], v_new, v))
+        weights, recursion = _select(accept[self._participant], weights, recursion)
+        return z, weights, recursion, jnp.mean(accept.astype(float))
+
+    def _affine_matrix(self, z, design, v, unflatten):
+        """∂(θ, log σ_δ)/∂(the person's sampled values) [P, 6, 6] (affine given the rest)."""
+
+        def person(v_):
+            theta, log_shape, *_ = self._local(unflatten(v_), design)
+            return jnp.concatenate([theta, log_shape[:, None]], -1)
+
+        columns = [jax.jvp(person, (v,), (jnp.zeros_like(v).at[:, k].set(1.0),))[1]
+                   for k in range(v.shape[-1])]
+        return jnp.stack(columns, -1)
+
+
+def _person_block(z):
+    """Each person's sampled values of θ and σ_δ as one [P, 6] array, and its inverse
+    (which puts them back into a copy of ``z``)."""
+    names = [n for n in THETA_SITES if n in z] + [n for n in SHAPE_SITES if n in z]
+    widths = [1 if n in SHAPE_SITES else z[n].shape[-1] for n in names]
+    v = jnp.concatenate([z[n][:, None] if n in SHAPE_SITES else z[n] for n in names], -1)
+    if v.shape[-1] != 6:
+        raise ValueError(f"the shift move needs θ and σ_δ per person; found {names}")
+    bounds = np.cumsum([0, *widths])
+
+    def unflatten(v_):
+        out = dict(z)
+        for n, lo, hi in zip(names, bounds[:-1], bounds[1:], strict=True):
+            out[n] = v_[:, lo] if n in SHAPE_SITES else v_[:, lo:hi]
+        return out
+
+    return v, unflatten
+
+
+def _select(use_second, weights, recursion):
+    """Per session, the proposed (``use_second`` [B]) or the current weights and recursion
+    of a stacked pair."""
+
+    def pick(x, axis):  # x [2, ...] with the session axis at ``axis`` of x[0]
+        shape = [1] * (x.ndim - 1)
+        shape[axis] = -1
+        return jnp.where(use_second.reshape(shape), x[1], x[0])
+
+    weights = fb.AttributionWeights(*(pick(x, 0) for x in weights))
+    alpha = pick(recursion.alpha, -1)
+    return weights, recursion._replace(
+        log_likelihood=pick(recursion.log_likelihood, 0), alpha=alpha,
+        at_states=pick(recursion.at_states, 0), final=pick(recursion.final, -1))
+
+
+def _median_spacing(design) -> np.ndarray:
+    """Each person's median time between consecutive action starts [P] (seconds; 1 where a
+    person has fewer than two actions in any session)."""
+    t = np.asarray(design.t_start)
+    mask = np.asarray(design.action_mask)
+    gaps = np.where(mask[:, 1:] & mask[:, :-1], np.diff(t, axis=1), np.nan)
+    sp = np.asarray(design.session_participant)
+    out = np.ones(design.n_participants)
+    for p in range(design.n_participants):
+        g = gaps[sp == p]
+        g = g[np.isfinite(g)]
+        if g.size:
+            out[p] = float(np.median(g))
+    return out
