@@ -70,7 +70,8 @@ def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(brow
         again.goto(f"{served.url}/feedback?key={key}")
         again.wait_for_function("window.study && window.study.ready === 'T02'", timeout=20_000)
         notice = again.text_content("#notice")
-        assert "trial T01 was interrupted" in notice and "reset" in notice
+        assert notice.startswith("Trial T01 was interrupted (the page was closed")
+        assert "the researcher can reset it" in notice
         assert again.is_enabled("#start")
 
         researcher.reload()

@@ -116,12 +116,17 @@ async function next() {
     setTimeout(next, 1000);
     return;
   }
+  if (study.blocked) study.refused = null;  // the trial that blocked this page has stopped
   study.blocked = null;
-  const lost = plan.filter((x) => x.status === "interrupted").map(label);
-  notice((study.refused ? "Could not start: " + study.refused + ". " : "")
-         + (lost.length ? `${lost.join(", ")} ${lost.length > 1 ? "were" : "was"} interrupted `
-           + "(the page was closed or reloaded while it ran). What you pressed is kept; the "
-           + "researcher can reset it so that you can do it again." : ""));
+  const refused = study.refused;
+  study.refused = null;
+  const lost = plan.filter((x) => x.status === "interrupted").map(label), many = lost.length > 1;
+  const lostText = lost.join(", ");
+  notice((refused ? "Could not start: " + refused + ". " : "")
+         + (lost.length ? `${lostText[0].toUpperCase() + lostText.slice(1)} `
+           + `${many ? "were" : "was"} interrupted (the page was closed or reloaded while `
+           + `${many ? "they" : "it"} ran). What you pressed is kept; the researcher can reset `
+           + `${many ? "them" : "it"} so that you can do ${many ? "them" : "it"} again.` : ""));
   const s = plan.find((x) => x.status === "new");
   if (!s) {
     document.getElementById("trial-name").innerHTML = "<b>All trials done. Thank you!</b>";
