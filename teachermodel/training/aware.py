@@ -30,16 +30,20 @@ distribution: ``c[d] = P(lag = d)``, lag = ``floor(δ / step_seconds)``).
   press as a function of ``j``'s rank, the other actions marginalised under their current
   beliefs, is ``c[d] P(s | k) + Z - c[d] P̄_j``. So (**meaning**, Bayes' rule)
   ``p_j(k) ∝ p_j(k) · (c[d] P(s | k) + Z - c[d] P̄_j)``: a +1 of a lenient teacher (P(+1 | k)
-  flat over the upper ranks) moves little, a strict teacher's a lot, a biased teacher's rare
-  sign more than its common one. All ``P̄`` are computed before the first update; the actions
-  are updated newest first, one row after the other; an action with ``c[d] = 0`` is left as
-  it is; ``w_j`` adds to the action's *answered* mass ``m_j``. Several presses arriving at
-  one step are taken one after the other, the +1s first.
+  flat over the upper ranks) moves little, a strict teacher's a lot; an inaccurate
+  teacher's little. (Bias suppresses a sign by the same factor at every rank, so it leaves
+  what one press means unchanged and acts through silence.) All ``P̄`` are computed
+  before the first update; the actions are updated newest first, one row after the other;
+  an action with ``c[d] = 0`` is left as it is; ``w_j`` adds to the action's *answered*
+  mass ``m_j``. Several presses arriving at one step are taken one after the other, the
+  +1s first.
 - **Silence** (:func:`silence`): when an action leaves the window (it is ``n`` steps old) or
   its episode ends, ``p_j(k) ∝ p_j(k) · (m + (1 - m) P(none | k))``, ``m = min(1, m_j)``: the
-  evidence of "no press answered it", weighted by the probability that none did (informative
-  when F is high; skipped when ``m = 1``). At an episode's end the actions of the window go
-  newest first, after the step's presses.
+  evidence of "no press answered it", weighted by the probability that none did (skipped
+  when ``m = 1``). Under the §4b process silence is informative only through bias: a biased
+  teacher's silence means "probably the suppressed sign", the more so the higher F; an
+  unbiased teacher's silence (``P(none | k) = 1 - F`` at every rank) says nothing. At an
+  episode's end the actions of the window go newest first, after the step's presses.
 - Every update renormalises the row and sets ``H(s, a) = P(optimal) - 1/K = p(K - 1) - 1/K``
   (Griffith et al.'s quantity: the posterior probability that the action is the best one;
   0 before any feedback).

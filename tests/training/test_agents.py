@@ -17,6 +17,7 @@ from teachermodel.envs.qlearning import (
     train_oracle,
     train_q_learning,
 )
+from teachermodel.training import aware
 from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
 
@@ -195,3 +196,127 @@ def test_perfect_oracle_teaches_taxi_faster_than_no_teacher():
         assert with_teacher.steps.sum() < 0.5 * without.steps.sum()
         assert (with_teacher.presses == with_teacher.steps).all()  # one press per action
         assert without.presses.sum() == 0 and not without.h.any()
+
+
+# ---- the teacher-aware rule ---------------------------------------------------------------
+
+
+def slow_aware(n_states, n_actions, credit, table, steps):
+    """The aware rule's update written out with whole NumPy vectors (module docstring of
+    `teachermodel.training.aware`), for ``steps`` of ``(state, action, presses)`` and
+    ``"end"`` (the episode ends): returns the rank posteriors and H."""
+    post = np.full((n_states, n_actions, n_actions), 1.0 / n_actions)
+    window = []  # [state, action, answered], newest first
+    optimal = np.arange(n_actions) == n_actions - 1
+
+    def bayes(s, a, likelihood):
+        row = post[s, a] * likelihood
+        post[s, a] = row / row.sum()
+
+    def silent(entry):
+        m = min(entry[2], 1.0)
+        if m < 1.0:
+            bayes(entry[0], entry[1], m + (1.0 - m) * table[2])
+
+    for step in steps:
+        if step == "end":
+            for entry in window:
+                silent(entry)
+            window = []
+            continue
+        s, a, presses = step
+        if len(window) == len(credit):
+            silent(window.pop())
+        window.insert(0, [s, a, 0.0])
+        for sign in sorted(presses, reverse=True):
+            like = table[0] if sign > 0 else table[1]
+            c = np.asarray(credit[: len(window)])
+            pbar = np.array([post[e[0], e[1]] @ like for e in window])
+            z = c @ pbar
+            for d, e in enumerate(window):
+                if c[d] > 0:
+                    bayes(e[0], e[1], c[d] * like + z - c[d] * pbar[d])
+                    e[2] += c[d] * pbar[d] / z
+    return post, post[..., optimal].sum(axis=-1) - 1.0 / n_actions
+
+
+def aware_agent(teacher, credit, n_states=3):
+    config = QTamerConfig(rule="aware", alpha=0.0)
+    table = aware.outcome_table(teacher, teacher.n_actions)
+    return QTamer(n_states, teacher.n_actions, np.random.default_rng(0), config, credit, table)
+
+
+@pytest.mark.parametrize("teacher", [
+    SimulatedTeacher(feedback.Attributes(0.9, 1.5, 0.55, 0.7, 0.8), n_actions=4, kappa=8.0,
+                     delay_shape=0.5),
+    SimulatedTeacher(feedback.Attributes(0.6, 0.9, 0.3, 0.35, 0.65), n_actions=5, kappa=25.0),
+])
+def test_aware_rule_matches_the_slow_numpy_version_on_hand_made_feedback(teacher):
+    credit = np.array([0.2, 0.5, 0.3])
+    steps = [(0, 1, []), (1, 2, [1]), (2, 0, []), (0, 1, [-1, 1]), (1, 3, []), (1, 2, []),
+             "end", (2, 1, [1]), (2, 1, [-1]), (0, 0, [1, 1, -1]), "end", (1, 0, [])]
+    agent = aware_agent(teacher, credit)
+    agent.begin_episode()
+    for step in steps:
+        if step == "end":
+            agent.end_episode()
+            agent.begin_episode()
+        else:
+            s, a, presses = step
+            agent.observe(s, a, -1.0, s, False, feedback=presses)
+    post, h = slow_aware(3, teacher.n_actions, credit, agent.table, steps)
+    np.testing.assert_allclose(agent.posterior, post, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(agent.h, h, rtol=1e-12, atol=1e-15)
+    assert np.allclose(agent.posterior.sum(axis=-1), 1.0)
+    assert (np.abs(agent.h) > 1e-3).sum() >= 5 and not agent.q.any()  # alpha 0: Q stays 0
+    changed = ~np.isclose(agent.posterior, 1.0 / teacher.n_actions).all(axis=-1)
+    assert changed[2, 1] and changed[1, 3]  # pressed twice; silence only (its episode ended)
+    assert not changed[1, 0]  # still in the window: no evidence yet
+
+
+def one_press_h(teacher, sign):
+    """H of an action after one press of ``sign`` (no delay, one step)."""
+    agent = aware_agent(teacher, [1.0], n_states=1)
+    agent.begin_episode()
+    agent.observe(0, 0, 0.0, 0, False, feedback=[sign])
+    return agent.h[0, 0]
+
+
+def test_aware_rule_reads_presses_and_silence_by_the_teacher_model():
+    base = SimulatedTeacher(feedback.Attributes(0.9, 0.0, 0.6, 0.5, 0.9), n_actions=5,
+                            kappa=10.0)
+    lenient, strict = base.replace(strictness=0.2), base.replace(strictness=0.95)
+    assert one_press_h(strict, 1) > one_press_h(base, 1) > one_press_h(lenient, 1) > 0
+    oracle = SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=5)
+    assert one_press_h(oracle, 1) == pytest.approx(0.8, abs=1e-2)  # P(optimal) ≈ 1
+    # Bias suppresses a sign by the same factor at every rank: one press means the same,
+    # but silence now says "probably the suppressed sign", the more so the higher F.
+    biased = base.replace(bias=0.85)  # most -1s suppressed
+    assert one_press_h(biased, -1) == pytest.approx(one_press_h(base, -1), rel=1e-9)
+
+    def after_silence(teacher):
+        agent = aware_agent(teacher, [1.0], n_states=1)
+        agent.begin_episode()
+        agent.observe(0, 0, 0.0, 0, False)
+        agent.end_episode()
+        return agent.h[0, 0]
+
+    assert abs(after_silence(base)) < 1e-12  # unbiased: silence says nothing
+    frequent, rare = after_silence(biased.replace(frequency=0.95)), after_silence(
+        biased.replace(frequency=0.2))
+    assert frequent < rare < 0 and frequent < -0.05
+
+
+def test_aware_credit_follows_the_belief_and_beliefs_are_checked():
+    slow = SimulatedTeacher(feedback.Attributes(1.0, 3.0, 1.0, 0.5, 1.0), n_actions=5)
+    config = QTamerConfig(rule="aware", belief="oracle")
+    np.testing.assert_allclose(credit_weights(config, slow), [1.0])  # the oracle: no delay
+    np.testing.assert_allclose(credit_weights(QTamerConfig(rule="aware"), slow), [0, 0, 1])
+    np.testing.assert_allclose(credit_weights(QTamerConfig(), slow), [0, 0, 1])
+    assert QTamerConfig(rule="aware", aware_beta=2.0).coefficients == (0.0, 2.0, 0.0)
+    with pytest.raises(ValueError, match="belief"):
+        QTamerConfig(rule="aware", belief="mean")
+    with pytest.raises(ValueError, match="actions"):
+        aware.belief_teacher(SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=4), slow)
+    with pytest.raises(ValueError, match="outcome table"):
+        QTamer(2, 5, np.random.default_rng(0), config)

@@ -94,6 +94,8 @@ CASES = [
     (envs.taxi_id(), "typical", QTamerConfig(rule="sharing", h_alpha=0.3)),
     (CATCH, "error_prone", QTamerConfig(credit="window", window=0, beta=5.0)),
     (CATCH, "slow", QTamerConfig()),
+    (CATCH, "typical", QTamerConfig(rule="aware")),  # delayed, several presses a step
+    (envs.taxi_id(), "lenient", QTamerConfig(rule="aware", belief="oracle", aware_beta=3.0)),
 ]
 
 
@@ -113,6 +115,8 @@ def test_replay_reproduces_the_reference_run_exactly(env_id, teacher, config, ta
     np.testing.assert_array_equal(runs.h[0], run.h)
     if who is not None:
         assert run.presses.sum() > 0 and np.abs(run.h).max() > 0
+    if config.rule == "aware":  # the aware rule's H is a probability less 1/|A|
+        assert (run.h <= 1.0 - 1.0 / task.n_actions + 1e-12).all() and (run.h < 0).any()
 
 
 def test_delayed_presses_arrive_later_and_pending_ones_at_the_episode_end(tasks):
@@ -179,3 +183,17 @@ def test_task_needs_a_step_limit_and_matching_teachers(tasks):
         engine.train(tasks[CATCH], [preset("perfect", 6)], [0], 1)
     with pytest.raises(ValueError, match="seeds"):
         engine.train(tasks[CATCH], [None], [0, 1], 1)
+
+
+def test_aware_runs_do_not_depend_on_the_compiled_window_and_learn_from_the_oracle(tasks):
+    """The aware kernel padded to a wider window gives the same runs; with a (slightly late)
+    perfect oracle the agent learns within 40 episodes."""
+    task = tasks[CATCH]
+    config = QTamerConfig(rule="aware")
+    teachers = [preset("typical", 5), preset("perfect", 5, delay=0.6, delay_shape=0.2)]
+    one = engine.train(task, teachers, [3, 4], 40, config)
+    wide = engine.train(task, teachers, [3, 4], 40, config, width=8)
+    for a, b in zip(one, wide, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert one.returns[1, -10:].mean() > one.returns[1, :10].mean() + 50
+    assert one.h[0].any() and one.presses.sum() > 0
