@@ -103,16 +103,31 @@ def serve_command(
         help="Factor on the 1.2 s action time (tests and demos; a study uses 1; fixed by the "
              "first run)."),
     token: str = typer.Option(None, "--token", show_default="the study's, else a new one",
-                              help="Researcher token (at least 16 letters, digits, - or _); "
+                              help="Researcher token (16 to 128 letters, digits, - or _); "
                                    "stored with the study, so a restart keeps it."),
     posterior: str = typer.Option(None, "--posterior", metavar="FILE.nc",
                                   show_default="STUDY_DIR/posterior.nc",
                                   help="Posterior file for the researcher page."),
 ) -> None:
     """Serve the study app; prints the researcher page's address with its token."""
-    import json
     import os
     import re
+
+    if token is not None and not re.fullmatch(r"[A-Za-z0-9_-]{16,128}", token):
+        raise StudyError("--token must be 16 to 128 letters, digits, - or _")
+    lock = claim(study_dir)
+    try:
+        _serve(study_dir, host, port, settings(study_dir, trials=trials, seed=seed,
+                                               time_scale=time_scale), token, posterior)
+    finally:
+        os.close(lock)  # (the end of the process releases it too, however it ends)
+
+
+def _serve(study_dir: str, host: str, port: int, chosen: dict, token: str | None,
+           posterior: str | None) -> None:
+    """Bind, announce the address in `SERVER_NAME` and serve until stopped."""
+    import json
+    import os
     import socket
     from pathlib import Path
 
@@ -123,11 +138,7 @@ def serve_command(
     from teachermodel.app.store import Store
     from teachermodel.app.trials import load_robot
 
-    if token is not None and not re.fullmatch(r"[A-Za-z0-9_-]{16,128}", token):
-        raise StudyError("--token must be 16 to 128 letters, digits, - or _")
-    claim(study_dir)  # the lock stays held until this process ends
     runtime.configure()
-    chosen = settings(study_dir, trials=trials, seed=seed, time_scale=time_scale)
     robot = load_robot(chosen["seed"], chosen["time_scale"])
     store = Store(study_dir)
     token = store.token(token)
@@ -142,14 +153,14 @@ def serve_command(
     base = f"http://{shown}:{sock.getsockname()[1]}"
     web = create_app(store, robot, chosen, token,
                      Path(posterior) if posterior else Path(study_dir) / "posterior.nc")
-    outputs.write_text(Path(study_dir) / SERVER_NAME,
-                       json.dumps({"url": base, "pid": os.getpid()}) + "\n")
+    announced = outputs.write_text(Path(study_dir) / SERVER_NAME,
+                                   json.dumps({"url": base, "pid": os.getpid()}) + "\n")
     print(f"researcher page: {base}/researcher?token={token}", flush=True)
     print(f"token: {token}", flush=True)
     try:
         uvicorn.Server(uvicorn.Config(web, log_level="warning")).run(sockets=[sock])
     finally:
-        (Path(study_dir) / SERVER_NAME).unlink(missing_ok=True)
+        announced.unlink(missing_ok=True)  # before the lock goes: a next server writes its own
 
 
 @app.command("export")

@@ -226,7 +226,7 @@ def test_the_researcher_token_is_stored_with_the_study(tmp_path, cli):
 
 
 def test_a_second_server_on_a_study_is_refused(tmp_path, cli):
-    from teachermodel.app.cli import SERVER_NAME, claim
+    from teachermodel.app.cli import SERVER_NAME, claim, settings
 
     held = claim(str(tmp_path))
     try:
@@ -238,6 +238,10 @@ def test_a_second_server_on_a_study_is_refused(tmp_path, cli):
     finally:
         os.close(held)
     os.close(claim(str(tmp_path)))  # the lock goes with the process (or descriptor) holding it
+    settings(str(tmp_path), trials=1, seed=None, time_scale=None)
+    code, _, err = cli("app", tmp_path, "--trials", "2")  # refused after taking the lock:
+    assert code == 2 and "--trials 1, not 2" in err
+    os.close(claim(str(tmp_path)))  # which it gave back
 
 
 def test_app_help_names_the_short_form_and_the_defaults(cli):
