@@ -95,6 +95,9 @@ CASES = [
     (CATCH, "error_prone", QTamerConfig(credit="window", window=0, beta=5.0)),
     (CATCH, "slow", QTamerConfig()),
     (CATCH, "typical", QTamerConfig(rule="aware")),  # delayed, several presses a step
+    # a wrong belief; its wide window often holds one state-action twice
+    (CATCH, "slow", QTamerConfig(rule="aware", belief=SimulatedTeacher.from_preset(
+        "typical", n_actions=5).replace(delay=2.4, delay_shape=0.5))),
     (envs.taxi_id(), "lenient", QTamerConfig(rule="aware", belief="oracle", aware_beta=3.0)),
 ]
 

@@ -28,4 +28,4 @@ def test_replay_is_exact_at_the_default_optimisation_level():
          "-k", "replay_reproduces", str(HERE / "test_engine.py")],
         cwd=HERE.parent.parent, env=env, capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
-    assert "8 passed" in run.stdout, run.stdout[-2000:]
+    assert "9 passed" in run.stdout, run.stdout[-2000:]

@@ -57,43 +57,90 @@ def _put(rows, hs, same, row, hj, update):
     return jnp.where(mask[:, None], row[None, :], rows), jnp.where(mask, hj, hs)
 
 
+def _sum(terms):
+    total = 0.0
+    for x in terms:
+        total = total + x
+    return total
+
+
+def _press_one_by_one(state, like, same, credit, valid, table, zero, rounded):
+    """A press on the window's rows, slot after slot (exact when a table entry fills
+    several slots: each update is copied to all of them, as the reference's table)."""
+    rows, hs, got, touched = state
+    width = rows.shape[0]
+    share = [jnp.where(valid[d], rounded(credit[d] * _dot(rows[d], like, zero, rounded),
+                                         zero), 0.0) for d in range(width)]
+    z = _sum(share)
+    safe = jnp.where(z > 0.0, z, 1.0)
+    for d in range(width):
+        update = (z > 0.0) & valid[d] & (credit[d] > 0.0)
+        factor = rounded(credit[d] * like, zero) + (z - share[d])
+        row, hj = _normalised(rounded(rows[d] * factor, zero), table, zero, rounded)
+        rows, hs = _put(rows, hs, same[d], row, hj, update)
+        got = got.at[d].set(jnp.where(update, got[d] + share[d] / safe, got[d]))
+        touched = touched.at[d].set(touched[d] | update)
+    return rows, hs, got, touched
+
+
+def _press_at_once(state, like, credit, valid, table, zero, rounded):
+    """The same press when every updated slot is its own table entry: all slots at once
+    (the same operations, element by element)."""
+    rows, hs, got, touched = state
+    n_ranks = rows.shape[1]
+    dots = _sum(rounded(rows[:, k] * like[k], zero) for k in range(n_ranks))
+    share = jnp.where(valid, rounded(credit * dots, zero), 0.0)
+    z = _sum(share[d] for d in range(rows.shape[0]))
+    update = (z > 0.0) & valid & (credit > 0.0)
+    factor = rounded(credit[:, None] * like[None, :], zero) + (z - share)[:, None]
+    new = rounded(rows * factor, zero)
+    total = _sum(new[:, k] for k in range(n_ranks))
+    row = new / jnp.where(update, total, 1.0)[:, None]
+    hj = _sum(rounded(row[:, k] * table[3][k], zero) for k in range(n_ranks))
+    got = jnp.where(update, got + share / jnp.where(z > 0.0, z, 1.0), got)
+    return (jnp.where(update[:, None], row, rows), jnp.where(update, hj, hs), got,
+            touched | update)
+
+
 def window(post, h, got, hist, credit, valid, count, n_plus, end, n, table, zero, rounded):
     """One step's presses and, where ``end``, the episode's silences, on the window ``hist
     [W]`` (newest first; the kernel ``credit [W]``, ``valid [W]`` the slots of this episode,
     ``n`` the kernel's length, ``got [W]`` the answered masses): ``count`` presses one after
     the other, the ``n_plus`` +1s first, then the silences newest first.
 
-    The window's rows are gathered once, updated in a small loop (an update of one slot is
-    copied to every slot of the same table entry, as the reference's in-place table
-    updates), and written back: a loop over presses that carried the whole table measured
-    300 times slower."""
+    The window's rows are gathered once, updated in a small loop and the updated ones
+    written back (a loop over presses that carried the whole table measured 300 times
+    slower). A press updates all slots at once unless one table entry fills several
+    updated slots (a state-action repeated within the window), where it goes slot by slot
+    as the reference does."""
     width = hist.shape[0]
     same = hist[:, None] == hist[None, :]
-    rows, hs = post[hist], h[hist]
+    can = valid & (credit > 0.0)
+    repeated = jnp.any(same & ~jnp.eye(width, dtype=bool) & can[:, None] & can[None, :])
+    state = (post[hist], h[hist], got, jnp.zeros(width, dtype=bool))
 
-    def one_press(k, state):
-        rows, hs, got = state
-        like = jnp.where(k < n_plus, table[0], table[1])
-        share = [jnp.where(valid[d], rounded(credit[d] * _dot(rows[d], like, zero, rounded),
-                                             zero), 0.0) for d in range(width)]
-        z = 0.0
+    def presses(step):
+        def body(k, state):
+            return step(state, jnp.where(k < n_plus, table[0], table[1]))
+        return lambda state: lax.fori_loop(0, count, body, state)
+
+    state = lax.cond(
+        repeated,
+        presses(lambda st, like: _press_one_by_one(st, like, same, credit, valid, table, zero,
+                                                   rounded)),
+        presses(lambda st, like: _press_at_once(st, like, credit, valid, table, zero,
+                                                rounded)),
+        state)
+
+    def silences(state):
+        rows, hs, got, touched = state
         for d in range(width):
-            z = z + share[d]
-        some = z > 0.0
-        safe = jnp.where(some, z, 1.0)
-        for d in range(width):
-            update = some & valid[d] & (credit[d] > 0.0)
-            factor = rounded(credit[d] * like, zero) + (z - share[d])
-            row, hj = _normalised(rounded(rows[d] * factor, zero), table, zero, rounded)
+            row, hj, applies = _silenced(rows[d], got[d], table, zero, rounded)
+            update = valid[d] & (d < n) & applies
             rows, hs = _put(rows, hs, same[d], row, hj, update)
-            got = got.at[d].set(jnp.where(update, got[d] + share[d] / safe, got[d]))
-        return rows, hs, got
+            touched = touched.at[d].set(touched[d] | update)
+        return rows, hs, got, touched
 
-    rows, hs, got = lax.fori_loop(0, count, one_press, (rows, hs, got))
-    for d in range(width):
-        row, hj, applies = _silenced(rows[d], got[d], table, zero, rounded)
-        rows, hs = _put(rows, hs, same[d], row, hj, end & valid[d] & (d < n) & applies)
-    for d in range(width):  # slots of one entry hold the same values: any order
-        post = post.at[hist[d]].set(rows[d])
-        h = h.at[hist[d]].set(hs[d])
-    return post, h, got
+    rows, hs, got, touched = lax.cond(end, silences, lambda state: state, state)
+    at = jnp.where(touched, hist, post.shape[0])  # untouched slots: out of range, dropped
+    return (post.at[at].set(rows, mode="drop"), h.at[at].set(hs, mode="drop"), got)
