@@ -187,6 +187,8 @@ def export_command(
     result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]),
                           with_reset)
     incomplete = int((~result.trials["complete"]).sum())
+    reset = int(result.trials["reset"].sum())
     print(f"{len(result.actions)} actions, {len(result.presses)} presses, "
-          f"{len(result.trials)} trials ({incomplete} incomplete)", flush=True)
+          f"{len(result.trials)} trials ({incomplete} incomplete, {reset} reset"
+          f"{'' if with_reset else ': not exported'})", flush=True)
     print(study_dir)

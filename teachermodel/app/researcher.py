@@ -28,6 +28,7 @@ from teachermodel.app import export
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import PRACTICE, Robot
 from teachermodel.attributes import ATTRIBUTES
+from teachermodel.errors import StudyError
 
 __all__ = ["PARTICIPANT_ID", "add_routes", "overview", "posterior_view"]
 
@@ -87,11 +88,16 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
 
     @app.post("/api/researcher/export", dependencies=guard)
     def export_study() -> dict:
-        """Write the study tables into the study directory (as ``teachermodel app export``)."""
-        result = export.write(store.path.parent, store, robot.task)
+        """Write the study tables into the study directory (as ``teachermodel app export``);
+        refused (409) while there is nothing to export."""
+        try:
+            result = export.write(store.path.parent, store, robot.task)
+        except StudyError as exc:
+            raise Rejected(409, str(exc)) from None
         return {"directory": str(store.path.parent), "actions": len(result.actions),
                 "presses": len(result.presses), "trials": len(result.trials),
-                "incomplete": int((~result.trials["complete"]).sum())}
+                "incomplete": int((~result.trials["complete"]).sum()),
+                "reset": int(result.trials["reset"].sum())}
 
 
 def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) -> dict:

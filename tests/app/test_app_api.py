@@ -107,7 +107,7 @@ def test_export_marks_incomplete_trials(served, key, tmp_path, cli):
     from teachermodel.study import logs
 
     exported = call(served.url, "/api/researcher/export", {}, token=TOKEN)
-    assert exported[0] == 200 and exported[1]["incomplete"] >= 1
+    assert exported[0] == 200 and exported[1]["incomplete"] >= 1 and exported[1]["reset"] == 0
     study = logs.load(served.store.path.parent)
     trials = pd.read_csv(served.store.path.parent / "trials.csv")
     assert not trials["complete"].any()  # no trial of this module was finished
@@ -196,10 +196,12 @@ def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, ke
     assert ours["frequency"].mean() < 0.9 and ours["accuracy"].mean() < 0.9
 
 
-def test_the_overview_of_a_study_without_trials(tmp_path):
+def test_the_overview_and_export_of_a_study_without_trials(tmp_path):
     with serve(tmp_path, trials=1) as fresh:
         status, answer = call(fresh.url, "/api/researcher/overview", token=TOKEN)
         assert (status, answer["participants"]) == (200, [])
+        status, answer = call(fresh.url, "/api/researcher/export", {}, token=TOKEN)
+        assert status == 409 and "nothing to export yet" in answer["error"]
         participant(fresh, "N01")
         status, answer = call(fresh.url, "/api/researcher/overview", token=TOKEN)
         assert status == 200 and answer["participants"][0]["trials"] == []

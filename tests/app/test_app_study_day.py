@@ -46,7 +46,8 @@ def _run_trial(page, session):
                            " && window.study.outbox.pending() === 0", timeout=60_000)
 
 
-def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(browser, tmp_path):
+def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(browser, tmp_path,
+                                                                            capsys):
     from teachermodel.cli import main
 
     with serve(tmp_path, trials=2, time_scale=SCALE, idle=IDLE) as served:
@@ -93,6 +94,7 @@ def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(brow
         researcher.close()
     assert errors == []
     assert main(["app", "export", str(tmp_path)]) == 0
+    assert "(1 incomplete, 1 reset: not exported)" in capsys.readouterr().out
     trials = pd.read_csv(tmp_path / "trials.csv").set_index("session")
     assert list(trials.index) == ["I01-T01", "I01-T01-reset1", "I01-T02"]
     assert list(trials["reset"]) == [False, True, False]

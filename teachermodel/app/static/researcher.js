@@ -112,7 +112,8 @@ document.getElementById("export").addEventListener("click", async () => {
   const r = await post("/api/researcher/export", {}, headers);
   if (!r.ok) { say("error: " + r.data.error, true); return; }
   say(`exported ${r.data.actions} actions, ${r.data.presses} presses, ${r.data.trials} trials `
-      + `(${r.data.incomplete} incomplete) into ${r.data.directory}`);
+      + `(${r.data.incomplete} incomplete, ${r.data.reset} reset: not exported) into `
+      + r.data.directory);
 });
 
 refresh();
