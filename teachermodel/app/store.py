@@ -63,6 +63,9 @@ CREATE TABLE IF NOT EXISTS self_report_saves (
 CREATE TABLE IF NOT EXISTS resets (
     trial TEXT PRIMARY KEY REFERENCES trials, session TEXT NOT NULL, reset REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS presses_by_trial ON presses (trial);
+-- a database from before self_report_saves existed: its history so far is its self-reports
+INSERT OR IGNORE INTO self_report_saves SELECT id, participant, frequency, delay, strictness,
+    bias, accuracy, saved FROM self_reports;
 """
 
 _SEEN = """SELECT t.id, t.session, max(t.started,

@@ -250,3 +250,30 @@ def test_app_help_names_the_short_form_and_the_defaults(cli):
     code, out, _ = cli("app", "serve", "--help")
     text = " ".join(out.replace("│", " ").split())
     assert code == 0 and "10, or the study's" in text and "STUDY_DIR/posterior.nc" in text
+
+
+def test_a_database_of_an_earlier_app_keeps_its_self_report_as_history(tmp_path):
+    import sqlite3
+
+    from teachermodel.app.store import Store
+
+    with sqlite3.connect(tmp_path / "study.sqlite") as conn:  # the tables as they were
+        conn.executescript("""
+            CREATE TABLE participants (participant TEXT PRIMARY KEY, key TEXT UNIQUE NOT NULL,
+                created REAL NOT NULL);
+            CREATE TABLE self_reports (participant TEXT PRIMARY KEY REFERENCES participants,
+                id TEXT UNIQUE NOT NULL, frequency REAL NOT NULL, delay REAL NOT NULL,
+                strictness REAL NOT NULL, bias REAL NOT NULL, accuracy REAL NOT NULL,
+                saved REAL NOT NULL);
+            INSERT INTO participants VALUES ('E01', 'key-of-e01', 1.0);
+            INSERT INTO self_reports VALUES ('E01', 'report-old-1', 0.5, 1.0, 0.5, 0.5, 0.9, 2.0);
+        """)
+    conn.close()
+    store = Store(tmp_path)
+    assert store.self_report("E01")["frequency"] == 0.5
+    assert store.save_self_report("E01", "report-new-1", {**PERFECT, "frequency": 0.6})
+    saves = store.dump()["self_report_saves"]
+    assert [(r["id"], r["frequency"]) for r in saves] == [("report-old-1", 0.5),
+                                                          ("report-new-1", 0.6)]
+    assert store.self_report("E01")["frequency"] == 0.6
+    assert store.add_participant("e01") == ("E01", "key-of-e01")
