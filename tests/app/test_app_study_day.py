@@ -83,8 +83,8 @@ def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(brow
                                      ".includes('was reset')")
         assert "2 presses stay in the database as T01-reset1" in researcher.text_content(
             "#status")
-        again.reload()  # the participant's page now offers T01 again, without the notice
-        again.wait_for_function("window.study && window.study.ready === 'T01'")
+        # the participant's waiting page now offers T01 again, without the notice
+        again.wait_for_function("window.study.ready === 'T01'", timeout=10_000)
         assert again.is_hidden("#notice")
         _run_trial(again, "T01")
         _run_trial(again, "T02")
@@ -127,9 +127,9 @@ def test_two_tabs_of_one_participant_run_one_trial_at_a_time(browser, tmp_path):
         tabs[1].wait_for_function("window.study.ready === 'T01'")  # the other tab goes on
         tabs[1].click("#start")
         tabs[1].wait_for_function("window.study.trial !== null")
-        tabs[0].click("#start")  # and now the first tab is refused
-        tabs[0].wait_for_function("window.study.blocked === 'T01'")
+        tabs[0].wait_for_function("window.study.blocked === 'T01'")  # the waiting tab sees it
         assert tabs[0].is_disabled("#start") and tabs[0].evaluate("window.study.trial") is None
+        assert "Trial T01 is running in another tab" in tabs[0].text_content("#notice")
         tabs[1].wait_for_function("window.study.done", timeout=30_000)
         tabs[0].wait_for_function("window.study.done")
         context.close()

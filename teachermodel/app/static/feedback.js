@@ -65,9 +65,11 @@ function play(s) {
 }
 
 async function runTrial(s) {
-  startButton.disabled = true; study.ready = null;
+  startButton.disabled = true; study.ready = null; study.starting = true;
+  clearTimeout(study.recheck);
   const trial = newId();
   const r = await outbox.push("/api/trials", {id: trial, session: s.session});
+  study.starting = false;
   if (!r.ok) {  // e.g. a trial of this participant runs in another tab
     study.refused = r.data.error || ("HTTP " + r.status);
     next();
@@ -91,19 +93,22 @@ function notice(text) {
 
 const label = (s) => (s.session === "practice" ? "the practice trial" : "trial " + s.session);
 
-// Show the next trial of the plan (fetched afresh: another tab or the researcher may have
-// changed it).  A trial running elsewhere blocks this page until it stops; an interrupted
-// one is reported, and the page goes on with the next new trial.
+// Show the next trial of the plan, fetched afresh and again every few seconds while the page
+// waits (another tab or the researcher may change it).  A trial running elsewhere blocks
+// this page until it stops; an interrupted one is reported, and the page goes on with the
+// next new trial.
 async function next() {
+  clearTimeout(study.recheck);
   let plan;
   try {
     const data = await getJson("/api/plan", headers);
     plan = data.sessions; study.participant = data.participant;
   } catch (e) {  // a wrong key stops here; a server that is down is asked again
     status.textContent = "error: " + e.message; status.className = "status error";
-    if (e instanceof TypeError) setTimeout(next, 1000);
+    if (e instanceof TypeError) study.recheck = setTimeout(next, 1000);
     return;
   }
+  if (study.starting || study.trial !== null) return;  // Start was pressed meanwhile
   study.ready = null;
   startButton.disabled = true;
   const running = plan.find((x) => x.status === "running");
@@ -113,7 +118,7 @@ async function next() {
     notice((study.refused ? "Could not start: " + study.refused + ". " : "")
            + `${what[0].toUpperCase() + what.slice(1)} is running in another tab or window `
            + "of yours. Go on there, or close it: this page waits until that trial has stopped.");
-    setTimeout(next, 1000);
+    study.recheck = setTimeout(next, 1000);
     return;
   }
   if (study.blocked) study.refused = null;  // the trial that blocked this page has stopped
@@ -142,6 +147,7 @@ async function next() {
   startButton.disabled = false;
   startButton.onclick = () => runTrial(s);
   study.ready = s.session;
+  study.recheck = setTimeout(next, 3000);
 }
 
 next();
