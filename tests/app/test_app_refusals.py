@@ -148,6 +148,10 @@ def test_one_participant_runs_one_trial_at_a_time(served):
     _start(served, other, "trial-once-4")
     time.sleep(IDLE + 0.1)  # S04's page fell silent: the trial was interrupted
     assert _statuses(served, key)["T01"] == "interrupted"
+    _refused(served, [(409, "/api/trials", {"id": "trial-once-6", "session": "T01"},
+                       {"key": key})])  # until the researcher resets it
+    assert "already started (the researcher can reset it)" in call(
+        served.url, "/api/trials", {"id": "trial-once-6", "session": "T01"}, key=key)[1]["error"]
     _start(served, key, "trial-once-5", "T02")
     assert call(served.url, "/api/actions", _action("trial-once-5", 0, steps[0]),
                 key=key)[0] == 200
