@@ -6,8 +6,10 @@ default Q-TAMER), saves the figure to ``benchmarks/figures/figure3.png`` and, pe
 the mean ± sd over seeds of: the mean return over all 2000 episodes (``auc``, area under the
 learning curve per episode), over the first 250 (``early``), over the last 100 (``final``),
 and the first episode whose 100-episode average return reaches 0 (``to 0``; ``n`` seeds of 5
-reach it). Then each claim of §4.3 against those numbers. Appends a dated section to
-``benchmarks/RESULTS.md``.
+reach it). Then each claim of §4.3 against those numbers. The same grid with the
+teacher-aware rule (``--rule aware``: the agent believes in each condition's own teacher)
+beside it: ``benchmarks/figures/figure3_aware.png`` and a table of both rules. Replaces its
+section of ``benchmarks/RESULTS.md``.
 Run: ``.venv/bin/python benchmarks/figure3.py [--out DIR] [--episodes N] [--no-write]``.
 """
 
@@ -35,6 +37,7 @@ teachermodel.configure(cpu_devices=os.cpu_count() or 1)  # before JAX starts
 
 HERE = Path(__file__).parent
 FIGURE = HERE / "figures" / "figure3.png"
+AWARE_FIGURE = HERE / "figures" / "figure3_aware.png"
 sys.path.insert(0, str(HERE))
 import report  # noqa: E402
 
@@ -149,6 +152,7 @@ VARIANTS = {  # the default with one choice changed
     "default (shaping)": QTamerConfig(),
     "action biasing": QTamerConfig(rule="biasing"),
     "control sharing": QTamerConfig(rule="sharing"),
+    "teacher-aware": QTamerConfig(rule="aware"),
     "shaping, β 1": QTamerConfig(beta=1.0),
     "window kernel w 1": QTamerConfig(credit="window", window=1),
     "arrival step only (w 0)": QTamerConfig(credit="window", window=0),
@@ -174,12 +178,27 @@ def comparison(taxi: str, seeds: int, episodes: int, default: pd.DataFrame) -> l
     return rows
 
 
+def beside(shaping: pd.DataFrame, aware: pd.DataFrame) -> list[str]:
+    """Every condition under shaping and under the aware rule (mean ± sd over seeds)."""
+    rows = ["| condition | shaping auc | aware auc | shaping final | aware final | "
+            "to 0: shaping | to 0: aware |", "|---|---|---|---|---|---|---|"]
+    other = aware.set_index("condition")
+    for r in shaping.itertuples():
+        o = other.loc[r.condition]
+        rows.append(f"| {r.condition} | {fmt(r.auc_mean, r.auc_sd)} | "
+                    f"{fmt(o.auc_mean, o.auc_sd)} | {fmt(r.final_mean, r.final_sd, 2)} | "
+                    f"{fmt(o.final_mean, o.final_sd, 2)} | {fmt(r.to_level_mean, r.to_level_sd, 0)}"
+                    f" ({r.reached}) | {fmt(o.to_level_mean, o.to_level_sd, 0)} ({o.reached}) |")
+    return rows
+
+
 def main(argv=None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=None, help="sweep directory (default: a temporary one)")
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--figure", default=str(FIGURE))
+    parser.add_argument("--aware-figure", default=str(AWARE_FIGURE))
     parser.add_argument("--compare", action="store_true",
                         help="also run the grid under other rules and credit kernels")
     parser.add_argument("--no-write", action="store_true")
@@ -216,6 +235,22 @@ def main(argv=None) -> str:
         "",
         *claims(summary),
     ]
+    aware_config = QTamerConfig(rule="aware")
+    aware_curves, aware_seconds = run_sweep(taxi, aware_config, args.seeds, args.episodes, None)
+    aware_png = Path(plots.learning_curves(
+        aware_curves, args.aware_figure,
+        title=f"Teacher-aware Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
+              f"({args.seeds} seeds, mean ± sd)"))
+    aware_summary = summarize(aware_curves, level=0.0, window=100)
+    shown = aware_png.relative_to(HERE) if aware_png.is_relative_to(HERE) else aware_png
+    lines += ["", "### With the teacher-aware rule beside shaping", "",
+              f"The same grid with `--rule aware` (β {aware_config.aware_beta:g}; the agent "
+              "believes in each condition's own teacher: credit by its delay distribution, "
+              "meaning by its outcome probabilities), "
+              f"{int(aware_curves['steps'].sum()):,} agent-steps in {aware_seconds:.1f} s:", "",
+              f"![Figure 3, teacher-aware]({shown})", "",
+              "auc / final / to 0 (seeds reaching it), mean ± sd over seeds:", "",
+              *beside(summary, aware_summary)]
     if args.compare:
         lines += ["", "Other rules and credit kernels on the same grid (auc / final, mean over "
                   "seeds):", "", *comparison(taxi, args.seeds, args.episodes, summary)]

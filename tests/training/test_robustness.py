@@ -71,9 +71,26 @@ def test_report_and_figures(done):
     out, paths, _ = done
     text = (out / "report.md").read_text()
     assert "**Failed**" in text and "| shaping | 10 |" in text and "| biasing | 10 |" in text
-    for name in ("outcomes.png", "attributes.png", "failure.png"):
+    for name in ("outcomes.png", "curves.png", "attributes.png", "failure.png"):
         assert_png(paths[name])
     assert set(pd.read_csv(paths["bins"])["attribute"]) == set(ATTRIBUTES)
+
+
+def test_the_aware_rule_believes_in_the_population_mean_when_asked(tiny, tmp_path):
+    from teachermodel.training import aware, engine
+    from teachermodel.training.qtamer import QTamerConfig
+
+    plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, references=2, curves=0,
+                           belief="mean")
+    table = robustness.train_population(tiny.tree, plan, tmp_path, progress=False).teachers
+    mean = aware.population_mean(tiny.tree, 5, 2)
+    assert mean.name == "population-mean" and 0 < mean.attributes.frequency < 1
+    teachers = robustness.draw_teachers(tiny.tree, 3, 2, n_actions=5)
+    runs = engine.train(engine.task(CATCH), teachers, table["seed"].tolist(), 8,
+                        QTamerConfig(rule="aware", belief=mean))
+    np.testing.assert_array_equal(table["auc"].to_numpy(), runs.returns.mean(axis=1))
+    with pytest.raises(StudyError, match="belief"):
+        robustness.Plan(CATCH, 3, 8, ("aware",), belief="posterior")
 
 
 def test_teachers_are_seeded_and_do_not_depend_on_how_many_are_drawn(tiny):

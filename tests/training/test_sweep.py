@@ -192,9 +192,11 @@ def test_engine_speed_benchmark_runs_with_tiny_settings():
 
 def test_figure3_benchmark_runs_with_tiny_settings(tmp_path):
     report = run_benchmark("figure3", ["--episodes", "3", "--seeds", "2", "--figure",
-                                       str(tmp_path / "f.png"), "--no-write"])
+                                       str(tmp_path / "f.png"), "--aware-figure",
+                                       str(tmp_path / "a.png"), "--no-write"])
     assert "The paper's claims" in report and (tmp_path / "f.png").exists()
-    assert report.count("| strictness=") == 5
+    assert "teacher-aware rule beside shaping" in report and (tmp_path / "a.png").exists()
+    assert report.count("| strictness=") == 10  # both tables
 
 
 # ---- teachers from a posterior file: one draw per run ---------------------------------------
