@@ -69,18 +69,21 @@ def _press_one_by_one(state, like, same, credit, valid, table, zero, rounded):
     several slots: each update is copied to all of them, as the reference's table)."""
     rows, hs, got, touched = state
     width = rows.shape[0]
-    share = [jnp.where(valid[d], rounded(credit[d] * _dot(rows[d], like, zero, rounded),
-                                         zero), 0.0) for d in range(width)]
-    z = _sum(share)
+    share = jnp.where(valid, rounded(credit * _sum(rounded(rows[:, k] * like[k], zero)
+                                                   for k in range(rows.shape[1])), zero), 0.0)
+    z = _sum(share[d] for d in range(width))
     safe = jnp.where(z > 0.0, z, 1.0)
-    for d in range(width):
+
+    def slot(d, state):  # a loop, not unrolled: this path is rare, and compiles W times smaller
+        rows, hs, got, touched = state
         update = (z > 0.0) & valid[d] & (credit[d] > 0.0)
         factor = rounded(credit[d] * like, zero) + (z - share[d])
         row, hj = _normalised(rounded(rows[d] * factor, zero), table, zero, rounded)
         rows, hs = _put(rows, hs, same[d], row, hj, update)
         got = got.at[d].set(jnp.where(update, got[d] + share[d] / safe, got[d]))
-        touched = touched.at[d].set(touched[d] | update)
-    return rows, hs, got, touched
+        return rows, hs, got, touched.at[d].set(touched[d] | update)
+
+    return lax.fori_loop(0, width, slot, (rows, hs, got, touched))
 
 
 def _press_at_once(state, like, credit, valid, table, zero, rounded):
@@ -132,15 +135,15 @@ def window(post, h, got, hist, credit, valid, count, n_plus, end, n, table, zero
                                                 rounded)),
         state)
 
-    def silences(state):
+    def silence_slot(d, state):
         rows, hs, got, touched = state
-        for d in range(width):
-            row, hj, applies = _silenced(rows[d], got[d], table, zero, rounded)
-            update = valid[d] & (d < n) & applies
-            rows, hs = _put(rows, hs, same[d], row, hj, update)
-            touched = touched.at[d].set(touched[d] | update)
-        return rows, hs, got, touched
+        row, hj, applies = _silenced(rows[d], got[d], table, zero, rounded)
+        update = valid[d] & (d < n) & applies
+        rows, hs = _put(rows, hs, same[d], row, hj, update)
+        return rows, hs, got, touched.at[d].set(touched[d] | update)
 
-    rows, hs, got, touched = lax.cond(end, silences, lambda state: state, state)
+    rows, hs, got, touched = lax.cond(
+        end, lambda state: lax.fori_loop(0, width, silence_slot, state), lambda state: state,
+        state)
     at = jnp.where(touched, hist, post.shape[0])  # untouched slots: out of range, dropped
     return (post.at[at].set(rows, mode="drop"), h.at[at].set(hs, mode="drop"), got)
