@@ -27,7 +27,8 @@ Everything but the posterior files goes under ``OUT`` (default ``runs/demo``).  
 returns the paths it made; the CLI prints them, one per line.
 
 Settings (`Settings`): the full demo fits 4 chains × 1000 warm-up × 1000 draws (the fit's
-defaults) with the ``latest`` likelihood (`diagnose` says whether the fits meet its
+defaults) with the fit's default likelihood (``auto``: here the exact `attribution`, sampled
+with the assignment as a latent variable; `diagnose` says whether the fits meet its
 thresholds) and trains 400
 episodes × 5 seeds per teacher; ``--quick`` (`QUICK`) shrinks both to a smoke test.
 """
@@ -53,7 +54,7 @@ class Settings:
     chains: int = 4
     warmup: int = 1000
     draws: int = 1000
-    likelihood: str = "latest"
+    likelihood: str = "auto"
     max_tree_depth: int = 10
     predictive_draws: int = 200
     prior_draws: int = 500

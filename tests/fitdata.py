@@ -28,14 +28,16 @@ TRUTH = pd.DataFrame(
 )
 
 
-def tables(n_participants=4, n_sessions=2, n_steps=15, seed=0, reports=True, delay_shape=0.4):
-    """(actions, presses, self_reports or None) of a tiny study."""
+def tables(n_participants=4, n_sessions=2, n_steps=15, seed=0, reports=True, delay_shape=0.4,
+           delay_scale=1.0):
+    """(actions, presses, self_reports or None) of a tiny study; ``delay_scale`` multiplies
+    the true delays (2.5: most presses arrive after the next action has started)."""
     import jax
 
     from teachermodel import feedback
 
     rng = np.random.default_rng(seed)
-    truth = TRUTH.iloc[:n_participants]
+    truth = TRUTH.iloc[:n_participants].assign(delay=TRUTH["delay"] * delay_scale)
     actions, presses = [], []
     key = jax.random.key(seed)
     for p, row in enumerate(truth.itertuples(index=False)):

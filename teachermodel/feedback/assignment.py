@@ -63,8 +63,9 @@ def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
     band = data.band
     offs = jnp.arange(band + 1)
     n_batch, n_press = data.value.shape
-    k_last, k_steps = jax.random.split(key)
-    state = jax.random.categorical(k_last, recursion.final, axis=0)  # [B]
+    # one uniform per choice, never 0 (a zero-weight first option is never picked)
+    uniform = jax.random.uniform(key, (n_press + 1, n_batch), minval=1e-12)
+    state = _categorical(uniform[-1], recursion.final)  # [B]
     alpha0 = jnp.broadcast_to(jnp.where(offs == band, 0.0, NEG)[:, None], (band + 1, n_batch))
     # the state before press j: after press j - 1 (alpha0 before the first)
     alpha_prev = jnp.concatenate([alpha0[None], recursion.alpha[:-1]], 0)  # [M, K+1, B]
@@ -75,7 +76,7 @@ def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
         return jnp.moveaxis(x, 0, -1)
 
     def step(state, press):  # state [B]: index of the state after this press
-        key, alpha, shift, p_new, p_old, lw, log_s = press
+        u, alpha, shift, p_new, p_old, lw, log_s = press
         answering = state >= 1
         k = jnp.maximum(state - 1, 0)  # the candidate an answer would be
         base = alpha - p_old  # [K+1, B] per previous state
@@ -87,17 +88,25 @@ def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
         p_k = jnp.take_along_axis(p_new, k[None], 0)[0]
         answer = jnp.where(answering & (offs[:, None] <= k + shift), base + lw_k + p_k, NEG)
         logits = jnp.concatenate([log_s + stray, answer])  # [2(K+1), B]
-        pick = jax.random.categorical(key, jnp.maximum(logits, NEG), axis=0)
+        pick = _categorical(u, logits)
         answered = pick > band
         return jnp.where(answered, pick - band - 1, pick), (answered, k)
 
-    keys = jax.random.split(k_steps, n_press)
-    inputs = (keys, alpha_prev, *map(major, (data.shift, p_new, p_old, weights.answer,
+    inputs = (uniform[:-1], alpha_prev, *map(major, (data.shift, p_new, p_old, weights.answer,
                                              weights.stray)))
     _, (answered, k) = jax.lax.scan(step, state, inputs, reverse=True)
     answered, k = answered.T & data.press_mask, k.T
     action = jnp.take_along_axis(data.candidate, k[..., None], -1)[..., 0]
     return Assignment(answered, action, k)
+
+
+def _categorical(u, logits):
+    """Index along axis 0 drawn in proportion to ``exp(logits)`` by inverting the cumulative
+    sum at the uniforms ``u`` [B] (one uniform per draw: cheaper than Gumbel noise per
+    option)."""
+    weights = jnp.exp(logits - jnp.max(logits, 0))
+    total = jnp.cumsum(weights, 0)
+    return jnp.minimum(jnp.sum(total < u * total[-1], 0), logits.shape[0] - 1)
 
 
 def assignment_statistics(data: AttributionData, assignment: Assignment, n_actions: int,

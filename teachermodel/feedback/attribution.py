@@ -44,9 +44,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from teachermodel.feedback.likelihood import (
-    _HALF_LOG_2PI,
     DEFAULT_STRAY_RATE,
     delay_log_cdf,
+    delay_log_density_of_log,
     outcome_log_probabilities,
     per_session,
     per_session_rates,
@@ -191,11 +191,8 @@ def attribution_weights(data: AttributionData, attributes, kappa, delay_shape, n
         return jnp.take_along_axis(x[:, None, :], data.candidate, -1)
 
     mean, shape = attrs.delay[..., None], per_session(delay_shape)[..., None]  # [B, 1, 1]
-    pos = mean > 0
-    mu = jnp.log(jnp.where(pos, mean, 1.0)) - 0.5 * shape**2
-    z = (data.log_delay - mu) / shape
-    log_delay = jnp.where(pos, -data.log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2,
-                          -jnp.inf) - delay_log_cdf(data.max_delay, mean, shape)
+    log_delay = (delay_log_density_of_log(data.log_delay, mean, shape)
+                 - delay_log_cdf(data.max_delay, mean, shape))
     lp = jnp.where(data.value[..., None] > 0, gather(lp_plus), gather(lp_minus))
     answer = jnp.maximum(jnp.where(data.allowed, lp + log_delay, NEG), NEG)
     silent = jnp.where(data.action_mask, jnp.maximum(lp_none, NEG), 0.0)

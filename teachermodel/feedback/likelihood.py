@@ -54,6 +54,7 @@ __all__ = [
     "outcome_log_probabilities",
     "delay_log_cdf",
     "delay_log_density",
+    "delay_log_density_of_log",
     "log_density_latest",
     "latest_statistics",
     "log_density_latest_from_statistics",
@@ -123,6 +124,16 @@ def outcome_log_probabilities(attributes, rank, kappa, n_actions, *, rates=None)
     return log_plus + log_u, log_minus + log_1mu, lp_none
 
 
+def delay_log_density_of_log(log_delay, mean, shape):
+    """log density of a delay δ > 0 given as ``log_delay`` = log δ, under the LogNormal of
+    `delay_log_density` (-inf where ``mean <= 0``)."""
+    mean = jnp.asarray(mean, dtype=float)
+    pos_m = mean > 0
+    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * shape**2
+    z = (log_delay - mu) / shape
+    return jnp.where(pos_m, -log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2, -jnp.inf)
+
+
 def delay_log_density(delay, mean, shape):
     """log density of a delay (s) under LogNormal(mean ``mean``, shape ``shape``):
     ``log delay ~ Normal(log mean - shape²/2, shape)``.
@@ -133,10 +144,7 @@ def delay_log_density(delay, mean, shape):
     delay = jnp.asarray(delay, dtype=float)
     mean = jnp.asarray(mean, dtype=float)
     pos_d, pos_m = delay > 0, mean > 0
-    log_delay = jnp.log(jnp.where(pos_d, delay, 1.0))
-    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * shape**2
-    z = (log_delay - mu) / shape
-    lognormal = -log_delay - jnp.log(shape) - _HALF_LOG_2PI - 0.5 * z**2
+    lognormal = delay_log_density_of_log(jnp.log(jnp.where(pos_d, delay, 1.0)), mean, shape)
     atom = jnp.where(delay == 0, 0.0, -jnp.inf)
     return jnp.where(pos_m, jnp.where(pos_d, lognormal, -jnp.inf), atom)
 

@@ -4,7 +4,8 @@ Marginalising which action each press answers inside every gradient costs hundre
 `latest`; treating the first-in-first-out assignment as a discrete latent variable costs one
 recursion per iteration instead.  Each iteration of `AssignmentGibbs`, for every chain:
 
-1. **shift** — a Metropolis move per person that crosses the one-action-off mode: a person
+1. **shift** — (every iteration of warm-up, then every `SHIFT_EVERY`-th) a Metropolis move
+   per person that crosses the one-action-off mode: a person
    whose presses are all read as answering the action before (D too large by the spacing of
    actions) sits behind a valley of ~100 nats along D that neither Gibbs nor NUTS crosses.
    It proposes D′ = D + s·u·(±1), with s the person's median action spacing and u ~ U(¾, 5⁄4),
@@ -25,7 +26,7 @@ Each step leaves p(θ, assignment | data) invariant, so the draws of θ are draw
 (non-centred ``z``, partly or fully centred θ, the self-report mode's ``z``; centred or
 non-centred σ_δ): given the population parameters each person's θ and log σ_δ are an affine
 function of that person's sampled values, whose 6 × 6 matrix one forward-mode derivative per
-column gives.
+column (vectorised) gives.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ THETA_SITES = ("z", "z_rest", "theta_centred", "theta")
 SHAPE_SITES = ("delay_shape_eta", "delay_shape_z")
 _DELAY = 1  # θ's delay slot (log D)
 JITTER = 0.25  # the shift's size is the spacing times U(1 - JITTER, 1 + JITTER)
+SHIFT_EVERY = 10  # after warm-up, the shift move at every SHIFT_EVERY-th iteration
 
 
 class AssignmentGibbsState(NamedTuple):
@@ -63,39 +65,48 @@ class AssignmentGibbsState(NamedTuple):
     rng_key: Array
 
     @property
-    def z(self):  # noqa: D102
+    def z(self):
+        """The unconstrained values (NUTS's)."""
         return self.hmc_state.z
 
     @property
-    def i(self):  # noqa: D102
+    def i(self):
+        """The iteration (NUTS's)."""
         return self.hmc_state.i
 
     @property
-    def diverging(self):  # noqa: D102
+    def diverging(self):
+        """Whether NUTS's transition diverged."""
         return self.hmc_state.diverging
 
     @property
-    def accept_prob(self):  # noqa: D102
+    def accept_prob(self):
+        """NUTS's acceptance probability."""
         return self.hmc_state.accept_prob
 
     @property
-    def mean_accept_prob(self):  # noqa: D102
+    def mean_accept_prob(self):
+        """NUTS's mean acceptance probability so far."""
         return self.hmc_state.mean_accept_prob
 
     @property
-    def energy(self):  # noqa: D102
+    def energy(self):
+        """NUTS's energy."""
         return self.hmc_state.energy
 
     @property
-    def potential_energy(self):  # noqa: D102
+    def potential_energy(self):
+        """NUTS's potential energy (given the assignment)."""
         return self.hmc_state.potential_energy
 
     @property
-    def num_steps(self):  # noqa: D102
+    def num_steps(self):
+        """NUTS's leapfrog steps."""
         return self.hmc_state.num_steps
 
     @property
-    def adapt_state(self):  # noqa: D102
+    def adapt_state(self):
+        """NUTS's adaptation state (step size, mass matrix)."""
         return self.hmc_state.adapt_state
 
 
@@ -115,15 +126,23 @@ class AssignmentGibbs(MCMCKernel):
     shift
         Whether to make the shift move (step 1); without it, one recursion per iteration
         less, and chains can stay in the one-action-off mode.
+    shift_every
+        After warm-up, the shift move is made at every ``shift_every``-th iteration only
+        (during warm-up at every one): a chain leaves the one-action-off mode early in
+        warm-up (afterwards the move is almost never accepted), and each move costs a
+        second recursion.  Any schedule fixed in advance keeps the posterior invariant.
 
     The model's arguments are ``(design, statistics)``: start with the statistics of any
     assignment, e.g. `latest`'s.
     """
 
-    def __init__(self, inner, data: fb.AttributionData, design, *, shift: bool = True):
+    def __init__(self, inner, data: fb.AttributionData, design, *, shift: bool = True,
+                 shift_every: int = SHIFT_EVERY):
         self.inner = inner
         self._data = data
         self._shift = shift
+        self._shift_every = shift_every
+        self._num_warmup = 0
         self._n_actions = design.n_actions
         self._participant = jnp.asarray(design.session_participant)
         self._n_participants = design.n_participants
@@ -159,6 +178,7 @@ class AssignmentGibbs(MCMCKernel):
     def init(self, rng_key, num_warmup, init_params, model_args, model_kwargs):
         """Initialise NUTS on the model given the statistics in ``model_args``."""
         key, k_inner = jax.random.split(rng_key)
+        self._num_warmup = num_warmup
         hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args,
                                     model_kwargs)
         return AssignmentGibbsState(hmc_state, model_args[1], jnp.zeros(()), key)
@@ -167,8 +187,15 @@ class AssignmentGibbs(MCMCKernel):
         """One iteration: shift, assignment, NUTS (see the module docstring)."""
         design = model_args[0]
         key, k_shift, k_draw = jax.random.split(state.rng_key, 3)
-        z, weights, recursion, accepted = self._shift_and_filter(
-            k_shift, state.hmc_state.z, design)
+        i = state.hmc_state.i
+        if self._shift:
+            due = (i < self._num_warmup) | (i % self._shift_every == 0)
+            z, weights, recursion, accepted = jax.lax.cond(
+                due, self._shift_and_filter, self._filter_only, k_shift, state.hmc_state.z,
+                design)
+        else:
+            z, weights, recursion, accepted = self._filter_only(k_shift, state.hmc_state.z,
+                                                                design)
         assignment = fb.sample_assignment(k_draw, self._data, weights, recursion)
         statistics = fb.assignment_statistics(self._data, assignment, self._n_actions,
                                               self._participant, self._n_participants)
@@ -200,11 +227,15 @@ class AssignmentGibbs(MCMCKernel):
                                          rates=rates)
         return weights, fb.forward_filter(self._data, weights, stray_rate, keep_states=True)
 
+    def _filter_only(self, key, z, design):
+        """The recursion at ``z`` without a shift move."""
+        theta, log_shape, kappa, stray_rate, _ = self._local(z, design)
+        weights, recursion = self._filter(design, theta, log_shape, kappa, stray_rate)
+        return z, weights, recursion, jnp.zeros(())
+
     def _shift_and_filter(self, key, z, design):
+        """The shift move, and the recursion at the state it leaves."""
         theta, log_shape, kappa, stray_rate, local = self._local(z, design)
-        if not self._shift:
-            weights, recursion = self._filter(design, theta, log_shape, kappa, stray_rate)
-            return z, weights, recursion, jnp.zeros(())
         k_sign, k_size, k_accept = jax.random.split(key, 3)
         n_p = self._n_participants
         v, unflatten = _person_block(z)
@@ -237,9 +268,9 @@ class AssignmentGibbs(MCMCKernel):
             theta, log_shape, *_ = self._local(unflatten(v_), design)
             return jnp.concatenate([theta, log_shape[:, None]], -1)
 
-        columns = [jax.jvp(person, (v,), (jnp.zeros_like(v).at[:, k].set(1.0),))[1]
-                   for k in range(v.shape[-1])]
-        return jnp.stack(columns, -1)
+        tangents = jnp.broadcast_to(jnp.eye(v.shape[-1])[:, None, :], (v.shape[-1], *v.shape))
+        columns = jax.vmap(lambda t: jax.jvp(person, (v,), (t,))[1])(tangents)  # [6, P, 6]
+        return jnp.moveaxis(columns, 0, -1)
 
 
 def _person_block(z):

@@ -3,7 +3,7 @@
 The layout and reproducibility tests read the shared tiny fit (`tests/fitted.py`) and fit
 again with its settings, so NUTS compiles its program once per test session (JAX's
 persistent cache serves the later fits); only the progress bar's program and the CLI's
-(``calibrated`` prior, ``attribution`` likelihood) compile anew here.
+(``calibrated`` prior, ``latest`` likelihood) compile anew here.
 """
 
 from __future__ import annotations
@@ -82,7 +82,12 @@ def test_root_attributes(tree, study):
     attrs = tree.attrs
     assert set(posterior.ROOT_ATTRS) <= set(attrs)
     assert attrs["model_name"] == "teacher_v2" and attrs["model_version"] == 1
-    assert attrs["prior_mode"] == "calibrated" and attrs["likelihood"] == "latest"
+    # the default likelihood: attribution (presses can answer several actions), sampled
+    # with the assignment as a latent variable
+    assert attrs["prior_mode"] == "calibrated" and attrs["likelihood"] == "attribution"
+    assert attrs["sampler"] == "assignment-gibbs" and attrs["attribution_band"] > 1
+    assert 0 < tree["posterior"].attrs["sampling_time"]
+    assert "shift_accepted" in tree["sample_stats"]
     assert attrs["data_sha256"] == study.sha256 and attrs["seed"] == fitted.SEED
     config = json.loads(attrs["config"])
     assert config["chains"] == 2 and config["model"]["model"] == "teacher_v2"
@@ -162,8 +167,8 @@ def fitdata_default() -> str:
     return spec.default_path().read_text()
 
 
-def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_path,
-                                                                monkeypatch):
+def test_cli_fit_calibrated_latest_writes_a_posterior_file(cli, study, tmp_path,
+                                                           monkeypatch):
     # the shared fit's predictive and prior draw counts (the CLI has no option for them): on
     # the same study its compiled prior sampler and simulator serve this fit too
     monkeypatch.setattr(fit, "make_config", partial(
@@ -172,13 +177,13 @@ def test_cli_fit_calibrated_attribution_writes_a_posterior_file(cli, study, tmp_
     out = tmp_path / "fit.nc"
     code, stdout, stderr = cli("fit", study.path, "--out", out, "--chains", 2, "--warmup", 30,
                                "--draws", 20, "--seed", 1, "--prior", "calibrated",
-                               "--likelihood", "attribution")
+                               "--likelihood", "latest")
     assert code == 0, stderr
     assert stdout.strip().endswith(str(out))
     assert [p.name for p in tmp_path.iterdir()] == ["fit.nc"]  # no temporary file left
     tree = posterior.load(out)
     assert tree.attrs["prior_mode"] == "calibrated" and tree.attrs["seed"] == 1
-    assert tree.attrs["likelihood"] == "attribution"
+    assert tree.attrs["likelihood"] == "latest" and tree.attrs["sampler"] == "nuts"
     for name in ("report_alpha", "report_beta", "report_omega"):
         assert tree["posterior"][name].dims == ("chain", "draw", "attribute")
     assert list(tree["log_likelihood"].data_vars) == ["feedback", "feedback_session"]

@@ -1,0 +1,45 @@
+"""The assignment sampler (`teachermodel.model.kernel.AssignmentGibbs`) draws the same
+posterior as NUTS on the exact `attribution` marginal, on a tiny study whose presses mostly
+arrive after the next action has started."""
+
+from __future__ import annotations
+
+import arviz_stats as azs
+import fitdata
+import numpy as np
+import pytest
+
+from teachermodel.model import fit
+
+SETTINGS = dict(likelihood="attribution", chains=2, warmup=250, draws=300, predictive_draws=4,
+                prior_draws=8, max_tree_depth=6)
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory):
+    study = fitdata.study(tmp_path_factory.mktemp("long") / "study", n_participants=2,
+                          n_sessions=2, n_steps=12, seed=4, reports=False, delay_scale=2.5)
+    return {sampler: fit.fit_study(study, fit.make_config(sampler=sampler, **SETTINGS), seed=3,
+                                   progress_bar=False)
+            for sampler in ("gibbs", "nuts")}
+
+
+def test_long_delays_need_the_exact_likelihood(fits):
+    assert fits["gibbs"].attrs["attribution_band"] > 1
+    assert fits["gibbs"].attrs["sampler"] == "assignment-gibbs"
+    assert fits["nuts"].attrs["sampler"] == "nuts"
+
+
+def test_same_posterior_as_nuts_on_the_marginal(fits):
+    dims = ("chain", "draw")
+    for name in ("attributes", "delay_shape", "kappa", "mu"):
+        a, b = fits["gibbs"]["posterior"][name], fits["nuts"]["posterior"][name]
+        sd = b.std(dims).values
+        gap = np.abs((a.mean(dims) - b.mean(dims)).values)
+        error = np.hypot(*(np.asarray(azs.mcse(x, sample_dims=dims, method="mean"))
+                           for x in (a, b)))
+        assert np.all(gap < 0.5 * sd + 1e-12), (name, gap / sd)
+        assert np.all(gap < 4.5 * error + 1e-12), (name, gap / error)
+    # the pointwise log-likelihood is the exact marginal in both files
+    ll = [fits[s]["log_likelihood"]["feedback"].mean().item() for s in ("gibbs", "nuts")]
+    assert abs(ll[0] - ll[1]) < 0.05 * abs(ll[1])
