@@ -105,8 +105,8 @@ def main(argv=None) -> str:
     for env_id in a.envs.split(","):
         name = env_id.split("/")[-1]
         lines += [f"### {name}", "",
-                  "| teachers | rule | fail (95%) | final median [5%, 95%] | train s |",
-                  "|---|---|---|---|---|"]
+                  "| teachers | rule | fail (95%) | final median [5%, 95%] | AUC median | "
+                  "train s |", "|---|---|---|---|---|---|"]
         for n in sizes:
             out = tmp / f"{name}-{n}"
             outcome, paths, seconds = run(tree, env_id, n, a.episodes, RULES, "teacher", out)
@@ -121,9 +121,11 @@ def main(argv=None) -> str:
             for label, r in rows:
                 lines.append(f"| {n} | {label} | {r.failed:.1%} [{r.failed_lo:.1%}, "
                              f"{r.failed_hi:.1%}] | {r.final_median:.1f} [{r.final_p05:.1f}, "
-                             f"{r.final_p95:.1f}] | {seconds:.0f} |")
+                             f"{r.final_p95:.1f}] | {r.auc_median:.1f} | {seconds:.0f} |")
         window = min(100, a.episodes // 8)
-        lines += ["", f"No teacher: final {rows[0][1].none_final:.1f}; the failure level "
+        none = outcome.references[outcome.references["condition"] == "none"]
+        lines += ["", f"No teacher: final {none['final'].mean():.1f}, AUC "
+                  f"{none['auc'].mean():.1f} (10 seeds); the failure level "
                   f"{outcome.level:.1f}. The perfect oracle, 10 seeds (mean ± sd; to none: the "
                   f"first episode whose {window}-episode average reaches the no-teacher final "
                   "return):", "",
