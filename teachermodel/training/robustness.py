@@ -4,7 +4,9 @@ A :class:`Plan` says what to train: ``teachers`` people drawn from a posterior f
 (:func:`draw_teachers`: new people from the population, or with ``participants`` the fitted
 participants in turn, each at a random posterior draw), one Q-TAMER run per teacher and
 combination rule on one env for ``episodes`` episodes, plus the perfect oracle and no teacher
-on the first ``references`` run seeds as references.  :func:`train_population` trains them in
+on the first ``references`` run seeds as references (the teacher-aware rule ``"aware"``
+believes in each run's own teacher, the population's mean teacher or the perfect oracle:
+``belief``).  :func:`train_population` trains them in
 batches of ``batch`` teachers (each batch one call of :func:`train_batch`, the JAX engine), stores
 each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and returns the tidy tables
 (:class:`Outcome`: :data:`OUTCOME_COLUMNS`, :data:`REFERENCE_COLUMNS`, :data:`CURVE_COLUMNS`);
@@ -84,7 +86,7 @@ class Plan:
     curves: int = 20
     window: int | None = None
     step_seconds: float = 1.2
-    belief: str = "teacher"  # the aware rule's: "teacher", "mean" (the population's), "oracle"
+    belief: str = "teacher"  # aware's: "teacher", "mean" (`aware.population_mean`), "oracle"
 
     def __post_init__(self):
         from teachermodel.training.qtamer import RULES
