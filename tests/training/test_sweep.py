@@ -161,6 +161,7 @@ def test_cli_sweep_figure3_and_resume(cli, tmp_path):
         ["train", "--teacher", "nope"],
         ["train", "--set", "delay"],
         ["train", "--rule", "mixing"],
+        ["train", "--rule", "aware", "--belief", "mean"],
         ["train", "--env", "CartPole-v1"],
         ["train", "--env", "NoSuchEnv-v0"],
         ["sweep"],
