@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import fitted
 import numpy as np
 import pytest
@@ -144,3 +146,20 @@ def test_not_a_posterior_file_exits_2(tmp_path, cli, content):
     code, _, err = cli("diagnose", path, "--strict")
     assert code == 2
     assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_a_chain_in_a_minor_mode_is_named(fit):
+    """A chain whose log density sits far below the others' is named, with the gap."""
+    tree = _iid(fit.tree)
+    stats = tree["sample_stats"].to_dataset()
+    rng = np.random.default_rng(1)
+    lp = rng.normal(-500.0, 8.0, (4, 1000))
+    ok = fitted.replace_groups(tree, sample_stats=stats.assign(lp=(("chain", "draw"), lp)))
+    assert diagnostics.check(ok).passed
+    lp[2] -= 109.0  # chain 2 stuck 109 nats lower, as a real data set's fourth chain was
+    stuck = fitted.replace_groups(tree, sample_stats=stats.assign(lp=(("chain", "draw"), lp)))
+    result = diagnostics.check(stuck)
+    assert not result.passed
+    minor = [p for p in result.problems if "minor mode" in p]
+    assert len(minor) == 1 and re.match(r"chain 2 is in a minor mode: its log density is "
+                                        r"1(08|09|10) below the other chains'", minor[0])
