@@ -115,17 +115,13 @@ def outcome_table(belief: SimulatedTeacher | None, n_actions: int) -> np.ndarray
     return np.vstack([np.maximum(np.asarray(p, dtype=float), LAPSE) for p in probs] + [value])
 
 
-def population_mean(tree, n_actions: int, seed: int = 0, n: int = 1024) -> SimulatedTeacher:
+def population_mean(people: Sequence[SimulatedTeacher]) -> SimulatedTeacher:
     """The population's mean teacher: the mean attributes and delay shape, and the median
-    κ, of ``n`` new people drawn from the fit ``tree``
-    (`teachermodel.training.robustness.draw_teachers` with ``seed``)."""
-    from teachermodel.training.robustness import draw_teachers
-
-    people = draw_teachers(tree, n, seed, n_actions=n_actions)
+    κ, of ``people`` drawn from a fit (`teachermodel.training.robustness.draw_teachers`)."""
     values = np.array([[getattr(t.attributes, a) for a in ATTRIBUTES] for t in people])
     return SimulatedTeacher(
-        feedback.Attributes(*(float(v) for v in values.mean(axis=0))), n_actions=n_actions,
-        kappa=float(np.median([t.kappa for t in people])),
+        feedback.Attributes(*(float(v) for v in values.mean(axis=0))),
+        n_actions=people[0].n_actions, kappa=float(np.median([t.kappa for t in people])),
         delay_shape=float(np.mean([t.delay_shape for t in people])), name="population-mean")
 
 

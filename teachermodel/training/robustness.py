@@ -323,10 +323,10 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
 
             stack.enter_context(cluster.connect(ray))
         belief = plan.belief
-        if belief == "mean":  # the population's mean teacher (`aware.population_mean`)
+        if belief == "mean":  # the mean of the first BLOCK people of the plan's seed
             from teachermodel.training.aware import population_mean
 
-            belief = population_mean(tree, n_actions, plan.seed)
+            belief = population_mean(draw_teachers(tree, BLOCK, plan.seed, n_actions=n_actions))
         return _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, resume=resume,
                     ray=ray, progress=progress, cache_dir=cache_dir, batch_fn=batch_fn)
 

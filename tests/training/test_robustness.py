@@ -83,7 +83,8 @@ def test_the_aware_rule_believes_in_the_population_mean_when_asked(tiny, tmp_pat
     plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, references=2, curves=0,
                            belief="mean")
     table = robustness.train_population(tiny.tree, plan, tmp_path, progress=False).teachers
-    mean = aware.population_mean(tiny.tree, 5, 2)
+    mean = aware.population_mean(robustness.draw_teachers(tiny.tree, robustness.BLOCK, 2,
+                                                          n_actions=5))
     assert mean.name == "population-mean" and 0 < mean.attributes.frequency < 1
     teachers = robustness.draw_teachers(tiny.tree, 3, 2, n_actions=5)
     runs = engine.train(engine.task(CATCH), teachers, table["seed"].tolist(), 8,
