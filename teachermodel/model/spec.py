@@ -98,8 +98,8 @@ class DelayShape(_Strict):
     mean_scale: PositiveFloat
     sd_scale: PositiveFloat
     parameterization: Literal["non-centred", "centred"] = Field(
-        "centred", description="how log σ_δp is sampled; centred by default, since every "
-        "press's delay informs σ_δ, so each person's is well identified")
+        "non-centred", description="how log σ_δp is sampled: non-centred by default (the "
+        "centred form has a funnel when people's σ_δ are alike: models/fit/teacher_v2.toml)")
 
 
 class Stray(_Strict):

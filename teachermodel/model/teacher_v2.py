@@ -31,8 +31,8 @@ Per participant p (plate ``participant``; plate ``attribute`` over the five slot
 attributes in ``hierarchy.centred`` (by default none), which are sampled directly from
 their normal given the others (site ``theta_centred``, the others from
 ``z_rest``; all five: ``theta`` itself).  The self-report mode samples all five non-centred
-(`for_prior`).  κ's hierarchy is non-centred (``kappa_z``) and σ_δ's centred by default
-(``delay_shape_eta``).
+(`for_prior`).  κ's hierarchy is non-centred (``kappa_z``), and so is σ_δ's by default
+(``delay_shape_z``; centred: ``delay_shape_eta``).
 
 Prior modes (``prior``):
 

@@ -313,10 +313,10 @@ def test_partly_centred_hierarchy_samples_the_population_normal(data, centred):
 
 def test_delay_shape_parameterizations_sample_the_same_prior(data, prior_draws):
     spec = CONFIG.model_copy(update={"delay_shape": CONFIG.delay_shape.model_copy(
-        update={"parameterization": "non-centred"})})
+        update={"parameterization": "centred"})})
     draws = Predictive(partial(teacher_v2, config=spec), num_samples=4000)(
         jax.random.key(6), data.design)
-    assert "delay_shape_z" in draws and "delay_shape_eta" not in draws
-    assert "delay_shape_eta" in prior_draws("population")  # the default: centred
+    assert "delay_shape_eta" in draws and "delay_shape_z" not in draws
+    assert "delay_shape_z" in prior_draws("population")  # the default: non-centred
     a, b = np.asarray(draws["delay_shape"])[:, 0], prior_draws("population")["delay_shape"][:, 0]
     assert stats.ks_2samp(a, b).pvalue > 1e-3
