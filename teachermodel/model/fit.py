@@ -166,16 +166,17 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
                    max_tree_depth=config.max_tree_depth)
     kernel = (progress.ReportingNUTS(model, report=bar.report, **options) if progress_bar
               else NUTS(model, **options))
-    extra_fields = _EXTRA_FIELDS
+    extra_fields, args = _EXTRA_FIELDS, (design, observed)
     if sampler == "assignment-gibbs":
         # starts from the latest assignment's statistics; every iteration draws a new one
-        kernel = AssignmentGibbs(kernel, data.attribution(max_delay), design)
-        extra_fields = (*_EXTRA_FIELDS, "shift_accepted")
+        kernel = AssignmentGibbs(kernel)
+        extra_fields, args = (*_EXTRA_FIELDS, "shift_accepted"), (*args,
+                                                                  data.attribution(max_delay))
     mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
                 num_chains=config.chains, chain_method=chain_method, progress_bar=False)
     start = time.monotonic()
     with bar if progress_bar else contextlib.nullcontext():
-        mcmc.run(k_mcmc, design, observed, extra_fields=extra_fields)
+        mcmc.run(k_mcmc, *args, extra_fields=extra_fields)
     # seconds of sampling without compiling: from the first iteration reported (without the
     # progress bar nothing is reported, and the time includes compiling)
     sampling_time = time.monotonic() - (bar.first_report or start)

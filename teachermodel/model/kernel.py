@@ -31,6 +31,7 @@ column (vectorised) gives.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -55,13 +56,14 @@ SHIFT_EVERY = 10  # after warm-up, the shift move at every SHIFT_EVERY-th iterat
 
 class AssignmentGibbsState(NamedTuple):
     """State of `AssignmentGibbs`: the inner NUTS state, the statistics of the current
-    assignment, the share of people whose shift was accepted at this iteration, and the
-    key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
+    assignment, the share of people whose shift was accepted at this iteration, each
+    person's median action spacing [P] (the shift's size), and the key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
     ``extra_fields`` name the same fields as for NUTS."""
 
     hmc_state: Any
     statistics: fb.LatestStatistics
     shift_accepted: Array
+    spacing: Array
     rng_key: Array
 
     @property
@@ -119,10 +121,6 @@ class AssignmentGibbs(MCMCKernel):
         A `numpyro.infer.NUTS` (or `teachermodel.model.progress.ReportingNUTS`) of the
         model with ``likelihood="attribution"``, whose ``feedback`` argument takes
         `teachermodel.feedback.LatestStatistics`.
-    data
-        The sessions, prepared once (`teachermodel.study.arrays.StudyData.attribution`).
-    design
-        `teachermodel.study.arrays.SessionActions` of the same sessions.
     shift
         Whether to make the shift move (step 1); without it, one recursion per iteration
         less, and chains can stay in the one-action-off mode.
@@ -132,21 +130,19 @@ class AssignmentGibbs(MCMCKernel):
         warm-up (afterwards the move is almost never accepted), and each move costs a
         second recursion.  Any schedule fixed in advance keeps the posterior invariant.
 
-    The model's arguments are ``(design, statistics)``: start with the statistics of any
-    assignment, e.g. `latest`'s.
+    `MCMC.run` takes ``(design, statistics, data)``: the
+    `teachermodel.study.arrays.SessionActions`, the statistics of any assignment to start
+    from (e.g. `latest`'s), and the sessions prepared for the recursion
+    (`teachermodel.study.arrays.StudyData.attribution`); the model sees the first two.  As
+    arguments (``jit_model_args=True``) rather than constants, one compiled program serves
+    every study of the same shapes.
     """
 
-    def __init__(self, inner, data: fb.AttributionData, design, *, shift: bool = True,
-                 shift_every: int = SHIFT_EVERY):
+    def __init__(self, inner, *, shift: bool = True, shift_every: int = SHIFT_EVERY):
         self.inner = inner
-        self._data = data
         self._shift = shift
         self._shift_every = shift_every
         self._num_warmup = 0
-        self._n_actions = design.n_actions
-        self._participant = jnp.asarray(design.session_participant)
-        self._n_participants = design.n_participants
-        self._spacing = jnp.asarray(_median_spacing(design))
 
     @property
     def model(self):
@@ -173,36 +169,39 @@ class AssignmentGibbs(MCMCKernel):
 
     def postprocess_fn(self, model_args, model_kwargs):
         """Unconstrained values → constrained and deterministic sites (the inner kernel's)."""
-        return self.inner.postprocess_fn(model_args, model_kwargs)
+        return self.inner.postprocess_fn(model_args[:2], model_kwargs)
 
     def init(self, rng_key, num_warmup, init_params, model_args, model_kwargs):
         """Initialise NUTS on the model given the statistics in ``model_args``."""
         key, k_inner = jax.random.split(rng_key)
         self._num_warmup = num_warmup
-        hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args,
+        hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args[:2],
                                     model_kwargs)
-        return AssignmentGibbsState(hmc_state, model_args[1], jnp.zeros(()), key)
+        return AssignmentGibbsState(hmc_state, model_args[1], jnp.zeros(()),
+                                    median_spacing(model_args[0]), key)
 
     def sample(self, state, model_args, model_kwargs):
         """One iteration: shift, assignment, NUTS (see the module docstring)."""
-        design = model_args[0]
+        design, _, data = model_args
         key, k_shift, k_draw = jax.random.split(state.rng_key, 3)
         i = state.hmc_state.i
+        move = partial(self._shift_and_filter, spacing=state.spacing)
         if self._shift:
             due = (i < self._num_warmup) | (i % self._shift_every == 0)
             z, weights, recursion, accepted = jax.lax.cond(
-                due, self._shift_and_filter, self._filter_only, k_shift, state.hmc_state.z,
-                design)
+                due, move, self._filter_only, k_shift, state.hmc_state.z, design, data)
         else:
             z, weights, recursion, accepted = self._filter_only(k_shift, state.hmc_state.z,
-                                                                design)
-        assignment = fb.sample_assignment(k_draw, self._data, weights, recursion)
-        statistics = fb.assignment_statistics(self._data, assignment, self._n_actions,
-                                              self._participant, self._n_participants)
+                                                                design, data)
+        assignment = fb.sample_assignment(k_draw, data, weights, recursion)
+        statistics = fb.assignment_statistics(data, assignment, design.n_actions,
+                                              design.session_participant,
+                                              design.n_participants)
         args = (design, statistics)
         hmc_state = self.inner.refresh(state.hmc_state._replace(z=z), args, model_kwargs)
         hmc_state = self.inner.sample(hmc_state, args, model_kwargs)
-        return AssignmentGibbsState(hmc_state, statistics, accepted, key)
+        return state._replace(hmc_state=hmc_state, statistics=statistics,
+                              shift_accepted=accepted, rng_key=key)
 
     # -- the pieces -------------------------------------------------------------------------
 
@@ -211,7 +210,7 @@ class AssignmentGibbs(MCMCKernel):
         site in the participant plate) at the unconstrained values ``z``."""
         values = self.inner.get_constrain_fn()(z)
         sites = trace(substitute(self.model, data=values)).get_trace(design, None)
-        local = jnp.zeros(self._n_participants)
+        local = jnp.zeros(design.n_participants)
         for site in sites.values():
             if site["type"] == "sample" and any(
                     f.name == "participant" for f in site["cond_indep_stack"]):
@@ -219,31 +218,32 @@ class AssignmentGibbs(MCMCKernel):
         return (sites["theta"]["value"], jnp.log(sites["delay_shape"]["value"]),
                 sites["kappa"]["value"], sites["stray_rate"]["value"], local)
 
-    def _filter(self, design, theta, log_shape, kappa, stray_rate):
+    def _filter(self, design, data, theta, log_shape, kappa, stray_rate):
         """Weights and forward recursion (states kept) of every session at θ."""
         attrs, k, shape, rates = session_teachers(design, theta, kappa, jnp.exp(log_shape))
-        weights = fb.attribution_weights(self._data, attrs, k, shape, self._n_actions,
+        weights = fb.attribution_weights(data, attrs, k, shape, design.n_actions,
                                          stray_rate=stray_rate, stray_plus=STRAY_PLUS,
                                          rates=rates)
-        return weights, fb.forward_filter(self._data, weights, stray_rate, keep_states=True)
+        return weights, fb.forward_filter(data, weights, stray_rate, keep_states=True)
 
-    def _filter_only(self, key, z, design):
+    def _filter_only(self, key, z, design, data):
         """The recursion at ``z`` without a shift move."""
         theta, log_shape, kappa, stray_rate, _ = self._local(z, design)
-        weights, recursion = self._filter(design, theta, log_shape, kappa, stray_rate)
+        weights, recursion = self._filter(design, data, theta, log_shape, kappa, stray_rate)
         return z, weights, recursion, jnp.zeros(())
 
-    def _shift_and_filter(self, key, z, design):
+    def _shift_and_filter(self, key, z, design, data, *, spacing):
         """The shift move, and the recursion at the state it leaves."""
         theta, log_shape, kappa, stray_rate, local = self._local(z, design)
         k_sign, k_size, k_accept = jax.random.split(key, 3)
-        n_p = self._n_participants
+        n_p = design.n_participants
+        participant = design.session_participant
         v, unflatten = _person_block(z)
         matrix = self._affine_matrix(z, design, v, unflatten)  # [P, 6, 6]
         delay = jnp.exp(theta[:, _DELAY])
         size = jax.random.uniform(k_size, (n_p,), minval=1 - JITTER, maxval=1 + JITTER)
         proposed = delay + jnp.where(jax.random.bernoulli(k_sign, 0.5, (n_p,)), 1.0,
-                                     -1.0) * size * self._spacing
+                                     -1.0) * size * spacing
         valid = proposed > 0
         step = jnp.log(jnp.where(valid, proposed, delay)) - theta[:, _DELAY]
         target = jnp.zeros((n_p, 6)).at[:, _DELAY].set(step).at[:, 5].set(-step)
@@ -251,14 +251,14 @@ class AssignmentGibbs(MCMCKernel):
         z_new = unflatten(v_new)
         theta_new, log_shape_new, _, _, local_new = self._local(z_new, design)
         weights, recursion = jax.vmap(
-            lambda t, s: self._filter(design, t, s, kappa, stray_rate))(
+            lambda t, s: self._filter(design, data, t, s, kappa, stray_rate))(
             jnp.stack([theta, theta_new]), jnp.stack([log_shape, log_shape_new]))
-        ll = jax.vmap(lambda x: jax.ops.segment_sum(x, self._participant, n_p))(
+        ll = jax.vmap(lambda x: jax.ops.segment_sum(x, participant, n_p))(
             recursion.log_likelihood)
         log_ratio = local_new + ll[1] - local - ll[0] - step  # Jacobian D / D' = e^(-step)
         accept = valid & (jnp.log(jax.random.uniform(k_accept, (n_p,))) < log_ratio)
         z = unflatten(jnp.where(accept[:, None], v_new, v))
-        weights, recursion = _select(accept[self._participant], weights, recursion)
+        weights, recursion = _select(accept[participant], weights, recursion)
         return z, weights, recursion, jnp.mean(accept.astype(float))
 
     def _affine_matrix(self, z, design, v, unflatten):
@@ -308,17 +308,18 @@ def _select(use_second, weights, recursion):
         at_states=pick(recursion.at_states, 0), final=pick(recursion.final, -1))
 
 
-def _median_spacing(design) -> np.ndarray:
-    """Each person's median time between consecutive action starts [P] (seconds; 1 where a
-    person has fewer than two actions in any session)."""
-    t = np.asarray(design.t_start)
-    mask = np.asarray(design.action_mask)
-    gaps = np.where(mask[:, 1:] & mask[:, :-1], np.diff(t, axis=1), np.nan)
-    sp = np.asarray(design.session_participant)
-    out = np.ones(design.n_participants)
-    for p in range(design.n_participants):
-        g = gaps[sp == p]
-        g = g[np.isfinite(g)]
-        if g.size:
-            out[p] = float(np.median(g))
-    return out
+def median_spacing(design) -> Array:
+    """Each person's median time between consecutive action starts [P] (seconds; 1 for a
+    person with no two consecutive actions), in JAX (sorted by person, then gap)."""
+    n_p = design.n_participants
+    valid = design.action_mask[:, 1:] & design.action_mask[:, :-1]
+    gap = jnp.diff(design.t_start, axis=1).ravel()
+    person = jnp.where(valid, design.session_participant[:, None], n_p).ravel()
+    order = jnp.lexsort((gap, person))
+    gap, person = gap[order], person[order]
+    count = jax.ops.segment_sum(jnp.ones_like(gap), person, n_p + 1)[:n_p].astype(int)
+    start = jnp.cumsum(count) - count
+    low, high = start + (count - 1) // 2, start + count // 2
+    last = gap.shape[0] - 1
+    median = 0.5 * (gap[jnp.clip(low, 0, last)] + gap[jnp.clip(high, 0, last)])
+    return jnp.where(count > 0, median, 1.0)

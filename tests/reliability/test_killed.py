@@ -1,8 +1,8 @@
 """Killed processes and reproducibility: ``fit``, ``sweep`` and ``simulate-study`` killed
 with SIGKILL at random moments leave nothing partial at their output paths; ``sweep
 --resume`` then trains only the missing runs and its curves equal an uninterrupted run's;
-the same data and seed give the same posterior file, byte for byte once ``created_at`` is
-blanked — on the same host device count: 1 and 2 devices (chains run one after the other or
+the same data and seed give the same posterior file, byte for byte once ``created_at`` and
+``sampling_time`` (clock readings) are blanked — on the same host device count: 1 and 2 devices (chains run one after the other or
 in parallel) give different draws.
 
 Each test starts real processes (JAX compiles in each; the persistent compilation cache of
@@ -64,9 +64,10 @@ def visible(root: Path) -> list[str]:
                   if not any(part.startswith(".") for part in p.relative_to(root).parts))
 
 
-def blanked(path: Path, out: Path, drop=("created_at",)) -> bytes:
+def blanked(path: Path, out: Path, drop=("created_at", "sampling_time")) -> bytes:
     """The posterior file's bytes once rewritten by `posterior.save` with the attributes
-    ``drop`` blanked in every group (ArviZ stamps each group with its own ``created_at``)."""
+    ``drop`` blanked in every group (ArviZ stamps each group with its own ``created_at``;
+    the posterior group holds the fit's ``sampling_time``)."""
     tree = posterior.load(path)
     for node in tree.subtree:
         node.attrs = {k: ("" if k in drop else v) for k, v in node.attrs.items()}
@@ -95,7 +96,7 @@ def fits(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_same_data_and_seed_give_the_same_bytes_but_created_at(fits, tmp_path):
+def test_same_data_and_seed_give_the_same_bytes_but_the_clock(fits, tmp_path):
     (one, _), (again, _) = fits("one"), fits("again")
     assert posterior.load(one).attrs["created_at"] != "" and one.read_bytes() != b""
     assert blanked(one, tmp_path / "a.nc") == blanked(again, tmp_path / "b.nc")
