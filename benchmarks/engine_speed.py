@@ -3,7 +3,9 @@
 Same work for both: Taxi, four teachers (perfect oracle, a delayed one, the ``typical``
 preset, none) × seeds, the same episodes, the default Q-TAMER. Agent-steps per second of
 each engine (the JAX one warm, its compile timed apart), their ratio (goal >= 200x); the
-JAX engine again on a batch large enough to keep both cores busy; and the wall time of the
+JAX engine again on a batch large enough to keep both cores busy; both again under the
+teacher-aware rule (``aware``: the reference on the same work, JAX on the big batch); and
+the wall time of the
 whole Figure-3 sweep (``teachermodel sweep --figure3``: 27 conditions x 5 seeds x 2000
 episodes, goal < 60 s on 2 cores), compile and writing the curves included.
 
@@ -37,6 +39,7 @@ import numpy as np
 import teachermodel
 from teachermodel import envs, feedback
 from teachermodel.training import engine, reference
+from teachermodel.training.qtamer import QTamerConfig
 from teachermodel.training.teacher import SimulatedTeacher
 
 CORES = teachermodel.configure(cpu_devices=os.cpu_count() or 1).cpu_devices  # before JAX starts
@@ -145,6 +148,17 @@ def main(argv=None) -> str:
     big_steps = int(big["current"][0][2].steps.sum())
 
     ref_rate, jax_rate, big_rate = ref_steps / ref_s, jax_steps / jax_s, big_steps / big_s
+
+    # the teacher-aware rule on the same work and the same big batch
+    aware = QTamerConfig(rule="aware")
+    aware_ref_s, aware_ref_cpu, aware_ref_runs = median_time(
+        lambda: [reference.train(taxi, t, args.episodes, s, aware, q=q)
+                 for t, s in zip(who, seeds, strict=True)], args.repeats)
+    aware_ref_steps = int(sum(r.steps.sum() for r in aware_ref_runs))
+    engine.train(task, big_who, big_seeds, args.episodes, aware)  # compile
+    aware_s, aware_cpu, aware_runs = median_time(
+        lambda: engine.train(task, big_who, big_seeds, args.episodes, aware), args.repeats)
+    aware_steps = int(aware_runs.steps.sum())
     lines = [
         f"`benchmarks/engine_speed.py`: Python {platform.python_version()}, jax "
         f"{jax.__version__}, numpy {np.__version__}, gymnasium {gym.__version__}; "
@@ -163,6 +177,10 @@ def main(argv=None) -> str:
         f"{jax_steps / first_s:,.0f} | |",
         f"| JAX engine, warm, {4 * args.big_seeds} runs | {big_steps} | {big_s:.2f} | "
         f"{big_rate:,.0f} | {big_steps / big_cpu:,.0f} |",
+        f"| rule `aware`: reference loop, same work | {aware_ref_steps} | {aware_ref_s:.2f} | "
+        f"{aware_ref_steps / aware_ref_s:,.0f} | {aware_ref_steps / aware_ref_cpu:,.0f} |",
+        f"| rule `aware`: JAX engine, warm, {4 * args.big_seeds} runs | {aware_steps} | "
+        f"{aware_s:.2f} | {aware_steps / aware_s:,.0f} | {aware_steps / aware_cpu:,.0f} |",
         "",
         f"Ratio on the same work (warm JAX / reference): **{jax_rate / ref_rate:,.0f}x** "
         f"(goal >= 200x); with a batch that fills both cores: "
