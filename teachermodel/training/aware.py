@@ -52,9 +52,10 @@ distribution: ``c[d] = P(lag = d)``, lag = ``floor(δ / step_seconds)``).
 As action biasing: ε-greedy in ``Q + β·H`` with β = ``QTamerConfig.aware_beta`` (default 1:
 the teacher decides where Q's values lie within about a step's cost of each other, Q
 elsewhere); Q learns from the env reward only, so a wrong belief can steer exploration and
-near-ties but never what Q converges to. (Measured on CatchSphero against 32 teachers of
-the bundled fit, 400 episodes: β = 1 failed 12%, β = 3 34%, β = 10 84%; with the oracle
-β = 1 learned about as fast as ``shaping``, see ``benchmarks/RESULTS.md``.)
+near-ties but never what Q converges to. (Development runs on CatchSphero, 32 teachers of the
+bundled fit × 400 episodes, 2026-12-18: β = 1 failed 12% of them, β = 3 34%, β = 10 84%;
+the benchmark at 1,000 teachers and the oracle comparison are in ``benchmarks/RESULTS.md``,
+"Teacher-aware Q-TAMER against the fitted population".)
 
 All arithmetic here is in plain Python floats, term by term in a fixed order: the JAX engine
 (:mod:`teachermodel.training.engine.loop`) computes the same sums in the same order, and its
