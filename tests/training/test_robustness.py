@@ -196,6 +196,7 @@ def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
     from teachermodel.training.qtamer import QTamerConfig, credit_weights
 
     teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)  # the shared run's
+    teachers[1] = teachers[1].replace(delay=4.0, delay_shape=0.4)  # surely another bucket
     widths = {credit_weights(QTamerConfig(), t, 1.2).size for t in teachers}
     assert len({1 << max(w - 1, 1).bit_length() for w in widths}) > 1  # several buckets
     task = engine.task(CATCH)
