@@ -35,7 +35,7 @@ def test_demo_help(cli):
 def test_settings_are_stated():
     from teachermodel import demo
 
-    assert demo.FULL.describe().startswith("NUTS 4 chains × 1000 warm-up × 1000 draws, latest")
+    assert demo.FULL.describe().startswith("NUTS 4 chains × 1000 warm-up × 1000 draws, auto")
     assert demo.QUICK.draws < demo.FULL.draws and demo.QUICK.episodes < demo.FULL.episodes
 
 
