@@ -71,9 +71,10 @@ class Settings:
 FULL = Settings()
 """``make demo``."""
 
-QUICK = Settings(chains=2, warmup=25, draws=25, max_tree_depth=4, predictive_draws=4,
-                 prior_draws=20, episodes=20, seeds=1)
-"""``teachermodel demo --quick``: a smoke test of every step (nothing converges)."""
+QUICK = Settings(chains=2, warmup=25, draws=25, likelihood="latest", max_tree_depth=4,
+                 predictive_draws=4, prior_draws=20, episodes=20, seeds=1)
+"""``teachermodel demo --quick``: a smoke test of every step (nothing converges; the
+`latest` likelihood, which compiles in about half the time of the default's sampler)."""
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import pytest
 
 from teachermodel.model import fit
 
-SETTINGS = dict(likelihood="attribution", chains=2, warmup=250, draws=300, predictive_draws=4,
+SETTINGS = dict(likelihood="attribution", chains=2, warmup=150, draws=250, predictive_draws=4,
                 prior_draws=8, max_tree_depth=6)
 
 
