@@ -24,6 +24,7 @@ from teachermodel.feedback.assignment import (
 from teachermodel.feedback.attribution import (
     AttributionData,
     AttributionWeights,
+    Recursion,
     attribution_band,
     attribution_weights,
     forward_filter,
@@ -84,6 +85,7 @@ __all__ = [
     "attribution_band",
     "AttributionData",
     "AttributionWeights",
+    "Recursion",
     "prepare_attribution",
     "attribution_weights",
     "forward_filter",

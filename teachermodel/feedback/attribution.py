@@ -58,6 +58,7 @@ from teachermodel.feedback.process import Attributes
 __all__ = [
     "AttributionData",
     "AttributionWeights",
+    "Recursion",
     "attribution_band",
     "attribution_weights",
     "forward_filter",

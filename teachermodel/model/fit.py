@@ -170,8 +170,9 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     if sampler == "assignment-gibbs":
         # starts from the latest assignment's statistics; every iteration draws a new one
         kernel = AssignmentGibbs(kernel)
-        extra_fields, args = (*_EXTRA_FIELDS, "shift_accepted"), (*args,
-                                                                  data.attribution(max_delay))
+        # ... and reads each draw's exact per-session log-likelihood off its recursion
+        extra_fields = (*_EXTRA_FIELDS, "shift_accepted", "log_likelihood")
+        args = (*args, data.attribution(max_delay))
     mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
                 num_chains=config.chains, chain_method=chain_method, progress_bar=False)
     start = time.monotonic()
@@ -191,7 +192,10 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     adapter.model = None
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
     samples = mcmc.get_samples(group_by_chain=True)
-    per_session = _session_log_likelihood(samples, data, config)
+    if sampler == "assignment-gibbs":
+        per_session = np.asarray(mcmc.get_extra_fields(group_by_chain=True)["log_likelihood"])
+    else:
+        per_session = _session_log_likelihood(samples, data, config)
     # each participant's feedback log-likelihood is the sum over their sessions
     sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
         design.n_participants)
@@ -215,6 +219,8 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
 
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    groups["sample_stats"] = groups["sample_stats"].drop_vars(
+        [v for v in groups["sample_stats"].data_vars if v.startswith("log_likelihood")])
     groups["posterior"].attrs["sampling_time"] = float(sampling_time)
     groups["log_likelihood"] = dataset({"feedback": per_participant,
                                         "feedback_session": per_session},
@@ -249,7 +255,8 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
 
 def _session_log_likelihood(samples, data, config) -> np.ndarray:
     """The feedback log-likelihood of each session at every posterior draw [C, D, S]: for
-    `attribution` the exact marginal over assignments, whichever sampler drew θ."""
+    `attribution` the exact marginal over assignments (the assignment sampler computes it as
+    it goes, `AssignmentGibbsState.log_likelihood`)."""
     design = data.design
     observed = (data.session_statistics() if config.likelihood == "latest"
                 else data.observations("attribution", config.model.attribution.max_delay))

@@ -57,14 +57,24 @@ SHIFT_EVERY = 10  # after warm-up, the shift move at every SHIFT_EVERY-th iterat
 class AssignmentGibbsState(NamedTuple):
     """State of `AssignmentGibbs`: the inner NUTS state, the statistics of the current
     assignment, the share of people whose shift was accepted at this iteration, each
-    person's median action spacing [P] (the shift's size), and the key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
+    person's median action spacing [P] (the shift's size), the weights and forward
+    recursion (states kept) at the current values ``z`` — the next iteration's assignment
+    draw starts from them, and ``log_likelihood`` reads each session's exact marginal off
+    them (the fit's pointwise log-likelihood, at no extra cost) — and the key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
     ``extra_fields`` name the same fields as for NUTS."""
 
     hmc_state: Any
     statistics: fb.LatestStatistics
     shift_accepted: Array
     spacing: Array
+    weights: fb.AttributionWeights
+    recursion: fb.Recursion
     rng_key: Array
+
+    @property
+    def log_likelihood(self):
+        """The exact marginal log-likelihood of each session [S] at ``z``."""
+        return self.recursion.log_likelihood
 
     @property
     def z(self):
@@ -177,22 +187,24 @@ class AssignmentGibbs(MCMCKernel):
         self._num_warmup = num_warmup
         hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args[:2],
                                     model_kwargs)
-        return AssignmentGibbsState(hmc_state, model_args[1], jnp.zeros(()),
-                                    median_spacing(model_args[0]), key)
+        design, statistics, data = model_args
+        weights, recursion = self._filter_at(hmc_state.z, design, data)
+        return AssignmentGibbsState(hmc_state, statistics, jnp.zeros(()),
+                                    median_spacing(design), weights, recursion, key)
 
     def sample(self, state, model_args, model_kwargs):
         """One iteration: shift, assignment, NUTS (see the module docstring)."""
         design, _, data = model_args
         key, k_shift, k_draw = jax.random.split(state.rng_key, 3)
         i = state.hmc_state.i
-        move = partial(self._shift_and_filter, spacing=state.spacing)
+        current = (state.hmc_state.z, state.weights, state.recursion, jnp.zeros(()))
         if self._shift:
             due = (i < self._num_warmup) | (i % self._shift_every == 0)
             z, weights, recursion, accepted = jax.lax.cond(
-                due, move, self._filter_only, k_shift, state.hmc_state.z, design, data)
+                due, partial(self._shift_move, spacing=state.spacing, design=design, data=data),
+                lambda key, *current: current, k_shift, *current)
         else:
-            z, weights, recursion, accepted = self._filter_only(k_shift, state.hmc_state.z,
-                                                                design, data)
+            z, weights, recursion, accepted = current
         assignment = fb.sample_assignment(k_draw, data, weights, recursion)
         statistics = fb.assignment_statistics(data, assignment, design.n_actions,
                                               design.session_participant,
@@ -200,8 +212,10 @@ class AssignmentGibbs(MCMCKernel):
         args = (design, statistics)
         hmc_state = self.inner.refresh(state.hmc_state._replace(z=z), args, model_kwargs)
         hmc_state = self.inner.sample(hmc_state, args, model_kwargs)
+        weights, recursion = self._filter_at(hmc_state.z, design, data)
         return state._replace(hmc_state=hmc_state, statistics=statistics,
-                              shift_accepted=accepted, rng_key=key)
+                              shift_accepted=accepted, weights=weights, recursion=recursion,
+                              rng_key=key)
 
     # -- the pieces -------------------------------------------------------------------------
 
@@ -226,14 +240,14 @@ class AssignmentGibbs(MCMCKernel):
                                          rates=rates)
         return weights, fb.forward_filter(data, weights, stray_rate, keep_states=True)
 
-    def _filter_only(self, key, z, design, data):
-        """The recursion at ``z`` without a shift move."""
+    def _filter_at(self, z, design, data):
+        """Weights and forward recursion (states kept) of every session at ``z``."""
         theta, log_shape, kappa, stray_rate, _ = self._local(z, design)
-        weights, recursion = self._filter(design, data, theta, log_shape, kappa, stray_rate)
-        return z, weights, recursion, jnp.zeros(())
+        return self._filter(design, data, theta, log_shape, kappa, stray_rate)
 
-    def _shift_and_filter(self, key, z, design, data, *, spacing):
-        """The shift move, and the recursion at the state it leaves."""
+    def _shift_move(self, key, z, weights, recursion, accepted, *, spacing, design, data):
+        """The shift move from ``z`` (whose weights and recursion are given), and the
+        weights and recursion at the state it leaves."""
         theta, log_shape, kappa, stray_rate, local = self._local(z, design)
         k_sign, k_size, k_accept = jax.random.split(key, 3)
         n_p = design.n_participants
@@ -250,15 +264,18 @@ class AssignmentGibbs(MCMCKernel):
         v_new = v + jnp.linalg.solve(matrix, target[..., None])[..., 0]
         z_new = unflatten(v_new)
         theta_new, log_shape_new, _, _, local_new = self._local(z_new, design)
-        weights, recursion = jax.vmap(
-            lambda t, s: self._filter(design, data, t, s, kappa, stray_rate))(
-            jnp.stack([theta, theta_new]), jnp.stack([log_shape, log_shape_new]))
-        ll = jax.vmap(lambda x: jax.ops.segment_sum(x, participant, n_p))(
-            recursion.log_likelihood)
-        log_ratio = local_new + ll[1] - local - ll[0] - step  # Jacobian D / D' = e^(-step)
+        weights_new, recursion_new = self._filter(design, data, theta_new, log_shape_new,
+                                                  kappa, stray_rate)
+
+        def per_person(r):
+            return jax.ops.segment_sum(r.log_likelihood, participant, n_p)
+
+        # Jacobian D / D' = e^(-step)
+        log_ratio = local_new + per_person(recursion_new) - local - per_person(recursion) - step
         accept = valid & (jnp.log(jax.random.uniform(k_accept, (n_p,))) < log_ratio)
         z = unflatten(jnp.where(accept[:, None], v_new, v))
-        weights, recursion = _select(accept[participant], weights, recursion)
+        weights, recursion = _select(accept[participant], (weights, recursion),
+                                     (weights_new, recursion_new))
         return z, weights, recursion, jnp.mean(accept.astype(float))
 
     def _affine_matrix(self, z, design, v, unflatten):
@@ -292,20 +309,21 @@ def _person_block(z):
     return v, unflatten
 
 
-def _select(use_second, weights, recursion):
-    """Per session, the proposed (``use_second`` [B]) or the current weights and recursion
-    of a stacked pair."""
+def _select(use_second, first, second):
+    """Per session, the weights and recursion of ``second`` where ``use_second`` [B], else
+    of ``first`` (the session axis is the first one, but the last of ``alpha``, ``final``)."""
 
-    def pick(x, axis):  # x [2, ...] with the session axis at ``axis`` of x[0]
-        shape = [1] * (x.ndim - 1)
+    def pick(a, b, axis=0):
+        shape = [1] * a.ndim
         shape[axis] = -1
-        return jnp.where(use_second.reshape(shape), x[1], x[0])
+        return jnp.where(use_second.reshape(shape), b, a)
 
-    weights = fb.AttributionWeights(*(pick(x, 0) for x in weights))
-    alpha = pick(recursion.alpha, -1)
-    return weights, recursion._replace(
-        log_likelihood=pick(recursion.log_likelihood, 0), alpha=alpha,
-        at_states=pick(recursion.at_states, 0), final=pick(recursion.final, -1))
+    (weights, recursion), (weights_b, recursion_b) = first, second
+    last = ("alpha", "final")
+    return (fb.AttributionWeights(*map(pick, weights, weights_b)),
+            recursion._replace(**{f: pick(getattr(recursion, f), getattr(recursion_b, f),
+                                          -1 if f in last else 0)
+                                  for f in recursion._fields}))
 
 
 def median_spacing(design) -> Array:
