@@ -91,6 +91,12 @@ def measure(which: str, chains: int, warmup: int, draws: int, seed: int) -> dict
             "coverage_min": float(coverage.drop("all").min())}
 
 
+def _log_likelihood(row: dict) -> str:
+    """The log-likelihood step's seconds (the assignment sampler computes it as it samples)."""
+    return "in sampling" if row["sampler"] == "assignment-gibbs" else \
+        f"{row['log-likelihood']:.1f}"
+
+
 def _subprocess(args: list[str], env: dict | None = None) -> str:
     return subprocess.run([sys.executable, *args], check=True, capture_output=True, text=True,
                           env={**os.environ, **(env or {})}).stdout
@@ -149,7 +155,7 @@ def main(argv=None) -> None:
     for r in rows:
         lines.append(
             f"| {r['fit']} | {r['likelihood']}, {r['sampler']} | {r['whole_s']:.0f} | "
-            f"{r['sampling_s']:.1f} | {r['log-likelihood']:.1f} | {r['prior draws']:.1f} | "
+            f"{r['sampling_s']:.1f} | {_log_likelihood(r)} | {r['prior draws']:.1f} | "
             f"{r['predictive checks']:.1f} | {r['ess_min']:.0f} | "
             f"{r['ess_min'] / r['sampling_s']:.1f} | {r['rhat_max']:.4f} | "
             f"{r['divergences']} | {'passes' if r['passed'] else 'fails'} | "

@@ -152,7 +152,7 @@ def main(argv=None) -> None:
     parser.add_argument("--chains", type=int, default=4)
     parser.add_argument("--warmup", type=int, default=500)
     parser.add_argument("--draws", type=int, default=500)
-    parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
+    parser.add_argument("--likelihood", default="auto", choices=["auto", "latest", "attribution"])
     parser.add_argument("--centred", nargs="*", default=None, metavar="ATTRIBUTE",
                         help="attributes sampled centred (default: the fit spec's "
                         "hierarchy.centred)")

@@ -5,21 +5,23 @@ Marginalising which action each press answers inside every gradient costs hundre
 recursion per iteration instead.  Each iteration of `AssignmentGibbs`, for every chain:
 
 1. **shift** — (every iteration of warm-up, then every `SHIFT_EVERY`-th) a Metropolis move
-   per person that crosses the one-action-off mode: a person
-   whose presses are all read as answering the action before (D too large by the spacing of
-   actions) sits behind a valley of ~100 nats along D that neither Gibbs nor NUTS crosses.
+   per person that crosses the one-action-off mode: a person whose presses are all read as
+   answering the action before (D too large by the spacing of actions) sits behind a valley
+   of ~100 nats along D that neither Gibbs nor NUTS crosses.
    It proposes D′ = D + s·u·(±1), with s the person's median action spacing and u ~ U(¾, 5⁄4),
    and σ_δ′ = σ_δ·D/D′ (the same spread on the log scale), keeping the other attributes
    fixed, and accepts on the exact marginal likelihood (`teachermodel.feedback.forward_filter`)
    times the prior, with the Jacobian D/D′.  Given the population parameters people are
    independent, so all people are proposed at once and accepted one by one;
 2. **assignment** — one exact draw of every session's assignment given θ by forward
-   filtering (the recursion of step 1, reused) and backward sampling
+   filtering (the recursion at the current θ, which the state carries) and backward sampling
    (`teachermodel.feedback.sample_assignment`), summarised as per-person sufficient
    statistics (`teachermodel.feedback.assignment_statistics`);
 3. **NUTS** — one transition of every continuous parameter given those statistics, whose
    likelihood is `latest`'s statistics likelihood with delays truncated at ``max_delay``
-   (the model's ``feedback`` argument is the statistics).
+   (the model's ``feedback`` argument is the statistics); then the forward recursion at the
+   new θ, for the next iteration and as this draw's exact per-session log-likelihood
+   (``log_likelihood``, what the fit stores for LOO).
 
 Each step leaves p(θ, assignment | data) invariant, so the draws of θ are draws of the
 `attribution` posterior.  The move in step 1 works in whatever coordinates the model samples
@@ -60,8 +62,9 @@ class AssignmentGibbsState(NamedTuple):
     person's median action spacing [P] (the shift's size), the weights and forward
     recursion (states kept) at the current values ``z`` — the next iteration's assignment
     draw starts from them, and ``log_likelihood`` reads each session's exact marginal off
-    them (the fit's pointwise log-likelihood, at no extra cost) — and the key.  ``z``, ``diverging``, ``adapt_state`` … read through to the NUTS state, so
-    ``extra_fields`` name the same fields as for NUTS."""
+    them (the fit's pointwise log-likelihood, at no extra cost) — and the key.  ``z``,
+    ``diverging``, ``adapt_state`` … read through to the NUTS state, so ``extra_fields``
+    name the same fields as for NUTS."""
 
     hmc_state: Any
     statistics: fb.LatestStatistics

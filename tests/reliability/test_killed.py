@@ -2,8 +2,8 @@
 with SIGKILL at random moments leave nothing partial at their output paths; ``sweep
 --resume`` then trains only the missing runs and its curves equal an uninterrupted run's;
 the same data and seed give the same posterior file, byte for byte once ``created_at`` and
-``sampling_time`` (clock readings) are blanked — on the same host device count: 1 and 2 devices (chains run one after the other or
-in parallel) give different draws.
+``sampling_time`` (clock readings) are blanked — on the same host device count: 1 and 2
+devices (chains run one after the other or in parallel) give different draws.
 
 Each test starts real processes (JAX compiles in each; the persistent compilation cache of
 conftest.py shortens the later ones), so the kills are few and the settings tiny.
