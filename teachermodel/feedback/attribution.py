@@ -50,6 +50,7 @@ from teachermodel.feedback.likelihood import (
     outcome_log_probabilities,
     per_session,
     per_session_rates,
+    prepare_batch,
     prepare_presses,
     stray_log_probability,
 )
@@ -153,11 +154,7 @@ def prepare_attribution(rank, t_start, press_time, press_value, *, action_mask=N
                         band: int) -> AttributionData:
     """`AttributionData` of padded sessions [B, N] / [B, M] (1-D: one session), for a
     recursion of ``band`` candidates per press (at least `attribution_band` of the data)."""
-    rank, t_start, press_time, press_value = map(
-        jnp.atleast_2d, (rank, t_start, press_time, press_value))
-    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
-                               for m in (action_mask, press_mask))
-    rank, t, amask, tau, phi, pmask, span = prepare_presses(
+    rank, t, amask, tau, phi, pmask, span = prepare_batch(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     n = t.shape[-1]
     t_key = jnp.where(amask, t, jnp.inf)

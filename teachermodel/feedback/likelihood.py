@@ -48,16 +48,9 @@ import numpy as np
 from teachermodel.feedback.process import Attributes
 
 __all__ = [
-    "DEFAULT_STRAY_RATE",
-    "STRAY_LOG_FLOOR",
-    "LatestStatistics",
-    "outcome_log_probabilities",
-    "delay_log_cdf",
-    "delay_log_density",
-    "delay_log_density_of_log",
-    "log_density_latest",
-    "latest_statistics",
-    "log_density_latest_from_statistics",
+    "DEFAULT_STRAY_RATE", "STRAY_LOG_FLOOR", "LatestStatistics", "outcome_log_probabilities",
+    "delay_log_cdf", "delay_log_density", "delay_log_density_of_log", "log_density_latest",
+    "latest_statistics", "log_density_latest_from_statistics", "prepare_batch",
 ]
 
 Array = Any
@@ -220,6 +213,16 @@ def prepare_presses(rank, t_start, press_time, press_value, action_mask, press_m
     return rank, t, amask, tau, phi, pmask, jnp.asarray(span, dtype=float)
 
 
+def prepare_batch(rank, t_start, press_time, press_value, action_mask, press_mask, span):
+    """`prepare_presses` of sessions given as [S, ...] (1-D: one session, as [1, ...])."""
+    rank, t_start, press_time, press_value = map(
+        jnp.atleast_2d, (rank, t_start, press_time, press_value))
+    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
+                               for m in (action_mask, press_mask))
+    return prepare_presses(rank, t_start, press_time, press_value, action_mask, press_mask,
+                           span)
+
+
 def per_session(x):
     """A per-session parameter as a float array with a trailing axis (broadcasts over actions)."""
     return jnp.asarray(x, dtype=float)[..., None]
@@ -331,11 +334,7 @@ def latest_statistics(
 @partial(jax.jit, static_argnames=("n_actions", "n_participants"))
 def _latest_statistics(rank, t_start, press_time, press_value, action_mask, press_mask, span,
                        participant, n_actions, n_participants):
-    rank, t_start, press_time, press_value = map(
-        jnp.atleast_2d, (rank, t_start, press_time, press_value))
-    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
-                               for m in (action_mask, press_mask))
-    rank, t, amask, tau, phi, pmask, span = prepare_presses(
+    rank, t, amask, tau, phi, pmask, span = prepare_batch(
         rank, t_start, press_time, press_value, action_mask, press_mask, span)
     if participant is None:
         participant = jnp.arange(rank.shape[0])
