@@ -1,6 +1,7 @@
-# `make demo` runs the pipeline on the bundled study; `make test` runs the suite.
-# Both create .venv with Python >= 3.12 and (re)install the package when pyproject.toml or
-# constraints.txt (the tested versions) change; `make lock` refreshes constraints.txt.
+# `make demo` runs the pipeline on the bundled study; `make test` runs the suite; `make docs`
+# builds the API reference into build/docs/. All three create .venv with Python >= 3.12 and
+# (re)install the package when pyproject.toml or constraints.txt (the tested versions)
+# change; `make lock` refreshes constraints.txt.
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -8,7 +9,7 @@ STAMP := $(VENV)/.installed
 PYTHON312 := $(shell for c in python3.12 python3 $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/bin/python3.12 /usr/local/bin/python3.12; do \
 	if $$c -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' >/dev/null 2>&1; then echo $$c; break; fi; done)
 
-.PHONY: test demo bench lint lock clean
+.PHONY: test demo docs bench lint lock clean
 
 # the study app's browser tests drive Debian's chromium (Playwright cannot download a browser
 # here); apt installs it where it is missing (CI runs as root on a fresh machine)
@@ -32,6 +33,11 @@ test: $(STAMP) $(CHROMIUM)
 
 demo: $(STAMP)
 	$(VENV)/bin/teachermodel demo
+
+# the API reference from the docstrings (mkdocs.yml), strict: a warning fails the build
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict
+	@echo "API reference: build/docs/index.html"
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
