@@ -9,8 +9,8 @@ the wall time of the
 whole Figure-3 sweep (``teachermodel sweep --figure3``: 27 conditions x 5 seeds x 2000
 episodes, goal < 60 s on 2 cores), compile and writing the curves included.
 
-With ``--baseline REV`` the engine of git revision ``REV`` (its ``engine.py`` and
-``kernel.py``) runs the big batch too, alternating with the current one in this process:
+With ``--baseline REV`` the engine of git revision ``REV`` (:func:`baseline_engine`) runs
+the big batch too, alternating with the current one in this process:
 their ratio per CPU-second is the before/after comparison, the least sensitive to load.
 
 Timings are medians of ``--repeats`` runs (the machine may be shared). Prints a report and
@@ -52,31 +52,41 @@ DESIGN = HERE / "engine_design.md"  # the design table, shown under the numbers
 
 
 def baseline_engine(rev: str):
-    """The engine of git revision ``rev`` (its engine and its loop, at their paths of that
-    revision), imported from a temporary folder as ``baseline_engine``; it uses today's other
-    modules."""
+    """The engine of git revision ``rev``, imported from a temporary folder as
+    ``baseline_engine``; it uses today's other modules. Since 2026-12-17 the engine is the
+    package ``training/engine/`` (all its modules are copied, their imports of each other
+    renamed); before, it was ``engine.py`` and ``kernel.py``."""
     folder = Path(tempfile.mkdtemp(prefix="engine-baseline-"))
-    layouts = ({"engine": "training/engine/__init__.py", "kernel": "training/engine/loop.py"},
-               {"engine": "engine.py", "kernel": "kernel.py"})  # before and after 2026-12-17
-    for layout in layouts:
-        shown = {name: subprocess.run(["git", "show", f"{rev}:teachermodel/{path}"],
-                                      capture_output=True, text=True, cwd=HERE.parent)
-                 for name, path in layout.items()}
-        if all(s.returncode == 0 for s in shown.values()):
-            break
-    for name, shown_file in shown.items():
-        text = shown_file.stdout
-        for old, new in (("from teachermodel import feedback, kernel\n",
-                          "from teachermodel import feedback\nimport baseline_kernel as kernel\n"),
-                         ("from teachermodel.training.engine import loop\n",
-                          "import baseline_kernel as loop\n"),
-                         ("from teachermodel import feedback, philox\n",
-                          "from teachermodel import feedback\n"
-                          "from teachermodel.training.engine import philox\n"),
-                         ("from teachermodel.qtamer ", "from teachermodel.training.qtamer "),
-                         ("from teachermodel.teacher ", "from teachermodel.training.teacher ")):
-            text = text.replace(old, new)
-        (folder / f"baseline_{name}.py").write_text(text)
+
+    def show(path: str):
+        return subprocess.run(["git", "show", f"{rev}:teachermodel/{path}"],
+                              capture_output=True, text=True, cwd=HERE.parent)
+
+    listed = subprocess.run(["git", "ls-tree", "--name-only",
+                             f"{rev}:teachermodel/training/engine"],
+                            capture_output=True, text=True, cwd=HERE.parent)
+    if listed.returncode == 0:
+        package = folder / "baseline_engine"
+        package.mkdir()
+        for name in listed.stdout.split():
+            if name.endswith(".py"):
+                text = show(f"training/engine/{name}").stdout
+                (package / name).write_text(
+                    text.replace("teachermodel.training.engine", "baseline_engine"))
+    else:
+        for name, path in {"engine": "engine.py", "kernel": "kernel.py"}.items():
+            text = show(path).stdout
+            for old, new in (("from teachermodel import feedback, kernel\n",
+                              "from teachermodel import feedback\n"
+                              "import baseline_kernel as kernel\n"),
+                             ("from teachermodel import feedback, philox\n",
+                              "from teachermodel import feedback\n"
+                              "from teachermodel.training.engine import philox\n"),
+                             ("from teachermodel.qtamer ", "from teachermodel.training.qtamer "),
+                             ("from teachermodel.teacher ",
+                              "from teachermodel.training.teacher ")):
+                text = text.replace(old, new)
+            (folder / f"baseline_{name}.py").write_text(text)
     sys.path.insert(0, str(folder))
     return importlib.import_module("baseline_engine")
 

@@ -10,7 +10,12 @@ import numpy as np
 
 from teachermodel.training.teacher import SimulatedTeacher
 
-__all__ = ["FeedbackEvent", "FeedbackWrapper", "delay_steps", "teacher_rng"]
+__all__ = ["STEP_SECONDS", "FeedbackEvent", "FeedbackWrapper", "delay_steps", "teacher_rng"]
+
+STEP_SECONDS = 1.2
+"""The duration of one env step in seconds: the study's action time (1.2 s), the default of
+every training entry point (the wrapper, both engines, the credit kernel, sweeps and
+robustness plans)."""
 
 
 class FeedbackEvent(NamedTuple):
@@ -66,7 +71,7 @@ class FeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     - ``teacher``: a :class:`SimulatedTeacher` with ``n_actions == env.action_space.n``.
     - ``q``: optimal action values ``[n_states, n_actions]``; default
       ``teachermodel.envs.q_star(env)`` (value iteration on ``env.unwrapped.P``).
-    - ``step_seconds``: duration of one step in seconds (default 1.2, the study's action time).
+    - ``step_seconds``: duration of one step in seconds (default :data:`STEP_SECONDS`).
     - ``seed``: seeds the teacher's generator until the first ``reset(seed=...)``.
 
     ## Randomness
@@ -83,7 +88,7 @@ class FeedbackWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         env: gym.Env,
         teacher: SimulatedTeacher,
         q: np.ndarray | None = None,
-        step_seconds: float = 1.2,
+        step_seconds: float = STEP_SECONDS,
         seed: int | None = None,
     ):
         gym.utils.RecordConstructorArgs.__init__(

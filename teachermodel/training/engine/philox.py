@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-__all__ = ["philox4x32", "to_unit"]
+__all__ = ["STREAM", "philox4x32", "to_unit"]
+
+STREAM = "philox4x32-10"
+"""The engine's random stream: part of the resume keys of
+`teachermodel.training.sweep.train_conditions` and
+`teachermodel.training.robustness.train_population`, so runs stored under another stream are
+trained again, not mixed in."""
 
 _M0, _M1 = 0xD2511F53, 0xCD9E8D57  # round multipliers
 _W0, _W1 = 0x9E3779B9, 0xBB67AE85  # key schedule (Weyl) increments
