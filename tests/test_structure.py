@@ -1,6 +1,6 @@
 """The package's shape: dependencies run one way, no module reaches into another's private
-names, the README's module map matches the tree, public names have docstrings, and importing
-changes no global JAX setting."""
+names, the README's module map names every subpackage, public names have docstrings, and
+importing changes no global JAX setting."""
 
 from __future__ import annotations
 
@@ -88,14 +88,20 @@ def test_no_module_imports_private_names():
     assert wrong == []
 
 
-def test_readme_module_map_matches_the_tree():
+def test_readme_module_map_names_every_subpackage_and_points_at_the_reference():
+    """The module map is a short paragraph: every subpackage and top-level module, in the
+    order of `LAYERS`, each name real; the details live in the generated reference."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     section = re.search(r"^## Module map\n(.*?)(?=^## |\Z)", text, re.S | re.M)
     assert section, "README.md has no '## Module map' section"
-    listed = set(re.findall(r"`(teachermodel(?:\.\w+)*)`", section.group(1)))
-    modules = {m for m in _modules() if not m.endswith("__main__")}
-    assert sorted(modules - listed) == [], "modules missing from the README's module map"
-    assert sorted(listed - modules) == [], "the module map lists modules that do not exist"
+    assert "make docs" in section.group(1)
+    assert len(section.group(1).strip().splitlines()) <= 20
+    listed = re.findall(r"`(teachermodel(?:\.\w+)+)`", section.group(1))
+    faces = {m for m in _modules() if m.count(".") == 1 and not m.endswith("__main__")}
+    assert sorted(faces - set(listed)) == [], "modules missing from the README's module map"
+    assert sorted(set(listed) - set(_modules()) - {"teachermodel.configure"}) == []
+    order = [LAYERS.index(_layer(name)) for name in listed]
+    assert order == sorted(order), "the module map lists the layers out of order"
 
 
 def test_public_functions_and_classes_have_docstrings():
