@@ -53,7 +53,7 @@ def main(argv=None) -> None:
 
     from teachermodel import zoo
     from teachermodel.analysis import diagnostics
-    from teachermodel.model import fit
+    from teachermodel.model import fit_study, make_config
     from teachermodel.study import logs, simulate
     from teachermodel.study.population import load_population
 
@@ -74,10 +74,10 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         study = logs.load(simulate.write_study(Path(tmp) / "study", sim, seed=args.seed))
         for label, likelihood, sampler in FITS:
-            config = fit.make_config(likelihood=likelihood, sampler=sampler, chains=args.chains,
+            config = make_config(likelihood=likelihood, sampler=sampler, chains=args.chains,
                                      warmup=args.warmup, draws=args.draws)
             start = time.perf_counter()
-            tree = fit.fit_study(study, config, seed=args.seed)
+            tree = fit_study(study, config, seed=args.seed)
             whole = time.perf_counter() - start
             check = diagnostics.check(tree)
             trees[label] = tree

@@ -2,7 +2,7 @@
 ``diagnose --strict``?
 
 The bundled simulated study (22 participants, ``teachermodel/data/catch_study``) is fitted
-with `teachermodel.model.fit.fit_study` (population prior, latest, ``--chains`` × (``--warmup`` +
+with `teachermodel.model.fit_study` (population prior, latest, ``--chains`` × (``--warmup`` +
 ``--draws``), the defaults 4 × (1000 + 1000)) once per seed and variant.  Variants
 (``--variants``) change the default fit spec ``models/fit/teacher_v2.toml`` in one respect:
 
@@ -14,7 +14,7 @@ with `teachermodel.model.fit.fit_study` (population prior, latest, ``--chains`` 
 Each fit is checked by `teachermodel.analysis.diagnostics.check`, the rules of ``teachermodel
 diagnose``: R-hat ≤ 1.01, bulk and tail ESS ≥ 100 per chain, no divergences, E-BFMI ≥ 0.3,
 every posterior variable.  Reported per fit: the worst R-hat and bulk and tail ESS with
-their elements, divergences, mean leapfrog steps and the wall time of `fit.fit_study` (compile,
+their elements, divergences, mean leapfrog steps and the wall time of `fit_study` (compile,
 NUTS, predictive checks); per variant the number of seeds that pass.  Writes the section
 "The bundled study's bar" of ``benchmarks/RESULTS.md``.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from teachermodel.model import fit
+from teachermodel.model import FitConfig, fit_study, make_config
 
 #: variant → fit-spec section → updates
 VARIANTS = {
@@ -42,7 +42,7 @@ VARIANTS = {
 
 def configure(variant: str, **settings):
     """The `FitConfig` of ``variant`` with ``settings`` (chains, warmup, draws)."""
-    config = fit.make_config(**settings)
+    config = make_config(**settings)
     spec = config.model
     updates = {section: getattr(spec, section).model_copy(update=values)
                for section, values in VARIANTS[variant].items()}
@@ -56,7 +56,7 @@ def one_fit(study, variant: str, seed: int, **settings) -> dict:
     from teachermodel.analysis import diagnostics
 
     start = time.perf_counter()
-    tree = fit.fit_study(study, configure(variant, **settings), seed=seed, progress_bar=False)
+    tree = fit_study(study, configure(variant, **settings), seed=seed, progress_bar=False)
     wall = time.perf_counter() - start
     result = diagnostics.check(tree)
     table = diagnostics.elements(tree)
@@ -76,8 +76,8 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
     parser.add_argument("--variants", nargs="+", default=["defaults"], choices=list(VARIANTS))
     parser.add_argument("--chains", type=int, default=4)
-    parser.add_argument("--warmup", type=int, default=fit.FitConfig().warmup)
-    parser.add_argument("--draws", type=int, default=fit.FitConfig().draws)
+    parser.add_argument("--warmup", type=int, default=FitConfig().warmup)
+    parser.add_argument("--draws", type=int, default=FitConfig().draws)
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
@@ -92,10 +92,10 @@ def main(argv=None) -> None:
             rows.append(one_fit(study, variant, seed, **settings))
             print(rows[-1], flush=True)
     lines = [
-        f"Bundled study ({len(study.participants)} participants), `fit.fit_study` (population "
+        f"Bundled study ({len(study.participants)} participants), `fit_study` (population "
         f"prior, latest, {args.chains} × ({args.warmup} + {args.draws})), each fit checked by "
         "the `diagnose --strict` rules (R-hat ≤ 1.01, ESS ≥ 100 per chain, 0 divergences, "
-        "E-BFMI ≥ 0.3). Wall = the whole `fit.fit_study` (compile, NUTS, predictive checks).\n",
+        "E-BFMI ≥ 0.3). Wall = the whole `fit_study` (compile, NUTS, predictive checks).\n",
         "| variant | seed | passes | max R-hat | min bulk ESS | min tail ESS | divergences "
         "| leapfrog steps | wall s |",
         "|---|---|---|---|---|---|---|---|---|",

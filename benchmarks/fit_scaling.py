@@ -64,7 +64,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     import numpy as np
     from numpyro.infer import MCMC, NUTS, init_to_uniform
 
-    from teachermodel.model import fit
+    from teachermodel.model import make_config
     from teachermodel.model.teacher_v2 import DIMS, teacher_v2
     from teachermodel.study import arrays as studydata
     from teachermodel.study import logs
@@ -74,7 +74,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     data = studydata.from_study(study)
     obs = data.observations("latest")
     prep_s = time.perf_counter() - t0
-    config = fit.make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
+    config = make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
     spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.model_copy(
         update={"centred": centred(hierarchy)})})
     model = partial(teacher_v2, config=spec, prior="population", likelihood="latest")

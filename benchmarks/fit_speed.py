@@ -4,7 +4,7 @@ reference model), side by side in one run.
 The study is the bundled simulated one (22 participants, seed 0, ``teachermodel/data/
 catch_study``), population prior, ``--chains`` × (``--warmup`` + ``--draws``), progress bar
 on, as ``teachermodel fit`` runs it.  Each fit runs in a fresh Python process of its own
-(imports, compiling and everything `fit.fit_study` does after sampling included; no
+(imports, compiling and everything `fit_study` does after sampling included; no
 compilation cache), one after the other on the same machine:
 
 - ``default``: the default likelihood (here `attribution`, by the assignment sampler);
@@ -38,22 +38,28 @@ from pathlib import Path
 HERE = Path(__file__).parent
 FITS = ("default", "latest")
 #: `fit_study`'s steps after sampling, timed by wrapping the functions that do them
-STEPS = {"log-likelihood": "_session_log_likelihood", "prior draws": "_prior_draws"}
+#: label → (module, function) timed inside one fit
+STEPS = {"log-likelihood": ("sampling", "_session_log_likelihood"),
+         "prior draws": ("predictive", "prior_draws"),
+         "predictive checks": ("predictive", "statistics"),
+         "assembling the file": ("posterior", "assemble")}
 
 
 def measure(which: str, chains: int, warmup: int, draws: int, seed: int) -> dict:
     """One fit of the bundled study in this process (see the module docstring)."""
     import functools
+    import importlib
 
     import arviz_stats
     import numpy as np
 
+    from teachermodel import model
     from teachermodel.analysis import diagnostics
-    from teachermodel.model import fit, predictive
+    from teachermodel.model import fit_study, make_config
     from teachermodel.study import logs
     from teachermodel.study.simulate import bundled_study_path
 
-    spent = dict.fromkeys([*STEPS, "predictive checks"], 0.0)
+    spent = dict.fromkeys(STEPS, 0.0)
 
     def timed(module, name, label):
         inner = getattr(module, name)
@@ -68,21 +74,20 @@ def measure(which: str, chains: int, warmup: int, draws: int, seed: int) -> dict
 
         setattr(module, name, wrapper)
 
-    for label, name in STEPS.items():
-        timed(fit, name, label)
-    timed(predictive, "statistics", "predictive checks")
+    for label, (module, name) in STEPS.items():
+        timed(importlib.import_module(f"{model.__name__}.{module}"), name, label)
     study = logs.load(bundled_study_path())
     settings = {} if which == "default" else {"likelihood": "latest"}
-    config = fit.make_config(chains=chains, warmup=warmup, draws=draws, **settings)
+    config = make_config(chains=chains, warmup=warmup, draws=draws, **settings)
     start = time.perf_counter()
-    tree = fit.fit_study(study, config, seed=seed)
+    tree = fit_study(study, config, seed=seed)
     whole = time.perf_counter() - start
     post = tree["posterior"].to_dataset()
     names = ["mu", "tau", "theta", "kappa", "delay_shape"]
     ess = min(float(np.nanmin(arviz_stats.ess(post[v], sample_dims=("chain", "draw"),
                                               method="bulk").values)) for v in names)
     check = diagnostics.check(tree)
-    coverage = predictive.coverage(tree, level=0.9).set_index("statistic")["share"]
+    coverage = model.coverage(tree, level=0.9).set_index("statistic")["share"]
     return {"fit": which, "likelihood": tree.attrs["likelihood"],
             "sampler": tree.attrs["sampler"], "whole_s": whole,
             "sampling_s": float(post.attrs["sampling_time"]), **spent, "ess_min": ess,
@@ -146,17 +151,19 @@ def main(argv=None) -> None:
         "cache. whole = the `fit_study` call; sampling = its `sampling_time` (iterations "
         "without compiling); the rest is compiling and the steps named; ESS over mu, tau, "
         "theta, kappa, delay_shape; PPC = share of participant × statistic inside the 90% "
-        "posterior predictive interval (all, and the worst statistic).\n",
+        "posterior predictive interval (all, and the worst statistic); file = assembling the "
+        "DataTree.\n",
         "| fit | likelihood, sampler | whole s | sampling s | log-likelihood s | prior draws s "
-        "| predictive checks s | ESS min | ESS/s | max R-hat | divergences | diagnose --strict "
+        "| predictive checks s | file s | ESS min | ESS/s | max R-hat | divergences | diagnose --strict "
         "| PPC all (worst) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['fit']} | {r['likelihood']}, {r['sampler']} | {r['whole_s']:.0f} | "
             f"{r['sampling_s']:.1f} | {_log_likelihood(r)} | {r['prior draws']:.1f} | "
-            f"{r['predictive checks']:.1f} | {r['ess_min']:.0f} | "
+            f"{r['predictive checks']:.1f} | {r['assembling the file']:.1f} | "
+            f"{r['ess_min']:.0f} | "
             f"{r['ess_min'] / r['sampling_s']:.1f} | {r['rhat_max']:.4f} | "
             f"{r['divergences']} | {'passes' if r['passed'] else 'fails'} | "
             f"{r['coverage']:.2f} ({r['coverage_min']:.2f}) |")

@@ -5,7 +5,7 @@ For each seed: `teachermodel.study.simulate.simulate_study` (``--population``: d
 attribute from the fit model's own families, so it checks the inference alone), written to
 a temporary directory with `teachermodel.study.simulate.write_study` (through
 `teachermodel.study.logs.write`), loaded back with `teachermodel.study.logs.load`, fitted with
-`teachermodel.model.fit.fit_study` (population prior), and
+`teachermodel.model.fit_study` (population prior), and
 `teachermodel.analysis.summary.participants`
 (posterior mean, 90% equal-tailed interval) compared with ``truth``:
 
@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 from teachermodel import zoo
-from teachermodel.model import fit
+from teachermodel.model import fit_study, make_config
 
 HERE = Path(__file__).parent
 ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
@@ -65,14 +65,14 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     with tempfile.TemporaryDirectory() as tmp:
         path = simulate.write_study(Path(tmp) / "study", sim, seed=seed)
         study = logs.load(path)
-        config = fit.make_config(chains=chains, warmup=warmup, draws=draws,
+        config = make_config(chains=chains, warmup=warmup, draws=draws,
                                  likelihood=likelihood)
         if centred is not None:
             spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.
                                                    model_copy(update={"centred": tuple(centred)})})
             config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
-        tree = fit.fit_study(study, config, seed=seed, progress_bar=False)
+        tree = fit_study(study, config, seed=seed, progress_bar=False)
         fit_s = time.perf_counter() - start
     table = summary.participants(tree).set_index("participant")
     truth = sim.truth.set_index("participant")
@@ -224,7 +224,7 @@ def main(argv=None) -> None:
                   f"{args.participants} people")
     text = (
         f"Per seed `simulate_study` (population {name}), written and re-loaded through "
-        f"`logs.write`/`logs.load`, `fit.fit_study` (population prior, {args.likelihood}, "
+        f"`logs.write`/`logs.load`, `fit_study` (population prior, {args.likelihood}, "
         f"{args.chains} × ({args.warmup} + {args.draws}), chain method "
         f"{results[0]['chain_method']}), `summary.participants` vs `truth`. Coverage = share "
         "of true per-participant values inside the 90% equal-tailed interval (target "

@@ -5,7 +5,7 @@ A thin sequence of library calls, nothing else; every step is what a user would 
 1. load the bundled 22-participant catching study (`teachermodel.study.simulate.bundled_study_path`)
    and extract the paper's §4.2 values (`teachermodel.study.extract.extract`);
 2. fit `teacher_v2` with the ``population`` and the ``calibrated`` prior
-   (`teachermodel.model.fit.fit_study`, NUTS with progress bars) and write both posterior files to
+   (`teachermodel.model.fit_study`, NUTS with progress bars) and write both posterior files to
    ``FITS/catch_study_<prior>.nc`` (`teachermodel.model.posterior.save`);
 3. diagnose both (`teachermodel.analysis.diagnostics.check`), measure their posterior predictive
    coverage (`teachermodel.model.predictive.coverage`), summarise both
@@ -145,7 +145,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
 
     from teachermodel import plots, runtime
     from teachermodel.analysis import compare, diagnostics, summary
-    from teachermodel.model import fit, posterior, predictive
+    from teachermodel.model import fit_study, make_config, posterior, predictive
     from teachermodel.plots import convergence as convergenceplots
     from teachermodel.plots import fits as fit_figures
     from teachermodel.study import extract, logs, simulate
@@ -183,12 +183,12 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     trees, summaries = {}, {}
     for prior in PRIORS:
         _say(f"demo: fitting the {prior} prior ({len(study.participants)} participants)")
-        config = fit.make_config(
+        config = make_config(
             prior=prior, likelihood=settings.likelihood, chains=settings.chains,
             warmup=settings.warmup, draws=settings.draws,
             max_tree_depth=settings.max_tree_depth,
             predictive_draws=settings.predictive_draws, prior_draws=settings.prior_draws)
-        path = posterior.save(fit.fit_study(study, config, seed, progress_bar=progress),
+        path = posterior.save(fit_study(study, config, seed, progress_bar=progress),
                               fits / f"catch_study_{prior}.nc")
         made.insert(len(trees), path)
         trees[prior] = posterior.load(path)

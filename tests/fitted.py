@@ -54,10 +54,10 @@ def fit(tmp_path_factory) -> Fitted:
 
             study = logs.load(root / "study")
         if not path.is_file():
-            from teachermodel.model import fit as fitting
+            from teachermodel.model import fit_study, make_config
 
-            config = fitting.make_config(**SETTINGS)
-            posterior.save(fitting.fit_study(study, config, SEED, progress_bar=False), path)
+            config = make_config(**SETTINGS)
+            posterior.save(fit_study(study, config, SEED, progress_bar=False), path)
         fcntl.flock(lock, fcntl.LOCK_UN)
     _cache["fit"] = Fitted(study=study, path=path, tree=posterior.load(path))
     return _cache["fit"]

@@ -14,7 +14,7 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 #: fit settings the other tests share (their compiled programs are cached), fewer episodes
 SMALLER = {
     "simulate.bundled_study_path()": "STUDY",
-    "fit.make_config(warmup=500, draws=500)": "fit.make_config(**SETTINGS)",
+    "make_config(warmup=500, draws=500)": "make_config(**SETTINGS)",
     "episodes=200": "episodes=3",
 }
 

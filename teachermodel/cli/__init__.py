@@ -144,16 +144,17 @@ def fit_command(
     from pathlib import Path
 
     from teachermodel import runtime
-    from teachermodel.model import fit, posterior
+    from teachermodel.model import fit_study, make_config, posterior
+    from teachermodel.model.config import chain_devices
     from teachermodel.study import logs
 
-    runtime.configure(cpu_devices=fit.chain_devices(), compilation_cache=not no_cache)
+    runtime.configure(cpu_devices=chain_devices(), compilation_cache=not no_cache)
     if not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
-    config = fit.make_config(model, prior=prior, likelihood=likelihood, sampler=sampler,
+    config = make_config(model, prior=prior, likelihood=likelihood, sampler=sampler,
                              chains=chains, warmup=warmup, draws=draws)
     study = logs.load(study_dir)
-    print(posterior.save(fit.fit_study(study, config, seed), out))
+    print(posterior.save(fit_study(study, config, seed), out))
 
 
 # ---- diagnose, summary, compare (posterior files) ---------------------------------------
@@ -303,9 +304,9 @@ def demo_command(
     """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
     and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""
     from teachermodel import demo, runtime
-    from teachermodel.model import fit
+    from teachermodel.model.config import chain_devices
 
-    runtime.configure(cpu_devices=fit.chain_devices(), compilation_cache=not no_cache)
+    runtime.configure(cpu_devices=chain_devices(), compilation_cache=not no_cache)
     result = demo.run_pipeline(out, fits, quick=quick, seed=seed)
     steps = ", ".join(f"{name} {s:.0f} s" for name, s in result.seconds.items())
     print(f"made ({result.settings.describe()}; {steps}):", file=sys.stderr)

@@ -1,6 +1,26 @@
 """The Bayesian teacher model and its fits.
 
-`spec` (the fit spec TOML) → `teacher_v2` (the NumPyro model, with `selfreport`'s
-measurement model) → `fit` (NUTS, prior and predictive draws) → `posterior` (the NetCDF
-file); `predictive` simulates the §4.2 statistics, `progress` shows a fit's progress.
+`spec` (the fit spec TOML) and `config` (`FitConfig`) → `teacher_v2` (the NumPyro model,
+with `selfreport`'s measurement model) → `sampling` (MCMC; `kernel`'s sampler over press
+attributions, `progress`'s bar) → `predictive` (prior draws, the §4a statistics of simulated
+presses) → `posterior` (the file's assembly, NetCDF I/O); `fit` runs them in order.
+
+The names below load their modules on first use, so importing this package is instant.
 """
+
+from importlib import import_module
+
+__all__ = ["FitConfig", "coverage", "fit_study", "load", "make_config", "save"]
+
+_HOME = {"FitConfig": "config", "make_config": "config", "fit_study": "fit",
+         "coverage": "predictive", "load": "posterior", "save": "posterior"}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

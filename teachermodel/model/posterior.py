@@ -1,14 +1,16 @@
 """Posterior files: one NetCDF file per fit (an ArviZ 1.x `xarray.DataTree`, docs/model.md §7).
 
-`save` writes atomically (a temporary file in the target folder, then `os.replace`), so a
-crash or a bad tree never leaves a partial file behind; the file gets the permissions of any
-new file (``0o666`` less the umask) and its numeric variables are compressed (zlib level
-`COMPRESSION_LEVEL`, lossless: the draws read back bit for bit).  `load` reopens a file with
+`assemble` builds a fit's tree from its parts (the MCMC run, prior draws, predictive
+statistics, the study's data); `save` writes atomically (a temporary file in the target
+folder, then `os.replace`), so a crash or a bad tree never leaves a partial file behind; the
+file gets the permissions of any new file (``0o666`` less the umask) and its numeric
+variables are compressed (zlib level `COMPRESSION_LEVEL`, lossless: the draws read back bit
+for bit).  `load` reopens a file with
 `xarray.open_datatree`, checks that it is a `teacher_v2` posterior file this version can read
 (groups, coordinates, root attributes, model name and version) and returns it fully loaded in
 memory (the file is closed again).  Anything else is a `StudyError` naming the file.
 
-File layout (written by `teachermodel.model.fit.fit_study`):
+File layout (assembled for `teachermodel.model.fit.fit_study`):
 
 - root attributes `ROOT_ATTRS`: ``teachermodel_version``, ``model_name``, ``model_version``,
   ``prior_mode``, ``likelihood``, ``data_sha256``, ``config`` (JSON), ``seed``,
@@ -26,14 +28,21 @@ A `teacher_v1` file (teachermodel 0.1) is rejected with a message that says so.
 
 from __future__ import annotations
 
+import json
 import warnings
+from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
+
+from teachermodel import __version__
+from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.model.spec import MODEL_NAME, RETIRED, SUPPORTED_VERSIONS
+from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, RETIRED, SUPPORTED_VERSIONS
 from teachermodel.outputs import atomic_file
 
-__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "SAMPLE_DIMS", "load", "save", "validate"]
+__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "SAMPLE_DIMS", "assemble", "load",
+           "save", "validate"]
 
 #: the sample dimensions of every group of draws (posterior, prior, predictive)
 SAMPLE_DIMS = ("chain", "draw")
@@ -65,6 +74,91 @@ ROOT_ATTRS = (
 #: level 9 saved under 1% more at twice the write time)
 COMPRESSION_LEVEL = 4
 _ENGINE = "h5netcdf"
+#: sites left out of the file: the standard normals (and their centred versions), which
+#: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws
+_NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "delay_shape_z", "delay_shape_eta")
+
+
+def assemble(*, study, data, config, sampled, prior, prior_predictive, posterior_predictive,
+             seed: int, band: int):
+    """A fit's `xarray.DataTree` from its parts (the layout in the module docstring).
+
+    Parameters
+    ----------
+    study, data
+        The `teachermodel.study.logs.Study` and its `teachermodel.study.arrays.StudyData`.
+    config
+        The fit's `teachermodel.model.config.FitConfig` (recorded as JSON).
+    sampled
+        The `teachermodel.model.sampling.Sampled` run.
+    prior
+        Prior draws of the saved sites, shaped [1, draw, ...]
+        (`teachermodel.model.predictive.prior_draws`).
+    prior_predictive, posterior_predictive
+        `xarray.Dataset` of §4a statistics (`teachermodel.model.predictive.statistics`).
+    seed, band
+        The fit's seed and its recursion's band (root attributes).
+    """
+    import arviz_base
+    import numpyro
+    import xarray as xr
+    from arviz_base.io_numpyro import MCMCAdapter
+
+    from teachermodel.model.teacher_v2 import DIMS
+
+    design = data.design
+    coords = _coords(design)
+    # ArviZ's converter would trace the model once with values drawn from the prior (to
+    # find observed sites), which compiles NumPyro's LKJ sampler (≈ 8 s CPU) for nothing:
+    # we hand it an adapter without the model and add the log-likelihood ourselves.
+    adapter = MCMCAdapter(sampled.mcmc)
+    adapter.model = None
+    tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
+
+    def dataset(values, **kw):
+        return arviz_base.dict_to_dataset(values, coords=coords, dims=DIMS,
+                                          inference_library=numpyro, **kw)
+
+    # each participant's feedback log-likelihood is the sum over their sessions
+    per_session = sampled.session_log_likelihood
+    sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
+        design.n_participants)
+    groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
+    groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
+    groups["sample_stats"] = groups["sample_stats"].drop_vars(
+        [v for v in groups["sample_stats"].data_vars if v.startswith("log_likelihood")])
+    groups["posterior"].attrs["sampling_time"] = sampled.sampling_time
+    groups["log_likelihood"] = dataset({"feedback": per_session @ sessions_of,
+                                        "feedback_session": per_session},
+                                       skip_event_dims=True)
+    groups["prior"] = dataset(prior)
+    groups["prior_predictive"] = prior_predictive
+    groups["posterior_predictive"] = posterior_predictive
+    groups["observed_data"] = _observed_data(data, coords)
+    groups["constant_data"] = _constant_data(design, coords)
+    out = xr.DataTree.from_dict(groups)
+    out.attrs = {
+        "teachermodel_version": __version__,
+        "model_name": MODEL_NAME,
+        "model_version": MODEL_VERSION,
+        "prior_mode": config.prior,
+        "likelihood": config.likelihood,
+        "sampler": sampled.sampler,
+        "attribution_band": int(band),
+        "data_sha256": study.sha256,
+        "config": json.dumps(config.model_dump(mode="json"), sort_keys=True),
+        "seed": int(seed),
+        "created_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        "study": str(study.path),
+        "chain_method": sampled.chain_method,
+        "divergences": int(np.asarray(tree["sample_stats"]["diverging"]).sum()),
+    }
+    return out
+
+
+def saved_sites(names) -> list[str]:
+    """The sites of ``names`` a posterior file keeps (all but the standard normals)."""
+    return [name for name in names if name not in _NOT_SAVED]
 
 
 def validate(tree, file=None) -> None:
@@ -172,3 +266,61 @@ def load(path: str | Path):
         raise StudyError(f"not a readable NetCDF posterior file ({exc})", file=path) from None
     validate(tree, file=path)
     return tree
+
+
+def _coords(design) -> dict:
+    n = design.n_actions
+    return {
+        "participant": list(design.participants),
+        "attribute": list(ATTRIBUTES),
+        "attribute2": list(ATTRIBUTES),
+        "session": np.arange(len(design.sessions)),
+        "action": np.arange(design.rank.shape[-1]),
+        "rank_level": np.arange(n) / (n - 1),
+        "outcome": ["+1", "-1", "none"],
+    }
+
+
+def _observed_data(data, coords):
+    import xarray as xr
+
+    from teachermodel.study import arrays
+
+    design, presses, latest = data.design, data.presses, data.latest
+    stats = arrays.section4a_statistics(design, presses.time, presses.value, presses.mask)
+    p = ("participant",)
+    data_vars = {name: (p, np.asarray(v)) for name, v in stats.items()}
+    data_vars["latest_counts"] = (("participant", "rank_level", "outcome"),
+                                  np.asarray(latest.counts))
+    for field in latest._fields[1:]:
+        data_vars[f"latest_{field}"] = (p, np.asarray(getattr(latest, field)))
+    data_vars["press_time"] = (("session", "press"), np.asarray(presses.time))
+    data_vars["press_value"] = (("session", "press"), np.asarray(presses.value))
+    data_vars["press_mask"] = (("session", "press"), np.asarray(presses.mask))
+    if design.has_reports:
+        reports = np.where(np.asarray(design.report_observed),
+                           np.asarray(design.report_value), np.nan)
+        data_vars["self_report"] = (("participant", "attribute"), reports)
+    keep = {k: coords[k] for k in ("participant", "attribute", "session", "rank_level",
+                                   "outcome")}
+    return xr.Dataset(data_vars, coords=keep)
+
+
+def _constant_data(design, coords):
+    import xarray as xr
+
+    sa = ("session", "action")
+    participants = np.asarray(design.participants, dtype=object)
+    data_vars = {
+        "rank": (sa, np.asarray(design.rank)),
+        "optimal": (sa, np.asarray(design.optimal)),
+        "t_start": (sa, np.asarray(design.t_start)),
+        "duration": (sa, np.asarray(design.duration)),
+        "action_mask": (sa, np.asarray(design.action_mask)),
+        "session_participant": (("session",),
+                                participants[np.asarray(design.session_participant)]),
+        "session_id": (("session",), np.asarray(design.sessions, dtype=object)),
+        "n_actions": ((), design.n_actions),
+    }
+    keep = {k: coords[k] for k in ("session", "action")}
+    return xr.Dataset(data_vars, coords=keep)

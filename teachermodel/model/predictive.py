@@ -20,10 +20,11 @@ from numpyro.infer import Predictive
 
 from teachermodel import feedback
 from teachermodel.attributes import ATTRIBUTES
+from teachermodel.model.config import FitConfig
 from teachermodel.model.teacher_v2 import STRAY_PLUS, teacher_v2
 from teachermodel.study import arrays
 
-__all__ = ["coverage", "max_strays", "prior", "statistics"]
+__all__ = ["coverage", "max_strays", "prior", "prior_draws", "statistics"]
 
 _CHUNK = 64  # draws simulated per call of the compiled simulator (one compile per study)
 
@@ -88,6 +89,20 @@ def statistics(key, design, draws: dict, draw_index, max_strays: int):
                                          "participant": list(design.participants)})
 
 
+def prior_draws(model, key, design, n: int, names) -> dict:
+    """``n`` prior draws of ``model``'s sites ``names``, shaped [1, n, ...].
+
+    One jitted, vectorised call (``Predictive(parallel=True)`` under `jax.jit`): half the
+    time of running it op by op (mostly compiling NumPyro's LKJ sampler), and a compiled
+    program that JAX's persistent cache keeps for the next fit of the same shapes.  The
+    design is an argument of the program, not a constant in it, so the program serves every
+    study of those shapes (and prior mode), whatever its actions.
+    """
+    sampler = Predictive(model, num_samples=n, parallel=True)
+    draws = jax.jit(lambda k, d: sampler(k, d))(key, design)
+    return {name: np.asarray(draws[name])[None] for name in names}
+
+
 def prior(study, config=None, seed: int = 0, draws: int = 500):
     """Prior draws of the attributes and their prior predictive §4a statistics.
 
@@ -96,7 +111,7 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
     study
         A validated `teachermodel.study.logs.Study` (its actions are the design).
     config
-        `teachermodel.model.fit.FitConfig` (its fit spec and prior mode; default population).
+        `teachermodel.model.config.FitConfig` (its fit spec and prior mode; default population).
     seed
         Seed of the prior draws and of the simulated presses.
     draws
@@ -109,16 +124,14 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
         ``stray_rate`` [1, draws]; the §4a statistics [chain, draw, participant].
     """
     from teachermodel import runtime
-    from teachermodel.model.fit import FitConfig
 
     runtime.ensure_configured()
     config = FitConfig() if config is None else config
     design = arrays.from_study(study).design
     k_prior, k_sim = jax.random.split(jax.random.key(seed))
     model = partial(teacher_v2, config=config.model, prior=config.prior)
-    sampled = Predictive(model, num_samples=draws, parallel=True)(k_prior, design)
-    names = ("attributes", "kappa", "delay_shape", "stray_rate")
-    out = {name: np.asarray(sampled[name])[None] for name in names}
+    out = prior_draws(model, k_prior, design, draws,
+                      ("attributes", "kappa", "delay_shape", "stray_rate"))
     return out, statistics(k_sim, design, out, np.arange(draws),
                            max_strays(design, out["stray_rate"]))
 

@@ -107,11 +107,11 @@ def run(tmp_path_factory):
 
 
 def _fit(study_dir):
-    from teachermodel.model import fit, posterior
+    from teachermodel.model import fit_study, make_config, posterior
     from teachermodel.study import logs
 
-    config = fit.make_config(chains=1, warmup=30, draws=30, predictive_draws=10, prior_draws=20)
-    tree = fit.fit_study(logs.load(study_dir), config, seed=0, progress_bar=False)
+    config = make_config(chains=1, warmup=30, draws=30, predictive_draws=10, prior_draws=20)
+    tree = fit_study(logs.load(study_dir), config, seed=0, progress_bar=False)
     posterior.save(tree, study_dir / "posterior.nc")
     return tree
 

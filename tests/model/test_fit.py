@@ -1,4 +1,4 @@
-"""fit.fit_study: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command.
+"""fit_study: DataTree layout, reproducibility, prior modes, the ``teachermodel fit`` command.
 
 The layout and reproducibility tests read the shared tiny fit (`tests/fitted.py`) and fit
 again with its settings, so NUTS compiles its program once per test session (JAX's
@@ -18,7 +18,7 @@ import pytest
 import xarray as xr
 
 from teachermodel.errors import StudyError
-from teachermodel.model import fit, posterior
+from teachermodel.model import config, fit_study, make_config, posterior
 from teachermodel.model.teacher_v2 import to_natural
 
 
@@ -41,7 +41,7 @@ def tree(shared):
 @pytest.fixture(scope="module")
 def again(study):
     """The shared fit's study, settings and seed fitted again in this process, not saved."""
-    return fit.fit_study(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+    return fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED,
                    progress_bar=False)
 
 
@@ -112,7 +112,7 @@ def test_draws_are_finite_and_in_range(tree):
 
 def test_progress_bar_reports_every_iteration(study, again, capsys):
     """One bar (plain lines off a terminal) over all chains; the draws do not change."""
-    shown = fit.fit_study(study, fit.make_config(**fitted.SETTINGS), seed=fitted.SEED,
+    shown = fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED,
                     progress_bar=True)
     err = capsys.readouterr().err
     assert "NUTS 2 chains" in err and "200/200" in err and "div" in err
@@ -146,19 +146,19 @@ def test_save_load_round_trip(again, tmp_path):
 def test_report_modes_without_reports_are_study_errors(tmp_path, prior):
     bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
     with pytest.raises(StudyError, match="needs self-reports"):
-        fit.fit_study(bare, fit.make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
+        fit_study(bare, make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
                 progress_bar=False)
 
 
 def test_make_config_rejects_bad_settings(tmp_path):
     with pytest.raises(StudyError, match="chains"):
-        fit.make_config(chains=0)
+        make_config(chains=0)
     with pytest.raises(StudyError, match="prior"):
-        fit.make_config(prior="nonsense")
+        make_config(prior="nonsense")
     bad = tmp_path / "bad.toml"
     bad.write_text(fitdata_default().replace("lkj_concentration", "lkj_concentraton"))
     with pytest.raises(StudyError, match="lkj_concentraton"):
-        fit.make_config(bad)
+        make_config(bad)
 
 
 def fitdata_default() -> str:
@@ -171,8 +171,8 @@ def test_cli_fit_calibrated_latest_writes_a_posterior_file(cli, study, tmp_path,
                                                            monkeypatch):
     # the shared fit's predictive and prior draw counts (the CLI has no option for them): on
     # the same study its compiled prior sampler and simulator serve this fit too
-    monkeypatch.setattr(fit, "make_config", partial(
-        fit.make_config, predictive_draws=fitted.SETTINGS["predictive_draws"],
+    monkeypatch.setattr(config, "make_config", partial(
+        make_config, predictive_draws=fitted.SETTINGS["predictive_draws"],
         prior_draws=fitted.SETTINGS["prior_draws"]))
     out = tmp_path / "fit.nc"
     code, stdout, stderr = cli("fit", study.path, "--out", out, "--chains", 2, "--warmup", 30,
@@ -224,7 +224,7 @@ def test_dispersed_chains_agree_on_a_simulated_study(tmp_path):
     import arviz_stats
 
     study = fitdata.study(tmp_path / "s", n_participants=5, n_sessions=4, n_steps=25, seed=11)
-    tree = fit.fit_study(study, fit.make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
+    tree = fit_study(study, make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
                                           prior_draws=8), seed=0, progress_bar=False)
     rhat = arviz_stats.rhat(tree, var_names=["mu", "tau", "attributes", "kappa"])
     worst = max(float(rhat[v].max()) for v in rhat.data_vars)

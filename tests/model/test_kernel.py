@@ -9,7 +9,7 @@ import fitdata
 import numpy as np
 import pytest
 
-from teachermodel.model import fit
+from teachermodel.model import FitConfig, fit_study, make_config
 
 SETTINGS = dict(likelihood="attribution", chains=2, warmup=150, draws=250, predictive_draws=4,
                 prior_draws=8, max_tree_depth=6)
@@ -23,7 +23,7 @@ def study(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def fits(study):
-    return {sampler: fit.fit_study(study, fit.make_config(sampler=sampler, **SETTINGS), seed=3,
+    return {sampler: fit_study(study, make_config(sampler=sampler, **SETTINGS), seed=3,
                                    progress_bar=False)
             for sampler in ("gibbs", "nuts")}
 
@@ -56,7 +56,7 @@ def test_the_log_likelihood_read_off_the_sampler_is_the_exact_marginal(fits, stu
     from teachermodel.study import arrays
 
     tree = fits["gibbs"]
-    config = fit.FitConfig.model_validate_json(tree.attrs["config"])
+    config = FitConfig.model_validate_json(tree.attrs["config"])
     data = arrays.from_study(study)
     observed = data.observations("attribution", config.model.attribution.max_delay)
     post = tree["posterior"]

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from hostile import BASE
 
-from teachermodel.model import fit, posterior
+from teachermodel.model import fit_study, make_config, posterior
 from teachermodel.study import logs
 
 #: groups whose every value is a draw or a sampler statistic: never NaN
@@ -53,9 +53,9 @@ def test_unusual_study_fits_without_nan_draws(name, tmp_path):
                                  logs.load(BASE).config))
     # 500 prior draws, the CLI's default: two of these studies have the shapes of the bundled
     # tiny study, so one compiled prior sampler serves them and test_killed's fits of it
-    config = fit.make_config(chains=1, warmup=30, draws=30, predictive_draws=5,
+    config = make_config(chains=1, warmup=30, draws=30, predictive_draws=5,
                              prior_draws=500, max_tree_depth=6)
-    path = posterior.save(fit.fit_study(study, config, 0, progress_bar=False), tmp_path / "fit.nc")
+    path = posterior.save(fit_study(study, config, 0, progress_bar=False), tmp_path / "fit.nc")
     tree = posterior.load(path)
     for group in tree.children:
         for var, values in tree[group].to_dataset(inherit=False).data_vars.items():
