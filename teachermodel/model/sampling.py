@@ -1,8 +1,9 @@
 """Sampling a fit's posterior: ``sample(data, config, model, key) -> Sampled``.
 
 ``chains`` chains, each started at the median of 15 prior draws of its own
-(`init_to_median`: dispersed, but away from the prior's far corners where a chain started
-uniformly in [−2, 2] could settle in a minor mode), with one progress bar over all chains
+(``init="median"``, `init_to_median`: dispersed, but away from the prior's far corners where a
+chain started uniformly in [−2, 2] (``init="uniform"``) could settle in a minor mode), with
+one progress bar over all chains
 (`teachermodel.model.progress`).  `attribution` is sampled by
 `teachermodel.model.kernel.AssignmentGibbs` (NUTS within Gibbs over the press → action
 assignment; ``sampler="gibbs"``), which also yields each draw's exact per-session
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import numpy as np
-from numpyro.infer import MCMC, NUTS, init_to_median
+from numpyro.infer import MCMC, NUTS, init_to_median, init_to_uniform
 
 from teachermodel.model import progress
 from teachermodel.model.kernel import AssignmentGibbs
@@ -82,7 +83,8 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
                 else data.observations(config.likelihood, max_delay))
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
     bar = progress.FitProgress(config.chains, config.warmup, config.draws)
-    options = dict(init_strategy=init_to_median(num_samples=15),
+    init = init_to_median(num_samples=15) if config.init == "median" else init_to_uniform()
+    options = dict(init_strategy=init,
                    target_accept_prob=config.target_accept,
                    max_tree_depth=config.max_tree_depth)
     kernel = (progress.ReportingNUTS(model, report=bar.report, **options) if progress_bar
