@@ -14,12 +14,12 @@ exact attribution on this study; ``--chains`` × (``--warmup`` + ``--draws``), t
 
 Each fit is checked by `teachermodel.analysis.diagnostics.check`, the rules of ``teachermodel
 diagnose``: R-hat ≤ 1.01, bulk and tail ESS ≥ 100 per chain, no divergences, E-BFMI ≥ 0.3,
-every posterior variable, no chain in a minor mode.  Reported per fit: the worst R-hat and
-bulk and tail ESS with their elements, divergences, mean leapfrog steps, the posterior predictive check (share of
-participant × statistic inside the 90% interval, and the worst statistic's share), the
-sampling time and the wall time of `fit_study` (compile, sampling, predictive checks); per
-variant the number of seeds that pass.  Writes the section "The bundled study's bar"
-(population prior) or "Calibrated prior: the bundled study's bar" of
+every posterior variable, no chain in a minor mode. Reported per fit: the worst R-hat and bulk
+and tail ESS with their elements, divergences, mean leapfrog steps, the posterior predictive
+check (share of participant × statistic inside the 90% interval, and the worst statistic's
+share), the sampling time and the wall time of `fit_study` (compile, sampling, predictive
+checks); per variant the number of seeds that pass. Writes the section "The bundled study's
+bar" (population prior) or "Calibrated prior: the bundled study's bar" of
 ``benchmarks/RESULTS.md``.
 
 Usage::
