@@ -77,7 +77,7 @@ def one_fit(study, variant: str, seed: int, **settings) -> dict:
             "ess_tail": worst("ess_tail", False), "divergences": result.divergences,
             "steps": float(np.asarray(tree["sample_stats"]["n_steps"]).mean()),
             "ppc": float(ppc["all"]), "ppc_worst": f"{ppc.drop('all').min():.2f} "
-            f"({ppc.drop('all').idxmin()})", "problems": result.problems[:2],
+            f"({ppc.drop('all').idxmin()})", "problems": list(result.problems),
             "sampling": float(tree["posterior"].attrs["sampling_time"]), "wall": wall}
 
 
