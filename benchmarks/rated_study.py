@@ -121,30 +121,8 @@ def describe(study) -> str:
             f"({answered:.2f} per action)")
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
-    parser.add_argument("--inits", nargs="+", default=["median", "uniform"],
-                        choices=["median", "uniform"])
-    parser.add_argument("--study-seed", type=int, default=0)
-    parser.add_argument("--warmup", type=int, default=1000)
-    parser.add_argument("--draws", type=int, default=1000)
-    parser.add_argument("--no-write", action="store_true", help="print only")
-    args = parser.parse_args(argv)
-
-    from bundled_bar import one_fit
-
-    with tempfile.TemporaryDirectory() as tmp:
-        study = make_study(Path(tmp) / "rated_v1", args.study_seed)
-        about = describe(study)
-        print(about, flush=True)
-        rows = []
-        for init in args.inits:
-            for seed in args.seeds:
-                row = one_fit(study, "defaults", seed, init=init, chains=4,
-                              warmup=args.warmup, draws=args.draws)
-                rows.append({**row, "variant": f"init {init}"})
-                print(rows[-1], flush=True)
+def report(rows, about, args) -> str:
+    """The section's text (rows so far: it is rewritten after every fit)."""
     lines = [
         f"`rated_v1` (simulated, study seed {args.study_seed}): {about}. `fit_study` with the "
         f"defaults (population prior, default likelihood), 4 × ({args.warmup} + {args.draws}), "
@@ -163,18 +141,44 @@ def main(argv=None) -> None:
                      f"{r['ppc']:.2f} ({r['ppc_worst']}) | {r['sampling']:.0f} | "
                      f"{r['wall']:.0f} |")
     lines.append("")
-    for init in args.inits:
+    for init in dict.fromkeys(r["variant"].split()[1] for r in rows):
         mine = [r for r in rows if r["variant"] == f"init {init}"]
         minor = sum(any("minor mode" in p for p in r["problems"]) for r in mine)
         lines.append(f"- init {init}: passes on {sum(r['ok'] for r in mine)} of {len(mine)} "
                      f"seeds; a chain in a minor mode on {minor}.")
-    text = "\n".join(lines)
-    if args.no_write:
-        print(text)
-    else:
-        from report import write_section
+    return "\n".join(lines)
 
-        print(write_section("Three rank levels", text))
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
+    parser.add_argument("--inits", nargs="+", default=["median", "uniform"],
+                        choices=["median", "uniform"])
+    parser.add_argument("--study-seed", type=int, default=0)
+    parser.add_argument("--warmup", type=int, default=1000)
+    parser.add_argument("--draws", type=int, default=1000)
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args(argv)
+
+    from bundled_bar import one_fit
+
+    with tempfile.TemporaryDirectory() as tmp:
+        study = make_study(Path(tmp) / "rated_v1", args.study_seed)
+        about = describe(study)
+        print(about, flush=True)
+        rows = []
+        for seed in args.seeds:
+            for init in args.inits:
+                row = one_fit(study, "defaults", seed, init=init, chains=4,
+                              warmup=args.warmup, draws=args.draws)
+                rows.append({**row, "variant": f"init {init}"})
+                print(rows[-1], flush=True)
+                text = report(rows, about, args)
+                if not args.no_write:  # after every fit: a stopped run keeps what it did
+                    from report import write_section
+
+                    write_section("Three rank levels", text)
+    print(text)
 
 
 if __name__ == "__main__":
