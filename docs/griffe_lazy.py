@@ -25,5 +25,4 @@ class LazyFaces(griffe.Extension):
             return
         for name, module in ast.literal_eval(str(home.value)).items():
             if name not in mod.members:
-                mod.set_member(name, griffe.Alias(name, f"{mod.path}.{module}.{name}",
-                                                  parent=mod))
+                mod.set_member(name, griffe.Alias(name, f"{mod.path}.{module}.{name}", parent=mod))

@@ -1,2 +1,45 @@
 """Reading a fit: `diagnostics` (convergence), `summary` (per-person means and intervals,
-new people from the population) and `compare` (LOO, prior → posterior shift, self-reports)."""
+new people from the population) and `compare` (LOO, prior → posterior shift, self-reports).
+
+The names below load their modules on first use, so importing this package is instant.
+"""
+
+from importlib import import_module
+
+__all__ = [
+    "Comparison",
+    "Diagnostics",
+    "Thresholds",
+    "check",
+    "elpd",
+    "fits",
+    "new_participant",
+    "participants",
+    "self_knowledge",
+    "shift",
+    "spearman",
+]
+
+_HOME = {
+    "Diagnostics": "diagnostics",
+    "Thresholds": "diagnostics",
+    "check": "diagnostics",
+    "participants": "summary",
+    "new_participant": "summary",
+    "Comparison": "compare",
+    "elpd": "compare",
+    "fits": "compare",
+    "self_knowledge": "compare",
+    "shift": "compare",
+    "spearman": "compare",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -91,11 +91,15 @@ def elpd(trees: Mapping[str, object], *, unit: str = "session"
     unit
         What one LOO term leaves out: ``"session"`` or ``"participant"``.
 
-    Returns ``(table, notes)``: the table has columns ``fit, rank, elpd, se, p, elpd_diff,
-    dse, weight, diag_elpd, pareto_k_max, n_k_high, n_units`` (from `arviz_stats.compare`;
-    for one fit its LOO alone, weight 1; ``n_k_high`` terms of ``n_units`` have k̂ >
-    `K_HIGH`); ``notes`` are a plain-words warning per fit with high k̂, then the warnings
-    ArviZ raised, deduplicated.
+    Returns
+    -------
+    table : pandas.DataFrame
+        Columns ``fit, rank, elpd, se, p, elpd_diff, dse, weight, diag_elpd, pareto_k_max,
+        n_k_high, n_units`` (from `arviz_stats.compare`; for one fit its LOO alone, weight 1;
+        ``n_k_high`` terms of ``n_units`` have k̂ > `K_HIGH`).
+    notes : tuple of str
+        A plain-words warning per fit with high k̂, then the warnings ArviZ raised,
+        deduplicated.
 
     Raises
     ------

@@ -6,7 +6,43 @@ CatchSphero trajectories, the participant presses +1/−1) and an oracle-modific
 self-report), stores everything in ``STUDY_DIR/study.sqlite`` and ``teachermodel app export
 STUDY_DIR`` writes the §3 study tables.  Modules: `trials` (the recorded trajectories and
 each participant's plan), `store` (SQLite), `server` and `researcher` (the HTTP API),
-`export`, `cli`; the pages are plain HTML/JS in ``static/``.
+`export` (the study tables: `teachermodel.app.export.write`), `cli`; the pages are plain
+HTML/JS in ``static/``.
+
+The names below load their modules on first use, so importing this package (as the
+``teachermodel`` command does) is instant and does not load the web stack.
 """
 
-__all__ = ["cli", "export", "researcher", "server", "store", "trials"]
+from importlib import import_module
+
+__all__ = [
+    "ExportTables",
+    "Rejected",
+    "Robot",
+    "Store",
+    "Task",
+    "create_app",
+    "load_robot",
+    "load_task",
+]
+
+_HOME = {
+    "create_app": "server",
+    "Store": "store",
+    "Rejected": "store",
+    "Robot": "trials",
+    "Task": "trials",
+    "load_robot": "trials",
+    "load_task": "trials",
+    "ExportTables": "export",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -17,6 +17,8 @@ from teachermodel.cli.robustness import robustness_command
 from teachermodel.cli.training import sweep_command, train_command
 from teachermodel.errors import StudyError
 
+__all__ = ["app", "main", "run"]
+
 app = typer.Typer(
     name="teachermodel",
     help="Probabilistic models of human teachers for interactive RL.",

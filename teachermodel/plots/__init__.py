@@ -1,161 +1,46 @@
 """Figures (matplotlib, Agg). Each function draws one figure from library results and writes
 one PNG atomically; none computes anything a notebook could not get from the library.
 
-- :func:`save_figure`: the atomic PNG write every figure of the package goes through;
-  :func:`pyplot` (matplotlib on the Agg backend) and :func:`fit_label` (a posterior file's
-  settings, for titles), shared with :mod:`teachermodel.plots.convergence` and
-  :mod:`teachermodel.plots.fits`;
-- :func:`learning_curves`: Q-TAMER learning curves from tidy sweep curves
-  (:mod:`teachermodel.training.sweep`), the paper's Figure 3 when given its grid.
+`style` (`pyplot`, the atomic `save_figure`, colours) is shared by `learning` (learning
+curves, the paper's Figure 3), `convergence` (trace and rank plots), `fits` (forest, Figure 5,
+predictive checks, self-knowledge) and `robustness` (a robustness run's figures, which
+`report` writes with its tables and ``report.md``).
+
+The names below load their modules on first use, so importing this package is instant.
 """
 
-from __future__ import annotations
+from importlib import import_module
 
-from pathlib import Path
+__all__ = [
+    "calibration",
+    "figure5",
+    "forest",
+    "learning_curves",
+    "ppc",
+    "pyplot",
+    "rank",
+    "save_figure",
+    "trace",
+]
 
-import numpy as np
-import pandas as pd
-
-from teachermodel.outputs import atomic_file
-
-__all__ = ["fit_label", "learning_curves", "pyplot", "save_figure"]
-
-PERFECT_COLOR = "tab:red"
-NONE_COLOR = "0.35"
-BASE_COLOR = "black"
-
-
-def pyplot():
-    """`matplotlib.pyplot` on the non-interactive Agg backend (imported on first use)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def fit_label(tree) -> str:
-    """One line naming a posterior file's prior, likelihood, chains and draws (for titles)."""
-    post = tree["posterior"]
-    return (f"{tree.attrs.get('prior_mode', '?')} prior, {tree.attrs.get('likelihood', '?')} "
-            f"likelihood, {post.sizes['chain']} chains × {post.sizes['draw']} draws")
+_HOME = {
+    "pyplot": "style",
+    "save_figure": "style",
+    "learning_curves": "learning",
+    "trace": "convergence",
+    "rank": "convergence",
+    "forest": "fits",
+    "figure5": "fits",
+    "ppc": "fits",
+    "calibration": "fits",
+}
 
 
-def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
-    """Write ``fig`` to ``path`` as PNG atomically and close it.
-
-    The figure is drawn to a hidden temporary file in the target folder (created when
-    missing), then renamed over ``path``, so a failed draw never leaves a partial PNG.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure; closed afterwards, also on failure.
-    path : str or Path
-        The PNG to write.
-    dpi : int
-        Resolution.
-
-    Returns
-    -------
-    Path
-        ``path``.
-    """
-    plt = pyplot()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        with atomic_file(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
-    finally:
-        plt.close(fig)
-    return path
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _band(ax, frame: pd.DataFrame, label: str, color, **line) -> None:
-    """Mean over seeds of the moving average, with a band of ± one sd over seeds."""
-    table = frame.pivot(index="episode", columns="seed", values="average")
-    mean = table.mean(axis=1)
-    sd = table.std(axis=1, ddof=1) if table.shape[1] > 1 else mean * 0.0
-    x = table.index.to_numpy() + 1
-    ax.plot(x, mean.to_numpy(), color=color, label=label, lw=1.4, **line)
-    ax.fill_between(x, (mean - sd).to_numpy(), (mean + sd).to_numpy(), color=color,
-                    alpha=0.15, lw=0)
-
-
-def learning_curves(
-    curves: pd.DataFrame, path: str | Path, *, window: int = 100, title: str | None = None
-) -> Path:
-    """Learning curves: per episode the return averaged over the last ``window`` episodes,
-    mean over seeds with a ± 1 sd band.
-
-    With an ``attribute`` column (a sweep): one panel per attribute varied, a colour per
-    value, and in every panel the conditions that vary no attribute: the perfect oracle
-    (condition ``"perfect"``) in red, the no-teacher baseline (``"none"``) dashed grey, any
-    other (an attribute sweep's ``"base"`` teacher) dotted black. Without attributes: one
-    panel, one line per condition. Returns ``path``.
-    """
-    import matplotlib
-
-    from teachermodel.attributes import ATTRIBUTES
-    from teachermodel.training.curves import moving_average
-
-    plt = pyplot()
-    avg = moving_average(curves, window)
-    # (`unique` first: iterating a column of Arrow strings is slow, ≈ 2.5 µs a row)
-    attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna().unique())]
-    refs = [c for c in ("perfect", "none") if c in set(avg["condition"].unique())]
-    if attributes:
-        refs += [c for c in avg.loc[avg["attribute"].isna(), "condition"].unique()
-                 if c not in refs]
-        n = len(attributes)
-        cols = min(n, 3)
-        rows = int(np.ceil(n / cols))
-        fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False,
-                                 sharey=True)
-        for ax in axes.ravel()[n:]:
-            ax.set_visible(False)
-        for ax, attribute in zip(axes.ravel(), attributes, strict=False):
-            part = avg[avg["attribute"] == attribute]
-            values = sorted(part["value"].unique())
-            colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, len(values)))
-            for value, color in zip(values, colors, strict=True):
-                _band(ax, part[part["value"] == value], f"{value:g}", color)
-            _references(ax, avg, refs)
-            ax.set_title(f"{attribute} (s)" if attribute == "delay" else attribute)
-            ax.legend(fontsize=7, loc="lower right", ncol=2)
-        for ax in axes[:, 0]:
-            ax.set_ylabel(f"return, mean of last {window} episodes")
-        for ax in axes.ravel()[:n]:
-            ax.set_xlabel("episode")
-            ax.grid(alpha=0.3)
-    else:
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        others = [c for c in avg["condition"].unique() if c not in refs]
-        colors = matplotlib.colormaps["tab10"](np.arange(len(others)) % 10)
-        for condition, color in zip(others, colors, strict=True):
-            _band(ax, avg[avg["condition"] == condition], condition, color)
-        _references(ax, avg, refs)
-        ax.set_xlabel("episode")
-        ax.set_ylabel(f"return, mean of last {window} episodes")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
-    for ax in fig.axes:  # the first episodes go far lower; the differences are above
-        low = max(ax.get_ylim()[0], -300.0)
-        ax.set_ylim(low, ax.get_ylim()[1])
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return save_figure(fig, path, dpi=120)
-
-
-def _references(ax, avg: pd.DataFrame, refs: list[str]) -> None:
-    for name in refs:
-        frame = avg[avg["condition"] == name]
-        if name == "perfect":
-            _band(ax, frame, "perfect oracle", PERFECT_COLOR)
-        elif name == "none":
-            _band(ax, frame, "no teacher", NONE_COLOR, ls="--")
-        else:
-            _band(ax, frame, name, BASE_COLOR, ls=":")
+def __dir__() -> list[str]:
+    return sorted(__all__)

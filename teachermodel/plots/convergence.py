@@ -22,7 +22,7 @@ import numpy as np
 
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.plots import fit_label, pyplot, save_figure
+from teachermodel.plots.style import fit_label, pyplot, save_figure
 
 __all__ = ["population_variables", "rank", "trace"]
 

@@ -30,7 +30,7 @@ import pandas as pd
 
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.plots import fit_label, pyplot, save_figure
+from teachermodel.plots.style import fit_label, pyplot, save_figure
 
 __all__ = ["PERFECT_ORACLE", "UNITS", "calibration", "figure5", "forest", "ppc"]
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from teachermodel import plots
+from teachermodel.plots import style
 
 __all__ = ["attributes", "curves", "distribution", "failure"]
 
@@ -18,7 +18,7 @@ def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, pa
                  title: str | None = None) -> Path:
     """Histogram of the teachers' final return per rule, with the perfect oracle's and no
     teacher's mean final return and the failure level as vertical lines."""
-    plt = plots.pyplot()
+    plt = style.pyplot()
     rules = list(dict.fromkeys(table["rule"]))
     fig, axes = plt.subplots(1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False,
                              sharey=True)
@@ -42,7 +42,7 @@ def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, pa
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return style.save_figure(fig, path)
 
 
 def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = None) -> Path:
@@ -51,7 +51,7 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
     teacher (``curves.parquet`` of a robustness run)."""
     from teachermodel.training.curves import moving_average
 
-    plt = plots.pyplot()
+    plt = style.pyplot()
     # per rule: the rules' runs share their seeds (common random numbers)
     avg = pd.concat([moving_average(part, window) for _, part in
                      table.groupby("rule", sort=False)], ignore_index=True)
@@ -67,9 +67,9 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
         ax.fill_between(x, wide.quantile(0.1, axis=1), wide.quantile(0.9, axis=1),
                         color="tab:blue", alpha=0.2, lw=0, label="teachers 10–90%")
         perfect = avg[(avg["rule"] == rule) & (avg["condition"] == "perfect")]
-        ax.plot(perfect.groupby("episode")["average"].mean(), color=plots.PERFECT_COLOR,
+        ax.plot(perfect.groupby("episode")["average"].mean(), color=style.PERFECT_COLOR,
                 label="perfect oracle")
-        ax.plot(none, color=plots.NONE_COLOR, ls="--", label="no teacher")
+        ax.plot(none, color=style.NONE_COLOR, ls="--", label="no teacher")
         ax.set_title(rule)
         ax.set_xlabel("episode")
         ax.set_ylim(max(ax.get_ylim()[0], -300.0), ax.get_ylim()[1])
@@ -79,13 +79,13 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return style.save_figure(fig, path)
 
 
 def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
     """Final return (mean, 95% interval) and the share failed (Wilson 95%) against each
     attribute's quantile bins (`teachermodel.training.outcomes.binned`), one line per rule."""
-    plt = plots.pyplot()
+    plt = style.pyplot()
     names = list(dict.fromkeys(bins["attribute"]))
     fig, axes = plt.subplots(2, len(names), figsize=(3.0 * len(names), 5.2), squeeze=False,
                              sharey="row")
@@ -105,7 +105,7 @@ def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return style.save_figure(fig, path)
 
 
 def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Path:
@@ -113,7 +113,7 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
     intervals (`teachermodel.training.outcomes.explain`), one marker per rule; an empty table
     (nothing
     to explain) gives a figure that says so."""
-    plt = plots.pyplot()
+    plt = style.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     if coefficients.empty:
         ax.text(0.5, 0.5, "no logistic regression (no failures, all failures,\n"
@@ -136,4 +136,4 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
     if title:
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return style.save_figure(fig, path)

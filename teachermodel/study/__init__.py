@@ -1,6 +1,53 @@
 """Studies: the three tables of a feedback log, validated, as arrays, and simulated.
 
 `schema` (pandera schemas) → `logs` (load and write a study directory) → `arrays` (the
-padded JAX arrays a fit reads) and `extract` (the paper's §4.2 statistics); `population` and
-`simulate` make synthetic studies, the bundled one among them.
+padded JAX arrays a fit reads) and `extract` (the paper's §4.2 statistics:
+`teachermodel.study.extract.extract`); `population` and `simulate` make synthetic studies,
+the bundled one among them.
+
+The names below load their modules on first use, so importing this package is instant.
 """
+
+from importlib import import_module
+
+__all__ = [
+    "Population",
+    "SimulatedStudy",
+    "Study",
+    "StudyConfig",
+    "StudyData",
+    "bundled_study_path",
+    "create_study",
+    "from_study",
+    "load",
+    "load_population",
+    "simulate_study",
+    "write",
+    "write_study",
+]
+
+_HOME = {
+    "Study": "logs",
+    "StudyConfig": "logs",
+    "load": "logs",
+    "write": "logs",
+    "StudyData": "arrays",
+    "from_study": "arrays",
+    "SimulatedStudy": "simulate",
+    "bundled_study_path": "simulate",
+    "create_study": "simulate",
+    "simulate_study": "simulate",
+    "write_study": "simulate",
+    "Population": "population",
+    "load_population": "population",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -44,7 +44,7 @@ _ANNOTATE = "fill rank and optimal from q_star with teachermodel.envs.annotate(a
 class StudyConfig(pydantic.BaseModel):
     """The task a study was run on, from the optional ``study.toml``; every key optional.
 
-    Parameters
+    Attributes
     ----------
     env_id
         Gymnasium id of the task, e.g. ``"teachermodel/CatchSphero-v0"``.

@@ -11,6 +11,7 @@ from matplotlib.colors import same_color
 from pngs import assert_png, capture_figures, labelled, legend_texts
 
 from teachermodel import plots
+from teachermodel.plots import learning, style
 
 
 def _figure():
@@ -86,13 +87,13 @@ def _assert_references(ax, curves, window):
     perfect = _assert_band(ax, "perfect oracle", curves[curves["condition"] == "perfect"],
                            window)
     none = _assert_band(ax, "no teacher", curves[curves["condition"] == "none"], window)
-    assert same_color(perfect.get_color(), plots.PERFECT_COLOR)
+    assert same_color(perfect.get_color(), style.PERFECT_COLOR)
     assert none.get_linestyle() == "--"
     assert ax.get_ylim()[0] == -300.0  # the perfect oracle's first episodes are cut off
 
 
 def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
-    figures = capture_figures(monkeypatch, plots)
+    figures = capture_figures(monkeypatch, learning)
     curves = _curves()
     curves = curves[curves["attribute"].isna()]
     assert_png(plots.learning_curves(curves, tmp_path / "one.png", window=5, title="t"))
@@ -106,7 +107,7 @@ def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
 
 
 def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
-    figures = capture_figures(monkeypatch, plots)
+    figures = capture_figures(monkeypatch, learning)
     curves = _curves()  # an attribute sweep: its base teacher ("slow") is a reference too
     assert_png(plots.learning_curves(curves, tmp_path / "panels.png", window=4))
     (fig,) = figures
@@ -121,5 +122,5 @@ def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
             _assert_band(ax, label, curves[curves["condition"] == condition], 4)
         _assert_references(ax, curves, 4)
         base = _assert_band(ax, "slow", curves[curves["condition"] == "slow"], 4)
-        assert same_color(base.get_color(), plots.BASE_COLOR) and base.get_linestyle() == ":"
+        assert same_color(base.get_color(), style.BASE_COLOR) and base.get_linestyle() == ":"
     assert visible[0].get_ylabel() == "return, mean of last 4 episodes"

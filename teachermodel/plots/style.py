@@ -1,0 +1,68 @@
+"""What every figure of the package shares: matplotlib on the Agg backend (`pyplot`), the
+atomic PNG write (`save_figure`), a posterior file's settings for titles (`fit_label`) and
+the colours of the reference teachers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from teachermodel.outputs import atomic_file
+
+__all__ = ["BASE_COLOR", "NONE_COLOR", "PERFECT_COLOR", "fit_label", "pyplot", "save_figure"]
+
+PERFECT_COLOR = "tab:red"
+"""The perfect oracle's colour, in every figure that shows it."""
+NONE_COLOR = "0.35"
+"""The no-teacher baseline's colour (dashed)."""
+BASE_COLOR = "black"
+"""Any other reference teacher's colour (dotted), e.g. an attribute sweep's ``"base"``."""
+
+
+def pyplot():
+    """`matplotlib.pyplot` on the non-interactive Agg backend (imported on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fit_label(tree) -> str:
+    """One line naming a posterior file's prior, likelihood, chains and draws (for titles)."""
+    post = tree["posterior"]
+    return (
+        f"{tree.attrs.get('prior_mode', '?')} prior, {tree.attrs.get('likelihood', '?')} "
+        f"likelihood, {post.sizes['chain']} chains × {post.sizes['draw']} draws"
+    )
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` as PNG atomically and close it.
+
+    The figure is drawn to a hidden temporary file in the target folder (created when
+    missing), then renamed over ``path``, so a failed draw never leaves a partial PNG.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure; closed afterwards, also on failure.
+    path : str or Path
+        The PNG to write.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    plt = pyplot()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
+    return path
