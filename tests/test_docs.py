@@ -14,16 +14,36 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "mkdocs.yml"
-SUBPACKAGES = ("study", "feedback", "model", "analysis", "plots", "training", "envs", "app",
-               "cli")
+SUBPACKAGES = ("study", "feedback", "model", "analysis", "plots", "training", "envs", "app", "cli")
+#: issue 31: docstrings griffe could not read when this check was added, in modules other
+#: sessions own (model/: the lead; training/: its owner): a paragraph after the Parameters
+#: section with no heading of its own reads as more parameters. Each owner moves it above
+#: Parameters or under Notes; an entry that reads cleanly fails the test (delete it then).
+ISSUE_31_UNREADABLE_DOCSTRINGS = {
+    "teachermodel.model.kernel.AssignmentGibbs",
+    "teachermodel.training.conditions.PosteriorTeacher",
+    "teachermodel.training.teacher.posterior_teachers",
+}
 
 
 def _build(config: Path, site: Path, cwd: Path) -> subprocess.CompletedProcess:
     # not -q: mkdocs counts the warnings strict mode fails on only at its normal log level
     return subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(config),
-         "--site-dir", str(site)],
-        capture_output=True, text=True, cwd=cwd, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "-f",
+            str(config),
+            "--site-dir",
+            str(site),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
     )
 
 
@@ -58,9 +78,50 @@ def test_every_subpackage_has_a_page_in_the_nav():
 def test_the_page_documents_every_exported_name(site, subpackage):
     html = (site / f"{subpackage}.html").read_text(encoding="utf-8")
     anchors = set(re.findall(r'id="(teachermodel\.[\w.]+)"', html))
-    missing = [name for name in _exports(subpackage)
-               if f"teachermodel.{subpackage}.{name}" not in anchors]
+    missing = [
+        name for name in _exports(subpackage) if f"teachermodel.{subpackage}.{name}" not in anchors
+    ]
     assert missing == []
+
+
+def test_every_docstring_in_the_package_reads_as_numpydoc():
+    """Not only the faces' names: every docstring griffe finds, parsed numpy-style as the
+    reference would, without a warning."""
+    import logging
+
+    import griffe
+
+    class Collect(logging.Handler):
+        def __init__(self):
+            super().__init__(logging.WARNING)
+            self.messages = []
+
+        def emit(self, record):
+            self.messages.append(record.getMessage())
+
+    collect, logger = Collect(), logging.getLogger("griffe")
+    logger.addHandler(collect)
+    unreadable = {}
+    try:
+        package = griffe.load("teachermodel", search_paths=[str(ROOT)], resolve_aliases=False)
+        todo = [package]
+        while todo:
+            obj = todo.pop()
+            if obj.is_alias:
+                continue
+            if obj.docstring:
+                before = len(collect.messages)
+                obj.docstring.parse("numpy")
+                if len(collect.messages) > before:
+                    unreadable[obj.path] = collect.messages[before:]
+            todo.extend(obj.members.values())
+    finally:
+        logger.removeHandler(collect)
+    new = {
+        path: why for path, why in unreadable.items() if path not in ISSUE_31_UNREADABLE_DOCSTRINGS
+    }
+    assert new == {}
+    assert sorted(ISSUE_31_UNREADABLE_DOCSTRINGS - set(unreadable)) == [], "fixed: drop them"
 
 
 def test_a_docstring_griffe_cannot_read_fails_the_build(tmp_path):
@@ -69,7 +130,8 @@ def test_a_docstring_griffe_cannot_read_fails_the_build(tmp_path):
     (tmp_path / "pkg").mkdir()
     (tmp_path / "pkg" / "__init__.py").write_text(
         '"""A package."""\n\n__all__ = ["f"]\n\n\ndef f(a):\n    """Do it.\n\n'
-        '    Parameters\n    ----------\n    b : int\n        Not a parameter.\n    """\n')
+        '    Parameters\n    ----------\n    b : int\n        Not a parameter.\n    """\n'
+    )
     (tmp_path / "pages").mkdir()
     (tmp_path / "pages" / "index.md").write_text("::: pkg\n")
     config = yaml.safe_load(CONFIG.read_text(encoding="utf-8"))

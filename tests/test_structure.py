@@ -122,6 +122,131 @@ def test_public_functions_and_classes_have_docstrings():
     assert missing == []
 
 
+SUBPACKAGES = sorted(m for m, p in _modules().items()
+                     if p.name == "__init__.py" and m.count(".") == 1)
+
+#: issue 31: import cycles known when the cycle check was added, each being removed by its
+#: owner (model/ by the lead, training/ by its owner); any other cycle fails the test, and so
+#: does an entry here that is no longer a cycle (delete it then)
+ISSUE_31_KNOWN_CYCLES: set[frozenset[str]] = set()
+
+
+def _lazy_homes(path: Path) -> dict[str, str]:
+    """A lazy face's ``_HOME`` (``{name: submodule}``, see teachermodel.model), or ``{}``."""
+    for node in ast.parse(path.read_text(encoding="utf-8")).body:
+        if (isinstance(node, ast.Assign) and len(node.targets) == 1
+                and isinstance(node.targets[0], ast.Name) and node.targets[0].id == "_HOME"):
+            return ast.literal_eval(node.value)
+    return {}
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """module → the teachermodel modules it imports, at module granularity, lazy imports
+    (inside functions) included: ``from P import name`` is an edge to ``P.name`` when that is
+    a module, to the module a lazy face loads ``name`` from (its ``_HOME``), else to ``P``; a
+    lazy face has an edge to each module its ``_HOME`` names."""
+    modules = _modules()
+    homes = {m: _lazy_homes(p) for m, p in modules.items() if p.name == "__init__.py"}
+    graph = {m: set() for m in modules}
+    for module, path in modules.items():
+        package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+        graph[module] |= {f"{module}.{home}" for home in homes.get(module, {}).values()}
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:  # relative: from .x import y
+                    parent = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                    base = f"{parent}.{base}" if base else parent
+                if base not in modules:
+                    continue
+                for alias in node.names:
+                    if f"{base}.{alias.name}" in modules:
+                        graph[module].add(f"{base}.{alias.name}")
+                    elif alias.name in homes.get(base, {}):
+                        graph[module].add(f"{base}.{homes[base][alias.name]}")
+                    else:
+                        graph[module].add(base)
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    name = alias.name
+                    while name and name not in modules:
+                        name = name.rpartition(".")[0]
+                    if name:
+                        graph[module].add(name)
+        graph[module].discard(module)
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(node):
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for target in sorted(graph[node]):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return sorted(found)
+
+
+def test_no_import_cycles():
+    cycles = {frozenset(c) for c in _cycles(_import_graph())}
+    assert sorted(map(sorted, cycles - ISSUE_31_KNOWN_CYCLES)) == [], "import cycles"
+    assert sorted(map(sorted, ISSUE_31_KNOWN_CYCLES - cycles)) == [], "fixed: drop from the list"
+
+
+def test_the_cycle_check_sees_lazy_imports(tmp_path, monkeypatch):
+    (tmp_path / "teachermodel" / "sub").mkdir(parents=True)
+    files = {
+        "__init__.py": '"""Root."""\n',
+        "sub/__init__.py": '"""Face."""\n__all__ = ["f"]\n_HOME = {"f": "a"}\n',
+        "sub/a.py": '"""A."""\nfrom teachermodel.sub.b import g\n\n\ndef f():\n    return g\n',
+        "sub/b.py": '"""B."""\n\n\ndef g():\n    from teachermodel.sub import f\n',
+    }
+    for name, text in files.items():
+        (tmp_path / "teachermodel" / name).write_text(text)
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE", tmp_path / "teachermodel")
+    assert _cycles(_import_graph()) == [["teachermodel.sub.a", "teachermodel.sub.b"]]
+
+
+@pytest.mark.parametrize("subpackage", SUBPACKAGES)
+def test_every_subpackage_face_has_an_all_whose_names_import(subpackage):
+    """Each subpackage's ``__init__`` is its face: an ``__all__`` of what users call, each
+    name importable from it; a lazy face (``_HOME``) loads exactly those names, and no name
+    is also a submodule's (``from P import name`` would then depend on what was imported)."""
+    import importlib
+
+    face = importlib.import_module(subpackage)
+    names = getattr(face, "__all__", None)
+    assert names, f"{subpackage} has no __all__"
+    assert len(set(names)) == len(names)
+    assert [n for n in names if not hasattr(face, n)] == []
+    homes = _lazy_homes(_modules()[subpackage])
+    assert not homes or set(homes) == set(names)
+    submodules = {m.rpartition(".")[2] for m in _modules() if m.startswith(f"{subpackage}.")}
+    assert sorted(set(names) & submodules) == []
+
+
 def _clean_env() -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_ENABLE_X64")}
     return env | {"JAX_PLATFORMS": "cpu"}
