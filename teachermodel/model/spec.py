@@ -31,7 +31,10 @@ __all__ = [
     "load",
 ]
 
+#: the model family: ``teacher_v2`` replaced ``teacher_v1`` (`RETIRED`), a different model
 MODEL_NAME = "teacher_v2"
+#: the revision of ``teacher_v2`` (its sites, coordinates and file layout), counted from 1;
+#: a change that makes old posterior files unreadable increments it
 MODEL_VERSION = 1
 #: model versions this package can read back from a posterior file
 SUPPORTED_VERSIONS = (1,)
