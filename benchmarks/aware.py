@@ -58,7 +58,7 @@ def oracle_rows(outcome, window: int) -> list[str]:
     episode whose ``window``-episode average reaches the no-teacher mean final return."""
     from teachermodel.training import outcomes
 
-    refs, curves = outcome.references, outcome.curves
+    refs, curves = outcome.baselines, outcome.curves
     target = refs.loc[refs["condition"] == "none", "final"].mean()
     rows = []
     for rule in ("shaping", "aware"):
@@ -111,19 +111,19 @@ def main(argv=None) -> str:
             out = tmp / f"{name}-{n}"
             outcome, paths, seconds = run(tree, env_id, n, a.episodes, RULES, "teacher", out)
             rows = [(r.rule, r) for r in robustnessreport.summarize(
-                outcome.teachers, outcome.references).itertuples()]
+                outcome.teachers, outcome.baselines).itertuples()]
             for belief in ("mean", "oracle"):
                 wrong, _, s = run(tree, env_id, n, a.episodes, ("aware",), belief,
                                   tmp / f"{name}-{n}-{belief}")
                 seconds += s
                 rows += [(f"aware ({belief})", r) for r in robustnessreport.summarize(
-                    wrong.teachers, wrong.references).itertuples()]
+                    wrong.teachers, wrong.baselines).itertuples()]
             for label, r in rows:
                 lines.append(f"| {n} | {label} | {r.failed:.1%} [{r.failed_lo:.1%}, "
                              f"{r.failed_hi:.1%}] | {r.final_median:.1f} [{r.final_p05:.1f}, "
                              f"{r.final_p95:.1f}] | {r.auc_median:.1f} | {seconds:.0f} |")
         window = min(100, a.episodes // 8)
-        none = outcome.references[outcome.references["condition"] == "none"]
+        none = outcome.baselines[outcome.baselines["condition"] == "none"]
         lines += ["", f"No teacher: final {none['final'].mean():.1f}, AUC "
                   f"{none['auc'].mean():.1f} (10 seeds); the failure level "
                   f"{outcome.level:.1f}. The perfect oracle, 10 seeds (mean ± sd; to none: the "

@@ -5,7 +5,8 @@ never leaves or sees a half-written file or folder.
 someone else's file or link) with the permissions of any new file (``0o666`` less the umask),
 and moves it onto the target with `os.replace` once the block succeeds; `atomic_directory`
 does the same for a folder, moving a non-empty old one aside first.  On any error (or
-interruption) the temporary is removed and the target is left as it was.
+interruption) the temporary is removed and the target is left as it was.  `write_text` and
+`write_table` (a table as CSV or Parquet, by the suffix) write one file through `atomic_file`.
 """
 
 from __future__ import annotations
@@ -16,8 +17,12 @@ import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-__all__ = ["atomic_directory", "atomic_file", "write_text"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["atomic_directory", "atomic_file", "write_table", "write_text"]
 
 
 def _sibling(path: Path, kind: str) -> Path:
@@ -73,4 +78,16 @@ def write_text(path: str | Path, text: str) -> Path:
     path = Path(path)
     with atomic_file(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+    return path
+
+
+def write_table(frame: pd.DataFrame, path: str | Path) -> Path:
+    """Write one table as CSV or Parquet (by ``path``'s suffix, no index) atomically
+    (`atomic_file`); returns the path. Every table of the package is written by it."""
+    path = Path(path)
+    with atomic_file(path) as tmp:
+        if path.suffix == ".parquet":
+            frame.to_parquet(tmp, index=False)
+        else:
+            frame.to_csv(tmp, index=False)
     return path

@@ -19,7 +19,8 @@ def robustness_command(
                              "several side by side."),
     belief: str = typer.Option("teacher", "--belief", metavar="teacher|mean|oracle",
                                help="The teacher model the aware rule believes in: each run's "
-                               "own teacher, the population's mean teacher, or the oracle."),
+                               "own teacher, the population's mean teacher, or the perfect "
+                               "teacher (oracle)."),
     seed: int = typer.Option(0, "--seed", min=0, metavar="S",
                              help="Seeds the teachers' draws and the runs."),
     out: str = typer.Option("robustness", "--out", metavar="DIR"),
@@ -30,20 +31,22 @@ def robustness_command(
         None, "--ray", metavar="local|auto|ADDRESS",
         help="Batches as Ray tasks: a throw-away local cluster, or join one."),
     batch: int = typer.Option(256, "--batch", min=1, help="Teachers per batch (Ray task)."),
-    references: int = typer.Option(10, "--references", min=1,
-                                   help="Seeds of each reference (perfect, none)."),
+    baselines: int = typer.Option(10, "--baselines", "--references", min=1,
+                                  help="Seeds of each baseline (perfect, none); "
+                                  "--references is its old name."),
     curves: int = typer.Option(20, "--curves", min=0, help="Teachers whose curves are kept."),
     no_cache: bool = typer.Option(False, "--no-cache",
                                   help="Do not use JAX's persistent compilation cache."),
 ) -> None:
     """Train Q-TAMER against N teachers drawn from a fitted population (one run each) next
-    to the perfect oracle and no teacher; writes OUT/teachers.parquet (one row per teacher and
-    rule: five attributes, kappa, delay_shape, seed, auc, final, episodes_to_level, failed),
-    references.parquet, curves.parquet (references and a sample of teachers), report.md and
-    outcomes.png, curves.png, attributes.png, failure.png.
+    to the baselines, the perfect teacher and no teacher; writes OUT/teachers.parquet (one
+    row per teacher and rule: five attributes, kappa, delay_shape, seed, auc, final,
+    episodes_to_level, failed), references.parquet (the baselines), curves.parquet (baselines
+    and a sample of teachers), report.md and outcomes.png, curves.png, attributes.png,
+    failure.png.
 
     A run FAILED when its final return (mean of the last min(100, E/8) episodes) is below the
-    no-teacher reference's mean final return less twice its sd over the reference seeds: the
+    no-teacher baseline's mean final return less twice its sd over the baseline seeds: the
     teacher left the agent clearly worse off than learning alone. episodes_to_level: the first
     episode whose moving average reaches that level.
     """
@@ -51,7 +54,7 @@ def robustness_command(
 
     from teachermodel import runtime
     from teachermodel.model import posterior
-    from teachermodel.plots import report as robustnessreport
+    from teachermodel.plots import report
     from teachermodel.training import robustness, sweep
 
     settings = runtime.configure(cpu_devices=os.cpu_count() or 1,
@@ -59,22 +62,22 @@ def robustness_command(
     cache_dir = settings.compilation_cache
     rules = tuple(r.strip() for r in rule.split(",") if r.strip())
     plan = robustness.Plan(sweep.env_id(env), teachers, episodes, rules, seed, participants,
-                           batch, references, curves, belief=belief)
+                           batch, baselines, curves, belief=belief)
     tree = posterior.load(posterior_file)
     if ray is not None:
         from teachermodel.training import cluster
 
         cluster.require()  # a missing extra is one error line, before anything is written
-    paths = robustnessreport.write(out, plan, robustness.train_population(
+    paths = report.write(out, plan, robustness.train_population(
         tree, plan, out, resume=resume, ray=ray, cache_dir=cache_dir))
     import pandas as pd
 
-    summary = robustnessreport.summarize(pd.read_parquet(paths["teachers"]),
-                                         pd.read_parquet(paths["references"]))
+    summary = report.summarize(pd.read_parquet(paths["teachers"]),
+                               pd.read_parquet(paths["references"]))
     for r in summary.itertuples():
         print(f"{r.rule}: {r.failed:.1%} of {r.teachers} teachers fail "
               f"[{r.failed_lo:.1%}, {r.failed_hi:.1%}]; final return median "
-              f"{r.final_median:.2f} (perfect oracle {r.perfect_final:.2f}, no teacher "
+              f"{r.final_median:.2f} (perfect teacher {r.perfect_final:.2f}, no teacher "
               f"{r.none_final:.2f})")
     for path in paths.values():
         print(path)

@@ -26,10 +26,10 @@ import pandas as pd
 import pydantic
 
 from teachermodel.errors import StudyError, from_validation
-from teachermodel.outputs import atomic_directory, atomic_file
+from teachermodel.outputs import atomic_directory, write_table  # write_table: its old home
 from teachermodel.study.schema import validate
 
-__all__ = ["Study", "StudyConfig", "load", "write", "write_table"]
+__all__ = ["Study", "StudyConfig", "load", "write"]
 
 TABLES = ("actions", "presses", "self_reports")
 _IDS = ["participant", "session"]
@@ -194,31 +194,12 @@ def write(
     with atomic_directory(out) as stage:
         for table, frame in tables.items():
             if frame is not None:
-                _write_frame(frame, stage / f"{table}.{format}", parquet=format == "parquet")
+                write_table(frame, stage / f"{table}.{format}")
         settings = config.model_dump(exclude_none=True)
         if settings:
             text = "".join(f"{key} = {json.dumps(value)}\n" for key, value in settings.items())
             (stage / "study.toml").write_text(text)
     return out
-
-
-def write_table(frame: pd.DataFrame, path) -> Path:
-    """Write one table as CSV or Parquet (by suffix), atomically; return its path.
-
-    The table goes to a hidden temporary file in the same directory, which then replaces
-    ``path`` with `os.replace`.
-    """
-    path = Path(path)
-    with atomic_file(path) as tmp:
-        _write_frame(frame, tmp, parquet=path.suffix == ".parquet")
-    return path
-
-
-def _write_frame(frame: pd.DataFrame, path: Path, parquet: bool) -> None:
-    if parquet:
-        frame.to_parquet(path, index=False)
-    else:
-        frame.to_csv(path, index=False)
 
 
 # ---- reading ------------------------------------------------------------------------------

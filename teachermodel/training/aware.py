@@ -99,8 +99,7 @@ def belief_teacher(belief, teacher: SimulatedTeacher | None) -> SimulatedTeacher
     if belief == "teacher":
         return teacher
     if belief == "oracle":
-        return SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=teacher.n_actions,
-                                name="perfect")
+        return SimulatedTeacher.perfect(teacher.n_actions)
     raise ValueError(f"belief must be one of {BELIEFS} or a SimulatedTeacher, got {belief!r}")
 
 

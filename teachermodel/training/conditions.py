@@ -4,7 +4,9 @@ A :class:`Condition` names one teacher of a sweep: a fixed
 :class:`~teachermodel.training.teacher.SimulatedTeacher`, a :class:`PosteriorTeacher` (a teacher
 from a posterior file, drawn anew for every run from the run's seed), or none. :func:`teacher` reads
 the command line's ``--teacher`` word; :func:`figure3` and :func:`attribute_sweep` build the grids
-that :mod:`teachermodel.training.sweep` trains.
+that :mod:`teachermodel.training.sweep` trains.  A *baseline* condition varies no attribute:
+the teacher the others modify (``"perfect"``, the perfect teacher
+`SimulatedTeacher.perfect`, or ``"base"``) and no teacher (``"none"``).
 """
 
 from __future__ import annotations
@@ -35,8 +37,6 @@ __all__ = [
     "teacher",
 ]
 
-"""The five teacher attributes, in the paper's order."""
-
 FIGURE3_VALUES = {
     "frequency": (0.1, 0.3, 0.5, 0.7, 0.9),
     "delay": (0.6, 1.2, 1.8, 2.4, 3.0),  # seconds: 0.5 to 2.5 steps of 1.2 s
@@ -44,16 +44,19 @@ FIGURE3_VALUES = {
     "bias": (0.0, 0.25, 0.75, 0.9, 1.0),
     "accuracy": (0.5, 0.6, 0.7, 0.8, 0.9),
 }
-"""The values of Figure 3's grid: each attribute varied alone from the perfect oracle."""
+"""The values of Figure 3's grid: each attribute varied alone from the perfect teacher."""
 
 FIGURE3_DELAY_SHAPE = 0.3
 """The log-normal spread of the delayed teachers of Figure 3 (a human-like spread of
-reaction times, as the ``slow`` preset; the perfect oracle's delay 0 has none)."""
+reaction times, as the ``slow`` preset; the perfect teacher's delay 0 has none)."""
 
 
 @dataclass(frozen=True, eq=False)
 class PosteriorTeacher:
     """A teacher from a posterior file, drawn anew for each run.
+
+    The construction draws one teacher, so an unknown participant or a bad change raises
+    here (`StudyError`, `ValueError`, `TypeError`) rather than in the middle of a sweep.
 
     Parameters
     ----------
@@ -68,9 +71,6 @@ class PosteriorTeacher:
         ``(name, value)`` pairs applied to every draw (`SimulatedTeacher.replace`).
     draw_seed
         Mixed with each run's seed to pick its draw; another value gives other draws.
-
-    The construction draws one teacher, so an unknown participant or a bad change raises
-    here (`StudyError`, `ValueError`, `TypeError`) rather than in the middle of a sweep.
     """
 
     tree: xr.DataTree
@@ -126,7 +126,7 @@ class Condition:
         A fixed teacher, a :class:`PosteriorTeacher` (one draw per run), or ``None``
         (no teacher).
     attribute, value
-        The attribute varied and its value (``None`` for a reference condition).
+        The attribute varied and its value (``None`` for a baseline condition).
     """
 
     name: str
@@ -210,12 +210,10 @@ def parse_settings(items: Sequence[str]) -> dict[str, float]:
 
 
 def figure3(n_actions: int, values: dict[str, Sequence[float]] | None = None) -> list[Condition]:
-    """The paper's Figure-3 conditions: the perfect oracle, no teacher, and each attribute of
-    ``values`` (default :data:`FIGURE3_VALUES`) varied alone from the perfect oracle."""
+    """The paper's Figure-3 conditions: the perfect teacher, no teacher, and each attribute of
+    ``values`` (default :data:`FIGURE3_VALUES`) varied alone from the perfect teacher."""
     values = FIGURE3_VALUES if values is None else values
-    perfect = SimulatedTeacher(
-        attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect"
-    )
+    perfect = SimulatedTeacher.perfect(n_actions)
     conditions = [Condition("perfect", perfect), Condition("none", None)]
     for attribute, vals in values.items():
         extra = {"delay_shape": FIGURE3_DELAY_SHAPE} if attribute == "delay" else {}
@@ -230,8 +228,9 @@ def figure3(n_actions: int, values: dict[str, Sequence[float]] | None = None) ->
 def attribute_sweep(
     base: SimulatedTeacher | PosteriorTeacher | None, attribute: str, values: Sequence[float]
 ) -> list[Condition]:
-    """``base`` (as the reference condition ``"perfect"`` when it is the perfect oracle, else
-    ``"base"``), no teacher, and ``attribute`` of ``base`` set to each of ``values``."""
+    """``base`` (as the baseline condition ``"perfect"`` when it has the perfect teacher's
+    attributes, else ``"base"``), no teacher, and ``attribute`` of ``base`` set to each of
+    ``values``."""
     if base is None:
         raise StudyError("an attribute sweep needs a teacher to vary, not 'none'")
     if attribute not in ATTRIBUTES:

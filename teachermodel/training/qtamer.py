@@ -24,6 +24,7 @@ import numpy as np
 from teachermodel.envs.qlearning import QLearner
 from teachermodel.training import aware
 from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training.wrappers import STEP_SECONDS
 
 __all__ = [
     "CREDITS",
@@ -69,7 +70,8 @@ class QTamerConfig:
       (default: TAMER's credit by the teacher's delay distribution) or ``"window"``
       (uniform over the arrival step and the ``window`` steps before it, default 1).
     - ``belief``: the teacher model of ``"aware"`` (:func:`aware.belief_teacher`):
-      ``"teacher"`` (default: the run's teacher), ``"oracle"``, or a `SimulatedTeacher`
+      ``"teacher"`` (default: the run's teacher), ``"oracle"`` (the perfect teacher,
+      `SimulatedTeacher.perfect`), or a `SimulatedTeacher`
       (e.g. :func:`aware.population_mean`); its delay distribution is the credit kernel.
       Not used by the other rules.
 
@@ -148,7 +150,7 @@ def _lag_cdf(delay: float, shape: float, step_seconds: float, lags: np.ndarray) 
 def credit_weights(
     config: QTamerConfig,
     teacher: SimulatedTeacher | None = None,
-    step_seconds: float = 1.2,
+    step_seconds: float = STEP_SECONDS,
 ) -> np.ndarray:
     """The credit kernel ``c[d]``, d = 0..w: the share of a press arriving at step ``t``
     that goes to the action of step ``t - d``. Sums to 1.

@@ -1,5 +1,9 @@
 """The reference training loop of Q-TAMER: a plain loop over ``env.step``.
 
+In training/ *reference* means this loop (and the NumPy rule it runs,
+:mod:`teachermodel.training.aware`), the implementation of record that the JAX engine is held
+against; the comparison runs of a sweep or a robustness run are *baselines*.
+
 Works for any gymnasium env with ``Discrete`` observations and actions. The teacher's
 feedback comes from :class:`teachermodel.training.wrappers.FeedbackWrapper` (delays in steps,
 pending presses delivered at the episode's end), the agent is
@@ -21,7 +25,7 @@ from teachermodel.envs.tables import make_env
 from teachermodel.training import aware
 from teachermodel.training.qtamer import QTamer, QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
-from teachermodel.training.wrappers import FeedbackWrapper
+from teachermodel.training.wrappers import STEP_SECONDS, FeedbackWrapper
 
 __all__ = ["Run", "train"]
 
@@ -45,7 +49,7 @@ def train(
     config: QTamerConfig | None = None,
     *,
     q: np.ndarray | None = None,
-    step_seconds: float = 1.2,
+    step_seconds: float = STEP_SECONDS,
 ) -> Run:
     """Train :class:`QTamer` on ``env`` with feedback from ``teacher`` for ``episodes``.
 

@@ -3,27 +3,33 @@
 A :class:`Plan` says what to train: ``teachers`` people drawn from a posterior file
 (:func:`draw_teachers`: new people from the population, or with ``participants`` the fitted
 participants in turn, each at a random posterior draw), one Q-TAMER run per teacher and
-combination rule on one env for ``episodes`` episodes, plus the perfect oracle and no teacher
-on the first ``references`` run seeds as references (the teacher-aware rule ``"aware"``
-believes in each run's own teacher, the population's mean teacher or the perfect oracle:
-``belief``).  :func:`train_population` trains them in
-batches of ``batch`` teachers (each batch one call of :func:`train_batch`, the JAX engine), stores
-each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and returns the tidy tables
-(:class:`Outcome`: :data:`OUTCOME_COLUMNS`, :data:`REFERENCE_COLUMNS`, :data:`CURVE_COLUMNS`);
-`teachermodel.plots.report.write` writes them with ``report.md`` and the figures.  With
-``ray`` the batches are Ray tasks (:mod:`teachermodel.training.cluster`); a run's result
-depends only on its teacher, rule and seed, so both give the same tables.
+combination rule on one env for ``episodes`` episodes, plus the *baselines*, the perfect
+teacher and no teacher, on the first ``baselines`` run seeds (the teacher-aware rule
+``"aware"`` believes in each run's own teacher, the population's mean teacher or the perfect
+teacher: ``belief`` ``"teacher"``, ``"mean"`` or ``"oracle"``).  :func:`train_population`
+trains them in batches of ``batch`` teachers (each batch one call of :func:`train_batch`, the
+JAX engine), stores each finished batch under ``OUT/runs/`` (so ``resume`` skips it), and
+returns the tidy tables (:class:`Outcome`: :data:`OUTCOME_COLUMNS`, :data:`BASELINE_COLUMNS`,
+:data:`POPULATION_CURVE_COLUMNS`); `teachermodel.plots.report.write` writes them with
+``report.md`` and the figures.  With ``ray`` the batches are Ray tasks
+(:mod:`teachermodel.training.cluster`); a run's result depends only on its teacher, rule and
+seed, so both give the same tables.
+
+Words: a *baseline* is a run without a varied teacher (the perfect teacher, no teacher), the
+line the teachers are compared with; *reference* is kept for the reference loop
+(:mod:`teachermodel.training.reference`).  The command line's ``--references`` and the file
+``references.parquet`` keep their old name.
 
 Failure (:func:`teachermodel.training.outcomes.failure_level`): a run *fails* when its final return
-(the mean of the last ``window`` episodes) is below the no-teacher reference's mean final
-return less twice its standard deviation over the reference seeds, i.e. when the teacher left
+(the mean of the last ``window`` episodes) is below the no-teacher baseline's mean final
+return less twice its standard deviation over the baseline seeds, i.e. when the teacher left
 the agent clearly worse off than learning alone.  ``episodes_to_level`` is the first episode
 whose ``window``-episode average reaches that same level (NaN: never).
 
 Randomness: teacher ``i`` is drawn from ``numpy.random.default_rng([seed, i // 1024])``
 (blocks of 1024 teachers, so the first teachers are the same whatever ``teachers`` is); its
 run seed is ``SeedSequence([seed, i, 1])``'s first 32-bit word (:func:`run_seeds`), the same
-for every rule (common random numbers across rules and with the references).
+for every rule (common random numbers across rules and with the baselines).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -39,16 +46,16 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from teachermodel import feedback
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.outputs import write_text
+from teachermodel.outputs import write_table, write_text
 from teachermodel.training import outcomes
 from teachermodel.training.progress import TrainingProgress
-from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training.teacher import SimulatedTeacher, posterior_teachers
+from teachermodel.training.wrappers import STEP_SECONDS
 
-__all__ = ["BLOCK", "CURVE_COLUMNS", "OUTCOME_COLUMNS", "REFERENCE_COLUMNS", "Batch", "Plan",
-           "Outcome", "draw_teachers", "run_seeds", "train_batch", "train_population"]
+__all__ = ["BASELINE_COLUMNS", "BLOCK", "OUTCOME_COLUMNS", "POPULATION_CURVE_COLUMNS", "Batch",
+           "Outcome", "Plan", "draw_teachers", "run_seeds", "train_batch", "train_population"]
 
 BLOCK = 1024
 """Teachers drawn per generator (see the module docstring)."""
@@ -60,20 +67,22 @@ OUTCOME_COLUMNS = ("rule", "teacher", "name", "participant", *ATTRIBUTES, "kappa
 ``participant`` ``"new"`` or the fitted id, ``seed`` the run seed, ``agent_steps`` the
 run's steps over all episodes."""
 
-REFERENCE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level",
-                     "agent_steps")
-"""One row per reference run (``condition`` ``"perfect"`` or ``"none"``)."""
+BASELINE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level",
+                    "agent_steps")
+"""One row per baseline run (``condition`` ``"perfect"`` or ``"none"``)."""
 
-CURVE_COLUMNS = ("rule", "condition", "teacher", "seed", "episode", "return", "steps",
-                 "presses")
-"""Learning curves of the references and the first ``Plan.curves`` teachers (``condition``
-``"teacher"``, ``"perfect"`` or ``"none"``; ``teacher`` the index, -1 for references)."""
+POPULATION_CURVE_COLUMNS = ("rule", "condition", "teacher", "seed", "episode", "return", "steps",
+                            "presses")
+"""Learning curves of the baselines and the first ``Plan.curves`` teachers (``condition``
+``"teacher"``, ``"perfect"`` or ``"none"``; ``teacher`` the index, -1 for baselines); not the
+sweep's curves (`teachermodel.training.sweep.CURVE_COLUMNS`, per condition and attribute)."""
 
 
 @dataclass(frozen=True)
 class Plan:
     """What :func:`train_population` trains (see the module docstring); ``window`` defaults to
-    ``min(100, max(1, episodes // 8))``."""
+    ``min(100, max(1, episodes // 8))``; ``baselines``: the seeds of each baseline (the
+    command line's ``--references``; :attr:`references` is its old name)."""
 
     env_id: str
     teachers: int
@@ -82,10 +91,10 @@ class Plan:
     seed: int = 0
     participants: bool = False
     batch: int = 256
-    references: int = 10
+    baselines: int = 10
     curves: int = 20
     window: int | None = None
-    step_seconds: float = 1.2
+    step_seconds: float = STEP_SECONDS
     belief: str = "teacher"  # aware's: "teacher", "mean" (`aware.population_mean`), "oracle"
 
     def __post_init__(self):
@@ -100,17 +109,23 @@ class Plan:
                              f"{','.join(self.rules)!r}")
         if self.belief not in ("teacher", "mean", "oracle"):
             raise StudyError(f"--belief takes teacher, mean or oracle, got {self.belief!r}")
-        for name in ("teachers", "episodes", "batch", "references", "window"):
+        for name in ("teachers", "episodes", "batch", "baselines", "window"):
             if getattr(self, name) < 1:
-                raise StudyError(f"--{name} must be at least 1, got {getattr(self, name)}")
+                flag = "references" if name == "baselines" else name  # the CLI's word
+                raise StudyError(f"--{flag} must be at least 1, got {getattr(self, name)}")
         if self.seed < 0 or self.curves < 0:
             raise StudyError("--seed and --curves must not be negative")
+
+    @property
+    def references(self) -> int:
+        """The old name of :attr:`baselines` (deprecated)."""
+        return self.baselines
 
     def describe(self, tree) -> dict:
         """A JSON description: what makes two runs the same (checked on resume)."""
         fit = {k: str(tree.attrs[k]) for k in ("data_sha256", "created_at", "seed", "config")}
         return {"plan": dataclasses.asdict(self), "posterior": fit,
-                "columns": [list(OUTCOME_COLUMNS), list(CURVE_COLUMNS)]}
+                "columns": [list(OUTCOME_COLUMNS), list(POPULATION_CURVE_COLUMNS)]}
 
 
 def run_seeds(seed: int, start: int, stop: int) -> np.ndarray:
@@ -139,40 +154,23 @@ def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
     from teachermodel.analysis import summary
 
     post = tree["posterior"]
-    n_draws = int(post.sizes["draw"])
-    total = int(post.sizes["chain"]) * n_draws
+    total = int(post.sizes["chain"]) * int(post.sizes["draw"])
     n_actions = summary.n_actions(tree) if n_actions is None else int(n_actions)
     ids = [str(p) for p in post["participant"].values]
-    order = ("chain", "draw", "participant")
-    attrs = post["attributes"].sel(attribute=list(ATTRIBUTES)).transpose(
-        *order, "attribute").values  # [C, D, P, 5]
     out: list[SimulatedTeacher] = []
     for block in range(-(-n // BLOCK)):
         rng = np.random.default_rng([seed, block])
         flat = rng.integers(total, size=BLOCK)
-        chain, draw = np.divmod(flat, n_draws)
-        if participants:
-            who = (block * BLOCK + np.arange(BLOCK)) % len(ids)
-            values = attrs[chain, draw, who]
-            kappa = post["kappa"].transpose(*order).values[chain, draw, who]
-            shape = post["delay_shape"].transpose(*order).values[chain, draw, who]
-            labels = [ids[w] for w in who]
-        else:
-            new = summary.new_participant(tree, rng, draws=flat)
-            values, kappa, shape = new["attributes"], new["kappa"], new["delay_shape"]
-            labels = ["new"] * BLOCK
-        for j in range(min(BLOCK, n - block * BLOCK)):
-            out.append(SimulatedTeacher(
-                feedback.Attributes(*(float(v) for v in values[j])), n_actions=n_actions,
-                kappa=float(kappa[j]), delay_shape=float(shape[j]),
-                name=f"{labels[j]}@{chain[j]}.{draw[j]}"))
-    return out
+        who = ([ids[i % len(ids)] for i in range(block * BLOCK, (block + 1) * BLOCK)]
+               if participants else None)
+        out += posterior_teachers(tree, flat, rng, who, n_actions=n_actions)
+    return out[:n]
 
 
 @dataclass(frozen=True)
 class Batch:
     """One unit of work (a Ray task): teachers ``start …`` of ``plan`` under ``rule``;
-    ``teachers`` and ``seeds`` are theirs (``None`` teachers: a reference batch)."""
+    ``teachers`` and ``seeds`` are theirs (``None`` teachers: a baseline batch)."""
 
     plan: Plan
     rule: str
@@ -187,16 +185,17 @@ class Batch:
 def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     """Train ``batch`` on the engine's ``task``; returns ``(outcomes, curves, agent_steps)``.
 
-    ``outcomes`` has :data:`OUTCOME_COLUMNS` (a reference batch: :data:`REFERENCE_COLUMNS`),
+    ``outcomes`` has :data:`OUTCOME_COLUMNS` (a baseline batch: :data:`BASELINE_COLUMNS`),
     ``curves`` the curves of its sampled runs.  Pure: the same batch gives the same tables
     in any process.
     """
+    from teachermodel.training.engine.batch import train_by_width
     from teachermodel.training.qtamer import QTamerConfig
 
     plan = batch.plan
     config = QTamerConfig(rule=batch.rule, belief=batch.belief)
-    runs = _train_bucketed(task, batch.teachers, batch.seeds, plan.episodes, config,
-                           plan.step_seconds)
+    runs = train_by_width(task, batch.teachers, batch.seeds, plan.episodes, config,
+                          step_seconds=plan.step_seconds)
     auc, final, to_level = outcomes.measure(runs.returns, batch.level, plan.window)
     n = len(batch.seeds)
     index = np.arange(batch.start, batch.start + n)
@@ -234,36 +233,15 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
     return table, curves, int(runs.steps.sum())
 
 
-def _train_bucketed(task, teachers, seeds, episodes, config, step_seconds):
-    """`engine.train` on groups of teachers whose credit kernels round up to the same power of
-    two (`engine.train`'s ``width``), so that a few compiled programs serve every batch; the
-    results are those of one call."""
-    from teachermodel.training import engine
-    from teachermodel.training.qtamer import credit_weights
-
-    buckets: dict[int, list[int]] = {}
-    for r, t in enumerate(teachers):
-        n = 1 if t is None else credit_weights(config, t, step_seconds).size
-        buckets.setdefault(1 << max(n - 1, 1).bit_length(), []).append(r)
-    parts = {w: engine.train(task, [teachers[r] for r in rs], [seeds[r] for r in rs],
-                             episodes, config, step_seconds=step_seconds, width=w)
-             for w, rs in buckets.items()}
-    out = {f: np.zeros((len(teachers), episodes)) for f in ("returns", "steps", "presses")}
-    for w, rs in buckets.items():
-        for f in out:
-            out[f][rs] = getattr(parts[w], f)
-    return engine.Runs(out["returns"], out["steps"].astype(np.int64),
-                       out["presses"].astype(np.int64), None, None)
-
-
 class Outcome(NamedTuple):
     """What :func:`train_population` trained: one row per teacher and rule
-    (`OUTCOME_COLUMNS`), per reference run (`REFERENCE_COLUMNS`), the kept curves
-    (`CURVE_COLUMNS`) and the failure level (`teachermodel.training.outcomes.failure_level`).
+    (`OUTCOME_COLUMNS`), per baseline run (`BASELINE_COLUMNS`), the kept curves
+    (`POPULATION_CURVE_COLUMNS`) and the failure level
+    (`teachermodel.training.outcomes.failure_level`).
     `teachermodel.plots.report.write` turns it into tables, figures and ``report.md``."""
 
     teachers: pd.DataFrame
-    references: pd.DataFrame
+    baselines: pd.DataFrame
     curves: pd.DataFrame
     level: float
 
@@ -308,7 +286,6 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
             raise StudyError("exists and is not a directory", file=path)
     text = json.dumps({**plan.describe(tree), "stream": engine.STREAM}, indent=1,
                       sort_keys=True)
-    key = hashlib.sha256(text.encode()).hexdigest()[:12]
     n_actions = sweep.n_actions(plan.env_id)
     try:
         task = engine.task(plan.env_id)
@@ -317,6 +294,9 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
     teachers = draw_teachers(tree, plan.teachers, plan.seed, participants=plan.participants,
                              n_actions=n_actions)
     seeds = [int(s) for s in run_seeds(plan.seed, 0, plan.teachers)]
+    batches = _Batches(runs=out / "runs", key=hashlib.sha256(text.encode()).hexdigest()[:12],
+                       resume=resume, task=task, fn=train_batch if batch_fn is None else batch_fn,
+                       ray=ray, progress=progress, cache_dir=cache_dir)
     with contextlib.ExitStack() as stack:
         if ray is not None:  # connected before anything is written: a bad address writes nothing
             from teachermodel.training import cluster
@@ -327,46 +307,23 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
             from teachermodel.training.aware import population_mean
 
             belief = population_mean(draw_teachers(tree, BLOCK, plan.seed, n_actions=n_actions))
-        return _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, resume=resume,
-                    ray=ray, progress=progress, cache_dir=cache_dir, batch_fn=batch_fn)
+        batches.runs.mkdir(parents=True, exist_ok=True)
+        write_text(out / "robustness.json", text)
+        return _train(plan, batches, teachers, seeds, belief, SimulatedTeacher.perfect(n_actions))
 
 
-def _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, *, resume, ray,
-         progress, cache_dir, batch_fn):
-    from teachermodel.study import logs
-
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    write_text(out / "robustness.json", text)
-    fn = train_batch if batch_fn is None else batch_fn
-
-    def chunk(name: str) -> Path:
-        return out / "runs" / f"{name}__{key}.parquet"
-
-    def stored(name: str):
-        if not (resume and chunk(name).exists()):
-            return None
-        try:
-            return (pd.read_parquet(chunk(name)), pd.read_parquet(chunk(name + "_curves")))
-        except (OSError, ValueError) as err:
-            raise StudyError(f"not a readable batch ({type(err).__name__}); delete it to "
-                             "train it again", file=chunk(name)) from None
-
-    def store(name: str, result) -> None:
-        logs.write_table(result[1], chunk(name + "_curves"))
-        logs.write_table(result[0], chunk(name))  # last: its presence marks the batch done
-
-    # the references first: their no-teacher runs set the failure level of every batch
-    ref_seeds = tuple(int(s) for s in run_seeds(plan.seed, 0, plan.references))
-    refs = [("none", plan.rules[0], None)] + [("perfect", r, _perfect(n_actions))
-                                               for r in plan.rules]
-    jobs = {f"reference_{c}_{r}": Batch(plan, r, 0, (t,) * len(ref_seeds), ref_seeds,
+def _train(plan: Plan, batches: _Batches, teachers, seeds, belief, perfect) -> Outcome:
+    """The baselines first (their no-teacher runs set the failure level of every batch), then
+    the teachers' batches."""
+    base_seeds = tuple(int(s) for s in run_seeds(plan.seed, 0, plan.baselines))
+    bases = [("none", plan.rules[0], None)] + [("perfect", r, perfect) for r in plan.rules]
+    jobs = {f"baseline_{c}_{r}": Batch(plan, r, 0, (t,) * len(base_seeds), base_seeds,
                                         np.nan, condition=c, belief=belief)
-            for c, r, t in refs}
-    done = _execute(task, jobs, stored, store, fn, ray, progress, cache_dir, "references",
-                    plan.episodes)
-    reference = pd.concat([done[k][0] for k in jobs], ignore_index=True)
-    level = outcomes.failure_level(reference)
-    reference = outcomes.with_level(reference, done, jobs, level, plan.window)
+            for c, r, t in bases}
+    done = batches.execute(jobs, "baselines")
+    baselines = pd.concat([done[k][0] for k in jobs], ignore_index=True)
+    level = outcomes.failure_level(baselines)
+    baselines = outcomes.with_level(baselines, done, jobs, level, plan.window)
     teacher_jobs = {}
     for rule in plan.rules:
         for start in range(0, plan.teachers, plan.batch):
@@ -374,37 +331,63 @@ def _run(plan, out, key, text, task, teachers, seeds, belief, n_actions, *, resu
             teacher_jobs[f"{rule}__batch{start // plan.batch:05d}"] = Batch(
                 plan, rule, start, tuple(teachers[start:stop]), tuple(seeds[start:stop]), level,
                 belief=belief)
-    done |= _execute(task, teacher_jobs, stored, store, fn, ray, progress, cache_dir,
-                     f"{plan.env_id}: {plan.teachers} teachers × {len(plan.rules)} rules",
-                     plan.episodes)
+    done |= batches.execute(teacher_jobs, f"{plan.env_id}: {plan.teachers} teachers × "
+                                          f"{len(plan.rules)} rules")
     table = pd.concat([done[k][0] for k in teacher_jobs], ignore_index=True)
     curves = pd.concat([done[k][1] for k in [*jobs, *teacher_jobs]], ignore_index=True)
-    return Outcome(table[list(OUTCOME_COLUMNS)], reference[list(REFERENCE_COLUMNS)],
-                   curves[list(CURVE_COLUMNS)], level)
+    return Outcome(table[list(OUTCOME_COLUMNS)], baselines[list(BASELINE_COLUMNS)],
+                   curves[list(POPULATION_CURVE_COLUMNS)], level)
 
 
-def _perfect(n_actions: int) -> SimulatedTeacher:
-    return SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+@dataclass(frozen=True, kw_only=True)
+class _Batches:
+    """Where the batches of one :func:`train_population` are stored (``runs``, each file
+    named with the plan's ``key``; ``resume`` reads them back) and how they train (``fn`` on
+    ``task``, here or on Ray)."""
 
+    runs: Path
+    key: str
+    resume: bool
+    task: object
+    fn: Callable
+    ray: str | None
+    progress: bool
+    cache_dir: object
 
-def _execute(task, jobs: dict, stored, store, fn, ray, progress, cache_dir, label,
-             episodes) -> dict:
-    """Run the ``jobs`` not already stored, here or on Ray; return every job's result."""
-    done = {name: r for name in jobs if (r := stored(name)) is not None}
-    todo = {name: job for name, job in jobs.items() if name not in done}
-    runs = sum(len(j.seeds) for j in todo.values())
-    with TrainingProgress(progress, runs, label) as bar:
-        if ray is None:
-            for name, job in todo.items():
-                result = fn(task, job)
-                store(name, result)
-                done[name] = result
-                bar.advance(len(job.seeds), result[2])
-        elif todo:  # inside `cluster.connect` (see `train_population`)
-            from teachermodel.training import cluster
+    def path(self, name: str) -> Path:
+        return self.runs / f"{name}__{self.key}.parquet"
 
-            for name, result in cluster.map_batches(fn, task, todo, cache_dir=cache_dir):
-                store(name, result)
+    def stored(self, name: str):
+        """Batch ``name``'s stored ``(outcomes, curves)`` (``None``: not stored or no resume)."""
+        if not (self.resume and self.path(name).exists()):
+            return None
+        try:
+            return (pd.read_parquet(self.path(name)),
+                    pd.read_parquet(self.path(name + "_curves")))
+        except (OSError, ValueError) as err:
+            raise StudyError(f"not a readable batch ({type(err).__name__}); delete it to "
+                             "train it again", file=self.path(name)) from None
+
+    def store(self, name: str, result) -> None:
+        write_table(result[1], self.path(name + "_curves"))
+        write_table(result[0], self.path(name))  # last: its presence marks the batch done
+
+    def execute(self, jobs: dict, label: str) -> dict:
+        """Run the ``jobs`` not already stored, here or on Ray; return every job's result."""
+        done = {name: r for name in jobs if (r := self.stored(name)) is not None}
+        todo = {name: job for name, job in jobs.items() if name not in done}
+        runs = sum(len(j.seeds) for j in todo.values())
+        with TrainingProgress(self.progress, runs, label) as bar:
+            if self.ray is None:
+                results = ((name, self.fn(self.task, job)) for name, job in todo.items())
+            elif todo:  # inside `cluster.connect` (see `train_population`)
+                from teachermodel.training import cluster
+
+                results = cluster.map_batches(self.fn, self.task, todo, cache_dir=self.cache_dir)
+            else:
+                results = ()
+            for name, result in results:
+                self.store(name, result)
                 done[name] = result
                 bar.advance(len(todo[name].seeds), result[2])
-    return done
+        return done

@@ -27,18 +27,19 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.errors import StudyError
-from teachermodel.outputs import write_text
+from teachermodel.outputs import write_table, write_text
 from teachermodel.training.conditions import Condition, PosteriorTeacher
 from teachermodel.training.qtamer import QTamerConfig
 from teachermodel.training.teacher import SimulatedTeacher
+from teachermodel.training.wrappers import STEP_SECONDS
 
 __all__ = ["CURVE_COLUMNS", "Sweep", "env_id", "n_actions", "train_conditions"]
 
 CURVE_COLUMNS = ("condition", "attribute", "value", "seed", "episode", "return", "steps",
                  "presses", "teacher")
-"""Columns of the tidy curves: ``attribute``/``value`` are null for the perfect oracle and
-the no-teacher baseline (conditions ``"perfect"`` and ``"none"``); ``teacher`` is the name
-of the run's teacher (for a posterior condition its draw, e.g. ``"P03@1.27"``; null without
+"""Columns of the sweep's tidy curves: ``attribute``/``value`` are null for the baseline
+conditions (``"perfect"`` or ``"base"``, and ``"none"``); ``teacher`` is the name of the run's
+teacher (for a posterior condition its draw, e.g. ``"P03@1.27"``; null without
 a teacher)."""
 
 
@@ -77,7 +78,7 @@ class Sweep:
     seeds: tuple[int, ...]
     episodes: int
     config: QTamerConfig = QTamerConfig()
-    step_seconds: float = 1.2
+    step_seconds: float = STEP_SECONDS
 
     def __post_init__(self):
         object.__setattr__(self, "conditions", tuple(self.conditions))
@@ -197,8 +198,6 @@ def train_conditions(
     progress bar (rich) on stderr; ``on_run(condition, seed)`` is called after each stored
     run.
     """
-    from teachermodel.study import logs
-
     if engine not in ("jax", "reference"):
         raise StudyError(f"engine must be 'jax' or 'reference', got {engine!r}")
     out = Path(out_dir)
@@ -223,7 +222,7 @@ def train_conditions(
 
     def store(i: int, returns, steps, presses) -> None:
         condition, seed = all_runs[i]
-        logs.write_table(_frame(condition, seed, sweep.teachers[i], returns, steps, presses),
+        write_table(_frame(condition, seed, sweep.teachers[i], returns, steps, presses),
                          paths[i])
         if on_run is not None:
             on_run(condition, seed)
@@ -235,7 +234,7 @@ def train_conditions(
             _run_reference(sweep, todo, store, advance)
     frames = [finished[i] if i in finished else pd.read_parquet(p) for i, p in enumerate(paths)]
     curves = pd.concat(frames, ignore_index=True)[list(CURVE_COLUMNS)]
-    return logs.write_table(curves, out / "curves.parquet")
+    return write_table(curves, out / "curves.parquet")
 
 
 def _task(env_id: str, engine: str):

@@ -30,6 +30,7 @@ __all__ = [
     "SimulatedTeacher",
     "TeacherPreset",
     "list_presets",
+    "posterior_teachers",
 ]
 
 PRESET_DIR = zoo.path("teachers")
@@ -210,6 +211,14 @@ class SimulatedTeacher:
         )
 
     @classmethod
+    def perfect(cls, n_actions: int) -> SimulatedTeacher:
+        """The perfect teacher for a task of ``n_actions``: attributes
+        :data:`teachermodel.feedback.PERFECT_ORACLE` (answers every action at once, +1 exactly
+        for the optimal ones), ``kappa = inf``, no delay spread, named ``"perfect"`` (the
+        ``perfect`` preset holds the same values)."""
+        return cls(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+
+    @classmethod
     def from_posterior(
         cls,
         path_or_tree,
@@ -248,7 +257,6 @@ class SimulatedTeacher:
             The file is not a readable posterior file, or ``participant`` is not one of its
             participants (the message lists them).
         """
-        from teachermodel.analysis import summary
         from teachermodel.model import posterior
 
         if isinstance(path_or_tree, (str, Path)):
@@ -258,34 +266,9 @@ class SimulatedTeacher:
             posterior.validate(tree)
         rng = np.random.default_rng(seed)
         post = tree["posterior"]
-        n_chains, n_draws = int(post.sizes["chain"]), int(post.sizes["draw"])
-        flat = int(rng.integers(n_chains * n_draws))
-        chain, draw = divmod(flat, n_draws)
-        n_actions = summary.n_actions(tree) if n_actions is None else n_actions
-        if participant is None:
-            new = summary.new_participant(tree, rng, draws=[flat])
-            values, kappa = new["attributes"][0], float(new["kappa"][0])
-            delay_shape = float(new["delay_shape"][0])
-            label = "new"
-        else:
-            ids = [str(p) for p in post["participant"].values]
-            if str(participant) not in ids:
-                raise StudyError(
-                    f"unknown participant {participant!r}; the fit has {', '.join(ids)}"
-                )
-            at = {"chain": chain, "draw": draw, "participant": ids.index(str(participant))}
-            values = post["attributes"].isel(at).sel(
-                attribute=list(feedback.Attributes._fields)).values
-            kappa = float(post["kappa"].isel(at).values)
-            delay_shape = float(post["delay_shape"].isel(at).values)
-            label = str(participant)
-        return cls(
-            attributes=feedback.Attributes(*(float(v) for v in values)),
-            n_actions=n_actions,
-            kappa=kappa,
-            delay_shape=delay_shape,
-            name=f"{label}@{chain}.{draw}",
-        )
+        flat = rng.integers(int(post.sizes["chain"]) * int(post.sizes["draw"]))
+        who = None if participant is None else [participant]
+        return posterior_teachers(tree, [flat], rng, who, n_actions=n_actions)[0]
 
     def replace(self, **changes) -> SimulatedTeacher:
         """A copy with some fields or attributes changed, e.g. ``t.replace(delay=3.0, kappa=5)``.
@@ -337,3 +320,60 @@ class SimulatedTeacher:
         return feedback.sample_feedback(
             key, self.attributes, rank, self.kappa, self.delay_shape, self.n_actions
         )
+
+
+def posterior_teachers(tree, flat, rng: np.random.Generator, participants=None, *,
+                       n_actions: int | None = None) -> list[SimulatedTeacher]:
+    """The teachers of posterior draws: the one home of "a teacher from a posterior draw".
+
+    Each name records the draw: ``"<participant>@<chain>.<draw>"`` (``"new@…"`` for a new
+    person). `SimulatedTeacher.from_posterior` draws one teacher with it,
+    `teachermodel.training.robustness.draw_teachers` many.
+
+    Parameters
+    ----------
+    tree
+        A posterior file's `xarray.DataTree` (`teachermodel.model.posterior.load`).
+    flat
+        Flat draw indices into ``chain × draw`` (C-order), one per teacher.
+    rng
+        Draws a new person's ``z`` (`teachermodel.analysis.summary.new_participant`); not
+        used for fitted participants.
+    participants
+        ``None``: new people from the population at those draws (the fit's correlations
+        included).  Otherwise one fitted participant's id per draw: that person's
+        ``attributes``, ``kappa`` and ``delay_shape`` at it.
+    n_actions
+        The task's action count (default the fitted study's).
+
+    Raises
+    ------
+    StudyError
+        A participant that is not one of the fit's (the message lists them).
+    """
+    from teachermodel.analysis import summary
+
+    post = tree["posterior"]
+    flat = np.asarray(flat, dtype=np.int64)
+    chain, draw = np.divmod(flat, int(post.sizes["draw"]))
+    n_actions = summary.n_actions(tree) if n_actions is None else int(n_actions)
+    if participants is None:
+        new = summary.new_participant(tree, rng, draws=flat)
+        values, kappa, shape = new["attributes"], new["kappa"], new["delay_shape"]
+        labels = ["new"] * flat.size
+    else:
+        ids = [str(p) for p in post["participant"].values]
+        for p in participants:
+            if str(p) not in ids:
+                raise StudyError(f"unknown participant {p!r}; the fit has {', '.join(ids)}")
+        labels = [str(p) for p in participants]
+        who = np.asarray([ids.index(p) for p in labels], dtype=np.int64)
+        order = ("chain", "draw", "participant")
+        values = post["attributes"].sel(attribute=list(feedback.Attributes._fields)).transpose(
+            *order, "attribute").values[chain, draw, who]
+        kappa = post["kappa"].transpose(*order).values[chain, draw, who]
+        shape = post["delay_shape"].transpose(*order).values[chain, draw, who]
+    return [SimulatedTeacher(feedback.Attributes(*(float(v) for v in values[j])),
+                             n_actions=n_actions, kappa=float(kappa[j]),
+                             delay_shape=float(shape[j]), name=f"{labels[j]}@{chain[j]}.{draw[j]}")
+            for j in range(flat.size)]

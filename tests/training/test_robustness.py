@@ -19,7 +19,7 @@ from teachermodel.training import outcomes, robustness
 
 CATCH = envs.CATCH_SPHERO_ID
 PLAN = dict(env_id=CATCH, teachers=10, episodes=16, rules=("shaping", "biasing"), seed=3,
-            batch=4, references=3, curves=2)
+            batch=4, baselines=3, curves=2)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,7 @@ def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tin
     assert np.allclose(table["delay"].to_numpy()[:10], [t.attributes.delay for t in drawn])
     assert (table["participant"] == "new").all()
     refs = pd.read_parquet(paths["references"])
-    assert tuple(refs.columns) == robustness.REFERENCE_COLUMNS
+    assert tuple(refs.columns) == robustness.BASELINE_COLUMNS
     assert sorted(zip(refs["condition"], refs["rule"], strict=True)) == sorted(
         [("none", "shaping")] * 3 + [("perfect", "shaping")] * 3 + [("perfect", "biasing")] * 3)
     level = outcomes.failure_level(refs)
@@ -58,7 +58,7 @@ def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tin
     reached = table["episodes_to_level"].dropna()
     assert ((reached >= plan.window) & (reached <= plan.episodes)).all()
     curves = pd.read_parquet(paths["curves"])
-    assert tuple(curves.columns) == robustness.CURVE_COLUMNS
+    assert tuple(curves.columns) == robustness.POPULATION_CURVE_COLUMNS
     kept = curves[curves["condition"] == "teacher"]
     assert sorted(kept["teacher"].unique()) == [0, 1] and len(kept) == 2 * 2 * 16
     first = kept[(kept["rule"] == "shaping") & (kept["teacher"] == 0)]["return"].to_numpy()
@@ -80,7 +80,7 @@ def test_the_aware_rule_believes_in_the_population_mean_when_asked(tiny, tmp_pat
     from teachermodel.training import aware, engine
     from teachermodel.training.qtamer import QTamerConfig
 
-    plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, references=2, curves=0,
+    plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, baselines=2, curves=0,
                            belief="mean")
     table = robustness.train_population(tiny.tree, plan, tmp_path, progress=False).teachers
     mean = aware.population_mean(robustness.draw_teachers(tiny.tree, robustness.BLOCK, 2,
@@ -120,8 +120,9 @@ def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, 
     again = robustness.train_population(tiny.tree, plan, copy, resume=True, progress=False,
                                         batch_fn=counting)
     assert trained == [("teacher", "biasing", 4)]
-    for name in ("teachers", "references", "curves"):
-        pd.testing.assert_frame_equal(getattr(again, name), pd.read_parquet(paths[name]))
+    for field, name in (("teachers", "teachers"), ("baselines", "references"),
+                        ("curves", "curves")):  # the baselines' file keeps its old name
+        pd.testing.assert_frame_equal(getattr(again, field), pd.read_parquet(paths[name]))
 
 
 def test_measure_on_known_curves():
@@ -193,16 +194,18 @@ def test_compilation_cache_folder(monkeypatch, tmp_path):
 
 def test_bucketed_credit_widths_give_the_runs_of_one_engine_call(tiny):
     from teachermodel.training import engine
+    from teachermodel.training.engine.batch import train_by_width
     from teachermodel.training.qtamer import QTamerConfig, credit_weights
+    from teachermodel.training.wrappers import STEP_SECONDS
 
     teachers = robustness.draw_teachers(tiny.tree, 4, 3, n_actions=5)  # the shared run's
     teachers[1] = teachers[1].replace(delay=4.0, delay_shape=0.4)  # surely another bucket
-    widths = {credit_weights(QTamerConfig(), t, 1.2).size for t in teachers}
+    widths = {credit_weights(QTamerConfig(), t, STEP_SECONDS).size for t in teachers}
     assert len({1 << max(w - 1, 1).bit_length() for w in widths}) > 1  # several buckets
     task = engine.task(CATCH)
     seeds = [int(s) for s in robustness.run_seeds(3, 0, 4)]
     one = engine.train(task, teachers, seeds, 16, QTamerConfig())
-    split = robustness._train_bucketed(task, teachers, seeds, 16, QTamerConfig(), 1.2)
+    split = train_by_width(task, teachers, seeds, 16, QTamerConfig())
     for field in ("returns", "steps", "presses"):
         assert np.array_equal(getattr(one, field), getattr(split, field))
 

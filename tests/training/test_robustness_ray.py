@@ -16,7 +16,7 @@ from teachermodel.training import robustness
 ray = pytest.importorskip("ray")
 
 PLAN = robustness.Plan(envs.CATCH_SPHERO_ID, teachers=6, episodes=12, rules=("shaping",),
-                       seed=5, batch=3, references=2, curves=2)
+                       seed=5, batch=3, baselines=2, curves=2)
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def local(tiny, tmp_path_factory):
 
 
 def _same(a, b) -> None:
-    for name in ("teachers", "references", "curves"):
+    for name in ("teachers", "baselines", "curves"):
         pd.testing.assert_frame_equal(getattr(a, name), getattr(b, name))
 
 

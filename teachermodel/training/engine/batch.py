@@ -18,11 +18,11 @@ from teachermodel import runtime
 from teachermodel.training.engine import loop
 from teachermodel.training.engine.parameters import credit, run_parameters, uses_aware
 from teachermodel.training.engine.tables import Task, device_tables
-from teachermodel.training.qtamer import QTamerConfig
+from teachermodel.training.qtamer import QTamerConfig, credit_weights
 from teachermodel.training.teacher import SimulatedTeacher
 from teachermodel.training.wrappers import STEP_SECONDS
 
-__all__ = ["Runs", "capacity", "seed_keys", "train"]
+__all__ = ["Runs", "capacity", "seed_keys", "train", "train_by_width"]
 
 
 class Runs(NamedTuple):
@@ -158,6 +158,27 @@ def train(
         if callback is not None:
             callback(members, _runs(out[members], q[members], h[members], t))
     return _runs(out, q, h, t)
+
+
+def train_by_width(t: Task, teachers, seeds, episodes: int, config: QTamerConfig, *,
+                   step_seconds: float = STEP_SECONDS) -> Runs:
+    """:func:`train` on groups of teachers whose credit kernels round up to the same power of
+    two (its ``width``), so that a few compiled programs serve batches of varying teachers;
+    the results are those of one call (without the final tables: ``q`` and ``h`` are
+    ``None``)."""
+    buckets: dict[int, list[int]] = {}
+    for r, teacher in enumerate(teachers):
+        n = 1 if teacher is None else credit_weights(config, teacher, step_seconds).size
+        buckets.setdefault(1 << max(n - 1, 1).bit_length(), []).append(r)
+    parts = {w: train(t, [teachers[r] for r in rs], [seeds[r] for r in rs], episodes, config,
+                      step_seconds=step_seconds, width=w)
+             for w, rs in buckets.items()}
+    out = {f: np.zeros((len(teachers), episodes)) for f in ("returns", "steps", "presses")}
+    for w, rs in buckets.items():
+        for f in out:
+            out[f][rs] = getattr(parts[w], f)
+    return Runs(out["returns"], out["steps"].astype(np.int64), out["presses"].astype(np.int64),
+                None, None)
 
 
 def _runs(out, q, h, t: Task) -> Runs:
