@@ -146,7 +146,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     from teachermodel import plots, runtime
     from teachermodel.analysis import compare, diagnostics, summary
     from teachermodel.model import fit_study, make_config, posterior, predictive
-    from teachermodel.plots import convergence as convergenceplots
+    from teachermodel.plots import convergence
     from teachermodel.plots import fits as fit_figures
     from teachermodel.study import extract, logs, simulate
     from teachermodel.training import curves, sweep
@@ -221,8 +221,8 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
 
     _say("demo: figures")
     for prior, tree in trees.items():
-        made.append(convergenceplots.trace(tree, figs / f"trace_{prior}.png"))
-        made.append(convergenceplots.rank(tree, figs / f"rank_{prior}.png"))
+        made.append(convergence.trace(tree, figs / f"trace_{prior}.png"))
+        made.append(convergence.rank(tree, figs / f"rank_{prior}.png"))
         made.append(fit_figures.ppc(tree, figs / f"ppc_{prior}.png"))
     made.append(fit_figures.forest(summaries, figs / "forest.png", extracted=extracted,
                                       truth=truth))

@@ -15,14 +15,12 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "mkdocs.yml"
 SUBPACKAGES = ("study", "feedback", "model", "analysis", "plots", "training", "envs", "app", "cli")
-#: issue 31: docstrings griffe could not read when this check was added, in modules other
-#: sessions own (model/: the lead; training/: its owner): a paragraph after the Parameters
-#: section with no heading of its own reads as more parameters. Each owner moves it above
-#: Parameters or under Notes; an entry that reads cleanly fails the test (delete it then).
+#: issue 31: docstrings griffe could not read when this check was added, in modules another
+#: session owns (model/: the lead): a paragraph after the Parameters section with no heading
+#: of its own reads as more parameters. Its owner moves it above Parameters or under Notes;
+#: an entry that reads cleanly fails the test (delete it then).
 ISSUE_31_UNREADABLE_DOCSTRINGS = {
     "teachermodel.model.kernel.AssignmentGibbs",
-    "teachermodel.training.conditions.PosteriorTeacher",
-    "teachermodel.training.teacher.posterior_teachers",
 }
 
 

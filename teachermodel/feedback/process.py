@@ -14,7 +14,9 @@ Per action ``i`` (rank ``r_i``) a teacher with attributes (F, D, S, B, A), decis
 
 Written once, generic over the array namespace ``xp`` (NumPy or ``jax.numpy``), so the
 Python-loop teacher, the JAX training engine, the study simulator and the NumPyro likelihood all
-run this code. Importing this module enables JAX 64-bit mode.
+run this code. Importing it changes no JAX setting: its JAX paths compute in 64 bits once
+`teachermodel.configure` has turned them on (the library's entry points apply that default
+through `teachermodel.runtime.ensure_configured`).
 """
 
 from __future__ import annotations

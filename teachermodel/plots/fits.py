@@ -278,7 +278,7 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
         x, r = fitted[a].to_numpy(), reports.sel(attribute=a).values
         bounds = getattr(config.attributes, a)
         censored = (r <= bounds.report_lower) | (r >= bounds.report_upper)
-        # the interval as a segment: with the point mass at F = 1 the mean can lie outside it
+        # the interval as a segment: for a strongly skewed posterior the mean can lie outside
         ax.hlines(r, fitted[f"{a}_lo"], fitted[f"{a}_hi"], color="tab:blue", alpha=0.35, lw=1)
         ax.plot(x[~censored], r[~censored], "o", color="tab:blue", ms=5,
                 label="participant (posterior mean, 90% interval)")

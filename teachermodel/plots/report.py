@@ -46,7 +46,7 @@ def write(out: Path, plan, outcome) -> dict[str, Path]:
     ``summary.csv``, ``failure.csv``, ``attributes.csv``), figures and ``report.md`` of one
     robustness run (`teachermodel.training.robustness.Outcome`) into ``out``; returns the
     paths by name."""
-    from teachermodel.plots import robustness as robustnessplots
+    from teachermodel.plots import robustness
     from teachermodel.study import logs
 
     out = Path(out)
@@ -65,13 +65,11 @@ def write(out: Path, plan, outcome) -> dict[str, Path]:
                      ignore_index=True)
     paths["bins"] = logs.write_table(bins, out / "attributes.csv")
     title = f"{plan.env_id}, {plan.teachers} teachers, {plan.episodes} episodes"
-    paths["outcomes.png"] = robustnessplots.distribution(table, references, level,
-                                                         out / "outcomes.png", title=title)
-    paths["curves.png"] = robustnessplots.curves(curves, out / "curves.png", title=title)
-    paths["attributes.png"] = robustnessplots.attributes(bins, out / "attributes.png",
-                                                         title=title)
-    paths["failure.png"] = robustnessplots.failure(coefficients, out / "failure.png",
-                                                   title=title)
+    paths["outcomes.png"] = robustness.distribution(table, references, level,
+                                                    out / "outcomes.png", title=title)
+    paths["curves.png"] = robustness.curves(curves, out / "curves.png", title=title)
+    paths["attributes.png"] = robustness.attributes(bins, out / "attributes.png", title=title)
+    paths["failure.png"] = robustness.failure(coefficients, out / "failure.png", title=title)
     text = markdown(plan, summary, coefficients, notes, bins, level)
     paths["report"] = write_text(out / "report.md", text)
     return paths

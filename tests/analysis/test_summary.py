@@ -58,7 +58,7 @@ def test_means_and_90_percent_interval(fit, table):
         np.testing.assert_allclose(rows[f"{a}_hi"], np.quantile(draws[:, :, k], 0.95, 0))
         inside = (draws[:, :, k] >= rows[f"{a}_lo"].to_numpy()) & (
             draws[:, :, k] <= rows[f"{a}_hi"].to_numpy())
-        if a == "frequency":  # a point mass at F = 1 puts ties at the upper bound
+        if a == "frequency":  # F rounds to 1.0 at large η: ties at the upper bound
             assert np.all(inside.mean(0) >= 0.88)
         else:
             assert np.all(np.abs(inside.mean(0) - 0.9) <= 0.02)  # 90%, not ArviZ's 89%
