@@ -1,8 +1,78 @@
 """Training with simulated teachers.
 
-`teacher` (`SimulatedTeacher`) and `wrappers` (feedback in a gymnasium ``info``) give the
-feedback; `qtamer` learns from it (its teacher-aware rule reads the teacher model:
-`aware`), run step by step by `reference` or vectorised by `engine`; `conditions`, `sweep`
-and `curves` make and summarise sweeps; `robustness`, `outcomes` and `cluster` train
-against many posterior teachers, here or on Ray.
+`teacher` (`SimulatedTeacher`) and `wrappers` (feedback in a gymnasium ``info``, one step
+lasting `STEP_SECONDS`) give the feedback; `qtamer` learns from it (its teacher-aware rule
+reads the teacher model: `aware`), run step by step by `reference` or vectorised by `engine`;
+`conditions`, `sweep` and `curves` make and summarise sweeps; `robustness`, `outcomes` and
+`cluster` train against many posterior teachers, here or on Ray.
+
+Words, one meaning each in training/: the *perfect teacher* is `SimulatedTeacher.perfect`
+(attributes `teachermodel.feedback.PERFECT_ORACLE`); *oracle* survives only as the belief
+``"oracle"`` of the teacher-aware rule (``--belief oracle``: believe in the perfect teacher).
+The *reference* is the reference loop `teachermodel.training.reference` (and the NumPy rule
+of `aware` it runs), the implementation the engine is held against; the comparison runs of a
+sweep or a robustness run (the perfect teacher, no teacher) are *baselines*.
+
+The names below load their modules on first use, so importing this package is instant and
+changes no JAX setting.
 """
+
+from importlib import import_module
+
+__all__ = [
+    "STEP_SECONDS",
+    "Condition",
+    "FeedbackWrapper",
+    "Outcome",
+    "Plan",
+    "PosteriorTeacher",
+    "QTamer",
+    "QTamerConfig",
+    "SimulatedTeacher",
+    "Sweep",
+    "attribute_sweep",
+    "credit_weights",
+    "draw_teachers",
+    "figure3",
+    "list_presets",
+    "moving_average",
+    "population_mean",
+    "posterior_teachers",
+    "summarize",
+    "train_conditions",
+    "train_population",
+]
+
+_HOME = {
+    "SimulatedTeacher": "teacher",
+    "list_presets": "teacher",
+    "posterior_teachers": "teacher",
+    "STEP_SECONDS": "wrappers",
+    "FeedbackWrapper": "wrappers",
+    "QTamer": "qtamer",
+    "QTamerConfig": "qtamer",
+    "credit_weights": "qtamer",
+    "population_mean": "aware",
+    "Condition": "conditions",
+    "PosteriorTeacher": "conditions",
+    "attribute_sweep": "conditions",
+    "figure3": "conditions",
+    "Sweep": "sweep",
+    "train_conditions": "sweep",
+    "moving_average": "curves",
+    "summarize": "curves",
+    "Outcome": "robustness",
+    "Plan": "robustness",
+    "draw_teachers": "robustness",
+    "train_population": "robustness",
+}
+
+
+def __getattr__(name: str):
+    if name in _HOME:
+        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
