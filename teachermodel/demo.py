@@ -146,6 +146,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     from teachermodel import plots, runtime
     from teachermodel.analysis import compare, diagnostics, summary
     from teachermodel.model import fit_study, make_config, posterior, predictive
+    from teachermodel.outputs import write_table
     from teachermodel.plots import convergence
     from teachermodel.plots import fits as fit_figures
     from teachermodel.study import extract, logs, simulate
@@ -175,7 +176,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
         warnings.simplefilter("always")
         extracted = extract.extract(study)
     _notes("extract", [w.message for w in caught])
-    made.append(logs.write_table(extracted, out / "extract.csv"))
+    made.append(write_table(extracted, out / "extract.csv"))
     truth_file = Path(study.path) / "truth.csv"
     truth = pd.read_csv(truth_file) if truth_file.is_file() else None
     step("extract")
@@ -200,14 +201,14 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
                    f"NOT converged ({len(result.problems)} thresholds missed; first: "
                    f"{result.problems[0]}; see diagnostics_{prior}.csv)")
         _say(f"demo: diagnose {prior}: {verdict}")
-        made.append(logs.write_table(result.table, out / f"diagnostics_{prior}.csv"))
+        made.append(write_table(result.table, out / f"diagnostics_{prior}.csv"))
         checked = predictive.coverage(tree, level=0.9)
         share = float(checked["share"].iloc[-1])
         _say(f"demo: posterior predictive check {prior}: {share:.0%} of participant × "
              "statistic inside the 90% interval")
-        made.append(logs.write_table(checked, out / f"ppc_coverage_{prior}.csv"))
+        made.append(write_table(checked, out / f"ppc_coverage_{prior}.csv"))
         summaries[prior] = summary.participants(tree, seed=seed)
-        made.append(logs.write_table(summaries[prior], out / f"summary_{prior}.csv"))
+        made.append(write_table(summaries[prior], out / f"summary_{prior}.csv"))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         comparison = compare.fits(trees, study)
@@ -216,7 +217,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     for name in ("elpd", "shift", "spearman", "self_knowledge"):
         table = getattr(comparison, name)
         if table is not None:
-            made.append(logs.write_table(table, out / "compare" / f"{name}.csv"))
+            made.append(write_table(table, out / "compare" / f"{name}.csv"))
     step("diagnose, summary, compare")
 
     _say("demo: figures")
@@ -241,7 +242,7 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     tidy = pd.read_parquet(curves_path)
     window = min(100, max(1, settings.episodes // 8))  # the paper: 100 of 2000 episodes
     made.append(curves_path)
-    made.append(logs.write_table(curves.summarize(tidy, window=window),
+    made.append(write_table(curves.summarize(tidy, window=window),
                                  out / "training" / "summary.csv"))
     made.append(plots.learning_curves(
         tidy, figs / "learning_curves.png", window=window,

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import os
 
+import pandas as pd
 import pytest
 
-from teachermodel.outputs import atomic_directory, atomic_file
+from teachermodel.outputs import atomic_directory, atomic_file, write_table
 
 
 def test_a_file_is_replaced_only_when_the_block_succeeds(tmp_path):
@@ -53,3 +54,12 @@ def test_a_folder_is_replaced_whole_or_left_as_it_was(tmp_path):
         (stage / "b.csv").write_text("2")
     assert [p.name for p in out.iterdir()] == ["b.csv"]
     assert [p.name for p in out.parent.iterdir()] == ["study"]
+
+
+def test_write_table_is_atomic_and_by_suffix(tmp_path):
+    frame = pd.DataFrame({"participant": ["01"], "frequency": [0.5]})
+    assert write_table(frame, tmp_path / "a.csv") == tmp_path / "a.csv"
+    write_table(frame, tmp_path / "a.parquet")
+    assert pd.read_parquet(tmp_path / "a.parquet").equals(frame)
+    assert (tmp_path / "a.csv").read_text() == "participant,frequency\n01,0.5\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.parquet"]

@@ -83,6 +83,7 @@ def extract_command(
     import warnings
     from pathlib import Path
 
+    from teachermodel.outputs import write_table
     from teachermodel.study import logs
     from teachermodel.study.extract import extract
 
@@ -95,7 +96,7 @@ def extract_command(
     for warning in caught:
         print(f"warning: {warning.message}", file=sys.stderr)
     if out is not None:
-        print(logs.write_table(table, out))
+        print(write_table(table, out))
         return
     from rich.console import Console
     from rich.table import Table
@@ -212,13 +213,13 @@ def summary_command(
 
     from teachermodel.analysis import summary
     from teachermodel.model import posterior
-    from teachermodel.study import logs
+    from teachermodel.outputs import write_table
 
     if out is not None and not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
     table = summary.participants(posterior.load(file), seed=seed)
     if out is not None:
-        print(logs.write_table(table, out))
+        print(write_table(table, out))
         return
     from teachermodel.attributes import ATTRIBUTES
 
@@ -249,6 +250,7 @@ def compare_command(
 
     from teachermodel.analysis import compare
     from teachermodel.model import posterior
+    from teachermodel.outputs import write_table
     from teachermodel.study import logs
 
     if out_dir is not None and not Path(out_dir).is_dir():
@@ -267,7 +269,7 @@ def compare_command(
     if out_dir is not None:
         for name, table in tables.items():
             if table is not None:
-                print(logs.write_table(table, Path(out_dir) / f"{name}.csv"))
+                print(write_table(table, Path(out_dir) / f"{name}.csv"))
         return
     _print_frame(result.elpd, f"PSIS-LOO, one {unit} left out (best first)")
     for name in names:

@@ -1,7 +1,7 @@
 """The robustness report: tidy tables, ``report.md`` and three figures from the runs.
 
 :func:`write` turns the `teachermodel.training.robustness.Outcome` of a run into files: the
-tables atomically (`teachermodel.study.logs.write_table`), then the figures
+tables atomically (`teachermodel.outputs.write_table`), then the figures
 (`teachermodel.plots.robustness`), then ``report.md``; :func:`summarize` is the per-rule table
 the report, the CLI and the notebook show.
 """
@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.attributes import ATTRIBUTES
-from teachermodel.outputs import write_text
+from teachermodel.outputs import write_table, write_text
 from teachermodel.training import outcomes
 
 __all__ = ["summarize", "write"]
@@ -47,23 +47,22 @@ def write(out: Path, plan, outcome) -> dict[str, Path]:
     robustness run (`teachermodel.training.robustness.Outcome`) into ``out``; returns the
     paths by name."""
     from teachermodel.plots import robustness
-    from teachermodel.study import logs
 
     out = Path(out)
     table, references, curves, level = outcome
 
     paths = {
-        "teachers": logs.write_table(table, out / "teachers.parquet"),
-        "references": logs.write_table(references, out / "references.parquet"),
-        "curves": logs.write_table(curves, out / "curves.parquet"),
+        "teachers": write_table(table, out / "teachers.parquet"),
+        "references": write_table(references, out / "references.parquet"),
+        "curves": write_table(curves, out / "curves.parquet"),
     }
     summary = summarize(table, references)
-    paths["summary"] = logs.write_table(summary, out / "summary.csv")
+    paths["summary"] = write_table(summary, out / "summary.csv")
     coefficients, notes = outcomes.explain(table)
-    paths["failure"] = logs.write_table(coefficients, out / "failure.csv")
+    paths["failure"] = write_table(coefficients, out / "failure.csv")
     bins = pd.concat([outcomes.binned(table, a) for a in ATTRIBUTES],
                      ignore_index=True)
-    paths["bins"] = logs.write_table(bins, out / "attributes.csv")
+    paths["bins"] = write_table(bins, out / "attributes.csv")
     title = f"{plan.env_id}, {plan.teachers} teachers, {plan.episodes} episodes"
     paths["outcomes.png"] = robustness.distribution(table, references, level,
                                                     out / "outcomes.png", title=title)

@@ -26,7 +26,7 @@ import pandas as pd
 import pydantic
 
 from teachermodel.errors import StudyError, from_validation
-from teachermodel.outputs import atomic_directory, write_table  # write_table: its old home
+from teachermodel.outputs import atomic_directory, write_table
 from teachermodel.study.schema import validate
 
 __all__ = ["Study", "StudyConfig", "load", "write"]

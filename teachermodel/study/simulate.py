@@ -51,7 +51,7 @@ import pandas as pd
 
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.outputs import atomic_directory
+from teachermodel.outputs import atomic_directory, write_table
 from teachermodel.study.population import (
     POPULATION_FILE,
     Design,
@@ -259,7 +259,7 @@ def write_study(
                               action_duration=design.action_duration)
     with atomic_directory(out) as stage:
         logs.write(stage, study.actions, study.presses, study.self_reports, config)
-        logs.write_table(study.truth, stage / "truth.csv")
+        write_table(study.truth, stage / "truth.csv")
         settings = population.model_dump(mode="json")
         digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
         (stage / "simulation.toml").write_text(

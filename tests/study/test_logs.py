@@ -173,12 +173,3 @@ def test_write_validates_and_leaves_nothing_on_bad_tables(tmp_path):
     with pytest.raises(StudyError, match=r"presses.csv, column 'value', rows 1, 2"):
         logs.write(tmp_path / "s", study.actions, bad)
     assert list(tmp_path.iterdir()) == []
-
-
-def test_write_table_is_atomic_and_by_suffix(tmp_path):
-    frame = pd.DataFrame({"participant": ["01"], "frequency": [0.5]})
-    assert logs.write_table(frame, tmp_path / "a.csv") == tmp_path / "a.csv"
-    logs.write_table(frame, tmp_path / "a.parquet")
-    assert pd.read_parquet(tmp_path / "a.parquet").equals(frame)
-    assert (tmp_path / "a.csv").read_text() == "participant,frequency\n01,0.5\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.parquet"]
