@@ -1,4 +1,4 @@
-"""Tabular Q-learning, the §4.3 oracle (teachermodel.envs.qlearning) and Q-TAMER
+"""Tabular Q-learning, the §4.3 optimal agent (teachermodel.envs.qlearning.train_oracle) and Q-TAMER
 (teachermodel.training.qtamer)."""
 
 from __future__ import annotations
@@ -104,8 +104,8 @@ def test_oracle_benchmark_runs_with_tiny_settings(capsys):
 # ---- Q-TAMER ------------------------------------------------------------------------------
 
 
-def oracle(n_actions, **changes):
-    teacher = SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions)
+def perfect(n_actions, **changes):
+    teacher = SimulatedTeacher.perfect(n_actions)
     return teacher.replace(**changes) if changes else teacher
 
 
@@ -128,14 +128,14 @@ def test_credit_weights_window_and_delay_kernels():
     np.testing.assert_allclose(credit_weights(QTamerConfig(credit="window", window=0)), [1.0])
     delay = QTamerConfig(credit="delay")
     # A fixed delay of 3 s at 1.2 s per step: every press is exactly 2 steps late.
-    np.testing.assert_allclose(credit_weights(delay, oracle(6, delay=3.0)), [0, 0, 1])
-    np.testing.assert_allclose(credit_weights(delay, oracle(6)), [1])  # no delay
+    np.testing.assert_allclose(credit_weights(delay, perfect(6, delay=3.0)), [0, 0, 1])
+    np.testing.assert_allclose(credit_weights(delay, perfect(6)), [1])  # no delay
     np.testing.assert_allclose(credit_weights(delay), [1])  # no teacher, no presses
-    spread = credit_weights(delay, oracle(6, delay=1.8, delay_shape=0.3))
+    spread = credit_weights(delay, perfect(6, delay=1.8, delay_shape=0.3))
     assert spread.sum() == pytest.approx(1.0) and spread.argmax() == 1 and spread[0] > 0
     assert spread.size == 4  # 99.9% of a log-normal with mean 1.5 steps lies below 4 steps
     with pytest.raises(ValueError, match="beyond"):
-        credit_weights(delay, oracle(6, delay=600.0))
+        credit_weights(delay, perfect(6, delay=600.0))
 
 
 def test_qtamer_act_draws_four_uniforms_and_breaks_ties_with_the_third():
@@ -183,13 +183,13 @@ def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
     assert agent.h[3, 1] == pytest.approx(-c) and agent.h[1, 0] == pytest.approx(c / 3)
 
 
-def test_perfect_oracle_teaches_taxi_faster_than_no_teacher():
+def test_perfect_teacher_teaches_taxi_faster_than_no_teacher():
     from teachermodel import envs
     from teachermodel.training import reference
 
     taxi = envs.taxi_id()
     q = envs.q_star(taxi)
-    taught = [reference.train(taxi, oracle(6), 25, seed=s, q=q) for s in range(2)]
+    taught = [reference.train(taxi, perfect(6), 25, seed=s, q=q) for s in range(2)]
     alone = [reference.train(taxi, None, 25, seed=s, q=q) for s in range(2)]
     for with_teacher, without in zip(taught, alone, strict=True):
         assert with_teacher.returns.mean() > without.returns.mean() + 50
@@ -287,8 +287,7 @@ def test_aware_rule_reads_presses_and_silence_by_the_teacher_model():
                             kappa=10.0)
     lenient, strict = base.replace(strictness=0.2), base.replace(strictness=0.95)
     assert one_press_h(strict, 1) > one_press_h(base, 1) > one_press_h(lenient, 1) > 0
-    oracle = SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=5)
-    assert one_press_h(oracle, 1) == pytest.approx(0.8, abs=1e-2)  # P(optimal) ≈ 1
+    assert one_press_h(SimulatedTeacher.perfect(5), 1) == pytest.approx(0.8, abs=1e-2)  # ≈ 1
     # Bias suppresses a sign by the same factor at every rank: one press means the same,
     # but silence now says "probably the suppressed sign", the more so the higher F.
     biased = base.replace(bias=0.85)  # most -1s suppressed
@@ -310,13 +309,13 @@ def test_aware_rule_reads_presses_and_silence_by_the_teacher_model():
 def test_aware_credit_follows_the_belief_and_beliefs_are_checked():
     slow = SimulatedTeacher(feedback.Attributes(1.0, 3.0, 1.0, 0.5, 1.0), n_actions=5)
     config = QTamerConfig(rule="aware", belief="oracle")
-    np.testing.assert_allclose(credit_weights(config, slow), [1.0])  # the oracle: no delay
+    np.testing.assert_allclose(credit_weights(config, slow), [1.0])  # the perfect teacher: no delay
     np.testing.assert_allclose(credit_weights(QTamerConfig(rule="aware"), slow), [0, 0, 1])
     np.testing.assert_allclose(credit_weights(QTamerConfig(), slow), [0, 0, 1])
     assert QTamerConfig(rule="aware", aware_beta=2.0).coefficients == (0.0, 2.0, 0.0)
     with pytest.raises(ValueError, match="belief"):
         QTamerConfig(rule="aware", belief="mean")
     with pytest.raises(ValueError, match="actions"):
-        aware.belief_teacher(SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=4), slow)
+        aware.belief_teacher(SimulatedTeacher.perfect(4), slow)
     with pytest.raises(ValueError, match="outcome table"):
         QTamer(2, 5, np.random.default_rng(0), config)

@@ -130,7 +130,7 @@ def test_delayed_presses_arrive_later_and_pending_ones_at_the_episode_end(tasks)
     ends = np.cumsum(run.steps) - 1
     starts = ends - run.steps + 1
     for start, end in zip(starts, ends, strict=True):
-        assert (sign[start:end + 1] != 0).all()  # the oracle answers every action
+        assert (sign[start:end + 1] != 0).all()  # the perfect teacher answers every action
         if end - start >= 2:
             assert (arrivals[start:start + 2] == 0).all()  # nothing yet in steps 0 and 1
         assert arrivals[end] == min(3, end - start + 1)  # its own, and 2 pending, at the end
@@ -188,9 +188,10 @@ def test_task_needs_a_step_limit_and_matching_teachers(tasks):
         engine.train(tasks[CATCH], [None], [0, 1], 1)
 
 
-def test_aware_runs_do_not_depend_on_the_compiled_window_and_learn_from_the_oracle(tasks):
+def test_aware_runs_do_not_depend_on_the_compiled_window_and_learn_from_the_perfect_teacher(
+        tasks):
     """The aware kernel padded to a wider window gives the same runs; with a (slightly late)
-    perfect oracle the agent learns within 40 episodes."""
+    perfect teacher the agent learns within 40 episodes."""
     task = tasks[CATCH]
     config = QTamerConfig(rule="aware")
     teachers = [preset("typical", 5), preset("perfect", 5, delay=0.6, delay_shape=0.2)]

@@ -1,4 +1,4 @@
-"""SimulatedTeacher: presets, the perfect-oracle invariant, and outcome frequencies."""
+"""SimulatedTeacher: presets, the perfect-teacher invariant, and outcome frequencies."""
 
 from __future__ import annotations
 
@@ -50,9 +50,10 @@ def test_each_preset_loads_with_values_in_range(name):
         assert "#" in lines[0] or above.startswith("#"), f"{name}: {key} is not commented"
 
 
-def test_perfect_preset_is_the_perfect_oracle():
+def test_perfect_preset_is_the_perfect_teacher():
     t = SimulatedTeacher.from_preset("perfect", n_actions=6)
     assert t.attributes == feedback.PERFECT_ORACLE and math.isinf(t.kappa)
+    assert t == SimulatedTeacher.perfect(6)
 
 
 def test_typical_preset_matches_the_study():
@@ -139,7 +140,7 @@ def test_replace_changes_attributes_and_fields():
     assert t.attributes.delay == 0.0  # frozen: the original is unchanged
 
 
-def test_perfect_oracle_on_taxi_labels_exactly_the_optimal_actions(taxi_q):
+def test_perfect_teacher_on_taxi_labels_exactly_the_optimal_actions(taxi_q):
     env = gym.make(envs.taxi_id())
     rank, optimal = envs.action_ranks(taxi_q)
     teacher = SimulatedTeacher.from_preset("perfect", n_actions=env.action_space.n)

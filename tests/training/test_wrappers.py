@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from teachermodel import envs, feedback
+from teachermodel import envs
 from teachermodel.training.teacher import SimulatedTeacher
 from teachermodel.training.wrappers import FeedbackEvent, FeedbackWrapper, delay_steps, teacher_rng
 
@@ -20,9 +20,7 @@ def taxi_q():
 
 
 def perfect(n_actions, **changes):
-    return SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions).replace(
-        **changes
-    )
+    return SimulatedTeacher.perfect(n_actions).replace(**changes)
 
 
 def run(env, actions_seed, n_steps, seed=None):
@@ -47,7 +45,7 @@ def test_delay_steps_is_floor_of_delay_over_step_seconds():
     )
 
 
-def test_perfect_oracle_feedback_arrives_on_the_same_step(taxi_q):
+def test_perfect_teacher_feedback_arrives_on_the_same_step(taxi_q):
     env = FeedbackWrapper(gym.make(envs.taxi_id()), perfect(6), q=taxi_q, seed=0)
     log = run(env, actions_seed=1, n_steps=200, seed=5)
     assert len(log) == 200  # a random Taxi walk truncates at 200 steps
