@@ -53,8 +53,8 @@ def train_command(
     rule: str = typer.Option("shaping", "--rule",
                              help="shaping, biasing, sharing or aware (teacher-aware)."),
     belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
-                               help="The aware rule's teacher model: the run's own, or the "
-                               "perfect oracle."),
+                               help="The aware rule's teacher model: the run's own, or "
+                               "(oracle) the perfect teacher."),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("train", "--out", metavar="DIR"),
@@ -88,8 +88,8 @@ def sweep_command(
     rule: str = typer.Option("shaping", "--rule",
                              help="shaping, biasing, sharing or aware (teacher-aware)."),
     belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
-                               help="The aware rule's teacher model: the run's own, or the "
-                               "perfect oracle."),
+                               help="The aware rule's teacher model: the run's own, or "
+                               "(oracle) the perfect teacher."),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("figure3", "--out", metavar="DIR"),
