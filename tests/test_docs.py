@@ -15,13 +15,6 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "mkdocs.yml"
 SUBPACKAGES = ("study", "feedback", "model", "analysis", "plots", "training", "envs", "app", "cli")
-#: issue 31: docstrings griffe could not read when this check was added, in modules another
-#: session owns (model/: the lead): a paragraph after the Parameters section with no heading
-#: of its own reads as more parameters. Its owner moves it above Parameters or under Notes;
-#: an entry that reads cleanly fails the test (delete it then).
-ISSUE_31_UNREADABLE_DOCSTRINGS = {
-    "teachermodel.model.kernel.AssignmentGibbs",
-}
 
 
 def _build(config: Path, site: Path, cwd: Path) -> subprocess.CompletedProcess:
@@ -115,11 +108,7 @@ def test_every_docstring_in_the_package_reads_as_numpydoc():
             todo.extend(obj.members.values())
     finally:
         logger.removeHandler(collect)
-    new = {
-        path: why for path, why in unreadable.items() if path not in ISSUE_31_UNREADABLE_DOCSTRINGS
-    }
-    assert new == {}
-    assert sorted(ISSUE_31_UNREADABLE_DOCSTRINGS - set(unreadable)) == [], "fixed: drop them"
+    assert unreadable == {}
 
 
 def test_a_docstring_griffe_cannot_read_fails_the_build(tmp_path):

@@ -128,6 +128,13 @@ class AssignmentGibbsState(NamedTuple):
 class AssignmentGibbs(MCMCKernel):
     """HMC within Gibbs over the press → action assignment (see the module docstring).
 
+    `MCMC.run` takes ``(design, statistics, data)``: the
+    `teachermodel.study.arrays.SessionActions`, the statistics of any assignment to start
+    from (e.g. `latest`'s), and the sessions prepared for the recursion
+    (`teachermodel.study.arrays.StudyData.attribution`); the model sees the first two.  As
+    arguments (``jit_model_args=True``) rather than constants, one compiled program serves
+    every study of the same shapes.
+
     Parameters
     ----------
     inner
@@ -142,13 +149,6 @@ class AssignmentGibbs(MCMCKernel):
         (during warm-up at every one): a chain leaves the one-action-off mode early in
         warm-up (afterwards the move is almost never accepted), and each move costs a
         second recursion.  Any schedule fixed in advance keeps the posterior invariant.
-
-    `MCMC.run` takes ``(design, statistics, data)``: the
-    `teachermodel.study.arrays.SessionActions`, the statistics of any assignment to start
-    from (e.g. `latest`'s), and the sessions prepared for the recursion
-    (`teachermodel.study.arrays.StudyData.attribution`); the model sees the first two.  As
-    arguments (``jit_model_args=True``) rather than constants, one compiled program serves
-    every study of the same shapes.
     """
 
     def __init__(self, inner, *, shift: bool = True, shift_every: int = SHIFT_EVERY):
