@@ -167,8 +167,8 @@ def main(argv=None) -> None:
         about = describe(study)
         print(about, flush=True)
         rows = []
-        for seed in args.seeds:
-            for init in args.inits:
+        for init in args.inits:
+            for seed in args.seeds:
                 row = one_fit(study, "defaults", seed, init=init, chains=4,
                               warmup=args.warmup, draws=args.draws)
                 rows.append({**row, "variant": f"init {init}"})
