@@ -11,12 +11,13 @@ compilation cache), one after the other on the same machine:
 - ``latest``: ``likelihood="latest"`` (NUTS on the `latest` statistics).
 
 Reported per fit: the whole `fit_study` call, its ``sampling_time`` (the iterations without
-compiling, from the first progress report), where the rest went (compiling, the
-log-likelihood, prior draws, predictive checks), min bulk ESS over mu, tau, theta, kappa and
+compiling, from the first progress report), where the rest went (compiling; the log-likelihood;
+the predictive checks, the prior's drawn in a second thread while MCMC compiles, so not all of
+that time adds to the whole; assembling the file), min bulk ESS over mu, tau, theta, kappa and
 delay_shape and its rate per second of sampling, max R-hat, divergences, and the posterior
-predictive coverage.  ``--reference PATH`` also runs a minimal NumPyro model of the same
-process (a script outside the project, run as given with four host devices) and reports its
-compile and full-run time.
+predictive coverage. ``--reference PATH`` also runs a minimal NumPyro model of the same process
+(a script outside the project, run as given with four host devices) and reports its compile and
+full-run time.
 
 Usage::
 
@@ -40,7 +41,6 @@ FITS = ("default", "latest")
 #: `fit_study`'s steps after sampling, timed by wrapping the functions that do them
 #: label → (module, function) timed inside one fit
 STEPS = {"log-likelihood": ("sampling", "_session_log_likelihood"),
-         "prior draws": ("predictive", "prior_draws"),
          "predictive checks": ("predictive", "statistics"),
          "assembling the file": ("posterior", "assemble")}
 
@@ -151,18 +151,21 @@ def main(argv=None) -> None:
         "cache. whole = the `fit_study` call; sampling = its `sampling_time` (iterations "
         "without compiling); the rest is compiling and the steps named; ESS over mu, tau, "
         "theta, kappa, delay_shape; PPC = share of participant × statistic inside the 90% "
-        "posterior predictive interval (all, and the worst statistic); file = assembling the "
+        "posterior predictive interval (all, and the worst statistic); predictive checks = "
+        "prior and posterior, the prior's in a second thread while MCMC compiles (it overlaps "
+        "the rest); file = assembling the "
         "DataTree.\n",
-        "| fit | likelihood, sampler | whole s | sampling s | log-likelihood s | prior draws s "
-        "| predictive checks s | file s | ESS min | ESS/s | max R-hat | divergences | diagnose --strict "
+        "| fit | likelihood, sampler | whole s | sampling s | log-likelihood s "
+        "| predictive checks s | file s | ESS min | ESS/s | max R-hat | divergences "
+        "| diagnose --strict "
         "| PPC all (worst) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['fit']} | {r['likelihood']}, {r['sampler']} | {r['whole_s']:.0f} | "
-            f"{r['sampling_s']:.1f} | {_log_likelihood(r)} | {r['prior draws']:.1f} | "
-            f"{r['predictive checks']:.1f} | {r['assembling the file']:.1f} | "
+            f"{r['sampling_s']:.1f} | {_log_likelihood(r)} | {r['predictive checks']:.1f} | "
+            f"{r['assembling the file']:.1f} | "
             f"{r['ess_min']:.0f} | "
             f"{r['ess_min'] / r['sampling_s']:.1f} | {r['rhat_max']:.4f} | "
             f"{r['divergences']} | {'passes' if r['passed'] else 'fails'} | "

@@ -13,7 +13,8 @@ One call runs, from one seed (``jax.random.key(seed)`` split once per consumer):
    feedback, for leave-one-participant-out) and ``feedback_session`` (dims chain, draw,
    session: each session's, for leave-one-session-out, whose PSIS is reliable when each
    participant has many actions);
-3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site;
+3. ``prior``: `numpyro.infer.Predictive` draws of every latent and deterministic site
+   (drawn, with the prior predictive check, in a second thread while MCMC compiles);
 4. ``posterior_predictive`` / ``prior_predictive``: the §4a statistics (frequency, delay,
    strictness, bias, accuracy per participant) of presses simulated with
    `teachermodel.feedback.sample_presses` on the study's own action sequences
@@ -38,6 +39,7 @@ whose last-bit round-off NUTS amplifies; both are valid draws).
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 
 import jax
@@ -90,19 +92,32 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
                     likelihood=config.likelihood)
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
 
-    sampled = sampling.sample(data, config, model, k_mcmc, progress_bar=progress_bar)
+    draw_prior = predictive.prior_sampler(model, k_prior, design, config.prior_draws)
+
+    def prior_and_its_check():  # runs no NumPyro handler (their stack is global)
+        prior = draw_prior()
+        prior = {k: prior[k] for k in posterior.saved_sites(prior)}
+        room = predictive.max_strays(design, prior["stray_rate"])
+        return prior, room, predictive.statistics(k_prior_pc, design, prior,
+                                                  np.arange(config.prior_draws), room)
+
+    # the prior and its predictive check do not depend on the posterior: a second thread
+    # compiles and draws them (and so compiles the press simulator) while MCMC compiles,
+    # which XLA does on one core
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="teachermodel-prior") as pool:
+        prior_job = pool.submit(prior_and_its_check)
+        sampled = sampling.sample(data, config, model, k_mcmc, progress_bar=progress_bar)
+        prior, room, prior_pc = prior_job.result()
     samples = {k: np.asarray(v)
                for k, v in sampled.mcmc.get_samples(group_by_chain=True).items()}
-    prior = predictive.prior_draws(model, k_prior, design, config.prior_draws,
-                                   posterior.saved_sites(samples))
     per_chain = max(1, min(config.draws, math.ceil(config.predictive_draws / config.chains)))
     picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
     posterior_picks = {k: v[:, picks] for k, v in samples.items()}
-    room = predictive.max_strays(design, prior["stray_rate"], posterior_picks["stray_rate"])
+    # the same room as the prior's (one compiled simulator) unless the posterior needs more
+    room = max(room, predictive.max_strays(design, posterior_picks["stray_rate"]))
     return posterior.assemble(
-        study=study, data=data, config=config, sampled=sampled, prior=prior,
-        prior_predictive=predictive.statistics(k_prior_pc, design, prior,
-                                               np.arange(config.prior_draws), room),
+        study=study, data=data, config=config, sampled=sampled,
+        prior={k: v for k, v in prior.items() if k in samples}, prior_predictive=prior_pc,
         posterior_predictive=predictive.statistics(k_post_pc, design, posterior_picks, picks,
                                                    room),
         seed=seed, band=band)

@@ -24,7 +24,7 @@ from teachermodel.model.config import FitConfig
 from teachermodel.model.teacher_v2 import STRAY_PLUS, teacher_v2
 from teachermodel.study import arrays
 
-__all__ = ["coverage", "max_strays", "prior", "prior_draws", "statistics"]
+__all__ = ["coverage", "max_strays", "prior", "prior_draws", "prior_sampler", "statistics"]
 
 _CHUNK = 64  # draws simulated per call of the compiled simulator (one compile per study)
 
@@ -89,18 +89,32 @@ def statistics(key, design, draws: dict, draw_index, max_strays: int):
                                          "participant": list(design.participants)})
 
 
-def prior_draws(model, key, design, n: int, names) -> dict:
-    """``n`` prior draws of ``model``'s sites ``names``, shaped [1, n, ...].
+def prior_draws(model, key, design, n: int, names=None) -> dict:
+    """``n`` prior draws of ``model``'s sites ``names`` (default: every latent and
+    deterministic site), shaped [1, n, ...]: ``prior_sampler(model, key, design, n)(names)``."""
+    return prior_sampler(model, key, design, n)(names)
 
-    One jitted, vectorised call (``Predictive(parallel=True)`` under `jax.jit`): half the
+
+def prior_sampler(model, key, design, n: int):
+    """Trace the prior sampler now; returns ``draw(names=None)``, which compiles and runs it.
+
+    One jitted, vectorised program (``Predictive(parallel=True)`` under `jax.jit`): half the
     time of running it op by op (mostly compiling NumPyro's LKJ sampler), and a compiled
     program that JAX's persistent cache keeps for the next fit of the same shapes.  The
     design is an argument of the program, not a constant in it, so the program serves every
-    study of those shapes (and prior mode), whatever its actions.
+    study of those shapes (and prior mode), whatever its actions.  Tracing runs NumPyro's
+    effect handlers, whose stack is global to the process, so it must not overlap another
+    trace of a NumPyro model; ``draw`` runs none and may run in another thread.
     """
     sampler = Predictive(model, num_samples=n, parallel=True)
-    draws = jax.jit(lambda k, d: sampler(k, d))(key, design)
-    return {name: np.asarray(draws[name])[None] for name in names}
+    lowered = jax.jit(lambda k, d: sampler(k, d)).lower(key, design)
+
+    def draw(names=None) -> dict:
+        draws = lowered.compile()(key, design)
+        return {name: np.asarray(draws[name])[None]
+                for name in (draws if names is None else names)}
+
+    return draw
 
 
 def prior(study, config=None, seed: int = 0, draws: int = 500):
