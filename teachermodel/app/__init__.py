@@ -13,7 +13,7 @@ The names below load their modules on first use, so importing this package (as t
 ``teachermodel`` command does) is instant and does not load the web stack.
 """
 
-from importlib import import_module
+from teachermodel.faces import lazy
 
 __all__ = [
     "ExportTables",
@@ -38,11 +38,4 @@ _HOME = {
 }
 
 
-def __getattr__(name: str):
-    if name in _HOME:
-        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy(__name__, _HOME)

@@ -8,7 +8,7 @@ the bundled one among them.
 The names below load their modules on first use, so importing this package is instant.
 """
 
-from importlib import import_module
+from teachermodel.faces import lazy
 
 __all__ = [
     "Population",
@@ -43,11 +43,4 @@ _HOME = {
 }
 
 
-def __getattr__(name: str):
-    if name in _HOME:
-        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy(__name__, _HOME)

@@ -17,7 +17,7 @@ The names below load their modules on first use, so importing this package is in
 changes no JAX setting.
 """
 
-from importlib import import_module
+from teachermodel.faces import lazy
 
 __all__ = [
     "STEP_SECONDS",
@@ -68,11 +68,4 @@ _HOME = {
 }
 
 
-def __getattr__(name: str):
-    if name in _HOME:
-        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy(__name__, _HOME)
