@@ -43,7 +43,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check teachermodel tests benchmarks
+	$(VENV)/bin/ruff check teachermodel tests benchmarks docs
+	$(VENV)/bin/ruff format --check teachermodel tests benchmarks docs
 
 # resolve the newest versions pyproject.toml allows into constraints.txt (then run make test)
 lock: | $(PY)

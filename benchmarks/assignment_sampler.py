@@ -25,8 +25,11 @@ from pathlib import Path
 
 HERE = Path(__file__).parent
 VARS = ("attributes", "kappa", "delay_shape")
-FITS = (("gibbs", "attribution", "gibbs"), ("latest", "latest", "gibbs"),
-        ("nuts on the marginal", "attribution", "nuts"))
+FITS = (
+    ("gibbs", "attribution", "gibbs"),
+    ("latest", "latest", "gibbs"),
+    ("nuts on the marginal", "attribution", "nuts"),
+)
 
 
 def compare(tree, reference) -> dict:
@@ -74,35 +77,49 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         study = logs.load(simulate.write_study(Path(tmp) / "study", sim, seed=args.seed))
         for label, likelihood, sampler in FITS:
-            config = make_config(likelihood=likelihood, sampler=sampler, chains=args.chains,
-                                     warmup=args.warmup, draws=args.draws)
+            config = make_config(
+                likelihood=likelihood,
+                sampler=sampler,
+                chains=args.chains,
+                warmup=args.warmup,
+                draws=args.draws,
+            )
             start = time.perf_counter()
             tree = fit_study(study, config, seed=args.seed)
             whole = time.perf_counter() - start
             check = diagnostics.check(tree)
             trees[label] = tree
-            rows.append((label, float(check.table["rhat"].max()), check.divergences,
-                         tree["posterior"].attrs["sampling_time"], whole,
-                         tree.attrs["attribution_band"]))
+            rows.append(
+                (
+                    label,
+                    float(check.table["rhat"].max()),
+                    check.divergences,
+                    tree["posterior"].attrs["sampling_time"],
+                    whole,
+                    tree.attrs["attribution_band"],
+                )
+            )
             print(label, rows[-1][1:], flush=True)
 
     reference = trees["nuts on the marginal"]
-    lines = ["| fit | max R-hat | divergences | sampling s | fit s | \\|Δ mean\\| / sd: median, "
-             "max | \\|Δ mean\\| / MC error: max | \\|Δ 5%\\|, \\|Δ 95%\\| / sd: max |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| fit | max R-hat | divergences | sampling s | fit s | \\|Δ mean\\| / sd: median, "
+        "max | \\|Δ mean\\| / MC error: max | \\|Δ 5%\\|, \\|Δ 95%\\| / sd: max |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for label, rhat, div, sampling, whole, _ in rows:
         if label == "nuts on the marginal":
             cells = "— | — | —"
         else:
             d = compare(trees[label], reference)
             mean = np.abs(d["mean"])
-            cells = (f"{np.median(mean):.2f}, {mean.max():.2f} | "
-                     f"{(mean / d['mcse']).max():.1f} | "
-                     f"{np.abs(d['q05']).max():.2f}, {np.abs(d['q95']).max():.2f}")
-        lines.append(f"| {label} | {rhat:.3f} | {div} | {sampling:.0f} | {whole:.0f} | "
-                     f"{cells} |")
-    elements = sum(np.asarray(reference["posterior"][v].isel(chain=0, draw=0)).size
-                   for v in VARS)
+            cells = (
+                f"{np.median(mean):.2f}, {mean.max():.2f} | "
+                f"{(mean / d['mcse']).max():.1f} | "
+                f"{np.abs(d['q05']).max():.2f}, {np.abs(d['q95']).max():.2f}"
+            )
+        lines.append(f"| {label} | {rhat:.3f} | {div} | {sampling:.0f} | {whole:.0f} | {cells} |")
+    elements = sum(np.asarray(reference["posterior"][v].isel(chain=0, draw=0)).size for v in VARS)
     text = (
         f"One study of population long_delay_v1 ({args.participants} people × {args.trials} "
         f"sessions, {len(sim.actions)} actions, {len(sim.presses)} presses; the attribution "
@@ -114,7 +131,8 @@ def main(argv=None) -> None:
         "reference's: differences of means and of the 5% and 95% quantiles in reference "
         "posterior sds, and of the means in units of their combined Monte Carlo error (ArviZ "
         "`mcse`; values up to about 3.5 are what chance gives over that many quantities).\n\n"
-        + "\n".join(lines))
+        + "\n".join(lines)
+    )
     if args.no_write:
         print(text)
     else:

@@ -53,8 +53,10 @@ def configure(variant: str, **settings):
     """The `FitConfig` of ``variant`` with ``settings`` (chains, warmup, draws)."""
     config = make_config(**settings)
     spec = config.model
-    updates = {section: getattr(spec, section).model_copy(update=values)
-               for section, values in VARIANTS[variant].items()}
+    updates = {
+        section: getattr(spec, section).model_copy(update=values)
+        for section, values in VARIANTS[variant].items()
+    }
     return config.model_copy(update={"model": spec.model_copy(update=updates)})
 
 
@@ -76,13 +78,21 @@ def one_fit(study, variant: str, seed: int, **settings) -> dict:
         row = table.loc[table[column].idxmax() if largest else table[column].idxmin()]
         return f"{row[column]:.4g} ({row['variable']} [{row['element']}])"
 
-    return {"variant": variant, "seed": seed, "ok": result.passed,
-            "rhat": worst("rhat", True), "ess_bulk": worst("ess_bulk", False),
-            "ess_tail": worst("ess_tail", False), "divergences": result.divergences,
-            "steps": float(np.asarray(tree["sample_stats"]["n_steps"]).mean()),
-            "ppc": float(ppc["all"]), "ppc_worst": f"{ppc.drop('all').min():.2f} "
-            f"({ppc.drop('all').idxmin()})", "problems": list(result.problems),
-            "sampling": float(tree["posterior"].attrs["sampling_time"]), "wall": wall}
+    return {
+        "variant": variant,
+        "seed": seed,
+        "ok": result.passed,
+        "rhat": worst("rhat", True),
+        "ess_bulk": worst("ess_bulk", False),
+        "ess_tail": worst("ess_tail", False),
+        "divergences": result.divergences,
+        "steps": float(np.asarray(tree["sample_stats"]["n_steps"]).mean()),
+        "ppc": float(ppc["all"]),
+        "ppc_worst": f"{ppc.drop('all').min():.2f} ({ppc.drop('all').idxmin()})",
+        "problems": list(result.problems),
+        "sampling": float(tree["posterior"].attrs["sampling_time"]),
+        "wall": wall,
+    }
 
 
 def main(argv=None) -> None:
@@ -119,23 +129,27 @@ def main(argv=None) -> None:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['variant']} | {r['seed']} | {'yes' if r['ok'] else 'no'} | "
-                     f"{r['rhat']} | {r['ess_bulk']} | {r['ess_tail']} | {r['divergences']} "
-                     f"| {r['steps']:.0f} | {r['ppc']:.2f} ({r['ppc_worst']}) "
-                     f"| {r['sampling']:.0f} | {r['wall']:.0f} |")
+        lines.append(
+            f"| {r['variant']} | {r['seed']} | {'yes' if r['ok'] else 'no'} | "
+            f"{r['rhat']} | {r['ess_bulk']} | {r['ess_tail']} | {r['divergences']} "
+            f"| {r['steps']:.0f} | {r['ppc']:.2f} ({r['ppc_worst']}) "
+            f"| {r['sampling']:.0f} | {r['wall']:.0f} |"
+        )
     lines.append("")
     for variant in args.variants:
         mine = [r for r in rows if r["variant"] == variant]
-        lines.append(f"- {variant}: passes on {sum(r['ok'] for r in mine)} of {len(mine)} "
-                     "seeds.")
+        lines.append(f"- {variant}: passes on {sum(r['ok'] for r in mine)} of {len(mine)} seeds.")
     text = "\n".join(lines)
     if args.no_write:
         print(text)
     else:
         from report import write_section
 
-        name = ("The bundled study's bar" if args.prior == "population"
-                else f"{args.prior.capitalize()} prior: the bundled study's bar")
+        name = (
+            "The bundled study's bar"
+            if args.prior == "population"
+            else f"{args.prior.capitalize()} prior: the bundled study's bar"
+        )
         print(write_section(name, text))
 
 

@@ -59,12 +59,19 @@ def baseline_engine(rev: str):
     folder = Path(tempfile.mkdtemp(prefix="engine-baseline-"))
 
     def show(path: str):
-        return subprocess.run(["git", "show", f"{rev}:teachermodel/{path}"],
-                              capture_output=True, text=True, cwd=HERE.parent)
+        return subprocess.run(
+            ["git", "show", f"{rev}:teachermodel/{path}"],
+            capture_output=True,
+            text=True,
+            cwd=HERE.parent,
+        )
 
-    listed = subprocess.run(["git", "ls-tree", "--name-only",
-                             f"{rev}:teachermodel/training/engine"],
-                            capture_output=True, text=True, cwd=HERE.parent)
+    listed = subprocess.run(
+        ["git", "ls-tree", "--name-only", f"{rev}:teachermodel/training/engine"],
+        capture_output=True,
+        text=True,
+        cwd=HERE.parent,
+    )
     if listed.returncode == 0:
         package = folder / "baseline_engine"
         package.mkdir()
@@ -72,19 +79,24 @@ def baseline_engine(rev: str):
             if name.endswith(".py"):
                 text = show(f"training/engine/{name}").stdout
                 (package / name).write_text(
-                    text.replace("teachermodel.training.engine", "baseline_engine"))
+                    text.replace("teachermodel.training.engine", "baseline_engine")
+                )
     else:
         for name, path in {"engine": "engine.py", "kernel": "kernel.py"}.items():
             text = show(path).stdout
-            for old, new in (("from teachermodel import feedback, kernel\n",
-                              "from teachermodel import feedback\n"
-                              "import baseline_kernel as kernel\n"),
-                             ("from teachermodel import feedback, philox\n",
-                              "from teachermodel import feedback\n"
-                              "from teachermodel.training.engine import philox\n"),
-                             ("from teachermodel.qtamer ", "from teachermodel.training.qtamer "),
-                             ("from teachermodel.teacher ",
-                              "from teachermodel.training.teacher ")):
+            for old, new in (
+                (
+                    "from teachermodel import feedback, kernel\n",
+                    "from teachermodel import feedback\nimport baseline_kernel as kernel\n",
+                ),
+                (
+                    "from teachermodel import feedback, philox\n",
+                    "from teachermodel import feedback\n"
+                    "from teachermodel.training.engine import philox\n",
+                ),
+                ("from teachermodel.qtamer ", "from teachermodel.training.qtamer "),
+                ("from teachermodel.teacher ", "from teachermodel.training.teacher "),
+            ):
                 text = text.replace(old, new)
             (folder / f"baseline_{name}.py").write_text(text)
     sys.path.insert(0, str(folder))
@@ -92,10 +104,15 @@ def baseline_engine(rev: str):
 
 
 def teachers(n_actions: int):
-    perfect = SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions,
-                               name="perfect")
-    return [perfect, perfect.replace(delay=1.8, delay_shape=0.3),
-            SimulatedTeacher.from_preset("typical", n_actions=n_actions), None]
+    perfect = SimulatedTeacher(
+        attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect"
+    )
+    return [
+        perfect,
+        perfect.replace(delay=1.8, delay_shape=0.3),
+        SimulatedTeacher.from_preset("typical", n_actions=n_actions),
+        None,
+    ]
 
 
 def median_time(fn, repeats: int):
@@ -128,8 +145,9 @@ def main(argv=None) -> str:
     seeds = [s for _ in teachers(task.n_actions) for s in range(args.seeds)]
 
     def ref():
-        return [reference.train(taxi, t, args.episodes, s, q=q)
-                for t, s in zip(who, seeds, strict=True)]
+        return [
+            reference.train(taxi, t, args.episodes, s, q=q) for t, s in zip(who, seeds, strict=True)
+        ]
 
     ref_s, ref_cpu, ref_runs = median_time(ref, args.repeats)
     ref_steps = int(sum(r.steps.sum() for r in ref_runs))
@@ -137,8 +155,9 @@ def main(argv=None) -> str:
     t0 = time.perf_counter()
     engine.train(task, who, seeds, args.episodes)
     first_s = time.perf_counter() - t0
-    jax_s, jax_cpu, jax_runs = median_time(lambda: engine.train(task, who, seeds, args.episodes),
-                                  args.repeats)
+    jax_s, jax_cpu, jax_runs = median_time(
+        lambda: engine.train(task, who, seeds, args.episodes), args.repeats
+    )
     jax_steps = int(jax_runs.steps.sum())
 
     big_who = [t for t in teachers(task.n_actions) for _ in range(args.big_seeds)]
@@ -151,8 +170,9 @@ def main(argv=None) -> str:
         mod.train(task, big_who, big_seeds, args.episodes)  # compile this batch shape
     for _ in range(args.repeats):  # alternating, so that both see the same load
         for name, mod in engines.items():
-            big[name].append(median_time(
-                lambda mod=mod: mod.train(task, big_who, big_seeds, args.episodes), 1))
+            big[name].append(
+                median_time(lambda mod=mod: mod.train(task, big_who, big_seeds, args.episodes), 1)
+            )
     big_s = statistics.median(w for w, _, _ in big["current"])
     big_cpu = statistics.median(c for _, c, _ in big["current"])
     big_steps = int(big["current"][0][2].steps.sum())
@@ -162,12 +182,17 @@ def main(argv=None) -> str:
     # the teacher-aware rule on the same work and the same big batch
     aware = QTamerConfig(rule="aware")
     aware_ref_s, aware_ref_cpu, aware_ref_runs = median_time(
-        lambda: [reference.train(taxi, t, args.episodes, s, aware, q=q)
-                 for t, s in zip(who, seeds, strict=True)], args.repeats)
+        lambda: [
+            reference.train(taxi, t, args.episodes, s, aware, q=q)
+            for t, s in zip(who, seeds, strict=True)
+        ],
+        args.repeats,
+    )
     aware_ref_steps = int(sum(r.steps.sum() for r in aware_ref_runs))
     engine.train(task, big_who, big_seeds, args.episodes, aware)  # compile
     aware_s, aware_cpu, aware_runs = median_time(
-        lambda: engine.train(task, big_who, big_seeds, args.episodes, aware), args.repeats)
+        lambda: engine.train(task, big_who, big_seeds, args.episodes, aware), args.repeats
+    )
     aware_steps = int(aware_runs.steps.sum())
     lines = [
         f"`benchmarks/engine_speed.py`: Python {platform.python_version()}, jax "
@@ -218,8 +243,11 @@ def main(argv=None) -> str:
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as out:
                 t0 = time.perf_counter()
-                subprocess.run([sys.executable, "-m", "teachermodel", "sweep", "--figure3",
-                                "--out", out], check=True, capture_output=True)
+                subprocess.run(
+                    [sys.executable, "-m", "teachermodel", "sweep", "--figure3", "--out", out],
+                    check=True,
+                    capture_output=True,
+                )
                 times.append(time.perf_counter() - t0)
                 import pandas as pd
 

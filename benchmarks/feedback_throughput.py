@@ -50,18 +50,42 @@ def batch(n_sessions, key):
 def sampling(n_sessions, repeats):
     rank, t = batch(n_sessions, jax.random.key(0))
     attrs = fb.Attributes(*(jnp.full(n_sessions, a) for a in ATTRS))
-    fn = jax.jit(lambda k: fb.sample_presses(k, attrs, KAPPA, SIGMA, rank, t, N_ACTIONS,
-                                             stray_rate=1e-3, duration=STEP_SECONDS,
-                                             max_strays=4))
+    fn = jax.jit(
+        lambda k: fb.sample_presses(
+            k,
+            attrs,
+            KAPPA,
+            SIGMA,
+            rank,
+            t,
+            N_ACTIONS,
+            stray_rate=1e-3,
+            duration=STEP_SECONDS,
+            max_strays=4,
+        )
+    )
     return n_sessions * STEPS / median_seconds(fn, jax.random.key(1), repeats=repeats)
 
 
 def likelihoods(n_sessions, repeats):
     rank, t = batch(n_sessions, jax.random.key(0))
-    p = fb.sample_presses(jax.random.key(2), ATTRS, KAPPA, SIGMA, rank, t, N_ACTIONS,
-                          stray_rate=1e-3, duration=STEP_SECONDS, max_strays=4)
-    params = (fb.Attributes(*(jnp.full(n_sessions, a) for a in ATTRS)),
-              jnp.full(n_sessions, KAPPA), jnp.full(n_sessions, SIGMA))
+    p = fb.sample_presses(
+        jax.random.key(2),
+        ATTRS,
+        KAPPA,
+        SIGMA,
+        rank,
+        t,
+        N_ACTIONS,
+        stray_rate=1e-3,
+        duration=STEP_SECONDS,
+        max_strays=4,
+    )
+    params = (
+        fb.Attributes(*(jnp.full(n_sessions, a) for a in ATTRS)),
+        jnp.full(n_sessions, KAPPA),
+        jnp.full(n_sessions, SIGMA),
+    )
     stats = fb.latest_statistics(rank, t, p.time, p.value, N_ACTIONS, press_mask=p.mask)
     rates = {}
 
@@ -70,19 +94,21 @@ def likelihoods(n_sessions, repeats):
     def per_press(fn, **kw):
         def loss(params):
             attrs, kappa, sigma = params
-            return fn(attrs, kappa, sigma, rank, t, p.time, p.value, N_ACTIONS,
-                      press_mask=p.mask, **kw).sum()
+            return fn(
+                attrs, kappa, sigma, rank, t, p.time, p.value, N_ACTIONS, press_mask=p.mask, **kw
+            ).sum()
+
         return loss
 
     def from_statistics(params):
         attrs, kappa, sigma = params
-        return fb.log_density_latest_from_statistics(stats, attrs, kappa, sigma,
-                                                     N_ACTIONS).sum()
+        return fb.log_density_latest_from_statistics(stats, attrs, kappa, sigma, N_ACTIONS).sum()
 
-    for name, loss in [("latest", per_press(fb.log_density_latest)),
-                       ("latest (statistics)", from_statistics),
-                       ("attribution", per_press(fb.log_density_attribution,
-                                                 max_delay=MAX_DELAY, band=band))]:
+    for name, loss in [
+        ("latest", per_press(fb.log_density_latest)),
+        ("latest (statistics)", from_statistics),
+        ("attribution", per_press(fb.log_density_attribution, max_delay=MAX_DELAY, band=band)),
+    ]:
         fn = jax.jit(jax.value_and_grad(loss))
         rates[name] = n_sessions * STEPS / median_seconds(fn, params, repeats=repeats)
     return rates, p.time.shape[-1], band
@@ -96,8 +122,12 @@ def main(quick: bool) -> None:
         rates, width, band = likelihoods(n_sessions, repeats)
         rows.append((n_sessions, sampling(n_sessions, repeats), rates, width, band))
         r = rows[-1]
-        print(f"{n_sessions:>6} sessions: sample {r[1]:.3g}  "
-              + "  ".join(f"{k} {v:.3g}" for k, v in rates.items()) + " actions/s", flush=True)
+        print(
+            f"{n_sessions:>6} sessions: sample {r[1]:.3g}  "
+            + "  ".join(f"{k} {v:.3g}" for k, v in rates.items())
+            + " actions/s",
+            flush=True,
+        )
     names = list(rows[0][2])
     lines = [
         "JAX on CPU, float64 (the machine is shared, so expect noise). Sessions of "
@@ -113,8 +143,11 @@ def main(quick: bool) -> None:
         "|---:|---:|---:|" + "---:|" * len(names),
     ]
     for n_sessions, sample_rate, rates, _, _ in rows:
-        lines.append(f"| {n_sessions} | {n_sessions * STEPS} | {sample_rate:.3g} | "
-                     + " | ".join(f"{rates[n]:.3g}" for n in names) + " |")
+        lines.append(
+            f"| {n_sessions} | {n_sessions * STEPS} | {sample_rate:.3g} | "
+            + " | ".join(f"{rates[n]:.3g}" for n in names)
+            + " |"
+        )
     report.write_section("Feedback throughput", "\n".join(lines))
     print(f"wrote its section of {report.RESULTS}")
 

@@ -49,15 +49,22 @@ def fmt(mean, sd, digits=1):
 
 
 def table(summary: pd.DataFrame) -> list[str]:
-    rows = ["| condition | auc | early (1-250) | final (last 100) | to 0 | n |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| condition | auc | early (1-250) | final (last 100) | to 0 | n |",
+        "|---|---|---|---|---|---|",
+    ]
     for attribute in [None, *ATTRIBUTES]:
-        part = (summary[summary["attribute"].isna()] if attribute is None
-                else summary[summary["attribute"] == attribute].sort_values("value"))
+        part = (
+            summary[summary["attribute"].isna()]
+            if attribute is None
+            else summary[summary["attribute"] == attribute].sort_values("value")
+        )
         for r in part.itertuples():
-            rows.append(f"| {r.condition} | {fmt(r.auc_mean, r.auc_sd)} | "
-                        f"{fmt(r.early_mean, r.early_sd)} | {fmt(r.final_mean, r.final_sd, 2)} | "
-                        f"{fmt(r.to_level_mean, r.to_level_sd, 0)} | {r.reached} |")
+            rows.append(
+                f"| {r.condition} | {fmt(r.auc_mean, r.auc_sd)} | "
+                f"{fmt(r.early_mean, r.early_sd)} | {fmt(r.final_mean, r.final_sd, 2)} | "
+                f"{fmt(r.to_level_mean, r.to_level_sd, 0)} | {r.reached} |"
+            )
     return rows
 
 
@@ -76,15 +83,19 @@ def claims(s: pd.DataFrame) -> list[str]:
         return bool(np.all(steps > 0) if increasing else np.all(steps < 0))
 
     out = ["| claim (§4.3) | measured | here |", "|---|---|---|"]
-    for attribute, increasing, words in [("frequency", True, "lower frequency slows learning"),
-                                         ("delay", False, "longer delay slows learning"),
-                                         ("accuracy", True, "lower accuracy slows learning")]:
+    for attribute, increasing, words in [
+        ("frequency", True, "lower frequency slows learning"),
+        ("delay", False, "longer delay slows learning"),
+        ("accuracy", True, "lower accuracy slows learning"),
+    ]:
         values, auc = series(attribute)
         ok = monotone(attribute, increasing)
         shown = _pairs(values, auc)
-        out.append(f"| {words} | auc by value ({shown}); perfect oracle {po.auc_mean:.1f} | "
-                   f"{'holds' if ok else 'differs'} (auc {'monotone' if ok else 'not monotone'}"
-                   f" in the value) |")
+        out.append(
+            f"| {words} | auc by value ({shown}); perfect oracle {po.auc_mean:.1f} | "
+            f"{'holds' if ok else 'differs'} (auc {'monotone' if ok else 'not monotone'}"
+            f" in the value) |"
+        )
     values, auc = series("strictness")
     _, final = series("strictness", "final_mean")
     _, reached = series("strictness", "reached")
@@ -93,13 +104,15 @@ def claims(s: pd.DataFrame) -> list[str]:
     unable = bool(reached[0] == 0 and final[0] < none.final_mean)
     out.append(
         f"| the perfect oracle (strictness 1) is significantly better than any lower strictness"
-        f" | auc {po.auc_mean:.1f} vs {_pairs(values, auc)} | {'holds' if better else 'differs'} |")
+        f" | auc {po.auc_mean:.1f} vs {_pairs(values, auc)} | {'holds' if better else 'differs'} |"
+    )
     out.append(
         f"| less strict: performance deteriorates, finally the task is not learned | final "
         f"return by strictness {_pairs(values, final)} (no teacher {none.final_mean:.2f}); "
         f"seeds reaching an average of 0: "
         f"{', '.join(str(int(n)) for n in reached)} | {'holds' if unable else 'differs'} "
-        f"(not learned){'' if graded else '; differs: no gradation, every strictness < 1 fails'} |")
+        f"(not learned){'' if graded else '; differs: no gradation, every strictness < 1 fails'} |"
+    )
     values, auc = series("bias")
     _, final = series("bias", "final_mean")
     _, early = series("bias", "early_mean")
@@ -114,17 +127,20 @@ def claims(s: pd.DataFrame) -> list[str]:
         f"| bias matters little ... | auc by bias {_pairs(values, auc)} (perfect oracle "
         f"{po.auc_mean:.1f}, no teacher {none.auc_mean:.1f}) | "
         f"{'holds' if little else 'differs'} for 0 < b < 1; "
-        f"{'holds' if zero_ok else 'differs'} for b = 0 |")
+        f"{'holds' if zero_ok else 'differs'} for b = 0 |"
+    )
     out.append(
         f"| ... except b = 1, which hinders learning | final return b = 1: "
         f"{final[last]:.2f} ± {final_sd[last]:.2f} vs {_pairs(values[middle], final[middle], 2)}"
-        f" | {'holds' if hurt else 'differs'} |")
+        f" | {'holds' if hurt else 'differs'} |"
+    )
     below = values < 1.0  # b = 1's effect lasts; the claim is about the others
     spread_early, spread_final = np.std(early[below]), np.std(final[below])
     out.append(
         f"| early (first 250 episodes) bias varies the performance more | early return by bias "
         f"{_pairs(values, early)}; sd over b < 1: {spread_early:.1f} early vs "
-        f"{spread_final:.1f} final | {'holds' if spread_early > spread_final else 'differs'} |")
+        f"{spread_final:.1f} final | {'holds' if spread_early > spread_final else 'differs'} |"
+    )
     return out
 
 
@@ -145,8 +161,18 @@ def run_sweep(taxi: str, config: QTamerConfig, seeds: int, episodes: int, out: P
             shutil.rmtree(where, ignore_errors=True)
 
 
-COMPARED_ROWS = ("perfect", "none", "frequency=0.1", "delay=1.8", "delay=3",
-                 "strictness=0.8", "strictness=0", "bias=0", "bias=1", "accuracy=0.6")
+COMPARED_ROWS = (
+    "perfect",
+    "none",
+    "frequency=0.1",
+    "delay=1.8",
+    "delay=3",
+    "strictness=0.8",
+    "strictness=0",
+    "bias=0",
+    "bias=1",
+    "accuracy=0.6",
+)
 
 VARIANTS = {  # the default with one choice changed
     "default (shaping)": QTamerConfig(),
@@ -180,15 +206,20 @@ def comparison(taxi: str, seeds: int, episodes: int, default: pd.DataFrame) -> l
 
 def beside(shaping: pd.DataFrame, aware: pd.DataFrame) -> list[str]:
     """Every condition under shaping and under the aware rule (mean ± sd over seeds)."""
-    rows = ["| condition | shaping auc | aware auc | shaping final | aware final | "
-            "to 0: shaping | to 0: aware |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| condition | shaping auc | aware auc | shaping final | aware final | "
+        "to 0: shaping | to 0: aware |",
+        "|---|---|---|---|---|---|---|",
+    ]
     other = aware.set_index("condition")
     for r in shaping.itertuples():
         o = other.loc[r.condition]
-        rows.append(f"| {r.condition} | {fmt(r.auc_mean, r.auc_sd)} | "
-                    f"{fmt(o.auc_mean, o.auc_sd)} | {fmt(r.final_mean, r.final_sd, 2)} | "
-                    f"{fmt(o.final_mean, o.final_sd, 2)} | {fmt(r.to_level_mean, r.to_level_sd, 0)}"
-                    f" ({r.reached}) | {fmt(o.to_level_mean, o.to_level_sd, 0)} ({o.reached}) |")
+        rows.append(
+            f"| {r.condition} | {fmt(r.auc_mean, r.auc_sd)} | "
+            f"{fmt(o.auc_mean, o.auc_sd)} | {fmt(r.final_mean, r.final_sd, 2)} | "
+            f"{fmt(o.final_mean, o.final_sd, 2)} | {fmt(r.to_level_mean, r.to_level_sd, 0)}"
+            f" ({r.reached}) | {fmt(o.to_level_mean, o.to_level_sd, 0)} ({o.reached}) |"
+        )
     return rows
 
 
@@ -199,8 +230,11 @@ def main(argv=None) -> str:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--figure", default=str(FIGURE))
     parser.add_argument("--aware-figure", default=str(AWARE_FIGURE))
-    parser.add_argument("--compare", action="store_true",
-                        help="also run the grid under other rules and credit kernels")
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="also run the grid under other rules and credit kernels",
+    )
     parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args(argv)
 
@@ -209,13 +243,20 @@ def main(argv=None) -> str:
     out = None if args.out is None else Path(args.out)
     curves, seconds = run_sweep(taxi, config, args.seeds, args.episodes, out)
     Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
-    png = Path(plots.learning_curves(
-        curves, args.figure,
-        title=f"Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
-              f"({args.seeds} seeds, mean ± sd)"))
+    png = Path(
+        plots.learning_curves(
+            curves,
+            args.figure,
+            title=f"Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
+            f"({args.seeds} seeds, mean ± sd)",
+        )
+    )
     summary = summarize(curves, level=0.0, window=100)
-    credit = ("the teacher's delay distribution" if config.credit == "delay"
-              else f"a uniform window of {config.window + 1} steps")
+    credit = (
+        "the teacher's delay distribution"
+        if config.credit == "delay"
+        else f"a uniform window of {config.window + 1} steps"
+    )
     grid = ", ".join(f"{a} {list(v)}" for a, v in conditions.FIGURE3_VALUES.items())
     lines = [
         f"`teachermodel sweep --figure3`: {taxi}, 27 conditions × "
@@ -237,23 +278,38 @@ def main(argv=None) -> str:
     ]
     aware_config = QTamerConfig(rule="aware")
     aware_curves, aware_seconds = run_sweep(taxi, aware_config, args.seeds, args.episodes, None)
-    aware_png = Path(plots.learning_curves(
-        aware_curves, args.aware_figure,
-        title=f"Teacher-aware Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
-              f"({args.seeds} seeds, mean ± sd)"))
+    aware_png = Path(
+        plots.learning_curves(
+            aware_curves,
+            args.aware_figure,
+            title=f"Teacher-aware Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
+            f"({args.seeds} seeds, mean ± sd)",
+        )
+    )
     aware_summary = summarize(aware_curves, level=0.0, window=100)
     shown = aware_png.relative_to(HERE) if aware_png.is_relative_to(HERE) else aware_png
-    lines += ["", "### With the teacher-aware rule beside shaping", "",
-              f"The same grid with `--rule aware` (β {aware_config.aware_beta:g}; the agent "
-              "believes in each condition's own teacher: credit by its delay distribution, "
-              "meaning by its outcome probabilities), "
-              f"{int(aware_curves['steps'].sum()):,} agent-steps in {aware_seconds:.1f} s:", "",
-              f"![Figure 3, teacher-aware]({shown})", "",
-              "auc / final / to 0 (seeds reaching it), mean ± sd over seeds:", "",
-              *beside(summary, aware_summary)]
+    lines += [
+        "",
+        "### With the teacher-aware rule beside shaping",
+        "",
+        f"The same grid with `--rule aware` (β {aware_config.aware_beta:g}; the agent "
+        "believes in each condition's own teacher: credit by its delay distribution, "
+        "meaning by its outcome probabilities), "
+        f"{int(aware_curves['steps'].sum()):,} agent-steps in {aware_seconds:.1f} s:",
+        "",
+        f"![Figure 3, teacher-aware]({shown})",
+        "",
+        "auc / final / to 0 (seeds reaching it), mean ± sd over seeds:",
+        "",
+        *beside(summary, aware_summary),
+    ]
     if args.compare:
-        lines += ["", "Other rules and credit kernels on the same grid (auc / final, mean over "
-                  "seeds):", "", *comparison(taxi, args.seeds, args.episodes, summary)]
+        lines += [
+            "",
+            "Other rules and credit kernels on the same grid (auc / final, mean over seeds):",
+            "",
+            *comparison(taxi, args.seeds, args.episodes, summary),
+        ]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:

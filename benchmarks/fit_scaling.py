@@ -41,8 +41,16 @@ from pathlib import Path
 HERE = Path(__file__).parent
 CASES = {"1x": (22, 10), "10x": (22, 100), "100x": (22, 1000), "1000p": (1000, 10)}
 #: variables without a participant dimension: the population parameters
-POPULATION = ("mu", "tau", "L", "kappa_mean", "kappa_sd", "delay_shape_mean",
-              "delay_shape_sd", "stray_rate")
+POPULATION = (
+    "mu",
+    "tau",
+    "L",
+    "kappa_mean",
+    "kappa_sd",
+    "delay_shape_mean",
+    "delay_shape_sd",
+    "stray_rate",
+)
 
 
 def centred(hierarchy: str) -> tuple[str, ...]:
@@ -75,27 +83,42 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     obs = data.observations("latest")
     prep_s = time.perf_counter() - t0
     config = make_config(chains=chains, warmup=warmup, draws=draws, likelihood="latest")
-    spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.model_copy(
-        update={"centred": centred(hierarchy)})})
+    spec = config.model.model_copy(
+        update={
+            "hierarchy": config.model.hierarchy.model_copy(update={"centred": centred(hierarchy)})
+        }
+    )
     model = partial(teacher_v2, config=spec, prior="population", likelihood="latest")
     method = "parallel" if jax.local_device_count() >= chains else "sequential"
 
     def run(n_warmup, n_draws):
-        kernel = NUTS(model, init_strategy=init_to_uniform(radius=2.0),
-                      target_accept_prob=config.target_accept)
-        mcmc = MCMC(kernel, num_warmup=n_warmup, num_samples=n_draws, num_chains=chains,
-                    chain_method=method, progress_bar=False)
+        kernel = NUTS(
+            model,
+            init_strategy=init_to_uniform(radius=2.0),
+            target_accept_prob=config.target_accept,
+        )
+        mcmc = MCMC(
+            kernel,
+            num_warmup=n_warmup,
+            num_samples=n_draws,
+            num_chains=chains,
+            chain_method=method,
+            progress_bar=False,
+        )
         start = time.perf_counter()
-        mcmc.run(jax.random.key(0), data.design, obs,
-                 extra_fields=("num_steps", "diverging"))
+        mcmc.run(jax.random.key(0), data.design, obs, extra_fields=("num_steps", "diverging"))
         jax.block_until_ready(mcmc.get_samples())
         return mcmc, time.perf_counter() - start
 
     # the cost of one leapfrog step without the sampler: a jitted gradient of the potential
     from numpyro.infer.util import initialize_model
 
-    info = initialize_model(jax.random.key(1), model, model_args=(data.design, obs),
-                            init_strategy=init_to_uniform(radius=2.0))
+    info = initialize_model(
+        jax.random.key(1),
+        model,
+        model_args=(data.design, obs),
+        init_strategy=init_to_uniform(radius=2.0),
+    )
     grad = jax.jit(jax.value_and_grad(info.potential_fn))
     params = info.param_info.z
     jax.block_until_ready(grad(params))
@@ -113,21 +136,34 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     post = arviz_base.dict_to_dataset({v: np.asarray(samples[v]) for v in names}, dims=DIMS)
     worst = {}
     for key, stat, chosen in (
-            ("rhat_max", arviz_stats.rhat(post), names),
-            ("rhat_population_max", arviz_stats.rhat(post), POPULATION),
-            ("ess_bulk_min", arviz_stats.ess(post, method="bulk"), names),
-            ("ess_tail_min", arviz_stats.ess(post, method="tail"), names)):
+        ("rhat_max", arviz_stats.rhat(post), names),
+        ("rhat_population_max", arviz_stats.rhat(post), POPULATION),
+        ("ess_bulk_min", arviz_stats.ess(post, method="bulk"), names),
+        ("ess_tail_min", arviz_stats.ess(post, method="tail"), names),
+    ):
         values = np.concatenate([stat[v].values.ravel() for v in chosen])
         worst[key] = float(np.nanmax(values) if "rhat" in key else np.nanmin(values))
-    print(json.dumps({
-        "participants": len(study.participants), "actions": len(study.actions),
-        "presses": len(study.presses), "prep_s": prep_s, "grad_ms": grad_ms, "compile_s": compile_s,
-        "full_s": full_s, "sampling_s": max(full_s - compile_s, 1e-9),
-        "draw_steps": int(steps.sum()), "steps_mean": float(steps.mean()),
-        "divergences": int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum()),
-        "chain_method": method, **worst,
-        "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }), flush=True)
+    print(
+        json.dumps(
+            {
+                "participants": len(study.participants),
+                "actions": len(study.actions),
+                "presses": len(study.presses),
+                "prep_s": prep_s,
+                "grad_ms": grad_ms,
+                "compile_s": compile_s,
+                "full_s": full_s,
+                "sampling_s": max(full_s - compile_s, 1e-9),
+                "draw_steps": int(steps.sum()),
+                "steps_mean": float(steps.mean()),
+                "divergences": int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum()),
+                "chain_method": method,
+                **worst,
+                "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            }
+        ),
+        flush=True,
+    )
 
 
 def _simulate(out: Path, participants: int, trials: int) -> float:
@@ -151,8 +187,11 @@ def main(argv=None) -> None:
     parser.add_argument("--big-draws", type=int, default=500, help="for 1000 participants")
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--hierarchies", nargs="+", default=["none"])
-    parser.add_argument("--section", default="Fit scaling",
-                        help="the RESULTS.md section written (e.g. one per run of 1000p)")
+    parser.add_argument(
+        "--section",
+        default="Fit scaling",
+        help="the RESULTS.md section written (e.g. one per run of 1000p)",
+    )
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -167,27 +206,47 @@ def main(argv=None) -> None:
             n_p, trials = CASES[name]
             path = Path(tmp) / name
             sim_s = _simulate(path, n_p, trials)
-            warmup, draws = ((args.big_warmup, args.big_draws) if name == "1000p"
-                             else (args.warmup, args.draws))
+            warmup, draws = (
+                (args.big_warmup, args.big_draws) if name == "1000p" else (args.warmup, args.draws)
+            )
             for param in args.hierarchies:
                 proc = subprocess.run(
-                    [sys.executable, __file__, "--child", str(path), str(args.chains),
-                     str(warmup), str(draws), param], capture_output=True, text=True,
-                    check=True)
+                    [
+                        sys.executable,
+                        __file__,
+                        "--child",
+                        str(path),
+                        str(args.chains),
+                        str(warmup),
+                        str(draws),
+                        param,
+                    ],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
                 r = json.loads(proc.stdout.strip().splitlines()[-1])
-                r.update(case=name, trials=trials, sim_s=sim_s, warmup=warmup, draws=draws,
-                         hierarchy=param)
+                r.update(
+                    case=name,
+                    trials=trials,
+                    sim_s=sim_s,
+                    warmup=warmup,
+                    draws=draws,
+                    hierarchy=param,
+                )
                 r["per_iter_ms"] = 1e3 * r["sampling_s"] / (args.chains * (warmup + draws))
                 print(r, flush=True)
                 rows[name, param] = r
     wall = time.perf_counter() - start
 
-    lines = ["| case | centred | participants | sessions each | actions | presses | "
-             "warm-up + draws | "
-             "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
-             "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
-             "divergences | max R-hat population | max R-hat | min bulk ESS | min tail ESS |",
-             "|" + "---|" * 21]
+    lines = [
+        "| case | centred | participants | sessions each | actions | presses | "
+        "warm-up + draws | "
+        "gradient ms | gradient ratio vs 1× | compile s | sampling s | ms per iteration | "
+        "mean leapfrog steps | sampling ratio vs 1× | per-iteration ratio | peak RSS MiB | "
+        "divergences | max R-hat population | max R-hat | min bulk ESS | min tail ESS |",
+        "|" + "---|" * 21,
+    ]
     for (name, param), r in rows.items():
         base = rows.get(("1x", param))
         ratio = f"{r['sampling_s'] / base['sampling_s']:.2f}" if base else ""
@@ -200,7 +259,8 @@ def main(argv=None) -> None:
             f"{r['sampling_s']:.1f} | {r['per_iter_ms']:.1f} | {r['steps_mean']:.1f} | "
             f"{ratio} | {iratio} | {r['maxrss_mib']:.0f} | {r['divergences']} | "
             f"{r['rhat_population_max']:.3f} | {r['rhat_max']:.3f} | {r['ess_bulk_min']:.0f} | "
-            f"{r['ess_tail_min']:.0f} |")
+            f"{r['ess_tail_min']:.0f} |"
+        )
     text = (
         "Default population study_v1 simulated with seed 0 and the design's `trials` set to "
         "10 / 100 / 1000 sessions per participant (1× / 10× / 100× the actions), plus 1,000 "
@@ -211,8 +271,8 @@ def main(argv=None) -> None:
         "sampling = full run − compile; peak RSS = the subprocess's `ru_maxrss` (includes "
         "loading the study and building the sufficient statistics); R-hat over the population "
         "parameters (mu, tau, L, κ and σ_δ hyperparameters, stray rate) and over every element "
-        f"(also theta, kappa, delay_shape). Wall time {wall:.0f} s in all.\n\n"
-        + "\n".join(lines))
+        f"(also theta, kappa, delay_shape). Wall time {wall:.0f} s in all.\n\n" + "\n".join(lines)
+    )
     if args.no_write:
         print(text)
     else:

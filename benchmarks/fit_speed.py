@@ -40,9 +40,11 @@ HERE = Path(__file__).parent
 FITS = ("default", "latest")
 #: `fit_study`'s steps after sampling, timed by wrapping the functions that do them
 #: label → (module, function) timed inside one fit
-STEPS = {"log-likelihood": ("sampling", "_session_log_likelihood"),
-         "predictive checks": ("predictive", "statistics"),
-         "assembling the file": ("posterior", "assemble")}
+STEPS = {
+    "log-likelihood": ("sampling", "_session_log_likelihood"),
+    "predictive checks": ("predictive", "statistics"),
+    "assembling the file": ("posterior", "assemble"),
+}
 
 
 def measure(which: str, chains: int, warmup: int, draws: int, seed: int) -> dict:
@@ -84,27 +86,43 @@ def measure(which: str, chains: int, warmup: int, draws: int, seed: int) -> dict
     whole = time.perf_counter() - start
     post = tree["posterior"].to_dataset()
     names = ["mu", "tau", "theta", "kappa", "delay_shape"]
-    ess = min(float(np.nanmin(arviz_stats.ess(post[v], sample_dims=("chain", "draw"),
-                                              method="bulk").values)) for v in names)
+    ess = min(
+        float(
+            np.nanmin(arviz_stats.ess(post[v], sample_dims=("chain", "draw"), method="bulk").values)
+        )
+        for v in names
+    )
     check = diagnostics.check(tree)
     coverage = model.coverage(tree, level=0.9).set_index("statistic")["share"]
-    return {"fit": which, "likelihood": tree.attrs["likelihood"],
-            "sampler": tree.attrs["sampler"], "whole_s": whole,
-            "sampling_s": float(post.attrs["sampling_time"]), **spent, "ess_min": ess,
-            "rhat_max": float(check.table["rhat"].max()), "divergences": check.divergences,
-            "passed": check.passed, "coverage": float(coverage["all"]),
-            "coverage_min": float(coverage.drop("all").min())}
+    return {
+        "fit": which,
+        "likelihood": tree.attrs["likelihood"],
+        "sampler": tree.attrs["sampler"],
+        "whole_s": whole,
+        "sampling_s": float(post.attrs["sampling_time"]),
+        **spent,
+        "ess_min": ess,
+        "rhat_max": float(check.table["rhat"].max()),
+        "divergences": check.divergences,
+        "passed": check.passed,
+        "coverage": float(coverage["all"]),
+        "coverage_min": float(coverage.drop("all").min()),
+    }
 
 
 def _log_likelihood(row: dict) -> str:
     """The log-likelihood step's seconds (the assignment sampler computes it as it samples)."""
-    return "in sampling" if row["sampler"] == "assignment-gibbs" else \
-        f"{row['log-likelihood']:.1f}"
+    return "in sampling" if row["sampler"] == "assignment-gibbs" else f"{row['log-likelihood']:.1f}"
 
 
 def _subprocess(args: list[str], env: dict | None = None) -> str:
-    return subprocess.run([sys.executable, *args], check=True, capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}).stdout
+    return subprocess.run(
+        [sys.executable, *args],
+        check=True,
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+    ).stdout
 
 
 def measure_reference(path: str) -> dict:
@@ -120,8 +138,12 @@ def main(argv=None) -> None:
     parser.add_argument("--warmup", type=int, default=1000)
     parser.add_argument("--draws", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reference", default=None, metavar="PATH",
-                        help="a reference fit script to time beside the project's")
+    parser.add_argument(
+        "--reference",
+        default=None,
+        metavar="PATH",
+        help="a reference fit script to time beside the project's",
+    )
     parser.add_argument("--one", choices=FITS, help=argparse.SUPPRESS)  # the subprocess
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
@@ -135,10 +157,24 @@ def main(argv=None) -> None:
 
     rows = []
     for which in FITS:
-        out = _subprocess([__file__, "--one", which, "--chains", size[0], "--warmup", size[1],
-                           "--draws", size[2], "--seed", size[3]])
-        rows.append(ast.literal_eval(next(line for line in out.splitlines()
-                                          if line.startswith("{"))))
+        out = _subprocess(
+            [
+                __file__,
+                "--one",
+                which,
+                "--chains",
+                size[0],
+                "--warmup",
+                size[1],
+                "--draws",
+                size[2],
+                "--seed",
+                size[3],
+            ]
+        )
+        rows.append(
+            ast.literal_eval(next(line for line in out.splitlines() if line.startswith("{")))
+        )
         print(rows[-1], flush=True)
     reference = measure_reference(args.reference) if args.reference else None
     if reference:
@@ -169,19 +205,24 @@ def main(argv=None) -> None:
             f"{r['ess_min']:.0f} | "
             f"{r['ess_min'] / r['sampling_s']:.1f} | {r['rhat_max']:.4f} | "
             f"{r['divergences']} | {'passes' if r['passed'] else 'fails'} | "
-            f"{r['coverage']:.2f} ({r['coverage_min']:.2f}) |")
+            f"{r['coverage']:.2f} ({r['coverage_min']:.2f}) |"
+        )
     default, latest = rows
-    lines.append(f"\ndefault / latest: whole fit × {default['whole_s'] / latest['whole_s']:.2f}, "
-                 f"sampling × {default['sampling_s'] / latest['sampling_s']:.2f}; whole / "
-                 f"sampling: default × {default['whole_s'] / default['sampling_s']:.2f}, latest "
-                 f"× {latest['whole_s'] / latest['sampling_s']:.2f}.")
+    lines.append(
+        f"\ndefault / latest: whole fit × {default['whole_s'] / latest['whole_s']:.2f}, "
+        f"sampling × {default['sampling_s'] / latest['sampling_s']:.2f}; whole / "
+        f"sampling: default × {default['whole_s'] / default['sampling_s']:.2f}, latest "
+        f"× {latest['whole_s'] / latest['sampling_s']:.2f}."
+    )
     if reference:
-        lines.append(f"\nReference model (a minimal NumPyro model of the same process on a "
-                     f"simulated 22 × 220 study, 4 × (1000 + 1000)): compile "
-                     f"{reference['compile_s']:.1f} s, full MCMC run {reference['full_s']:.1f} s; "
-                     f"sampling time / reference run: latest × "
-                     f"{latest['sampling_s'] / reference['full_s']:.2f}, default × "
-                     f"{default['sampling_s'] / reference['full_s']:.2f}.")
+        lines.append(
+            f"\nReference model (a minimal NumPyro model of the same process on a "
+            f"simulated 22 × 220 study, 4 × (1000 + 1000)): compile "
+            f"{reference['compile_s']:.1f} s, full MCMC run {reference['full_s']:.1f} s; "
+            f"sampling time / reference run: latest × "
+            f"{latest['sampling_s'] / reference['full_s']:.2f}, default × "
+            f"{default['sampling_s'] / reference['full_s']:.2f}."
+        )
     text = "\n".join(lines)
     if args.no_write:
         print(text)

@@ -49,36 +49,59 @@ def main(argv=None) -> None:
     results = {name: [] for name in LIKELIHOODS}
     for seed in range(args.seeds):
         for name in LIKELIHOODS:
-            r = recover(seed, args.participants, population=population, likelihood=name,
-                        chains=args.chains, warmup=args.warmup, draws=args.draws)
+            r = recover(
+                seed,
+                args.participants,
+                population=population,
+                likelihood=name,
+                chains=args.chains,
+                warmup=args.warmup,
+                draws=args.draws,
+            )
             results[name].append(r)
-            print(name, seed, {a: float(r["covered"][a].mean()) for a in ATTRS},
-                  {a: round(float(np.mean(r["error"][a])), 3) for a in ATTRS},
-                  f"fit {r['fit_s']:.0f} s", flush=True)
+            print(
+                name,
+                seed,
+                {a: float(r["covered"][a].mean()) for a in ATTRS},
+                {a: round(float(np.mean(r["error"][a])), 3) for a in ATTRS},
+                f"fit {r['fit_s']:.0f} s",
+                flush=True,
+            )
     wall = time.perf_counter() - start
 
-    head = ("| likelihood | attribute | coverage | r | mean error | RMSE |")
+    head = "| likelihood | attribute | coverage | r | mean error | RMSE |"
     lines = [head, "|---|---|---|---|---|---|"]
     for name, rs in results.items():
         for a in ATTRS:
             cov = np.concatenate([r["covered"][a] for r in rs]).mean()
             err = np.concatenate([r["error"][a] for r in rs])
             corr = np.nanmean([r["corr"][a] for r in rs])
-            lines.append(f"| {name} | {a} | {cov:.2f} | {corr:.2f} | {err.mean():+.3f} | "
-                         f"{np.sqrt(np.mean(err**2)):.3f} |")
-    lines += ["", "| likelihood | coverage all | σ_δ fitted (true) | stray rate /s (true 0) | "
-              "max R-hat | divergences | fit s |", "|---|---|---|---|---|---|---|"]
+            lines.append(
+                f"| {name} | {a} | {cov:.2f} | {corr:.2f} | {err.mean():+.3f} | "
+                f"{np.sqrt(np.mean(err**2)):.3f} |"
+            )
+    lines += [
+        "",
+        "| likelihood | coverage all | σ_δ fitted (true) | stray rate /s (true 0) | "
+        "max R-hat | divergences | fit s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name, rs in results.items():
         cov = np.concatenate([r["covered"][a] for r in rs for a in ATTRS]).mean()
         shapes = ", ".join(f"{r['delay_shape']:.3f} ({r['true_delay_shape']:.3f})" for r in rs)
         strays = ", ".join(f"{r['stray_rate']:.4f}" for r in rs)
-        lines.append(f"| {name} | {cov:.3f} | {shapes} | {strays} | "
-                     f"{max(r['rhat'] for r in rs):.3f} | {sum(r['divergences'] for r in rs)} | "
-                     f"{sum(r['fit_s'] for r in rs):.0f} |")
+        lines.append(
+            f"| {name} | {cov:.3f} | {shapes} | {strays} | "
+            f"{max(r['rhat'] for r in rs):.3f} | {sum(r['divergences'] for r in rs)} | "
+            f"{sum(r['fit_s'] for r in rs):.0f} |"
+        )
     table = "\n".join(lines)
-    figure = draw(results, HERE / "figures" / "long_delay.png",
-                  f"long delays (long_delay_v1, {args.seeds} seed(s) × {args.participants} "
-                  f"people): latest vs attribution")
+    figure = draw(
+        results,
+        HERE / "figures" / "long_delay.png",
+        f"long delays (long_delay_v1, {args.seeds} seed(s) × {args.participants} "
+        f"people): latest vs attribution",
+    )
     n_actions = sum(r["n_actions"] for r in results["latest"])
     n_presses = sum(r["n_presses"] for r in results["latest"])
     text = (
@@ -88,7 +111,8 @@ def main(argv=None) -> None:
         "seed). Coverage of the 90% interval (target 0.85–0.95; a true F = 1 is covered when "
         "the interval reaches 0.99), r of the posterior means with the truth, mean error = "
         f"posterior mean − truth. Wall time {wall:.0f} s. Figure: "
-        f"`{figure.relative_to(HERE)}`.\n\n" + table)
+        f"`{figure.relative_to(HERE)}`.\n\n" + table
+    )
     if args.no_write:
         print(text)
     else:

@@ -40,8 +40,10 @@ def main(argv=None) -> None:
     observed = extract.extract(study).set_index("participant")
     plt = plots.pyplot()
     fig, axes = plt.subplots(1, 5, figsize=(15, 3))
-    lines = ["| §4a statistic | prior predictive 5% | 50% | 95% | observed inside 5–95% |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| §4a statistic | prior predictive 5% | 50% | 95% | observed inside 5–95% |",
+        "|---|---|---|---|---|",
+    ]
     for ax, name in zip(axes, ATTRIBUTES, strict=True):
         values = stats[name].values.ravel()
         values = values[np.isfinite(values)]
@@ -50,21 +52,33 @@ def main(argv=None) -> None:
         inside = np.mean((seen >= lo) & (seen <= hi))
         lines.append(f"| {name} | {lo:.3g} | {mid:.3g} | {hi:.3g} | {inside:.2f} |")
         top = np.quantile(values, 0.99) if name == "delay" else values.max()
-        ax.hist(values, bins=np.linspace(values.min(), top, 40), color="tab:blue",
-                alpha=0.7, density=True, label="prior predictive")
-        ax.plot(seen, np.zeros_like(seen), "|", color="tab:red", ms=14, mew=1.5,
-                label="bundled study")
+        ax.hist(
+            values,
+            bins=np.linspace(values.min(), top, 40),
+            color="tab:blue",
+            alpha=0.7,
+            density=True,
+            label="prior predictive",
+        )
+        ax.plot(
+            seen, np.zeros_like(seen), "|", color="tab:red", ms=14, mew=1.5, label="bundled study"
+        )
         ax.set(title=name + (" [s]" if name == "delay" else ""), yticks=[])
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"teacher_v2 prior predictive of the §4a statistics ({args.draws} draws × "
-                 f"{len(study.participants)} people on the bundled design)", fontsize=10)
+    fig.suptitle(
+        f"teacher_v2 prior predictive of the §4a statistics ({args.draws} draws × "
+        f"{len(study.participants)} people on the bundled design)",
+        fontsize=10,
+    )
     fig.tight_layout()
     figure = plots.save_figure(fig, HERE / "figures" / "prior_predictive.png")
     f = np.asarray(draws["attributes"])[..., 0].ravel()
-    text = (f"Default fit spec, population prior, {args.draws} prior draws of "
-            f"{len(study.participants)} people on the bundled study's actions; presses "
-            f"simulated with the §4b sampler. P(F > 0.99) under the prior: {np.mean(f > 0.99):.2f}."
-            f" Figure: `{figure.relative_to(HERE)}`.\n\n" + "\n".join(lines))
+    text = (
+        f"Default fit spec, population prior, {args.draws} prior draws of "
+        f"{len(study.participants)} people on the bundled study's actions; presses "
+        f"simulated with the §4b sampler. P(F > 0.99) under the prior: {np.mean(f > 0.99):.2f}."
+        f" Figure: `{figure.relative_to(HERE)}`.\n\n" + "\n".join(lines)
+    )
     if args.no_write:
         print(text)
     else:

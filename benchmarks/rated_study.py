@@ -89,13 +89,26 @@ def population():
     from teachermodel.study import population as populations
 
     base = populations.load_population()
-    design = base.design.model_copy(update=dict(
-        env_id=ENV_ID, train_episodes=10, record_epsilon=0.5, trajectories=5, min_steps=8,
-        trials=10, catch_duration=1.2))
+    design = base.design.model_copy(
+        update=dict(
+            env_id=ENV_ID,
+            train_episodes=10,
+            record_epsilon=0.5,
+            trajectories=5,
+            min_steps=8,
+            trials=10,
+            catch_duration=1.2,
+        )
+    )
     frequency = [populations.Component(median=0.88, sd=0.5)]
     attributes = base.attributes.model_copy(update={"frequency": frequency})
-    return base.model_copy(update={"design": design, "attributes": attributes,
-                                   "description": "rated_v1: three rank levels"})
+    return base.model_copy(
+        update={
+            "design": design,
+            "attributes": attributes,
+            "description": "rated_v1: three rank levels",
+        }
+    )
 
 
 def make_study(folder: Path, seed: int = 0):
@@ -115,10 +128,12 @@ def describe(study) -> str:
     levels = np.sort(actions["rank"].unique())
     answered = presses.groupby(["participant", "session"]).size().sum() / len(actions)
     shares = actions["rank"].value_counts(normalize=True).sort_index()
-    return (f"{len(study.participants)} participants, {len(actions):,} actions "
-            f"(rank levels {', '.join(f'{x:g}' for x in levels)}: "
-            f"{', '.join(f'{s:.0%}' for s in shares)}), {len(presses):,} presses "
-            f"({answered:.2f} per action)")
+    return (
+        f"{len(study.participants)} participants, {len(actions):,} actions "
+        f"(rank levels {', '.join(f'{x:g}' for x in levels)}: "
+        f"{', '.join(f'{s:.0%}' for s in shares)}), {len(presses):,} presses "
+        f"({answered:.2f} per action)"
+    )
 
 
 def report(rows, about, args) -> str:
@@ -136,24 +151,29 @@ def report(rows, about, args) -> str:
     ]
     for r in rows:
         first = r["problems"][0].replace("|", "/") if r["problems"] else ""
-        lines.append(f"| {r['variant']} | {r['seed']} | {'yes' if r['ok'] else 'no'} | "
-                     f"{r['rhat']} | {r['ess_bulk']} | {r['divergences']} | {first} | "
-                     f"{r['ppc']:.2f} ({r['ppc_worst']}) | {r['sampling']:.0f} | "
-                     f"{r['wall']:.0f} |")
+        lines.append(
+            f"| {r['variant']} | {r['seed']} | {'yes' if r['ok'] else 'no'} | "
+            f"{r['rhat']} | {r['ess_bulk']} | {r['divergences']} | {first} | "
+            f"{r['ppc']:.2f} ({r['ppc_worst']}) | {r['sampling']:.0f} | "
+            f"{r['wall']:.0f} |"
+        )
     lines.append("")
     for init in dict.fromkeys(r["variant"].split()[1] for r in rows):
         mine = [r for r in rows if r["variant"] == f"init {init}"]
         minor = sum(any("minor mode" in p for p in r["problems"]) for r in mine)
-        lines.append(f"- init {init}: passes on {sum(r['ok'] for r in mine)} of {len(mine)} "
-                     f"seeds; a chain in a minor mode on {minor}.")
+        lines.append(
+            f"- init {init}: passes on {sum(r['ok'] for r in mine)} of {len(mine)} "
+            f"seeds; a chain in a minor mode on {minor}."
+        )
     return "\n".join(lines)
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5])
-    parser.add_argument("--inits", nargs="+", default=["median", "uniform"],
-                        choices=["median", "uniform"])
+    parser.add_argument(
+        "--inits", nargs="+", default=["median", "uniform"], choices=["median", "uniform"]
+    )
     parser.add_argument("--study-seed", type=int, default=0)
     parser.add_argument("--warmup", type=int, default=1000)
     parser.add_argument("--draws", type=int, default=1000)
@@ -169,8 +189,15 @@ def main(argv=None) -> None:
         rows = []
         for init in args.inits:
             for seed in args.seeds:
-                row = one_fit(study, "defaults", seed, init=init, chains=4,
-                              warmup=args.warmup, draws=args.draws)
+                row = one_fit(
+                    study,
+                    "defaults",
+                    seed,
+                    init=init,
+                    chains=4,
+                    warmup=args.warmup,
+                    draws=args.draws,
+                )
                 rows.append({**row, "variant": f"init {init}"})
                 print(rows[-1], flush=True)
                 text = report(rows, about, args)

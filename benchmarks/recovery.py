@@ -41,9 +41,18 @@ HERE = Path(__file__).parent
 ATTRS = ("frequency", "delay", "strictness", "bias", "accuracy")
 
 
-def recover(seed: int, participants: int, *, population=None, likelihood: str = "latest",
-            chains: int = 4, warmup: int = 500, draws: int = 500, trials: int | None = None,
-            centred: tuple[str, ...] | None = None) -> dict:
+def recover(
+    seed: int,
+    participants: int,
+    *,
+    population=None,
+    likelihood: str = "latest",
+    chains: int = 4,
+    warmup: int = 500,
+    draws: int = 500,
+    trials: int | None = None,
+    centred: tuple[str, ...] | None = None,
+) -> dict:
     """Simulate one study (``population``: a population file, None for study_v1), fit it and
     compare with the truth: coverage, correlation and mean error (posterior mean − truth) per
     attribute, max R-hat, divergences, fit time, plus the fitted σ_δ (mean over people, and
@@ -65,11 +74,15 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
     with tempfile.TemporaryDirectory() as tmp:
         path = simulate.write_study(Path(tmp) / "study", sim, seed=seed)
         study = logs.load(path)
-        config = make_config(chains=chains, warmup=warmup, draws=draws,
-                                 likelihood=likelihood)
+        config = make_config(chains=chains, warmup=warmup, draws=draws, likelihood=likelihood)
         if centred is not None:
-            spec = config.model.model_copy(update={"hierarchy": config.model.hierarchy.
-                                                   model_copy(update={"centred": tuple(centred)})})
+            spec = config.model.model_copy(
+                update={
+                    "hierarchy": config.model.hierarchy.model_copy(
+                        update={"centred": tuple(centred)}
+                    )
+                }
+            )
             config = config.model_copy(update={"model": spec})
         start = time.perf_counter()
         tree = fit_study(study, config, seed=seed, progress_bar=False)
@@ -87,33 +100,51 @@ def recover(seed: int, participants: int, *, population=None, likelihood: str = 
         m = table[a].to_numpy(float)
         error[a] = m - t
         points[a] = np.stack([t, m, lo, hi])
-        corr[a] = float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 \
-            else float("nan")
+        corr[a] = (
+            float(np.corrcoef(m, t)[0, 1]) if np.std(t) > 0 and np.std(m) > 0 else float("nan")
+        )
     post = tree["posterior"].to_dataset()
     checked = ["mu", "tau", "theta", "kappa", "delay_shape"]
-    rhat = max(float(np.nanmax(np.asarray(
-        azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank")))) for v in checked)
-    ess = min(float(np.nanmin(np.asarray(
-        azs.ess(post[v], sample_dims=("chain", "draw"), method="bulk")))) for v in checked)
+    rhat = max(
+        float(
+            np.nanmax(np.asarray(azs.rhat(post[v], sample_dims=("chain", "draw"), method="rank")))
+        )
+        for v in checked
+    )
+    ess = min(
+        float(np.nanmin(np.asarray(azs.ess(post[v], sample_dims=("chain", "draw"), method="bulk"))))
+        for v in checked
+    )
     shape = post["delay_shape"].sel(participant=list(truth.index))
     shape_eti = azs.eti(shape, prob=summary.PROB, dim=["chain", "draw"])
     true_shape = truth["delay_shape"].to_numpy(float)
-    covered_shape = ((true_shape >= shape_eti.sel(ci_bound="lower").values)
-                     & (true_shape <= shape_eti.sel(ci_bound="upper").values))
+    covered_shape = (true_shape >= shape_eti.sel(ci_bound="lower").values) & (
+        true_shape <= shape_eti.sel(ci_bound="upper").values
+    )
     inner = truth["frequency"].to_numpy(float) < 1.0
     covered_f_inner = covered["frequency"][inner]
-    return {"seed": seed, "covered": covered, "covered_f_inner": covered_f_inner, "corr": corr,
-            "error": error, "points": points, "rhat": rhat,
-            "divergences": int(tree.attrs["divergences"]), "fit_s": fit_s, "ess": ess,
-            "steps": float(tree["sample_stats"]["n_steps"].mean()),
-            "n_actions": len(sim.actions), "n_presses": len(sim.presses),
-            "chain_method": tree.attrs["chain_method"],
-            "delay_shape": float(post["delay_shape"].mean()),
-            "true_delay_shape": float(truth["delay_shape"].mean()),
-            "covered_delay_shape": covered_shape,
-            "answers_all_share": float(table["answers_all"].mean()),
-            "true_answers_all_share": float(np.mean(truth["frequency"] == 1.0)),
-            "stray_rate": float(post["stray_rate"].mean())}
+    return {
+        "seed": seed,
+        "covered": covered,
+        "covered_f_inner": covered_f_inner,
+        "corr": corr,
+        "error": error,
+        "points": points,
+        "rhat": rhat,
+        "divergences": int(tree.attrs["divergences"]),
+        "fit_s": fit_s,
+        "ess": ess,
+        "steps": float(tree["sample_stats"]["n_steps"].mean()),
+        "n_actions": len(sim.actions),
+        "n_presses": len(sim.presses),
+        "chain_method": tree.attrs["chain_method"],
+        "delay_shape": float(post["delay_shape"].mean()),
+        "true_delay_shape": float(truth["delay_shape"].mean()),
+        "covered_delay_shape": covered_shape,
+        "answers_all_share": float(table["answers_all"].mean()),
+        "true_answers_all_share": float(np.mean(truth["frequency"] == 1.0)),
+        "stray_rate": float(post["stray_rate"].mean()),
+    }
 
 
 def draw(results: dict, path: Path, title: str) -> Path:
@@ -125,8 +156,9 @@ def draw(results: dict, path: Path, title: str) -> Path:
 
     plt = plots.pyplot()
     fig, axes = plt.subplots(1, len(ATTRS), figsize=(3.2 * len(ATTRS), 3.4))
-    for (label, rs), color in zip(results.items(), ("tab:orange", "tab:blue", "tab:green"),
-                                  strict=False):
+    for (label, rs), color in zip(
+        results.items(), ("tab:orange", "tab:blue", "tab:green"), strict=False
+    ):
         for ax, a in zip(axes, ATTRS, strict=True):
             t, m, lo, hi = np.concatenate([r["points"][a] for r in rs], axis=1)
             # segments, not error bars: an interval need not be symmetric about the mean
@@ -153,14 +185,24 @@ def main(argv=None) -> None:
     parser.add_argument("--warmup", type=int, default=500)
     parser.add_argument("--draws", type=int, default=500)
     parser.add_argument("--likelihood", default="auto", choices=["auto", "latest", "attribution"])
-    parser.add_argument("--centred", nargs="*", default=None, metavar="ATTRIBUTE",
-                        help="attributes sampled centred (default: the fit spec's "
-                        "hierarchy.centred)")
-    parser.add_argument("--population", default=None,
-                        help="population file, or a name in models/population (default "
-                        "study_v1.toml)")
-    parser.add_argument("--trials", type=int, default=None,
-                        help="sessions per participant (default: the design's 10)")
+    parser.add_argument(
+        "--centred",
+        nargs="*",
+        default=None,
+        metavar="ATTRIBUTE",
+        help="attributes sampled centred (default: the fit spec's hierarchy.centred)",
+    )
+    parser.add_argument(
+        "--population",
+        default=None,
+        help="population file, or a name in models/population (default study_v1.toml)",
+    )
+    parser.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        help="sessions per participant (default: the design's 10)",
+    )
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
     population = args.population
@@ -173,55 +215,96 @@ def main(argv=None) -> None:
     start = time.perf_counter()
     results = []
     for seed in range(args.seeds):
-        r = recover(seed, args.participants, population=population,
-                    likelihood=args.likelihood, chains=args.chains,
-                    warmup=args.warmup, draws=args.draws, trials=args.trials,
-                    centred=args.centred)
+        r = recover(
+            seed,
+            args.participants,
+            population=population,
+            likelihood=args.likelihood,
+            chains=args.chains,
+            warmup=args.warmup,
+            draws=args.draws,
+            trials=args.trials,
+            centred=args.centred,
+        )
         arrays = ("points", "error")
-        print({k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
-              "F<1 coverage", float(r["covered_f_inner"].mean()),
-              {a: float(c.mean()) for a, c in r["covered"].items()}, flush=True)
+        print(
+            {k: v for k, v in r.items() if not k.startswith("covered") and k not in arrays},
+            "F<1 coverage",
+            float(r["covered_f_inner"].mean()),
+            {a: float(c.mean()) for a, c in r["covered"].items()},
+            flush=True,
+        )
         results.append(r)
     wall = time.perf_counter() - start
 
-    head = ("| seed | actions | presses | coverage all | "
-            + " | ".join(f"cov {a}" for a in ATTRS) + " | "
-            + "cov frequency (true F < 1) | cov σ_δ | "
-            + " | ".join(f"r {a}" for a in ATTRS)
-            + " | mean P(F > 0.99) (true share F = 1) | max R-hat | min bulk ESS | divergences "
-            "| leapfrog steps | fit s |")
+    head = (
+        "| seed | actions | presses | coverage all | "
+        + " | ".join(f"cov {a}" for a in ATTRS)
+        + " | "
+        + "cov frequency (true F < 1) | cov σ_δ | "
+        + " | ".join(f"r {a}" for a in ATTRS)
+        + " | mean P(F > 0.99) (true share F = 1) | max R-hat | min bulk ESS | divergences "
+        "| leapfrog steps | fit s |"
+    )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
 
     def row(label, cov, inner, shape, corr, share, rhat, ess, div, steps, fit_s, na, npr):
         allc = np.concatenate([cov[a] for a in ATTRS]).mean()
-        return (f"| {label} | {na} | {npr} | {allc:.3f} | "
-                + " | ".join(f"{cov[a].mean():.2f}" for a in ATTRS) + " | "
-                + f"{inner.mean():.2f} ({inner.size}) | {shape.mean():.2f} | "
-                + " | ".join(f"{corr[a]:.2f}" for a in ATTRS)
-                + f" | {share} | {rhat} | {ess} | {div} | {steps} | {fit_s} |")
+        return (
+            f"| {label} | {na} | {npr} | {allc:.3f} | "
+            + " | ".join(f"{cov[a].mean():.2f}" for a in ATTRS)
+            + " | "
+            + f"{inner.mean():.2f} ({inner.size}) | {shape.mean():.2f} | "
+            + " | ".join(f"{corr[a]:.2f}" for a in ATTRS)
+            + f" | {share} | {rhat} | {ess} | {div} | {steps} | {fit_s} |"
+        )
 
     for r in results:
-        lines.append(row(r["seed"], r["covered"], r["covered_f_inner"],
-                         r["covered_delay_shape"], r["corr"],
-                         f"{r['answers_all_share']:.2f} ({r['true_answers_all_share']:.2f})",
-                         f"{r['rhat']:.3f}", f"{r['ess']:.0f}", r["divergences"],
-                         f"{r['steps']:.0f}", f"{r['fit_s']:.0f}", r["n_actions"],
-                         r["n_presses"]))
+        lines.append(
+            row(
+                r["seed"],
+                r["covered"],
+                r["covered_f_inner"],
+                r["covered_delay_shape"],
+                r["corr"],
+                f"{r['answers_all_share']:.2f} ({r['true_answers_all_share']:.2f})",
+                f"{r['rhat']:.3f}",
+                f"{r['ess']:.0f}",
+                r["divergences"],
+                f"{r['steps']:.0f}",
+                f"{r['fit_s']:.0f}",
+                r["n_actions"],
+                r["n_presses"],
+            )
+        )
     pooled = {a: np.concatenate([r["covered"][a] for r in results]) for a in ATTRS}
     mean_corr = {a: float(np.nanmean([r["corr"][a] for r in results])) for a in ATTRS}
     inner = np.concatenate([r["covered_f_inner"] for r in results])
     shapes = np.concatenate([r["covered_delay_shape"] for r in results])
-    lines.append(row("**all**", pooled, inner, shapes, mean_corr, "",
-                     f"{max(r['rhat'] for r in results):.3f}",
-                     f"{min(r['ess'] for r in results):.0f}",
-                     sum(r["divergences"] for r in results), "",
-                     f"{sum(r['fit_s'] for r in results):.0f}", "", ""))
+    lines.append(
+        row(
+            "**all**",
+            pooled,
+            inner,
+            shapes,
+            mean_corr,
+            "",
+            f"{max(r['rhat'] for r in results):.3f}",
+            f"{min(r['ess'] for r in results):.0f}",
+            sum(r["divergences"] for r in results),
+            "",
+            f"{sum(r['fit_s'] for r in results):.0f}",
+            "",
+            "",
+        )
+    )
     table = "\n".join(lines)
     name = Path(population).stem if population else "study_v1"
-    figure = draw({args.likelihood: results},
-                  HERE / "figures" / f"recovery_{name}_{args.likelihood}.png",
-                  f"recovery: {name}, {args.likelihood}, {args.seeds} seed(s) × "
-                  f"{args.participants} people")
+    figure = draw(
+        {args.likelihood: results},
+        HERE / "figures" / f"recovery_{name}_{args.likelihood}.png",
+        f"recovery: {name}, {args.likelihood}, {args.seeds} seed(s) × {args.participants} people",
+    )
     text = (
         f"Per seed `simulate_study` (population {name}), written and re-loaded through "
         f"`logs.write`/`logs.load`, `fit_study` (population prior, {args.likelihood}, "
@@ -233,7 +316,8 @@ def main(argv=None) -> None:
         "person's delay shape); R-hat and bulk ESS over mu, tau, theta, kappa, delay_shape; "
         "r = Pearson correlation of posterior means with the truth (**all** row: coverage "
         f"pooled over seeds, r averaged). Wall time {wall:.0f} s in all. Figure: "
-        f"`{figure.relative_to(HERE)}`.\n\n" + table)
+        f"`{figure.relative_to(HERE)}`.\n\n" + table
+    )
     if args.no_write:
         print(text)
     else:

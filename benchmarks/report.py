@@ -35,9 +35,11 @@ def machine() -> str:
     """A one-line description of this machine and the stack."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     stack = ", ".join(f"{name} {version(name)}" for name in _VERSIONS)
-    return (f"{os.cpu_count()} CPU cores, {platform.machine()}, Python "
-            f"{platform.python_version()}; {stack}; load average {load:.1f} at the end; "
-            f"a 10⁷-step Python loop took {host_speed():.2f} s")
+    return (
+        f"{os.cpu_count()} CPU cores, {platform.machine()}, Python "
+        f"{platform.python_version()}; {stack}; load average {load:.1f} at the end; "
+        f"a 10⁷-step Python loop took {host_speed():.2f} s"
+    )
 
 
 def write_section(name: str, body: str, *, path: Path = RESULTS) -> str:
@@ -47,10 +49,14 @@ def write_section(name: str, body: str, *, path: Path = RESULTS) -> str:
     (``sys.argv``).  Returns the section's text.
     """
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    command = "python " + "/".join(Path(sys.argv[0]).as_posix().split("/")[-2:]) + \
-        "".join(f" {a}" for a in sys.argv[1:])
-    section = (f"## {name} ({stamp})\n\n_Machine: {machine()}. Command: `{command}`._\n\n"
-               f"{body.strip()}\n")
+    command = (
+        "python "
+        + "/".join(Path(sys.argv[0]).as_posix().split("/")[-2:])
+        + "".join(f" {a}" for a in sys.argv[1:])
+    )
+    section = (
+        f"## {name} ({stamp})\n\n_Machine: {machine()}. Command: `{command}`._\n\n{body.strip()}\n"
+    )
     text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n"
     pattern = re.compile(rf"^## {re.escape(name)}\b.*?(?=^## |\Z)", re.S | re.M)
     if pattern.search(text):

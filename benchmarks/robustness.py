@@ -50,8 +50,17 @@ def timed(args: list[str], cache: Path | None) -> float:
 
 
 def robustness_args(fit: str, teachers: int, episodes: int, out: Path, *extra) -> list[str]:
-    return ["robustness", fit, "--teachers", str(teachers), "--episodes", str(episodes),
-            "--out", str(out), *extra]
+    return [
+        "robustness",
+        fit,
+        "--teachers",
+        str(teachers),
+        "--episodes",
+        str(episodes),
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 def main() -> None:
@@ -77,12 +86,15 @@ def main() -> None:
 
     # 1. local, 2. Ray (both warm)
     local = timed(robustness_args(a.fit, a.teachers, a.episodes, tmp / "local"), cache)
-    ray = timed(robustness_args(a.fit, a.teachers, a.episodes, tmp / "ray", "--ray", "local"),
-                cache)
+    ray = timed(
+        robustness_args(a.fit, a.teachers, a.episodes, tmp / "ray", "--ray", "local"), cache
+    )
     tables = {}
     for name in ("local", "ray"):
-        tables[name] = (pd.read_parquet(tmp / name / "teachers.parquet"),
-                        pd.read_parquet(tmp / name / "references.parquet"))
+        tables[name] = (
+            pd.read_parquet(tmp / name / "teachers.parquet"),
+            pd.read_parquet(tmp / name / "references.parquet"),
+        )
     pd.testing.assert_frame_equal(tables["local"][0], tables["ray"][0])
     pd.testing.assert_frame_equal(tables["local"][1], tables["ray"][1])
     teachers, refs = tables["local"]
@@ -95,8 +107,10 @@ def main() -> None:
     goal = ""
     if a.teachers != 10_000:
         per_teacher = local / a.teachers
-        goal = (f" Not run at 10,000 teachers: at this run's rate 10,000 × {a.episodes} would "
-                f"take about {per_teacher * 10_000:,.0f} s locally (extrapolated).")
+        goal = (
+            f" Not run at 10,000 teachers: at this run's rate 10,000 × {a.episodes} would "
+            f"take about {per_teacher * 10_000:,.0f} s locally (extrapolated)."
+        )
     lines += [
         f"Posterior `{Path(a.fit).name}` ({tree.attrs['prior_mode']} prior, "
         f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
@@ -117,8 +131,7 @@ def main() -> None:
         "",
         "| command | cold s | warm s |",
         "|---|---|---|",
-        f"| `sweep --figure3` (27 conditions × 5 seeds × 2000) | {fig_cold:.1f} | "
-        f"{fig_warm:.1f} |",
+        f"| `sweep --figure3` (27 conditions × 5 seeds × 2000) | {fig_cold:.1f} | {fig_warm:.1f} |",
         f"| `robustness --teachers {small[0]} --episodes {small[1]}` | {small_cold:.1f} | "
         f"{small_warm:.1f} |",
     ]
@@ -126,9 +139,12 @@ def main() -> None:
     lines += ["", f"Goal for the warm `sweep --figure3`: < 10 s ({verdict})."]
     loads = (load_start, os.getloadavg()[0])
     if max(loads) > (os.cpu_count() or 1):
-        lines += ["", f"Measured while other work ran on this machine (load average "
-                  f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end, on "
-                  f"{os.cpu_count()} cores): the times are upper bounds."]
+        lines += [
+            "",
+            f"Measured while other work ran on this machine (load average "
+            f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end, on "
+            f"{os.cpu_count()} cores): the times are upper bounds.",
+        ]
     body = "\n".join(lines)
     print(body)
     if not a.no_write:

@@ -18,8 +18,9 @@ HERE = Path(__file__).parent
 def main(names: list[str]) -> None:
     """Run the named benchmark scripts, or all of them; one that exits with an error does
     not stop the others."""
-    scripts = sorted(p for p in HERE.glob("*.py") if p.name not in (Path(__file__).name,
-                                                                    "report.py"))
+    scripts = sorted(
+        p for p in HERE.glob("*.py") if p.name not in (Path(__file__).name, "report.py")
+    )
     if names:
         scripts = [p for p in scripts if p.stem in names]
     failed = []

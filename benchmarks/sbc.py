@@ -55,13 +55,19 @@ def design(participants: int, actions: int, spacing: float, seed: int):
     rank = rng.integers(0, 5, (participants, actions)) / 4.0
     t = np.broadcast_to(np.arange(actions) * spacing, rank.shape)
     return SessionActions(
-        rank=jnp.asarray(rank), t_start=jnp.asarray(t), duration=jnp.full(rank.shape, 1.2),
-        optimal=jnp.asarray(rank == 1.0), action_mask=jnp.ones(rank.shape, bool),
+        rank=jnp.asarray(rank),
+        t_start=jnp.asarray(t),
+        duration=jnp.full(rank.shape, 1.2),
+        optimal=jnp.asarray(rank == 1.0),
+        action_mask=jnp.ones(rank.shape, bool),
         session_participant=jnp.arange(participants),
         report_value=jnp.full((participants, 5), 0.5),
         report_observed=jnp.zeros((participants, 5), bool),
         participants=tuple(f"P{p}" for p in range(participants)),
-        sessions=tuple(f"S{p}" for p in range(participants)), n_actions=5, has_reports=False)
+        sessions=tuple(f"S{p}" for p in range(participants)),
+        n_actions=5,
+        has_reports=False,
+    )
 
 
 def ranks(args) -> tuple:
@@ -80,8 +86,9 @@ def ranks(args) -> tuple:
     use_compilation_cache()
     d = design(args.participants, args.actions, args.spacing, args.seed)
     spec = load()
-    model = condition(partial(teacher_v2, config=spec, likelihood=args.likelihood),
-                      {"stray_rate": STRAY_RATE})
+    model = condition(
+        partial(teacher_v2, config=spec, likelihood=args.likelihood), {"stray_rate": STRAY_RATE}
+    )
     prior = Predictive(model, num_samples=1)
     kernel = NUTS(model, init_strategy=init_to_median(num_samples=15), target_accept_prob=0.9)
     max_delay = spec.attribution.max_delay
@@ -89,25 +96,61 @@ def ranks(args) -> tuple:
     band = feedback.attribution_band(d.t_start, d.t_start + 1e-9, max_delay=max_delay)
     if args.likelihood == "attribution":
         kernel = AssignmentGibbs(kernel)
-    mcmc = MCMC(kernel, num_warmup=args.warmup, num_samples=args.draws, num_chains=args.chains,
-                chain_method="parallel" if jax.local_device_count() >= args.chains
-                else "sequential", progress_bar=False, jit_model_args=True)
+    mcmc = MCMC(
+        kernel,
+        num_warmup=args.warmup,
+        num_samples=args.draws,
+        num_chains=args.chains,
+        chain_method="parallel" if jax.local_device_count() >= args.chains else "sequential",
+        progress_bar=False,
+        jit_model_args=True,
+    )
     keep = np.linspace(0, args.chains * args.draws - 1, args.thin).round().astype(int)
     out = np.zeros((args.replications, args.participants, 5), dtype=int)
     start = time.perf_counter()
     for r in range(args.replications):
-        k_prior, k_sim, k_fit = jax.random.split(jax.random.fold_in(
-            jax.random.key(args.seed), r), 3)
+        k_prior, k_sim, k_fit = jax.random.split(
+            jax.random.fold_in(jax.random.key(args.seed), r), 3
+        )
         truth = prior(k_prior, d)
         attrs = np.asarray(truth["attributes"])[0]
         presses = feedback.sample_presses(
-            k_sim, feedback.Attributes(*attrs.T), truth["kappa"][0], truth["delay_shape"][0],
-            d.rank, d.t_start, 5, 0.0, mask=d.action_mask, duration=d.duration)
-        stats = feedback.latest_statistics(d.rank, d.t_start, presses.time, presses.value, 5,
-                                           action_mask=d.action_mask, press_mask=presses.mask)
-        extra = () if args.likelihood == "latest" else (feedback.prepare_attribution(
-            d.rank, d.t_start, presses.time, presses.value, action_mask=d.action_mask,
-            press_mask=presses.mask, max_delay=max_delay, band=band),)
+            k_sim,
+            feedback.Attributes(*attrs.T),
+            truth["kappa"][0],
+            truth["delay_shape"][0],
+            d.rank,
+            d.t_start,
+            5,
+            0.0,
+            mask=d.action_mask,
+            duration=d.duration,
+        )
+        stats = feedback.latest_statistics(
+            d.rank,
+            d.t_start,
+            presses.time,
+            presses.value,
+            5,
+            action_mask=d.action_mask,
+            press_mask=presses.mask,
+        )
+        extra = (
+            ()
+            if args.likelihood == "latest"
+            else (
+                feedback.prepare_attribution(
+                    d.rank,
+                    d.t_start,
+                    presses.time,
+                    presses.value,
+                    action_mask=d.action_mask,
+                    press_mask=presses.mask,
+                    max_delay=max_delay,
+                    band=band,
+                ),
+            )
+        )
         mcmc.run(k_fit, d, stats, *extra)
         draws = np.asarray(mcmc.get_samples()["attributes"])[keep]
         out[r] = (draws < attrs[None]).sum(0)
@@ -116,8 +159,10 @@ def ranks(args) -> tuple:
         # from the persistent cache instead.
         jax.clear_caches()
         if (r + 1) % 10 == 0:
-            print(f"replication {r + 1}/{args.replications}, "
-                  f"{time.perf_counter() - start:.0f} s", flush=True)
+            print(
+                f"replication {r + 1}/{args.replications}, {time.perf_counter() - start:.0f} s",
+                flush=True,
+            )
     return out, time.perf_counter() - start
 
 
@@ -136,12 +181,19 @@ def draw(ranks_, thin: int, bins: int, path: Path, likelihood: str) -> Path:
     for k, (ax, name) in enumerate(zip(axes, ATTRIBUTES, strict=True)):
         ax.axhspan(lo, hi, color="0.85")
         ax.axhline(n / bins, color="0.5", lw=0.8)
-        ax.hist(ranks_[..., k].ravel(), bins=np.linspace(0, thin + 1, bins + 1),
-                color="tab:blue", edgecolor="white")
+        ax.hist(
+            ranks_[..., k].ravel(),
+            bins=np.linspace(0, thin + 1, bins + 1),
+            color="tab:blue",
+            edgecolor="white",
+        )
         ax.set(title=name, xlabel=f"rank of the truth among {thin} draws")
     axes[0].set_ylabel("count")
-    fig.suptitle(f"SBC of teacher_v2 ({likelihood}): {ranks_.shape[0]} replications × "
-                 f"{ranks_.shape[1]} people; grey: 99% band of uniform counts", fontsize=10)
+    fig.suptitle(
+        f"SBC of teacher_v2 ({likelihood}): {ranks_.shape[0]} replications × "
+        f"{ranks_.shape[1]} people; grey: 99% band of uniform counts",
+        fontsize=10,
+    )
     fig.tight_layout()
     return plots.save_figure(fig, path)
 
@@ -156,9 +208,12 @@ def main(argv=None) -> None:
     parser.add_argument("--replications", type=int, default=100)
     parser.add_argument("--participants", type=int, default=8)
     parser.add_argument("--actions", type=int, default=40)
-    parser.add_argument("--spacing", type=float, default=None,
-                        help="seconds between actions (default: 30 for latest, 1.3 for "
-                        "attribution)")
+    parser.add_argument(
+        "--spacing",
+        type=float,
+        default=None,
+        help="seconds between actions (default: 30 for latest, 1.3 for attribution)",
+    )
     parser.add_argument("--likelihood", default="latest", choices=["latest", "attribution"])
     parser.add_argument("--chains", type=int, default=2)
     parser.add_argument("--warmup", type=int, default=200)
@@ -173,8 +228,9 @@ def main(argv=None) -> None:
 
     result, wall = ranks(args)
     suffix = "" if args.likelihood == "latest" else f"_{args.likelihood}"
-    figure = draw(result, args.thin, args.bins, HERE / "figures" / f"sbc{suffix}.png",
-                  args.likelihood)
+    figure = draw(
+        result, args.thin, args.bins, HERE / "figures" / f"sbc{suffix}.png", args.likelihood
+    )
     edges = np.linspace(0, args.thin + 1, args.bins + 1)
     lines = [
         f"{args.replications} replications × {args.participants} people × {args.actions} "
@@ -183,7 +239,9 @@ def main(argv=None) -> None:
         f"{args.chains} × ({args.warmup} + {args.draws}), ranks among {args.thin} evenly "
         f"spaced draws; χ² test of uniform ranks over {args.bins} bins, pooled over people. "
         f"Wall time {wall:.0f} s. Figure: `{figure.relative_to(HERE)}`.\n",
-        "| attribute | ranks | χ² | p |", "|---|---|---|---|"]
+        "| attribute | ranks | χ² | p |",
+        "|---|---|---|---|",
+    ]
     for k, name in enumerate(ATTRIBUTES):
         counts = np.histogram(result[..., k].ravel(), bins=edges)[0]
         test = chisquare(counts)
@@ -195,8 +253,11 @@ def main(argv=None) -> None:
         from report import write_section
 
         # a name that does not start with the other's (write_section matches prefixes)
-        title = ("Simulation-based calibration" if args.likelihood == "latest" else
-                 "Calibration where delays reach the next action")
+        title = (
+            "Simulation-based calibration"
+            if args.likelihood == "latest"
+            else "Calibration where delays reach the next action"
+        )
         print(write_section(title, text))
 
 

@@ -34,8 +34,13 @@ ATTRIBUTES: tuple[str, ...] = Attributes._fields
 PERFECT_ORACLE = Attributes(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
 """The optimal-policy teacher (use with ``kappa = inf``): +1 for rank-1 actions, -1 otherwise."""
 
-LINKS = {"frequency": "logit", "delay": "log", "strictness": "logit", "bias": "logit",
-         "accuracy": "logit"}
+LINKS = {
+    "frequency": "logit",
+    "delay": "log",
+    "strictness": "logit",
+    "bias": "logit",
+    "accuracy": "logit",
+}
 """The link scale of each attribute: self-reports are compared with the fit on this scale,
 and the simulated population draws each attribute on it."""
 

@@ -63,16 +63,27 @@ class Settings:
 
     def describe(self) -> str:
         """The settings in one line (printed with what the demo made)."""
-        return (f"NUTS {self.chains} chains × {self.warmup} warm-up × {self.draws} draws, "
-                f"{self.likelihood} likelihood; Q-TAMER {self.episodes} episodes × "
-                f"{self.seeds} seeds per teacher")
+        return (
+            f"NUTS {self.chains} chains × {self.warmup} warm-up × {self.draws} draws, "
+            f"{self.likelihood} likelihood; Q-TAMER {self.episodes} episodes × "
+            f"{self.seeds} seeds per teacher"
+        )
 
 
 FULL = Settings()
 """``make demo``."""
 
-QUICK = Settings(chains=2, warmup=25, draws=25, likelihood="latest", max_tree_depth=4,
-                 predictive_draws=4, prior_draws=20, episodes=20, seeds=1)
+QUICK = Settings(
+    chains=2,
+    warmup=25,
+    draws=25,
+    likelihood="latest",
+    max_tree_depth=4,
+    predictive_draws=4,
+    prior_draws=20,
+    episodes=20,
+    seeds=1,
+)
 """``teachermodel demo --quick``: a smoke test of every step (nothing converges; the
 `latest` likelihood, which compiles in about half the time of the default's sampler)."""
 
@@ -95,8 +106,7 @@ def _notes(step: str, notes) -> None:
         _say(f"warning ({step}): {note}")
 
 
-def training_conditions(tree, participant: str | None = None, *,
-                        n_actions: int | None = None):
+def training_conditions(tree, participant: str | None = None, *, n_actions: int | None = None):
     """The demo's four teachers as `teachermodel.training.conditions.Condition` s.
 
     The perfect oracle (``"perfect"``), no teacher (``"none"``), a fitted participant of
@@ -121,8 +131,16 @@ def training_conditions(tree, participant: str | None = None, *,
     ]
 
 
-def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int = 0,
-                 settings: Settings | None = None, study_dir=None, progress: bool = True) -> Demo:
+def run_pipeline(
+    out="runs/demo",
+    fits="fits",
+    *,
+    quick: bool = False,
+    seed: int = 0,
+    settings: Settings | None = None,
+    study_dir=None,
+    progress: bool = True,
+) -> Demo:
     """Run the demo (see the module docstring); returns the `Demo` record of what it made.
 
     Parameters
@@ -185,27 +203,38 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
     for prior in PRIORS:
         _say(f"demo: fitting the {prior} prior ({len(study.participants)} participants)")
         config = make_config(
-            prior=prior, likelihood=settings.likelihood, chains=settings.chains,
-            warmup=settings.warmup, draws=settings.draws,
+            prior=prior,
+            likelihood=settings.likelihood,
+            chains=settings.chains,
+            warmup=settings.warmup,
+            draws=settings.draws,
             max_tree_depth=settings.max_tree_depth,
-            predictive_draws=settings.predictive_draws, prior_draws=settings.prior_draws)
-        path = posterior.save(fit_study(study, config, seed, progress_bar=progress),
-                              fits / f"catch_study_{prior}.nc")
+            predictive_draws=settings.predictive_draws,
+            prior_draws=settings.prior_draws,
+        )
+        path = posterior.save(
+            fit_study(study, config, seed, progress_bar=progress), fits / f"catch_study_{prior}.nc"
+        )
         made.insert(len(trees), path)
         trees[prior] = posterior.load(path)
         step(f"fit {prior}")
 
     for prior, tree in trees.items():
         result = diagnostics.check(tree)
-        verdict = ("converged" if result.passed else
-                   f"NOT converged ({len(result.problems)} thresholds missed; first: "
-                   f"{result.problems[0]}; see diagnostics_{prior}.csv)")
+        verdict = (
+            "converged"
+            if result.passed
+            else f"NOT converged ({len(result.problems)} thresholds missed; first: "
+            f"{result.problems[0]}; see diagnostics_{prior}.csv)"
+        )
         _say(f"demo: diagnose {prior}: {verdict}")
         made.append(write_table(result.table, out / f"diagnostics_{prior}.csv"))
         checked = predictive.coverage(tree, level=0.9)
         share = float(checked["share"].iloc[-1])
-        _say(f"demo: posterior predictive check {prior}: {share:.0%} of participant × "
-             "statistic inside the 90% interval")
+        _say(
+            f"demo: posterior predictive check {prior}: {share:.0%} of participant × "
+            "statistic inside the 90% interval"
+        )
         made.append(write_table(checked, out / f"ppc_coverage_{prior}.csv"))
         summaries[prior] = summary.participants(tree, seed=seed)
         made.append(write_table(summaries[prior], out / f"summary_{prior}.csv"))
@@ -225,29 +254,42 @@ def run_pipeline(out="runs/demo", fits="fits", *, quick: bool = False, seed: int
         made.append(convergence.trace(tree, figs / f"trace_{prior}.png"))
         made.append(convergence.rank(tree, figs / f"rank_{prior}.png"))
         made.append(fit_figures.ppc(tree, figs / f"ppc_{prior}.png"))
-    made.append(fit_figures.forest(summaries, figs / "forest.png", extracted=extracted,
-                                      truth=truth))
-    made.append(fit_figures.figure5(extracted, summaries["population"], study.self_reports,
-                                       figs / "figure5.png"))
-    made.append(fit_figures.calibration(trees["calibrated"], figs / "calibration.png",
-                                           summary=summaries["calibrated"]))
+    made.append(
+        fit_figures.forest(summaries, figs / "forest.png", extracted=extracted, truth=truth)
+    )
+    made.append(
+        fit_figures.figure5(
+            extracted, summaries["population"], study.self_reports, figs / "figure5.png"
+        )
+    )
+    made.append(
+        fit_figures.calibration(
+            trees["calibrated"], figs / "calibration.png", summary=summaries["calibrated"]
+        )
+    )
     step("figures")
 
     env_id = sweep.env_id(study.config.env_id)
     _say(f"demo: training Q-TAMER on {env_id}")
     conditions = training_conditions(trees["population"], n_actions=sweep.n_actions(env_id))
-    plan = sweep.Sweep(env_id, conditions, range(seed, seed + settings.seeds),
-                       settings.episodes, QTamerConfig())
+    plan = sweep.Sweep(
+        env_id, conditions, range(seed, seed + settings.seeds), settings.episodes, QTamerConfig()
+    )
     curves_path = sweep.train_conditions(plan, out / "training", progress=progress)
     tidy = pd.read_parquet(curves_path)
     window = min(100, max(1, settings.episodes // 8))  # the paper: 100 of 2000 episodes
     made.append(curves_path)
-    made.append(write_table(curves.summarize(tidy, window=window),
-                                 out / "training" / "summary.csv"))
-    made.append(plots.learning_curves(
-        tidy, figs / "learning_curves.png", window=window,
-        title=f"Q-TAMER on {env_id.split('/')[-1]} with teachers from the fit\n"
-              f"({settings.seeds} seeds: mean ± 1 sd over seeds)"))
+    made.append(
+        write_table(curves.summarize(tidy, window=window), out / "training" / "summary.csv")
+    )
+    made.append(
+        plots.learning_curves(
+            tidy,
+            figs / "learning_curves.png",
+            window=window,
+            title=f"Q-TAMER on {env_id.split('/')[-1]} with teachers from the fit\n"
+            f"({settings.seeds} seeds: mean ± 1 sd over seeds)",
+        )
+    )
     step("training")
     return Demo(artifacts=tuple(made), seconds=seconds, settings=settings)
-

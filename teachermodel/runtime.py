@@ -26,8 +26,14 @@ import os
 from pathlib import Path
 from typing import NamedTuple
 
-__all__ = ["Settings", "configure", "default_cache_path", "ensure_configured",
-           "use_compilation_cache", "use_cpu_devices"]
+__all__ = [
+    "Settings",
+    "configure",
+    "default_cache_path",
+    "ensure_configured",
+    "use_compilation_cache",
+    "use_cpu_devices",
+]
 
 _DEVICE_FLAG = "xla_force_host_platform_device_count"
 _settings: Settings | None = None
@@ -41,8 +47,12 @@ class Settings(NamedTuple):
     compilation_cache: Path | None
 
 
-def configure(*, x64: bool = True, cpu_devices: int | None = None,
-              compilation_cache: bool | str | Path = False) -> Settings:
+def configure(
+    *,
+    x64: bool = True,
+    cpu_devices: int | None = None,
+    compilation_cache: bool | str | Path = False,
+) -> Settings:
     """Set JAX up for teachermodel: call it first, before any computation.
 
     Parameters

@@ -58,8 +58,16 @@ def serve(study_dir, trials: int = 2, time_scale: float = FAST, idle: float | No
         sock.close()
 
 
-def call(url: str, path: str, body=None, *, key: str | None = None, token: str | None = None,
-         raw: bytes | None = None, method: str | None = None) -> tuple[int, dict]:
+def call(
+    url: str,
+    path: str,
+    body=None,
+    *,
+    key: str | None = None,
+    token: str | None = None,
+    raw: bytes | None = None,
+    method: str | None = None,
+) -> tuple[int, dict]:
     """``(status, JSON answer)`` of a request; ``body`` is sent as JSON, ``raw`` as is."""
     headers = {"Content-Type": "application/json"}
     if key is not None:
@@ -67,8 +75,9 @@ def call(url: str, path: str, body=None, *, key: str | None = None, token: str |
     if token is not None:
         headers["Authorization"] = f"Bearer {token}"
     data = raw if raw is not None else None if body is None else json.dumps(body).encode()
-    request = urllib.request.Request(url + path, data=data, headers=headers,
-                                     method=method or ("GET" if data is None else "POST"))
+    request = urllib.request.Request(
+        url + path, data=data, headers=headers, method=method or ("GET" if data is None else "POST")
+    )
     try:
         with urllib.request.urlopen(request, timeout=30) as answer:
             return answer.status, json.loads(answer.read() or b"{}")
@@ -78,8 +87,9 @@ def call(url: str, path: str, body=None, *, key: str | None = None, token: str |
 
 def participant(served: Served, who: str) -> str:
     """Register ``who`` through the researcher API; their page key."""
-    status, answer = call(served.url, "/api/researcher/participants", {"participant": who},
-                          token=TOKEN)
+    status, answer = call(
+        served.url, "/api/researcher/participants", {"participant": who}, token=TOKEN
+    )
     assert status == 200, answer
     return answer["key"]
 
@@ -97,8 +107,20 @@ def start(study_dir: Path, port: int, *options: str) -> tuple[subprocess.Popen, 
     log = study_dir / f"server-{time.monotonic_ns()}.log"
     with open(log, "w") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "teachermodel", "app", str(study_dir), "--port", str(port),
-             *options], stdout=out, stderr=subprocess.STDOUT, text=True)
+            [
+                sys.executable,
+                "-m",
+                "teachermodel",
+                "app",
+                str(study_dir),
+                "--port",
+                str(port),
+                *options,
+            ],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
     deadline = time.monotonic() + 120
     while "token: " not in log.read_text():
         assert proc.poll() is None and time.monotonic() < deadline, log.read_text()

@@ -20,8 +20,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
 # at XLA's default level (tests/training/test_engine_default_level.py), which sets
 # TEACHERMODEL_TEST_XLA_DEFAULTS=1 to keep this out.
 if os.environ.get("TEACHERMODEL_TEST_XLA_DEFAULTS") != "1":
-    os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""),
-                                        "--xla_backend_optimization_level=0"]).strip()
+    os.environ["XLA_FLAGS"] = " ".join(
+        [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]
+    ).strip()
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -37,10 +38,22 @@ teachermodel.configure(cpu_devices=4)
 #: file handed out last would otherwise keep one worker busy while the other sits idle.
 #: (Test files are found by name: tests/ mirrors the package, one folder per subpackage.)
 LONGEST_FIRST = (
-    "test_killed.py", "test_fit.py", "test_demo.py", "test_model.py", "test_app_browser.py",
-    "test_notebooks.py", "test_hostile_input.py", "test_unusual_studies.py", "test_feedback.py",
-    "test_sweep.py", "test_hostile_files.py", "test_engine_default_level.py",
-    "test_robustness_ray.py", "test_app_kill.py", "test_engine.py", "test_robustness.py",
+    "test_killed.py",
+    "test_fit.py",
+    "test_demo.py",
+    "test_model.py",
+    "test_app_browser.py",
+    "test_notebooks.py",
+    "test_hostile_input.py",
+    "test_unusual_studies.py",
+    "test_feedback.py",
+    "test_sweep.py",
+    "test_hostile_files.py",
+    "test_engine_default_level.py",
+    "test_robustness_ray.py",
+    "test_app_kill.py",
+    "test_engine.py",
+    "test_robustness.py",
 )
 
 

@@ -28,8 +28,15 @@ TRUTH = pd.DataFrame(
 )
 
 
-def tables(n_participants=4, n_sessions=2, n_steps=15, seed=0, reports=True, delay_shape=0.4,
-           delay_scale=1.0):
+def tables(
+    n_participants=4,
+    n_sessions=2,
+    n_steps=15,
+    seed=0,
+    reports=True,
+    delay_shape=0.4,
+    delay_scale=1.0,
+):
     """(actions, presses, self_reports or None) of a tiny study; ``delay_scale`` multiplies
     the true delays (2.5: most presses arrive after the next action has started)."""
     import jax
@@ -48,20 +55,40 @@ def tables(n_participants=4, n_sessions=2, n_steps=15, seed=0, reports=True, del
         out = feedback.sample_presses(
             jax.random.fold_in(key, p),
             feedback.Attributes(*(getattr(row, a) for a in ATTRIBUTES)),
-            row.kappa, delay_shape, rank, t_start, N_ACTIONS, duration=1.2)
+            row.kappa,
+            delay_shape,
+            rank,
+            t_start,
+            N_ACTIONS,
+            duration=1.2,
+        )
         for s in range(n_sessions):
-            actions.append(pd.DataFrame({
-                "participant": row.participant, "session": f"s{s}", "step": np.arange(n_steps),
-                "state": rng.integers(0, 50, n_steps),
-                "action": rng.integers(0, N_ACTIONS, n_steps),
-                "t_start": t_start[s], "duration": 1.2, "rank": rank[s], "optimal": level[s] == 4,
-            }))
+            actions.append(
+                pd.DataFrame(
+                    {
+                        "participant": row.participant,
+                        "session": f"s{s}",
+                        "step": np.arange(n_steps),
+                        "state": rng.integers(0, 50, n_steps),
+                        "action": rng.integers(0, N_ACTIONS, n_steps),
+                        "t_start": t_start[s],
+                        "duration": 1.2,
+                        "rank": rank[s],
+                        "optimal": level[s] == 4,
+                    }
+                )
+            )
             valid = np.asarray(out.mask[s])
-            presses.append(pd.DataFrame({
-                "participant": row.participant, "session": f"s{s}",
-                "t": np.asarray(out.time[s])[valid],
-                "value": np.asarray(out.value[s])[valid].astype(np.int64),
-            }))
+            presses.append(
+                pd.DataFrame(
+                    {
+                        "participant": row.participant,
+                        "session": f"s{s}",
+                        "t": np.asarray(out.time[s])[valid],
+                        "value": np.asarray(out.value[s])[valid].astype(np.int64),
+                    }
+                )
+            )
     self_reports = None
     if reports:
         self_reports = truth[["participant", *ATTRIBUTES]].copy()
@@ -76,6 +103,11 @@ def study(path, **kw):
     from teachermodel.study import logs
 
     actions, presses, self_reports = tables(**kw)
-    logs.write(path, actions, presses, self_reports,
-               logs.StudyConfig(n_actions=N_ACTIONS, action_duration=1.2))
+    logs.write(
+        path,
+        actions,
+        presses,
+        self_reports,
+        logs.StudyConfig(n_actions=N_ACTIONS, action_duration=1.2),
+    )
     return logs.load(path)

@@ -18,8 +18,15 @@ from typing import NamedTuple
 
 import fitdata
 
-SETTINGS = dict(prior="calibrated", chains=2, warmup=50, draws=50, max_tree_depth=5,
-                predictive_draws=4, prior_draws=100)
+SETTINGS = dict(
+    prior="calibrated",
+    chains=2,
+    warmup=50,
+    draws=50,
+    max_tree_depth=5,
+    predictive_draws=4,
+    prior_draws=100,
+)
 SEED = 0
 
 _cache: dict[str, Fitted] = {}

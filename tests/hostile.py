@@ -129,8 +129,13 @@ def bad_cell(draw) -> Case:
     rows[row][rows[0].index(column)] = value
     data, parquet = _csv(rows), draw(st.booleans())
     if parquet and (converted := _parquet(data)) is not None:
-        return Case(f"cell {column}={value!r} (parquet)", _study(table, converted, True),
-                    f"{table}.parquet", column, row)
+        return Case(
+            f"cell {column}={value!r} (parquet)",
+            _study(table, converted, True),
+            f"{table}.parquet",
+            column,
+            row,
+        )
     return Case(f"cell {column}={value!r}", _study(table, data), f"{table}.csv", column, row)
 
 
@@ -145,7 +150,7 @@ def bad_columns(draw) -> Case:
     rows = [list(r) for r in ROWS[table]]
     expect = column
     if how == "drop":
-        rows = [r[:k] + r[k + 1:] for r in rows]
+        rows = [r[:k] + r[k + 1 :] for r in rows]
     elif how == "rename":
         rows[0][k] = column + "_x"
     elif how == "upper":
@@ -157,25 +162,44 @@ def bad_columns(draw) -> Case:
         rows = [r + [r[k]] for r in rows]
     data, parquet = _csv(rows), draw(st.booleans()) and how != "duplicate"
     if parquet and (converted := _parquet(data)) is not None:
-        return Case(f"{how} {column} (parquet)", _study(table, converted, True),
-                    f"{table}.parquet", expect)
+        return Case(
+            f"{how} {column} (parquet)", _study(table, converted, True), f"{table}.parquet", expect
+        )
     return Case(f"{how} {column}", _study(table, data), f"{table}.csv", expect)
 
 
 @st.composite
 def bad_rows(draw) -> Case:
     """Duplicate keys, non-increasing action times, presses or self-reports of no one."""
-    how = draw(st.sampled_from(["duplicate action", "time", "press session",
-                                "press participant", "report participant",
-                                "duplicate report"]))
-    table = {"duplicate action": "actions", "time": "actions", "duplicate report":
-             "self_reports", "report participant": "self_reports"}.get(how, "presses")
+    how = draw(
+        st.sampled_from(
+            [
+                "duplicate action",
+                "time",
+                "press session",
+                "press participant",
+                "report participant",
+                "duplicate report",
+            ]
+        )
+    )
+    table = {
+        "duplicate action": "actions",
+        "time": "actions",
+        "duplicate report": "self_reports",
+        "report participant": "self_reports",
+    }.get(how, "presses")
     rows = [list(r) for r in ROWS[table]]
     header = rows[0]
     row = draw(st.integers(1, len(rows) - 1))
-    column = {"duplicate action": "step", "time": "t_start", "press session": "session",
-              "press participant": "session", "report participant": "participant",
-              "duplicate report": "participant"}[how]
+    column = {
+        "duplicate action": "step",
+        "time": "t_start",
+        "press session": "session",
+        "press participant": "session",
+        "report participant": "participant",
+        "duplicate report": "participant",
+    }[how]
     if how in ("duplicate action", "duplicate report"):
         rows.insert(row + 1, list(rows[row]))
         if how == "duplicate action":  # same key, later time: only the key is wrong
@@ -190,11 +214,13 @@ def bad_rows(draw) -> Case:
     else:
         name = draw(st.sampled_from(["p99", "P01", "p01 ", "x", "0"]))
         rows[row][header.index("participant" if "participant" in how else "session")] = (
-            name if "participant" in how else draw(st.sampled_from(["3", "1.0", "01", "s"])))
+            name if "participant" in how else draw(st.sampled_from(["3", "1.0", "01", "s"]))
+        )
     data, parquet = _csv(rows), draw(st.booleans())
     if parquet and (converted := _parquet(data)) is not None:
-        return Case(how + " (parquet)", _study(table, converted, True), f"{table}.parquet",
-                    column, row)
+        return Case(
+            how + " (parquet)", _study(table, converted, True), f"{table}.parquet", column, row
+        )
     return Case(how, _study(table, data), f"{table}.csv", column, row)
 
 
@@ -203,8 +229,22 @@ def bad_files(draw) -> Case:
     """Empty or header-only files, foreign delimiters, non-UTF-8 bytes, a directory or
     garbage where a file should be, a missing file, both a CSV and a Parquet file."""
     table = draw(st.sampled_from(TABLES))
-    how = draw(st.sampled_from(["empty", "header only", ";", "\t", "latin-1", "directory",
-                                "garbage parquet", "missing", "both", "binary"]))
+    how = draw(
+        st.sampled_from(
+            [
+                "empty",
+                "header only",
+                ";",
+                "\t",
+                "latin-1",
+                "directory",
+                "garbage parquet",
+                "missing",
+                "both",
+                "binary",
+            ]
+        )
+    )
     if how == "header only":  # header-only presses or self-reports: a study without any
         table = "actions"
     if how == "missing" and table == "self_reports":
@@ -242,7 +282,7 @@ def bad_files(draw) -> Case:
 
 TOML_CASES = [
     (b'colour = "red"\n', "colour"),
-    (b"n_actions = \"5\"\n", "n_actions"),
+    (b'n_actions = "5"\n', "n_actions"),
     (b"n_actions = 5.0\n", "n_actions"),
     (b"n_actions = true\n", "n_actions"),
     (b"n_actions = 1\n", "n_actions"),
@@ -253,7 +293,7 @@ TOML_CASES = [
     (b"action_duration = inf\n", "action_duration"),
     (b'action_duration = "1.2"\n', "action_duration"),
     (b"env_id = 3\n", "env_id"),
-    (b"env_id = [\"a\"]\n", "env_id"),
+    (b'env_id = ["a"]\n', "env_id"),
     (b"[env_id]\nx = 1\n", "env_id"),
     (b"n_actions = \n", None),
     (b"n_actions = 5\nn_actions = 5\n", None),
@@ -268,13 +308,15 @@ def bad_toml(draw) -> Case:
     """A ``study.toml`` with an unknown key, a wrong type or value, broken syntax or bytes."""
     text, key = draw(st.sampled_from(TOML_CASES))
     if text is DIRECTORY:
-        return Case("toml directory", _study("actions", _csv(ROWS["actions"]), toml=text),
-                    "study.toml")
+        return Case(
+            "toml directory", _study("actions", _csv(ROWS["actions"]), toml=text), "study.toml"
+        )
     if draw(st.booleans()) and key not in (None, "action") and key not in TOML.decode():
         text = TOML + text  # among the valid keys
     file = "actions.csv" if key == "action" else "study.toml"
-    return Case(f"toml {text[:30]!r}", _study("actions", _csv(ROWS["actions"]), toml=text),
-                file, key)
+    return Case(
+        f"toml {text[:30]!r}", _study("actions", _csv(ROWS["actions"]), toml=text), file, key
+    )
 
 
 def broken():

@@ -54,5 +54,6 @@ def legend_texts(legend) -> list[str]:
 def segments(collection) -> np.ndarray:
     """The segments of a `LineCollection` (``hlines``/``vlines``), shape (n, 2 ends, x/y);
     one not drawn (matplotlib empties a segment with a NaN end) is all NaN."""
-    return np.array([s if len(s) else np.full((2, 2), np.nan)
-                     for s in collection.get_segments()], dtype=float).reshape(-1, 2, 2)
+    return np.array(
+        [s if len(s) else np.full((2, 2), np.nan) for s in collection.get_segments()], dtype=float
+    ).reshape(-1, 2, 2)

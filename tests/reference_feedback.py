@@ -66,8 +66,19 @@ def _answer_log_weight(attributes, kappa, delay_shape, rank, t, tau, value, n_ac
     return _log(p) + delay_log_density(tau - t, attributes[1], delay_shape)
 
 
-def log_density_latest(attributes, kappa, delay_shape, rank, t_start, press_time, press_value,
-                       n_actions, stray_rate, stray_plus=0.5, span=None):
+def log_density_latest(
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    stray_rate,
+    stray_plus=0.5,
+    span=None,
+):
     """One session: each press answers the latest action with t < tau."""
     if span is None:
         span = default_span(t_start, press_time)
@@ -80,8 +91,9 @@ def log_density_latest(attributes, kappa, delay_shape, rank, t_start, press_time
         else:
             i = candidates[-1]
             answered[i] = value
-            ll += _answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i], tau,
-                                     value, n_actions)
+            ll += _answer_log_weight(
+                attributes, kappa, delay_shape, rank[i], t_start[i], tau, value, n_actions
+            )
     for i, r in enumerate(rank):
         if i not in answered:
             ll += _log(outcome_probabilities(attributes, r, kappa, n_actions)[2])
@@ -96,17 +108,30 @@ def fifo_assignments(t_start, press_time, max_delay=math.inf):
     for k in range(min(n, m) + 1):
         for acts in itertools.combinations(range(n), k):
             for prs in itertools.combinations(range(m), k):
-                if all(0 < press_time[j] - t_start[i] <= max_delay
-                       for i, j in zip(acts, prs, strict=True)):
+                if all(
+                    0 < press_time[j] - t_start[i] <= max_delay
+                    for i, j in zip(acts, prs, strict=True)
+                ):
                     out = [-1] * m
                     for i, j in zip(acts, prs, strict=True):
                         out[j] = i
                     yield tuple(out)
 
 
-def assignment_log_weight(assignment, attributes, kappa, delay_shape, rank, t_start,
-                          press_time, press_value, n_actions, stray_rate, stray_plus=0.5,
-                          max_delay=math.inf):
+def assignment_log_weight(
+    assignment,
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    stray_rate,
+    stray_plus=0.5,
+    max_delay=math.inf,
+):
     """log p(presses, assignment | teacher) of one session, without the exposure term; each
     answer's delay density truncated to ``max_delay``."""
     lw = 0.0
@@ -114,23 +139,57 @@ def assignment_log_weight(assignment, attributes, kappa, delay_shape, rank, t_st
         if i < 0:
             lw += stray_log_weight(press_value[j], stray_rate, stray_plus)
         else:
-            lw += (_answer_log_weight(attributes, kappa, delay_shape, rank[i], t_start[i],
-                                      press_time[j], press_value[j], n_actions)
-                   - delay_log_cdf(max_delay, attributes[1], delay_shape))
+            lw += _answer_log_weight(
+                attributes,
+                kappa,
+                delay_shape,
+                rank[i],
+                t_start[i],
+                press_time[j],
+                press_value[j],
+                n_actions,
+            ) - delay_log_cdf(max_delay, attributes[1], delay_shape)
     answered = set(assignment)
-    return lw + sum(_log(outcome_probabilities(attributes, r, kappa, n_actions)[2])
-                    for i, r in enumerate(rank) if i not in answered)
+    return lw + sum(
+        _log(outcome_probabilities(attributes, r, kappa, n_actions)[2])
+        for i, r in enumerate(rank)
+        if i not in answered
+    )
 
 
-def log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
-                            press_value, n_actions, stray_rate, stray_plus=0.5, span=None,
-                            max_delay=math.inf):
+def log_density_attribution(
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    n_actions,
+    stray_rate,
+    stray_plus=0.5,
+    span=None,
+    max_delay=math.inf,
+):
     """One tiny session: log of the sum over every monotone partial matching whose delays
     are at most ``max_delay``, each delay's LogNormal truncated to ``max_delay``."""
     if span is None:
         span = default_span(t_start, press_time)
-    terms = [assignment_log_weight(a, attributes, kappa, delay_shape, rank, t_start,
-                                   press_time, press_value, n_actions, stray_rate, stray_plus,
-                                   max_delay)
-             for a in fifo_assignments(t_start, press_time, max_delay)]
+    terms = [
+        assignment_log_weight(
+            a,
+            attributes,
+            kappa,
+            delay_shape,
+            rank,
+            t_start,
+            press_time,
+            press_value,
+            n_actions,
+            stray_rate,
+            stray_plus,
+            max_delay,
+        )
+        for a in fifo_assignments(t_start, press_time, max_delay)
+    ]
     return float(np.logaddexp.reduce(terms)) - stray_rate * span

@@ -14,14 +14,27 @@ import pytest
 FITS = ["catch_study_population.nc", "catch_study_calibrated.nc"]
 OUT = [
     "extract.csv",
-    "diagnostics_population.csv", "ppc_coverage_population.csv", "summary_population.csv",
-    "diagnostics_calibrated.csv", "ppc_coverage_calibrated.csv", "summary_calibrated.csv",
-    "compare/elpd.csv", "compare/shift.csv", "compare/spearman.csv",
+    "diagnostics_population.csv",
+    "ppc_coverage_population.csv",
+    "summary_population.csv",
+    "diagnostics_calibrated.csv",
+    "ppc_coverage_calibrated.csv",
+    "summary_calibrated.csv",
+    "compare/elpd.csv",
+    "compare/shift.csv",
+    "compare/spearman.csv",
     "compare/self_knowledge.csv",
-    *(f"figures/{kind}_{prior}.png" for prior in ("population", "calibrated")
-      for kind in ("trace", "rank", "ppc")),
-    "figures/forest.png", "figures/figure5.png", "figures/calibration.png",
-    "training/curves.parquet", "training/summary.csv", "figures/learning_curves.png",
+    *(
+        f"figures/{kind}_{prior}.png"
+        for prior in ("population", "calibrated")
+        for kind in ("trace", "rank", "ppc")
+    ),
+    "figures/forest.png",
+    "figures/figure5.png",
+    "figures/calibration.png",
+    "training/curves.parquet",
+    "training/summary.csv",
+    "figures/learning_curves.png",
 ]
 
 
@@ -45,9 +58,13 @@ def test_quick_demo_makes_every_listed_artifact(tmp_path):
     # conftest.py's compilation cache folder and XLA flags (the lowest optimisation level):
     # the demo's compiled programs are kept between test sessions
     run = subprocess.run(
-        [sys.executable, "-m", "teachermodel", "demo", "--quick", "--out", "out",
-         "--fits", "fits"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+        [sys.executable, "-m", "teachermodel", "demo", "--quick", "--out", "out", "--fits", "fits"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert run.returncode == 0, run.stderr[-4000:]
     printed = [Path(line) for line in run.stdout.splitlines() if line.strip()]
     expected = [Path("fits") / f for f in FITS] + [Path("out") / f for f in OUT]
@@ -64,8 +81,7 @@ def test_quick_demo_makes_every_listed_artifact(tmp_path):
     import pandas as pd
 
     curves = pd.read_parquet(tmp_path / "out" / "training" / "curves.parquet")
-    assert set(curves["condition"]) == {"perfect", "none", "fitted P01",
-                                        "new person (population)"}
+    assert set(curves["condition"]) == {"perfect", "none", "fitted P01", "new person (population)"}
 
 
 @pytest.fixture(scope="module")

@@ -16,8 +16,13 @@ import fitted
 import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
-NAMES = ("01_fit_diagnostics", "02_posterior_predictive", "03_self_report_vs_behaviour",
-         "04_training_with_fitted_teachers", "05_robustness")
+NAMES = (
+    "01_fit_diagnostics",
+    "02_posterior_predictive",
+    "03_self_report_vs_behaviour",
+    "04_training_with_fitted_teachers",
+    "05_robustness",
+)
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +36,11 @@ def _parameters(name: str, tiny, out: Path) -> dict:
     return {
         "01_fit_diagnostics": {"FIT": fit},
         "02_posterior_predictive": {"FIT": fit},
-        "03_self_report_vs_behaviour": {"FIT_POPULATION": fit, "FIT_CALIBRATED": fit,
-                                        "STUDY": str(tiny.study.path)},
+        "03_self_report_vs_behaviour": {
+            "FIT_POPULATION": fit,
+            "FIT_CALIBRATED": fit,
+            "STUDY": str(tiny.study.path),
+        },
         "04_training_with_fitted_teachers": {"FIT": fit, "EPISODES": 12, "SEEDS": 1},
         "05_robustness": {"FIT": fit, "TEACHERS": 8, "EPISODES": 12, "FIGURE3_SEEDS": 1},
     }[name] | common
@@ -66,23 +74,25 @@ def test_notebook_runs_on_a_tiny_fit(name, tiny, tmp_path, monkeypatch):
     from nbclient.exceptions import CellExecutionError
 
     nb = _read(name)
-    index = next(i for i, c in enumerate(nb.cells)
-                 if "parameters" in c.metadata.get("tags", []))
+    index = next(i for i, c in enumerate(nb.cells) if "parameters" in c.metadata.get("tags", []))
     overrides = _parameters(name, tiny, tmp_path / "out")
     source = "\n".join(f"{key} = {value!r}" for key, value in overrides.items())
-    nb.cells.insert(index + 1, nbformat.v4.new_code_cell(source, metadata={
-        "tags": ["injected-parameters"]}))
+    nb.cells.insert(
+        index + 1, nbformat.v4.new_code_cell(source, metadata={"tags": ["injected-parameters"]})
+    )
     # the kernel inherits the environment: CPU JAX, Agg backend (see conftest.py)
     monkeypatch.setenv("JAX_PLATFORMS", os.environ.get("JAX_PLATFORMS", "cpu"))
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    client = NotebookClient(nb, kernel_name="python3", timeout=600,
-                            resources={"metadata": {"path": str(NOTEBOOKS)}})
+    client = NotebookClient(
+        nb, kernel_name="python3", timeout=600, resources={"metadata": {"path": str(NOTEBOOKS)}}
+    )
     try:
         client.execute()
     except CellExecutionError as err:
         pytest.fail(f"{name}.ipynb failed:\n{err}")
     pngs = sorted((tmp_path / "out").rglob("*.png"))
     assert pngs and all(p.stat().st_size > 0 for p in pngs)
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
-              if o.output_type == "error"]
+    errors = [
+        o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"
+    ]
     assert not errors

@@ -12,8 +12,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_every_subpackage_is_listed_in_pyproject():
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    found = {".".join(init.parent.relative_to(ROOT).parts)
-             for init in (ROOT / "teachermodel").rglob("__init__.py")}
+    found = {
+        ".".join(init.parent.relative_to(ROOT).parts)
+        for init in (ROOT / "teachermodel").rglob("__init__.py")
+    }
     assert set(setuptools["packages"]) == found | {"teachermodel.models"}
     assert setuptools["package-dir"] == {"teachermodel.models": "models"}
 

@@ -34,7 +34,8 @@ def test_readme_python_example_runs(tiny, capsys):
     scope = {"STUDY": tiny.study.path, "SETTINGS": fitted.SETTINGS}
     exec(compile(code, str(README), "exec"), scope)
     assert list(scope["tree"].posterior.participant.values) == list(
-        tiny.tree.posterior.participant.values)
+        tiny.tree.posterior.participant.values
+    )
     assert scope["teacher"].name.startswith("new@")
     assert scope["run"].returns.shape == (3,) and np.isfinite(scope["run"].returns).all()
     printed = capsys.readouterr().out

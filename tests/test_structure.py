@@ -78,12 +78,19 @@ def test_no_module_imports_private_names():
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("teachermodel"):
                 bound |= {a.asname or a.name for a in node.names}
             elif isinstance(node, ast.Import):
-                bound |= {(a.asname or a.name).split(".")[0] for a in node.names
-                          if a.name.startswith("teachermodel")}
+                bound |= {
+                    (a.asname or a.name).split(".")[0]
+                    for a in node.names
+                    if a.name.startswith("teachermodel")
+                }
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                    and node.value.id in bound and node.attr.startswith("_")
-                    and not node.attr.startswith("__")):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in bound
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
                 wrong.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.value.id}.{node.attr}")
     assert wrong == []
 
@@ -116,14 +123,19 @@ def test_public_functions_and_classes_have_docstrings():
             if not ast.get_docstring(node):
                 missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
             if isinstance(node, ast.ClassDef):
-                missing += [f"{path.relative_to(ROOT)}:{sub.lineno} {node.name}.{sub.name}"
-                            for sub in node.body if isinstance(sub, ast.FunctionDef)
-                            and not sub.name.startswith("_") and not ast.get_docstring(sub)]
+                missing += [
+                    f"{path.relative_to(ROOT)}:{sub.lineno} {node.name}.{sub.name}"
+                    for sub in node.body
+                    if isinstance(sub, ast.FunctionDef)
+                    and not sub.name.startswith("_")
+                    and not ast.get_docstring(sub)
+                ]
     assert missing == []
 
 
-SUBPACKAGES = sorted(m for m, p in _modules().items()
-                     if p.name == "__init__.py" and m.count(".") == 1)
+SUBPACKAGES = sorted(
+    m for m, p in _modules().items() if p.name == "__init__.py" and m.count(".") == 1
+)
 
 #: issue 31: import cycles known when the cycle check was added, each being removed by its
 #: owner (model/ by the lead, training/ by its owner); any other cycle fails the test, and so
@@ -134,8 +146,12 @@ ISSUE_31_KNOWN_CYCLES: set[frozenset[str]] = set()
 def _lazy_homes(path: Path) -> dict[str, str]:
     """A lazy face's ``_HOME`` (``{name: submodule}``, see teachermodel.model), or ``{}``."""
     for node in ast.parse(path.read_text(encoding="utf-8")).body:
-        if (isinstance(node, ast.Assign) and len(node.targets) == 1
-                and isinstance(node.targets[0], ast.Name) and node.targets[0].id == "_HOME"):
+        if (
+            isinstance(node, ast.Assign)
+            and len(node.targets) == 1
+            and isinstance(node.targets[0], ast.Name)
+            and node.targets[0].id == "_HOME"
+        ):
             return ast.literal_eval(node.value)
     return {}
 
@@ -263,8 +279,14 @@ for name in names:
     importlib.import_module(name)
 print(len(names), jax.config.jax_enable_x64, backends_are_initialized())
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=ROOT, env=_clean_env())
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+        env=_clean_env(),
+    )
     count, x64, started = out.stdout.split()
     assert int(count) == len(_modules()) - 2  # all but the package itself and __main__
     assert (x64, started) == ("False", "False")
@@ -276,8 +298,14 @@ import teachermodel, jax
 settings = teachermodel.configure(cpu_devices=3)
 print(settings.x64, settings.cpu_devices, jax.numpy.zeros(1).dtype)
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=ROOT, env=_clean_env())
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+        env=_clean_env(),
+    )
     assert out.stdout.split() == ["True", "3", "float64"]
 
 
@@ -290,6 +318,25 @@ before = jax.config.jax_enable_x64
 SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=5)
 print(before, jax.config.jax_enable_x64)
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=ROOT, env=_clean_env())
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+        env=_clean_env(),
+    )
     assert out.stdout.split() == ["False", "True"]
+
+
+@pytest.mark.parametrize("command", [["check"], ["format", "--check"]], ids=["check", "format"])
+def test_the_code_passes_ruff(command):
+    """`make lint`'s two checks: ruff's rules and ruff's formatting, on every Python file."""
+    ruff = Path(sys.executable).with_name("ruff")
+    done = subprocess.run(
+        [str(ruff), *command, "teachermodel", "tests", "benchmarks", "docs"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr

@@ -48,14 +48,50 @@ __all__ = ["Comparison", "elpd", "fits", "self_knowledge", "shift", "spearman"]
 LOG_LIKELIHOOD = {"session": "feedback_session", "participant": "feedback"}
 #: Pareto k̂ above which a PSIS-LOO term is unreliable (Vehtari et al. 2024)
 K_HIGH = 0.7
-ELPD_COLUMNS = ["fit", "rank", "elpd", "se", "p", "elpd_diff", "dse", "weight",
-                "diag_elpd", "pareto_k_max", "n_k_high", "n_units"]
-SHIFT_COLUMNS = ["participant", "attribute", "prior_mean", "posterior_mean", "shift",
-                 "prior_sd", "posterior_sd", "sd_ratio"]
-SPEARMAN_COLUMNS = ["attribute", "n_fitted", "rho_fitted", "p_fitted",
-                    "n_extracted", "rho_extracted", "p_extracted"]
-SELF_KNOWLEDGE_COLUMNS = ["attribute", "alpha_mean", "beta_mean", "beta_lo", "beta_hi",
-                          "beta_positive", "omega_mean", "omega_lo", "omega_hi"]
+ELPD_COLUMNS = [
+    "fit",
+    "rank",
+    "elpd",
+    "se",
+    "p",
+    "elpd_diff",
+    "dse",
+    "weight",
+    "diag_elpd",
+    "pareto_k_max",
+    "n_k_high",
+    "n_units",
+]
+SHIFT_COLUMNS = [
+    "participant",
+    "attribute",
+    "prior_mean",
+    "posterior_mean",
+    "shift",
+    "prior_sd",
+    "posterior_sd",
+    "sd_ratio",
+]
+SPEARMAN_COLUMNS = [
+    "attribute",
+    "n_fitted",
+    "rho_fitted",
+    "p_fitted",
+    "n_extracted",
+    "rho_extracted",
+    "p_extracted",
+]
+SELF_KNOWLEDGE_COLUMNS = [
+    "attribute",
+    "alpha_mean",
+    "beta_mean",
+    "beta_lo",
+    "beta_hi",
+    "beta_positive",
+    "omega_mean",
+    "omega_lo",
+    "omega_hi",
+]
 
 
 @dataclass(frozen=True)
@@ -80,8 +116,9 @@ def _same_data(trees: Mapping[str, object]) -> None:
         raise StudyError(f"fits of different data cannot be compared by ELPD: {listed}")
 
 
-def elpd(trees: Mapping[str, object], *, unit: str = "session"
-         ) -> tuple[pd.DataFrame, tuple[str, ...]]:
+def elpd(
+    trees: Mapping[str, object], *, unit: str = "session"
+) -> tuple[pd.DataFrame, tuple[str, ...]]:
     """PSIS-LOO of each fit and their comparison, best first.
 
     Parameters
@@ -119,29 +156,37 @@ def elpd(trees: Mapping[str, object], *, unit: str = "session"
             raise StudyError(f"{name} has no per-{unit} log-likelihood ({var})")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        loos = {name: azs.loo(tree, var_name=var, pointwise=True)
-                for name, tree in trees.items()}
+        loos = {name: azs.loo(tree, var_name=var, pointwise=True) for name, tree in trees.items()}
         if len(trees) > 1:
             table = azs.compare(loos, round_to="none")
         else:
-            (name, one), = loos.items()
+            ((name, one),) = loos.items()
             k = np.asarray(one.pareto_k)
             n_bad = int(np.sum(k > one.good_k))
             table = pd.DataFrame(
-                {"rank": [0], "elpd": [one.elpd], "se": [one.se], "p": [one.p],
-                 "elpd_diff": [0.0], "dse": [0.0], "weight": [1.0],
-                 "diag_elpd": [f"{n_bad} k̂ > {one.good_k:.2f}" if n_bad else ""]},
-                index=[name])
+                {
+                    "rank": [0],
+                    "elpd": [one.elpd],
+                    "se": [one.se],
+                    "p": [one.p],
+                    "elpd_diff": [0.0],
+                    "dse": [0.0],
+                    "weight": [1.0],
+                    "diag_elpd": [f"{n_bad} k̂ > {one.good_k:.2f}" if n_bad else ""],
+                },
+                index=[name],
+            )
     table = table.rename_axis("fit").reset_index()
     k = {f: np.asarray(loos[f].pareto_k).ravel() for f in table["fit"]}
     table["pareto_k_max"] = [float(np.max(k[f])) for f in table["fit"]]
     table["n_k_high"] = [int(np.sum(k[f] > K_HIGH)) for f in table["fit"]]
     table["n_units"] = [k[f].size for f in table["fit"]]
-    plain = [f"{f}: {n} of {m} {unit}s have Pareto k̂ > {K_HIGH}, so its ELPD is unreliable"
-             + (" (leave one session out instead: --unit session)" if unit == "participant"
-                else "")
-             for f, n, m in zip(table["fit"], table["n_k_high"], table["n_units"], strict=True)
-             if n]
+    plain = [
+        f"{f}: {n} of {m} {unit}s have Pareto k̂ > {K_HIGH}, so its ELPD is unreliable"
+        + (" (leave one session out instead: --unit session)" if unit == "participant" else "")
+        for f, n, m in zip(table["fit"], table["n_k_high"], table["n_units"], strict=True)
+        if n
+    ]
     notes = tuple(dict.fromkeys([*plain, *(" ".join(str(w.message).split()) for w in caught)]))
     return table[ELPD_COLUMNS], notes
 
@@ -161,11 +206,14 @@ def shift(tree, *, scale: str = "natural") -> pd.DataFrame:
     post = tree["posterior"][var].sel(attribute=list(ATTRIBUTES))
     prior = tree["prior"][var].sel(attribute=list(ATTRIBUTES))
     stats = {
-        "prior_mean": prior.mean(SAMPLE_DIMS), "posterior_mean": post.mean(SAMPLE_DIMS),
-        "prior_sd": prior.std(SAMPLE_DIMS), "posterior_sd": post.std(SAMPLE_DIMS),
+        "prior_mean": prior.mean(SAMPLE_DIMS),
+        "posterior_mean": post.mean(SAMPLE_DIMS),
+        "prior_sd": prior.std(SAMPLE_DIMS),
+        "posterior_sd": post.std(SAMPLE_DIMS),
     }
-    frame = pd.DataFrame({k: v.transpose("participant", "attribute").values.ravel()
-                          for k, v in stats.items()})
+    frame = pd.DataFrame(
+        {k: v.transpose("participant", "attribute").values.ravel() for k, v in stats.items()}
+    )
     ids = [str(p) for p in post["participant"].values]
     frame.insert(0, "participant", np.repeat(ids, len(ATTRIBUTES)))
     frame.insert(1, "attribute", np.tile(list(ATTRIBUTES), len(ids)))
@@ -177,12 +225,15 @@ def shift(tree, *, scale: str = "natural") -> pd.DataFrame:
 def _check_study(tree, study) -> None:
     fitted = str(tree.attrs.get("data_sha256"))
     if fitted != study.sha256:
-        raise StudyError(f"this study's data (sha256 {study.sha256[:12]}…) are not the data "
-                         f"the posterior file was fitted to (sha256 {fitted[:12]}…)",
-                         file=study.path)
+        raise StudyError(
+            f"this study's data (sha256 {study.sha256[:12]}…) are not the data "
+            f"the posterior file was fitted to (sha256 {fitted[:12]}…)",
+            file=study.path,
+        )
     if study.self_reports is None:
-        raise StudyError("the study has no self-reports (self_reports.csv) to compare",
-                         file=study.path)
+        raise StudyError(
+            "the study has no self-reports (self_reports.csv) to compare", file=study.path
+        )
 
 
 def _spearman(x, y) -> tuple[int, float, float]:
@@ -230,8 +281,9 @@ def spearman(tree, study) -> pd.DataFrame:
     _check_study(tree, study)
     ids = [str(p) for p in tree["posterior"]["participant"].values]
     fitted = tree["posterior"]["attributes"].sel(attribute=list(ATTRIBUTES)).mean(SAMPLE_DIMS)
-    fitted = pd.DataFrame(fitted.transpose("participant", "attribute").values,
-                          index=ids, columns=list(ATTRIBUTES))
+    fitted = pd.DataFrame(
+        fitted.transpose("participant", "attribute").values, index=ids, columns=list(ATTRIBUTES)
+    )
     reports = study.self_reports.set_index("participant").reindex(ids)
     extracted = extract(study).set_index("participant").reindex(ids)
     rows = []
@@ -257,11 +309,16 @@ def self_knowledge(tree) -> pd.DataFrame:
     mode = tree.attrs.get("prior_mode")
     post = tree["posterior"]
     if mode != "calibrated" or "report_beta" not in post:
-        raise StudyError(f"self-knowledge parameters need a calibrated fit (this one is "
-                         f"'{mode}'); refit with --prior calibrated")
+        raise StudyError(
+            f"self-knowledge parameters need a calibrated fit (this one is "
+            f"'{mode}'); refit with --prior calibrated"
+        )
     frame = pd.DataFrame({"attribute": list(ATTRIBUTES)})
-    for short, var in (("alpha", "report_alpha"), ("beta", "report_beta"),
-                       ("omega", "report_omega")):
+    for short, var in (
+        ("alpha", "report_alpha"),
+        ("beta", "report_beta"),
+        ("omega", "report_omega"),
+    ):
         da = post[var].sel(attribute=list(ATTRIBUTES))
         frame[f"{short}_mean"] = da.mean(SAMPLE_DIMS).values
         if short != "alpha":
@@ -291,12 +348,15 @@ def fits(trees: Mapping[str, object], study=None, *, unit: str = "session") -> C
     if study is not None:
         for tree in trees.values():
             _check_study(tree, study)
-        ranks = pd.concat([_with_fit(n, spearman(t, study)) for n, t in trees.items()],
-                          ignore_index=True)
+        ranks = pd.concat(
+            [_with_fit(n, spearman(t, study)) for n, t in trees.items()], ignore_index=True
+        )
     calibrated = {n: t for n, t in trees.items() if t.attrs.get("prior_mode") == "calibrated"}
     knowledge = None
     if calibrated:
-        knowledge = pd.concat([_with_fit(n, self_knowledge(t)) for n, t in calibrated.items()],
-                              ignore_index=True)
-    return Comparison(elpd=table, shift=shifts, spearman=ranks, self_knowledge=knowledge,
-                      notes=notes)
+        knowledge = pd.concat(
+            [_with_fit(n, self_knowledge(t)) for n, t in calibrated.items()], ignore_index=True
+        )
+    return Comparison(
+        elpd=table, shift=shifts, spearman=ranks, self_knowledge=knowledge, notes=notes
+    )

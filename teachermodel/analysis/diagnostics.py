@@ -132,16 +132,22 @@ def _worst(stat, reduce):
 def _checked(posterior) -> list[str]:
     """The variables of ``posterior`` that are checked: all but the `DERIVED` ones whose
     covering variable is present."""
-    return [name for name in posterior.data_vars
-            if not (name in DERIVED and DERIVED[name] in posterior.data_vars)]
+    return [
+        name
+        for name in posterior.data_vars
+        if not (name in DERIVED and DERIVED[name] in posterior.data_vars)
+    ]
 
 
 def _at(own: pd.DataFrame, column: str, pick: str) -> str:
     """`` [element]`` of the worst value of ``column`` among a variable's elements (the
     first non-finite one if any), ``""`` for a scalar."""
     values = own[column].astype(float)
-    i = values.index[~np.isfinite(values)][0] if not np.isfinite(values).all() else \
-        getattr(values, pick)()
+    i = (
+        values.index[~np.isfinite(values)][0]
+        if not np.isfinite(values).all()
+        else getattr(values, pick)()
+    )
     element = own.loc[i, "element"]
     return f" [{element}]" if element else ""
 
@@ -167,12 +173,21 @@ def elements(tree) -> pd.DataFrame:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             # a stuck chain (zero within-chain variance) divides by zero; it shows as inf
             warnings.simplefilter("ignore", RuntimeWarning)
-            stats = {m: np.atleast_1d(np.asarray(azs.ess(da, sample_dims=SAMPLE_DIMS, method=m),
-                                                 dtype=float)) for m in ("bulk", "tail")}
-            rhat = np.atleast_1d(np.asarray(azs.rhat(da, sample_dims=SAMPLE_DIMS,
-                                                     method="rank"), dtype=float))
-        labels = [", ".join(map(str, e)) if isinstance(e, tuple) else
-                  ("" if posterior[name].ndim == 2 else str(e)) for e in da["element"].values]
+            stats = {
+                m: np.atleast_1d(
+                    np.asarray(azs.ess(da, sample_dims=SAMPLE_DIMS, method=m), dtype=float)
+                )
+                for m in ("bulk", "tail")
+            }
+            rhat = np.atleast_1d(
+                np.asarray(azs.rhat(da, sample_dims=SAMPLE_DIMS, method="rank"), dtype=float)
+            )
+        labels = [
+            ", ".join(map(str, e))
+            if isinstance(e, tuple)
+            else ("" if posterior[name].ndim == 2 else str(e))
+            for e in da["element"].values
+        ]
         columns["variable"] += [name] * len(labels)
         columns["element"] += labels
         columns["rhat"] += list(rhat)
@@ -201,40 +216,62 @@ def check(tree, thresholds: Thresholds | None = None) -> Diagnostics:
     rows, problems = [], []
     for name in _checked(posterior):
         own = per_element[per_element["variable"] == name]
-        rhat, bulk, tail = (_worst(own["rhat"], np.max), _worst(own["ess_bulk"], np.min),
-                            _worst(own["ess_tail"], np.min))
+        rhat, bulk, tail = (
+            _worst(own["rhat"], np.max),
+            _worst(own["ess_bulk"], np.min),
+            _worst(own["ess_tail"], np.min),
+        )
         size = len(own)
         ok = size == 0 or (rhat <= thresholds.rhat_max and bulk >= ess_min and tail >= ess_min)
-        rows.append({"variable": name, "size": size, "rhat": rhat, "ess_bulk": bulk,
-                     "ess_tail": tail, "ok": bool(ok)})
+        rows.append(
+            {
+                "variable": name,
+                "size": size,
+                "rhat": rhat,
+                "ess_bulk": bulk,
+                "ess_tail": tail,
+                "ok": bool(ok),
+            }
+        )
         if not ok:
-            at = {c: _at(own, c, pick) for c, pick in (("rhat", "idxmax"),
-                                                       ("ess_bulk", "idxmin"),
-                                                       ("ess_tail", "idxmin"))}
-            problems.append(f"{name}: R-hat {rhat:.3f}{at['rhat']} (≤ {thresholds.rhat_max}), "
-                            f"ESS bulk {bulk:.0f}{at['ess_bulk']} / tail {tail:.0f}"
-                            f"{at['ess_tail']} (≥ {ess_min})")
+            at = {
+                c: _at(own, c, pick)
+                for c, pick in (("rhat", "idxmax"), ("ess_bulk", "idxmin"), ("ess_tail", "idxmin"))
+            }
+            problems.append(
+                f"{name}: R-hat {rhat:.3f}{at['rhat']} (≤ {thresholds.rhat_max}), "
+                f"ESS bulk {bulk:.0f}{at['ess_bulk']} / tail {tail:.0f}"
+                f"{at['ess_tail']} (≥ {ess_min})"
+            )
     table = pd.DataFrame(rows, columns=["variable", "size", "rhat", "ess_bulk", "ess_tail", "ok"])
 
     stats = tree["sample_stats"].to_dataset()
     divergences = int(stats["diverging"].sum()) if "diverging" in stats else 0
     if divergences > thresholds.max_divergences:
-        problems.append(f"{divergences} divergent transition(s) of {n_chains * n_draws} "
-                        f"(≤ {thresholds.max_divergences})")
+        problems.append(
+            f"{divergences} divergent transition(s) of {n_chains * n_draws} "
+            f"(≤ {thresholds.max_divergences})"
+        )
     bfmi: tuple[float, ...] = ()
     if "energy" in stats:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
             values = azs.bfmi(stats["energy"], sample_dims=SAMPLE_DIMS)
         bfmi = tuple(float(v) for v in np.atleast_1d(np.asarray(values)))
-        low = [f"chain {c}: {v:.2f}" for c, v in enumerate(bfmi)
-               if not v >= thresholds.bfmi_min]
+        low = [f"chain {c}: {v:.2f}" for c, v in enumerate(bfmi) if not v >= thresholds.bfmi_min]
         if low:
             problems.append(f"E-BFMI below {thresholds.bfmi_min} ({', '.join(low)})")
     if "lp" in stats:
         problems += minor_modes(stats["lp"], thresholds)
-    return Diagnostics(table=table, divergences=divergences, bfmi=bfmi, n_chains=n_chains,
-                       n_draws=n_draws, thresholds=thresholds, problems=tuple(problems))
+    return Diagnostics(
+        table=table,
+        divergences=divergences,
+        bfmi=bfmi,
+        n_chains=n_chains,
+        n_draws=n_draws,
+        thresholds=thresholds,
+        problems=tuple(problems),
+    )
 
 
 def minor_modes(lp, thresholds: Thresholds | None = None) -> list[str]:
@@ -252,9 +289,11 @@ def minor_modes(lp, thresholds: Thresholds | None = None) -> list[str]:
     for c, median in enumerate(medians):
         gap = float(np.median(np.delete(medians, c)) - median)
         if gap > max(thresholds.minor_mode_nats, thresholds.minor_mode_sd * spread):
-            out.append(f"chain {chains[c]} is in a minor mode: its log density is {gap:.0f} "
-                       "below the other chains' (median over draws); its draws describe "
-                       "another, worse explanation of the data: rerun with another --seed "
-                       "or a longer --warmup, or compare that chain's attributes with the "
-                       "others'")
+            out.append(
+                f"chain {chains[c]} is in a minor mode: its log density is {gap:.0f} "
+                "below the other chains' (median over draws); its draws describe "
+                "another, worse explanation of the data: rerun with another --seed "
+                "or a longer --warmup, or compare that chain's attributes with the "
+                "others'"
+            )
     return out

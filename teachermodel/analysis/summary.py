@@ -38,8 +38,16 @@ from teachermodel.errors import StudyError
 from teachermodel.model.posterior import SAMPLE_DIMS
 from teachermodel.model.spec import ModelConfig
 
-__all__ = ["ANSWERS_ALL", "PROB", "POPULATION_ROWS", "columns", "model_config", "n_actions",
-           "new_participant", "participants"]
+__all__ = [
+    "ANSWERS_ALL",
+    "PROB",
+    "POPULATION_ROWS",
+    "columns",
+    "model_config",
+    "n_actions",
+    "new_participant",
+    "participants",
+]
 
 PROB = 0.9
 """Probability of the equal-tailed interval every summary reports."""
@@ -63,8 +71,7 @@ def model_config(tree) -> ModelConfig:
     try:
         return ModelConfig.model_validate(json.loads(tree.attrs["config"])["model"])
     except (KeyError, TypeError, ValueError) as exc:
-        raise StudyError(f"the posterior file's config attribute is not readable ({exc})") \
-            from None
+        raise StudyError(f"the posterior file's config attribute is not readable ({exc})") from None
 
 
 def n_actions(tree) -> int:
@@ -84,11 +91,18 @@ def _one_person_design(n: int):
 
     one = jnp.ones((1, 1))
     return SessionActions(
-        rank=one, t_start=0.0 * one, duration=one, optimal=one > 0, action_mask=one > 0,
+        rank=one,
+        t_start=0.0 * one,
+        duration=one,
+        optimal=one > 0,
+        action_mask=one > 0,
         session_participant=jnp.zeros(1, dtype=int),
         report_value=jnp.full((1, len(ATTRIBUTES)), 0.5),
         report_observed=jnp.zeros((1, len(ATTRIBUTES)), dtype=bool),
-        participants=("new",), sessions=("new",), n_actions=n, has_reports=False,
+        participants=("new",),
+        sessions=("new",),
+        n_actions=n,
+        has_reports=False,
     )
 
 
@@ -129,13 +143,23 @@ def new_participant(tree, seed, *, draws=None):
         population[name] = values.reshape(total, *values.shape[2:])[index]
     if isinstance(seed, np.random.Generator):
         seed = int(seed.integers(2**63))
-    predictive = Predictive(teacher_v2, posterior_samples=population,
-                            return_sites=["attributes", "kappa", "delay_shape"], parallel=True)
-    out = predictive(jax.random.key(int(seed)), _one_person_design(n_actions(tree)),
-                     config=model_config(tree), prior="population")
-    return {"attributes": np.asarray(out["attributes"])[:, 0, :],
-            "kappa": np.asarray(out["kappa"])[:, 0],
-            "delay_shape": np.asarray(out["delay_shape"])[:, 0]}
+    predictive = Predictive(
+        teacher_v2,
+        posterior_samples=population,
+        return_sites=["attributes", "kappa", "delay_shape"],
+        parallel=True,
+    )
+    out = predictive(
+        jax.random.key(int(seed)),
+        _one_person_design(n_actions(tree)),
+        config=model_config(tree),
+        prior="population",
+    )
+    return {
+        "attributes": np.asarray(out["attributes"])[:, 0, :],
+        "kappa": np.asarray(out["kappa"])[:, 0],
+        "delay_shape": np.asarray(out["delay_shape"])[:, 0],
+    }
 
 
 def participants(tree, *, seed: int = 0) -> pd.DataFrame:
@@ -160,8 +184,10 @@ def participants(tree, *, seed: int = 0) -> pd.DataFrame:
     ids = [str(p) for p in post["participant"].values]
     clash = sorted(set(ids) & set(POPULATION_ROWS))
     if clash:
-        raise StudyError(f"participant id(s) {', '.join(clash)} clash with the summary's "
-                         "population rows; rename them in the study")
+        raise StudyError(
+            f"participant id(s) {', '.join(clash)} clash with the summary's "
+            "population rows; rename them in the study"
+        )
     attrs = post["attributes"].transpose(*SAMPLE_DIMS, "participant", "attribute")
     attrs = attrs.sel(attribute=list(ATTRIBUTES))
     mean = attrs.mean(SAMPLE_DIMS).values
@@ -201,5 +227,10 @@ def _interval_row(label, draws):
 
     da = xr.DataArray(np.asarray(draws, dtype=float)[None], dims=("chain", "draw", "attribute"))
     eti = azs.eti(da, prob=PROB, dim=list(SAMPLE_DIMS))
-    return (label, da.mean(SAMPLE_DIMS).values, eti.sel(ci_bound="lower").values,
-            eti.sel(ci_bound="upper").values, np.mean(np.asarray(draws)[:, 0] > ANSWERS_ALL))
+    return (
+        label,
+        da.mean(SAMPLE_DIMS).values,
+        eti.sel(ci_bound="lower").values,
+        eti.sel(ci_bound="upper").values,
+        np.mean(np.asarray(draws)[:, 0] > ANSWERS_ALL),
+    )

@@ -34,11 +34,15 @@ class _ServeByDefault(TyperGroup):
         return super().parse_args(ctx, args)
 
 
-app = typer.Typer(cls=_ServeByDefault, no_args_is_help=True, add_completion=False,
-                  help="The study app: collect feedback and self-reports in a browser. "
-                       "`app STUDY_DIR [OPTIONS]` is `app serve STUDY_DIR [OPTIONS]` (serve "
-                       "the study; `app serve --help` lists the options and their defaults); "
-                       "`app export STUDY_DIR` writes its study tables.")
+app = typer.Typer(
+    cls=_ServeByDefault,
+    no_args_is_help=True,
+    add_completion=False,
+    help="The study app: collect feedback and self-reports in a browser. "
+    "`app STUDY_DIR [OPTIONS]` is `app serve STUDY_DIR [OPTIONS]` (serve "
+    "the study; `app serve --help` lists the options and their defaults); "
+    "`app export STUDY_DIR` writes its study tables.",
+)
 
 
 def settings(study_dir: str, **given) -> dict:
@@ -50,9 +54,11 @@ def settings(study_dir: str, **given) -> dict:
     stored = store.settings(chosen)
     for name, value in given.items():
         if value is not None and stored[name] != value:
-            raise StudyError(f"this study runs with --{name.replace('_', '-')} "
-                             f"{stored[name]}, not {value} (fixed by its first run)",
-                             file=store.path)
+            raise StudyError(
+                f"this study runs with --{name.replace('_', '-')} "
+                f"{stored[name]}, not {value} (fixed by its first run)",
+                file=store.path,
+            )
     return stored
 
 
@@ -82,32 +88,56 @@ def claim(study_dir: str) -> int:
             who = f"at {running['url']} (process {running['pid']})"
         except (OSError, ValueError, KeyError, TypeError):
             who = "(still starting)"
-        raise StudyError(f"another server already serves this study {who}; stop it first",
-                         file=folder) from None
+        raise StudyError(
+            f"another server already serves this study {who}; stop it first", file=folder
+        ) from None
     return fd
 
 
 @app.command("serve")
 def serve_command(
-    study_dir: str = typer.Argument(..., metavar="STUDY_DIR",
-                                    help="Study directory (created; holds study.sqlite)."),
+    study_dir: str = typer.Argument(
+        ..., metavar="STUDY_DIR", help="Study directory (created; holds study.sqlite)."
+    ),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind."),
     port: int = typer.Option(8000, "--port", min=0, max=65535, help="Port (0: any free one)."),
-    trials: int = typer.Option(None, "--trials", min=1, show_default="10, or the study's",
-                               help="Trials per participant after the practice (fixed by the "
-                                    "study's first run)."),
-    seed: int = typer.Option(None, "--seed", min=0, show_default="0, or the study's",
-                             help="Seed of the robot's recordings (fixed by the first run)."),
+    trials: int = typer.Option(
+        None,
+        "--trials",
+        min=1,
+        show_default="10, or the study's",
+        help="Trials per participant after the practice (fixed by the study's first run).",
+    ),
+    seed: int = typer.Option(
+        None,
+        "--seed",
+        min=0,
+        show_default="0, or the study's",
+        help="Seed of the robot's recordings (fixed by the first run).",
+    ),
     time_scale: float = typer.Option(
-        None, "--time-scale", min=0.001, max=1.0, show_default="1, or the study's",
+        None,
+        "--time-scale",
+        min=0.001,
+        max=1.0,
+        show_default="1, or the study's",
         help="Factor on the 1.2 s action time (tests and demos; a study uses 1; fixed by the "
-             "first run)."),
-    token: str = typer.Option(None, "--token", show_default="the study's, else a new one",
-                              help="Researcher token (16 to 128 letters, digits, - or _); "
-                                   "stored with the study, so a restart keeps it."),
-    posterior: str = typer.Option(None, "--posterior", metavar="FILE.nc",
-                                  show_default="STUDY_DIR/posterior.nc",
-                                  help="Posterior file for the researcher page."),
+        "first run).",
+    ),
+    token: str = typer.Option(
+        None,
+        "--token",
+        show_default="the study's, else a new one",
+        help="Researcher token (16 to 128 letters, digits, - or _); "
+        "stored with the study, so a restart keeps it.",
+    ),
+    posterior: str = typer.Option(
+        None,
+        "--posterior",
+        metavar="FILE.nc",
+        show_default="STUDY_DIR/posterior.nc",
+        help="Posterior file for the researcher page.",
+    ),
 ) -> None:
     """Serve the study app; prints the researcher page's address with its token."""
     import os
@@ -117,14 +147,21 @@ def serve_command(
         raise StudyError("--token must be 16 to 128 letters, digits, - or _")
     lock = claim(study_dir)
     try:
-        _serve(study_dir, host, port, settings(study_dir, trials=trials, seed=seed,
-                                               time_scale=time_scale), token, posterior)
+        _serve(
+            study_dir,
+            host,
+            port,
+            settings(study_dir, trials=trials, seed=seed, time_scale=time_scale),
+            token,
+            posterior,
+        )
     finally:
         os.close(lock)  # (the end of the process releases it too, however it ends)
 
 
-def _serve(study_dir: str, host: str, port: int, chosen: dict, token: str | None,
-           posterior: str | None) -> None:
+def _serve(
+    study_dir: str, host: str, port: int, chosen: dict, token: str | None, posterior: str | None
+) -> None:
     """Bind, announce the address in `SERVER_NAME` and serve until stopped."""
     import json
     import os
@@ -151,10 +188,16 @@ def _serve(study_dir: str, host: str, port: int, chosen: dict, token: str | None
         raise StudyError(f"cannot listen on {host}:{port}: {err.strerror}") from None
     shown = f"[{host}]" if ":" in host else host
     base = f"http://{shown}:{sock.getsockname()[1]}"
-    web = create_app(store, robot, chosen, token,
-                     Path(posterior) if posterior else Path(study_dir) / "posterior.nc")
-    announced = outputs.write_text(Path(study_dir) / SERVER_NAME,
-                                   json.dumps({"url": base, "pid": os.getpid()}) + "\n")
+    web = create_app(
+        store,
+        robot,
+        chosen,
+        token,
+        Path(posterior) if posterior else Path(study_dir) / "posterior.nc",
+    )
+    announced = outputs.write_text(
+        Path(study_dir) / SERVER_NAME, json.dumps({"url": base, "pid": os.getpid()}) + "\n"
+    )
     print(f"researcher page: {base}/researcher?token={token}", flush=True)
     print(f"token: {token}", flush=True)
     try:
@@ -166,9 +209,12 @@ def _serve(study_dir: str, host: str, port: int, chosen: dict, token: str | None
 @app.command("export")
 def export_command(
     study_dir: str = typer.Argument(..., metavar="STUDY_DIR", help="The app's study directory."),
-    with_reset: bool = typer.Option(False, "--with-reset",
-                                    help="Also export the trials the researcher reset (as "
-                                         "sessions <participant>-<session>-reset<k>)."),
+    with_reset: bool = typer.Option(
+        False,
+        "--with-reset",
+        help="Also export the trials the researcher reset (as "
+        "sessions <participant>-<session>-reset<k>).",
+    ),
 ) -> None:
     """Write the study tables into STUDY_DIR from its database; prints the directory.
 
@@ -184,11 +230,13 @@ def export_command(
     if not (Path(study_dir) / DB_NAME).is_file():
         raise StudyError(f"no {DB_NAME} here: not a study app directory", file=study_dir)
     stored = Store(study_dir).settings(DEFAULTS)
-    result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]),
-                          with_reset)
+    result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]), with_reset)
     incomplete = int((~result.trials["complete"]).sum())
     reset = int(result.trials["reset"].sum())
-    print(f"{len(result.actions)} actions, {len(result.presses)} presses, "
-          f"{len(result.trials)} trials ({incomplete} incomplete, {reset} reset"
-          f"{'' if with_reset else ': not exported'})", flush=True)
+    print(
+        f"{len(result.actions)} actions, {len(result.presses)} presses, "
+        f"{len(result.trials)} trials ({incomplete} incomplete, {reset} reset"
+        f"{'' if with_reset else ': not exported'})",
+        flush=True,
+    )
     print(study_dir)

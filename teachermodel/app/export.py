@@ -36,8 +36,15 @@ from teachermodel.attributes import ATTRIBUTES
 
 __all__ = ["ExportTables", "tables", "write"]
 
-_FILES = ("actions.csv", "presses.csv", "self_reports.csv", "study.toml", "trials.csv",
-          "slider_events.csv", "self_report_saves.csv")
+_FILES = (
+    "actions.csv",
+    "presses.csv",
+    "self_reports.csv",
+    "study.toml",
+    "trials.csv",
+    "slider_events.csv",
+    "self_report_saves.csv",
+)
 
 
 class ExportTables(NamedTuple):
@@ -60,50 +67,91 @@ def tables(store: Store, env_id: str, with_reset: bool = False) -> ExportTables:
     from teachermodel.envs import annotate, q_star
 
     dump = store.dump()
-    trials = pd.DataFrame(dump["trials"], columns=["id", "participant", "session", "trajectory",
-                                                   "started", "finished"])
+    trials = pd.DataFrame(
+        dump["trials"],
+        columns=["id", "participant", "session", "trajectory", "started", "finished"],
+    )
     planned = {r["trial"]: r["session"] for r in dump["resets"]}  # a reset trial's session
-    trials = trials[pd.Series([planned.get(t, s) != PRACTICE for t, s in zip(
-        trials["id"], trials["session"], strict=True)], index=trials.index, dtype=bool)]
-    trials = trials.assign(session=trials["participant"] + "-" + trials["session"],
-                           complete=trials["finished"].notna(),
-                           reset=trials["id"].isin(list(planned)))
+    trials = trials[
+        pd.Series(
+            [
+                planned.get(t, s) != PRACTICE
+                for t, s in zip(trials["id"], trials["session"], strict=True)
+            ],
+            index=trials.index,
+            dtype=bool,
+        )
+    ]
+    trials = trials.assign(
+        session=trials["participant"] + "-" + trials["session"],
+        complete=trials["finished"].notna(),
+        reset=trials["id"].isin(list(planned)),
+    )
     by_id = trials[with_reset | ~trials["reset"]].set_index("id")[["participant", "session"]]
 
-    actions = pd.DataFrame(dump["actions"], columns=["trial", "step", "state", "action",
-                                                     "t_start", "duration", "received"])
+    actions = pd.DataFrame(
+        dump["actions"],
+        columns=["trial", "step", "state", "action", "t_start", "duration", "received"],
+    )
     actions = actions[actions["trial"].isin(by_id.index)]
-    actions = by_id.loc[actions["trial"]].reset_index(drop=True).join(
-        actions[["step", "state", "action", "t_start", "duration"]].reset_index(drop=True))
+    actions = (
+        by_id.loc[actions["trial"]]
+        .reset_index(drop=True)
+        .join(actions[["step", "state", "action", "t_start", "duration"]].reset_index(drop=True))
+    )
     actions = annotate(actions, q_star(env_id)).sort_values(
-        ["participant", "session", "step"], ignore_index=True)
+        ["participant", "session", "step"], ignore_index=True
+    )
 
     presses = pd.DataFrame(dump["presses"], columns=["id", "trial", "t", "value", "received"])
     exported = {a["trial"] for a in dump["actions"]} & set(by_id.index)
     presses = presses[presses["trial"].isin(exported)]
-    presses = by_id.loc[presses["trial"]].reset_index(drop=True).join(
-        presses[["t", "value"]].reset_index(drop=True)).sort_values(
-        ["participant", "session", "t"], kind="stable", ignore_index=True)
+    presses = (
+        by_id.loc[presses["trial"]]
+        .reset_index(drop=True)
+        .join(presses[["t", "value"]].reset_index(drop=True))
+        .sort_values(["participant", "session", "t"], kind="stable", ignore_index=True)
+    )
 
-    counts = pd.DataFrame({
-        "actions": pd.Series([a["trial"] for a in dump["actions"]], dtype=object).value_counts(),
-        "presses": pd.Series([p["trial"] for p in dump["presses"]], dtype=object).value_counts(),
-    })
+    counts = pd.DataFrame(
+        {
+            "actions": pd.Series(
+                [a["trial"] for a in dump["actions"]], dtype=object
+            ).value_counts(),
+            "presses": pd.Series(
+                [p["trial"] for p in dump["presses"]], dtype=object
+            ).value_counts(),
+        }
+    )
     trials = trials.join(counts, on="id").fillna({"actions": 0, "presses": 0})
     trials = trials.assign(exported=trials["id"].isin(exported))
-    trials = trials[["participant", "session", "trajectory", "complete", "reset", "exported",
-                     "actions", "presses"]].astype({"actions": int, "presses": int})
+    trials = trials[
+        [
+            "participant",
+            "session",
+            "trajectory",
+            "complete",
+            "reset",
+            "exported",
+            "actions",
+            "presses",
+        ]
+    ].astype({"actions": int, "presses": int})
 
     reports = pd.DataFrame(dump["self_reports"], columns=["participant", *ATTRIBUTES])
     reports = reports[reports["participant"].isin(actions["participant"])]
-    sliders = pd.DataFrame(dump["slider_events"],
-                           columns=["participant", "t", "attribute", "value"])
-    saves = pd.DataFrame(dump["self_report_saves"], columns=["participant", *ATTRIBUTES,
-                                                             "saved"])
-    return ExportTables(actions, presses, None if reports.empty else reports.reset_index(
-        drop=True), trials.sort_values(["participant", "session"], ignore_index=True),
+    sliders = pd.DataFrame(
+        dump["slider_events"], columns=["participant", "t", "attribute", "value"]
+    )
+    saves = pd.DataFrame(dump["self_report_saves"], columns=["participant", *ATTRIBUTES, "saved"])
+    return ExportTables(
+        actions,
+        presses,
+        None if reports.empty else reports.reset_index(drop=True),
+        trials.sort_values(["participant", "session"], ignore_index=True),
         sliders.sort_values(["participant", "t"], kind="stable", ignore_index=True),
-        saves.sort_values(["participant", "saved"], kind="stable", ignore_index=True))
+        saves.sort_values(["participant", "saved"], kind="stable", ignore_index=True),
+    )
 
 
 def write(study_dir, store: Store, task: Task, with_reset: bool = False) -> ExportTables:
@@ -121,8 +169,9 @@ def write(study_dir, store: Store, task: Task, with_reset: bool = False) -> Expo
     result = tables(store, task.env_id, with_reset)
     if result.actions.empty:
         raise StudyError("nothing to export yet: no trial has an action", file=store.path)
-    config = logs.StudyConfig(env_id=task.env_id, n_actions=task.n_actions,
-                              action_duration=float(task.action_duration))
+    config = logs.StudyConfig(
+        env_id=task.env_id, n_actions=task.n_actions, action_duration=float(task.action_duration)
+    )
     stage = out / f".export.{uuid.uuid4().hex[:8]}.stage"
     try:
         logs.write(stage, result.actions, result.presses, result.self_reports, config)
@@ -137,4 +186,3 @@ def write(study_dir, store: Store, task: Task, with_reset: bool = False) -> Expo
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return result
-

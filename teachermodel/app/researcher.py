@@ -56,8 +56,16 @@ class TrialReset(_Body):
     session: Annotated[str, Field(max_length=40)]
 
 
-def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
-               posterior: Path | None, *, ranges: dict, idle: float) -> None:
+def add_routes(
+    app: FastAPI,
+    store: Store,
+    robot: Robot,
+    token: str,
+    posterior: Path | None,
+    *,
+    ranges: dict,
+    idle: float,
+) -> None:
     """Add the ``/api/researcher/*`` routes to ``app`` (``ranges``: the sliders' ranges;
     ``idle``: seconds of silence after which an unfinished trial is interrupted)."""
 
@@ -83,8 +91,11 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
     def get_overview() -> dict:
         """Every participant's progress and trials, §4a statistics, self-report and
         posterior; the sliders' ranges and the participant id pattern."""
-        return {**overview(store, robot, posterior, idle), "ranges": ranges,
-                "participant_pattern": PARTICIPANT_ID}
+        return {
+            **overview(store, robot, posterior, idle),
+            "ranges": ranges,
+            "participant_pattern": PARTICIPANT_ID,
+        }
 
     @app.post("/api/researcher/export", dependencies=guard)
     def export_study() -> dict:
@@ -94,10 +105,14 @@ def add_routes(app: FastAPI, store: Store, robot: Robot, token: str,
             result = export.write(store.path.parent, store, robot.task)
         except StudyError as exc:
             raise Rejected(409, str(exc)) from None
-        return {"directory": str(store.path.parent), "actions": len(result.actions),
-                "presses": len(result.presses), "trials": len(result.trials),
-                "incomplete": int((~result.trials["complete"]).sum()),
-                "reset": int(result.trials["reset"].sum())}
+        return {
+            "directory": str(store.path.parent),
+            "actions": len(result.actions),
+            "presses": len(result.presses),
+            "trials": len(result.trials),
+            "incomplete": int((~result.trials["complete"]).sum()),
+            "reset": int(result.trials["reset"].sum()),
+        }
 
 
 def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) -> dict:
@@ -114,8 +129,9 @@ def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) ->
     tables = export.tables(store, robot.task.env_id)
     stats = pd.DataFrame(columns=["participant", *ATTRIBUTES])
     if not tables.actions.empty:
-        study = logs.Study(tables.actions, tables.presses, None, logs.StudyConfig(),
-                           store.path.parent, "")
+        study = logs.Study(
+            tables.actions, tables.presses, None, logs.StudyConfig(), store.path.parent, ""
+        )
         with warnings.catch_warnings():  # undefined statistics are shown as blanks
             warnings.simplefilter("ignore")
             stats = extract(study)
@@ -128,22 +144,33 @@ def overview(store: Store, robot: Robot, posterior: Path | None, idle: float) ->
         who = p["participant"]
         mine = tables.trials[(tables.trials["participant"] == who) & ~tables.trials["reset"]]
         status = store.sessions(who, idle)
-        rows.append({
-            "participant": who, "key": p["key"],
-            "trials_started": len(mine), "trials_finished": int(mine["complete"].sum()),
-            "presses": int(mine["presses"].sum()),
-            "trials": [{"session": s, "status": status[s]["status"]}
-                       for s in sorted(status, key=lambda s: (s != PRACTICE, s))],
-            "resets": sum(r["id"] in reset_ids for r in dump["trials"]
-                          if r["participant"] == who),
-            "slider_moves": sum(e["participant"] == who for e in dump["slider_events"]),
-            "extracted": _clean(stats.loc[who].to_dict()) if who in stats.index else None,
-            "self_report": ({a: reports[who][a] for a in ATTRIBUTES} if who in reports
-                            else None),
-            "posterior": fitted.get(who),
-        })
-    return {"participants": rows, "attributes": list(ATTRIBUTES),
-            "posterior_file": str(posterior) if fitted else None}
+        rows.append(
+            {
+                "participant": who,
+                "key": p["key"],
+                "trials_started": len(mine),
+                "trials_finished": int(mine["complete"].sum()),
+                "presses": int(mine["presses"].sum()),
+                "trials": [
+                    {"session": s, "status": status[s]["status"]}
+                    for s in sorted(status, key=lambda s: (s != PRACTICE, s))
+                ],
+                "resets": sum(
+                    r["id"] in reset_ids for r in dump["trials"] if r["participant"] == who
+                ),
+                "slider_moves": sum(e["participant"] == who for e in dump["slider_events"]),
+                "extracted": _clean(stats.loc[who].to_dict()) if who in stats.index else None,
+                "self_report": (
+                    {a: reports[who][a] for a in ATTRIBUTES} if who in reports else None
+                ),
+                "posterior": fitted.get(who),
+            }
+        )
+    return {
+        "participants": rows,
+        "attributes": list(ATTRIBUTES),
+        "posterior_file": str(posterior) if fitted else None,
+    }
 
 
 def posterior_view(path: Path) -> dict[str, dict[str, list[float]]]:
@@ -155,11 +182,14 @@ def posterior_view(path: Path) -> dict[str, dict[str, list[float]]]:
     attrs = attrs.sel(attribute=list(ATTRIBUTES))
     mean = attrs.mean(("chain", "draw")).transpose("participant", "attribute")
     q = attrs.quantile([0.05, 0.95], dim=("chain", "draw")).transpose(
-        "quantile", "participant", "attribute")
+        "quantile", "participant", "attribute"
+    )
     out = {}
     for k, who in enumerate(attrs["participant"].values):
-        out[str(who)] = {a: [float(mean.values[k, j]), float(q.values[0, k, j]),
-                             float(q.values[1, k, j])] for j, a in enumerate(ATTRIBUTES)}
+        out[str(who)] = {
+            a: [float(mean.values[k, j]), float(q.values[0, k, j]), float(q.values[1, k, j])]
+            for j, a in enumerate(ATTRIBUTES)
+        }
     return out
 
 

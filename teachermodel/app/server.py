@@ -21,7 +21,6 @@ runs, a write to a finished or reset trial (409), a body over `MAX_BODY_BYTES` (
 is described at ``/openapi.json``.
 """
 
-
 import math
 import zlib
 from importlib import resources
@@ -41,15 +40,18 @@ from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
 from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
 
-__all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "oracle_labels",
-           "slider_ranges"]
+__all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "oracle_labels", "slider_ranges"]
 
 MAX_BODY_BYTES = 16_384
 """Largest request body accepted (a press is under 200 bytes)."""
 
-SLIDERS = {"frequency": (0.0, 1.0, 0.01), "delay": (0.0, 3.0, 0.05),
-           "strictness": (0.0, 1.0, 0.01), "bias": (0.0, 1.0, 0.01),
-           "accuracy": (0.0, 1.0, 0.01)}
+SLIDERS = {
+    "frequency": (0.0, 1.0, 0.01),
+    "delay": (0.0, 3.0, 0.05),
+    "strictness": (0.0, 1.0, 0.01),
+    "bias": (0.0, 1.0, 0.01),
+    "accuracy": (0.0, 1.0, 0.01),
+}
 """Each slider's ``(min, max, step)`` at time scale 1: the one definition of the ranges the
 oracle page shows and the server accepts (the delay in seconds, scaled by `slider_ranges`)."""
 
@@ -141,13 +143,11 @@ def slider_ranges(time_scale: float) -> dict[str, dict[str, float]]:
     out = {}
     for name, (low, high, step) in SLIDERS.items():
         factor = time_scale if name == "delay" else 1.0
-        out[name] = {"min": low, "max": round(high * factor, 9),
-                     "step": round(step * factor, 9)}
+        out[name] = {"min": low, "max": round(high * factor, 9), "step": round(step * factor, 9)}
     return out
 
 
-def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
-                  replay: int) -> dict:
+def oracle_labels(robot: Robot, attributes: SelfReport, participant: str, replay: int) -> dict:
     """The simulated teacher's labels on one replayed trajectory (the oracle page's robot).
 
     The teacher is `teachermodel.training.teacher.SimulatedTeacher` with the slider values, the
@@ -164,18 +164,31 @@ def oracle_labels(robot: Robot, attributes: SelfReport, participant: str,
     from teachermodel.training.teacher import SimulatedTeacher
 
     trajectory = robot.trajectories[replay % len(robot.trajectories)]
-    teacher = SimulatedTeacher(feedback.Attributes(**attributes.model_dump()),
-                               n_actions=robot.task.n_actions, kappa=math.inf, delay_shape=0.0)
+    teacher = SimulatedTeacher(
+        feedback.Attributes(**attributes.model_dump()),
+        n_actions=robot.task.n_actions,
+        kappa=math.inf,
+        delay_shape=0.0,
+    )
     rng = np.random.default_rng([zlib.crc32(participant.encode()), replay])
     sign, delay = teacher.feedback(np.array([s.rank for s in trajectory.steps]), rng)
-    labels = [{"step": k, "value": int(sign[k]), "t": step.t_start + float(delay[k])}
-              for k, step in enumerate(trajectory.steps) if sign[k] != 0]
+    labels = [
+        {"step": k, "value": int(sign[k]), "t": step.t_start + float(delay[k])}
+        for k, step in enumerate(trajectory.steps)
+        if sign[k] != 0
+    ]
     return {**trajectory.public(), "labels": labels}
 
 
-def create_app(store: Store, robot: Robot, settings: dict, token: str,
-               posterior: Path | None = None, max_delay: float | None = None,
-               idle: float | None = None) -> FastAPI:
+def create_app(
+    store: Store,
+    robot: Robot,
+    settings: dict,
+    token: str,
+    posterior: Path | None = None,
+    max_delay: float | None = None,
+    idle: float | None = None,
+) -> FastAPI:
     """The ASGI app of one study.
 
     Parameters
@@ -200,8 +213,13 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     """
     from teachermodel.model import spec
 
-    app = FastAPI(title="teachermodel study app", version="1", docs_url=None, redoc_url=None,
-                  description="Collect binary feedback and self-reports.")
+    app = FastAPI(
+        title="teachermodel study app",
+        version="1",
+        docs_url=None,
+        redoc_url=None,
+        description="Collect binary feedback and self-reports.",
+    )
     # (FastAPI's /docs pages load their scripts from a CDN; the app works offline)
     trials = int(settings["trials"])
     ranges = slider_ranges(float(settings["time_scale"]))
@@ -256,9 +274,13 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         """The participant's trials in order (practice first), each with its ``status``:
         ``new``, ``running``, ``interrupted`` (unfinished, its page silent) or ``finished``."""
         done = store.sessions(who, idle)
-        return {"participant": who, "sessions": [
-            {"session": s, **t.public(), "status": done.get(s, {}).get("status", "new")}
-            for s, t in robot.plan(who, trials)]}
+        return {
+            "participant": who,
+            "sessions": [
+                {"session": s, **t.public(), "status": done.get(s, {}).get("status", "new")}
+                for s, t in robot.plan(who, trials)
+            ],
+        }
 
     @app.post("/api/trials")
     def start_trial(body: TrialStart, who: Who) -> dict:
@@ -267,8 +289,7 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         trajectory = dict(robot.plan(who, trials)).get(body.session)
         if trajectory is None:
             raise Rejected(404, f"session {body.session!r} is not in the plan")
-        return {"stored": store.start_trial(who, body.id, body.session, trajectory.index,
-                                            idle)}
+        return {"stored": store.start_trial(who, body.id, body.session, trajectory.index, idle)}
 
     @app.post("/api/trials/{trial}/finish")
     def finish_trial(trial: ClientId, who: Who) -> dict:
@@ -286,19 +307,28 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         if body.step >= n_steps:
             raise Rejected(422, f"step: {body.step} is past the trial's {n_steps} actions")
         if body.t_start + body.duration > limit:
-            raise Rejected(422, f"t_start: the action would end at "
-                                f"{body.t_start + body.duration:g} s, after the trial's span "
-                                f"({limit:g} s)")
-        return {"stored": store.add_action(who, body.trial, body.step, body.state, body.action,
-                                           body.t_start, body.duration)}
+            raise Rejected(
+                422,
+                f"t_start: the action would end at "
+                f"{body.t_start + body.duration:g} s, after the trial's span "
+                f"({limit:g} s)",
+            )
+        return {
+            "stored": store.add_action(
+                who, body.trial, body.step, body.state, body.action, body.t_start, body.duration
+            )
+        }
 
     @app.post("/api/presses")
     def add_press(body: Press, who: Who) -> dict:
         """Record one press of a started trial, at most ``max_delay`` after its last action."""
         limit, _ = span(who, body.trial)
         if body.t > limit:
-            raise Rejected(422, f"t: {body.t:g} s is after the trial's span ({limit:g} s: its "
-                                f"last action's end plus max_delay {late:g} s)")
+            raise Rejected(
+                422,
+                f"t: {body.t:g} s is after the trial's span ({limit:g} s: its "
+                f"last action's end plus max_delay {late:g} s)",
+            )
         return {"stored": store.add_press(who, body.id, body.trial, body.t, body.value)}
 
     @app.get("/api/oracle")
@@ -306,8 +336,12 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
         """The oracle page's sliders: their ranges, the perfect oracle they start at, and the
         participant's saved self-report (None before the first save)."""
         start = dict(zip(ATTRIBUTES, PERFECT_ORACLE, strict=True))
-        return {"participant": who, "ranges": ranges, "start": start,
-                "saved": store.self_report(who)}
+        return {
+            "participant": who,
+            "ranges": ranges,
+            "start": start,
+            "saved": store.self_report(who),
+        }
 
     @app.post("/api/oracle/replay")
     def replay(body: Replay, who: Who) -> dict:
@@ -319,8 +353,7 @@ def create_app(store: Store, robot: Robot, settings: dict, token: str,
     def slider_event(body: SliderEvent, who: Who) -> dict:
         """Log one slider move."""
         _within({body.attribute: body.value}, ranges)
-        return {"stored": store.add_slider_event(who, body.id, body.t, body.attribute,
-                                                 body.value)}
+        return {"stored": store.add_slider_event(who, body.id, body.t, body.attribute, body.value)}
 
     @app.post("/api/self-report")
     def save_report(body: SavedReport, who: Who) -> dict:
@@ -346,8 +379,11 @@ def _page(name: str):
 def _within(values: dict, ranges: dict) -> None:
     for name in ATTRIBUTES:
         if name in values and not ranges[name]["min"] <= values[name] <= ranges[name]["max"]:
-            raise Rejected(422, f"{name}: {values[name]:g} is outside the slider's range "
-                                f"{ranges[name]['min']:g} to {ranges[name]['max']:g}")
+            raise Rejected(
+                422,
+                f"{name}: {values[name]:g} is outside the slider's range "
+                f"{ranges[name]['min']:g} to {ranges[name]['max']:g}",
+            )
 
 
 def _error(status: int, reason: str) -> JSONResponse:

@@ -140,8 +140,10 @@ class Store:
         so that every participant gets the same design and ``app export`` knows it.
         """
         with self.transaction() as conn:
-            stored = {r["name"]: json.loads(r["value"])
-                      for r in conn.execute("SELECT name, value FROM settings")}
+            stored = {
+                r["name"]: json.loads(r["value"])
+                for r in conn.execute("SELECT name, value FROM settings")
+            }
             for name, value in defaults.items():
                 if name not in stored:
                     conn.execute("INSERT INTO settings VALUES (?, ?)", (name, json.dumps(value)))
@@ -154,8 +156,9 @@ class Store:
         with self.transaction() as conn:
             row = conn.execute("SELECT value FROM settings WHERE name = 'token'").fetchone()
             token = given or (json.loads(row["value"]) if row else secrets.token_urlsafe(24))
-            conn.execute("INSERT OR REPLACE INTO settings VALUES ('token', ?)",
-                         (json.dumps(token),))
+            conn.execute(
+                "INSERT OR REPLACE INTO settings VALUES ('token', ?)", (json.dumps(token),)
+            )
             return token
 
     # ---- participants -------------------------------------------------------------------
@@ -164,20 +167,24 @@ class Store:
         """Register ``participant`` (or find them, whatever the case); ``(id, page key)``, the
         id as first registered."""
         with self.transaction() as conn:
-            row = conn.execute("SELECT participant, key FROM participants "
-                               "WHERE participant = ? COLLATE NOCASE", (participant,)).fetchone()
+            row = conn.execute(
+                "SELECT participant, key FROM participants WHERE participant = ? COLLATE NOCASE",
+                (participant,),
+            ).fetchone()
             if row is not None:
                 return row["participant"], row["key"]
             key = secrets.token_urlsafe(18)
-            conn.execute("INSERT INTO participants VALUES (?, ?, ?)",
-                         (participant, key, time.time()))
+            conn.execute(
+                "INSERT INTO participants VALUES (?, ?, ?)", (participant, key, time.time())
+            )
             return participant, key
 
     def participant(self, key: str) -> str:
         """The participant whose page key is ``key``; `Rejected` (404) if none."""
         with self.transaction(write=False) as conn:
-            row = conn.execute("SELECT participant FROM participants WHERE key = ?",
-                               (key,)).fetchone()
+            row = conn.execute(
+                "SELECT participant FROM participants WHERE key = ?", (key,)
+            ).fetchone()
         if row is None:
             raise Rejected(404, "unknown participant key")
         return row["participant"]
@@ -189,14 +196,26 @@ class Store:
         ``idle`` seconds ago) or ``"interrupted"`` (unfinished and silent longer).
         """
         with self.transaction(write=False) as conn:
-            rows = conn.execute("SELECT id, session, finished FROM trials WHERE participant = ?"
-                                " AND id NOT IN (SELECT trial FROM resets)",
-                                (participant,)).fetchall()
+            rows = conn.execute(
+                "SELECT id, session, finished FROM trials WHERE participant = ?"
+                " AND id NOT IN (SELECT trial FROM resets)",
+                (participant,),
+            ).fetchall()
             seen = {r["id"]: r["seen"] for r in conn.execute(_SEEN, (participant,))}
         now = time.time()
-        return {r["session"]: {"id": r["id"], "status": (
-            "finished" if r["finished"] is not None
-            else "running" if now - seen[r["id"]] < idle else "interrupted")} for r in rows}
+        return {
+            r["session"]: {
+                "id": r["id"],
+                "status": (
+                    "finished"
+                    if r["finished"] is not None
+                    else "running"
+                    if now - seen[r["id"]] < idle
+                    else "interrupted"
+                ),
+            }
+            for r in rows
+        }
 
     def trial(self, participant: str, trial: str) -> dict:
         """Trial ``trial`` of ``participant``: its row, ``session`` as in the plan, ``reset``
@@ -204,13 +223,17 @@ class Store:
         with self.transaction(write=False) as conn:
             row = _trial(conn, participant, trial)
             reset = conn.execute("SELECT * FROM resets WHERE trial = ?", (trial,)).fetchone()
-        return {**dict(row), "session": reset["session"] if reset else row["session"],
-                "reset": reset["reset"] if reset else None}
+        return {
+            **dict(row),
+            "session": reset["session"] if reset else row["session"],
+            "reset": reset["reset"] if reset else None,
+        }
 
     # ---- feedback collection ------------------------------------------------------------
 
-    def start_trial(self, participant: str, trial: str, session: str, trajectory: int,
-                    idle: float) -> bool:
+    def start_trial(
+        self, participant: str, trial: str, session: str, trajectory: int, idle: float
+    ) -> bool:
         """Record that ``session`` started as trial ``trial``; False if already recorded.
 
         Refused (409) when the session was started before and not reset, or while another
@@ -224,22 +247,30 @@ class Store:
             now = time.time()
             for other in conn.execute(_SEEN, (participant,)):
                 if now - other["seen"] < idle:
-                    raise Rejected(409, f"trial {other['session']} is running in another "
-                                        "page of this participant")
-            if conn.execute("SELECT 1 FROM trials WHERE participant = ? AND session = ?",
-                            (participant, session)).fetchone():
-                raise Rejected(409, f"session {session} was already started (the researcher "
-                                    "can reset it)")
-            conn.execute("INSERT INTO trials VALUES (?, ?, ?, ?, ?, NULL)",
-                         (trial, participant, session, trajectory, now))
+                    raise Rejected(
+                        409,
+                        f"trial {other['session']} is running in another page of this participant",
+                    )
+            if conn.execute(
+                "SELECT 1 FROM trials WHERE participant = ? AND session = ?", (participant, session)
+            ).fetchone():
+                raise Rejected(
+                    409, f"session {session} was already started (the researcher can reset it)"
+                )
+            conn.execute(
+                "INSERT INTO trials VALUES (?, ?, ?, ?, ?, NULL)",
+                (trial, participant, session, trajectory, now),
+            )
             return True
 
     def finish_trial(self, participant: str, trial: str) -> None:
         """Mark trial ``trial`` finished (again: no change)."""
         with self.transaction() as conn:
             _trial(conn, participant, trial)
-            conn.execute("UPDATE trials SET finished = ? WHERE id = ? AND finished IS NULL",
-                         (time.time(), trial))
+            conn.execute(
+                "UPDATE trials SET finished = ? WHERE id = ? AND finished IS NULL",
+                (time.time(), trial),
+            )
 
     def reset_trial(self, participant: str, session: str, idle: float) -> dict:
         """Reset the participant's trial of ``session`` so that it can be done again.
@@ -255,48 +286,75 @@ class Store:
             ``{"participant", "session", "renamed", "presses"}``.
         """
         with self.transaction() as conn:
-            found = conn.execute("SELECT participant FROM participants WHERE participant = ? "
-                                 "COLLATE NOCASE", (participant,)).fetchone()
+            found = conn.execute(
+                "SELECT participant FROM participants WHERE participant = ? COLLATE NOCASE",
+                (participant,),
+            ).fetchone()
             if found is None:
                 raise Rejected(404, f"no participant {participant}")
             participant = found["participant"]
-            row = conn.execute("SELECT * FROM trials WHERE participant = ? AND session = ?",
-                               (participant, session)).fetchone()
+            row = conn.execute(
+                "SELECT * FROM trials WHERE participant = ? AND session = ?", (participant, session)
+            ).fetchone()
             if row is None:
                 raise Rejected(404, f"{participant} has no trial {session} to reset")
             seen = {r["id"]: r["seen"] for r in conn.execute(_SEEN, (participant,))}
             if row["id"] in seen and time.time() - seen[row["id"]] < idle:
                 raise Rejected(409, f"trial {session} of {participant} is still running")
-            k = 1 + conn.execute("SELECT count(*) FROM resets r JOIN trials t ON t.id = r.trial"
-                                 " WHERE t.participant = ? AND r.session = ?",
-                                 (participant, session)).fetchone()[0]
+            k = (
+                1
+                + conn.execute(
+                    "SELECT count(*) FROM resets r JOIN trials t ON t.id = r.trial"
+                    " WHERE t.participant = ? AND r.session = ?",
+                    (participant, session),
+                ).fetchone()[0]
+            )
             renamed = f"{session}-reset{k}"
             conn.execute("UPDATE trials SET session = ? WHERE id = ?", (renamed, row["id"]))
             conn.execute("INSERT INTO resets VALUES (?, ?, ?)", (row["id"], session, time.time()))
-            presses = conn.execute("SELECT count(*) FROM presses WHERE trial = ?",
-                                   (row["id"],)).fetchone()[0]
-            return {"participant": participant, "session": session, "renamed": renamed,
-                    "presses": presses}
+            presses = conn.execute(
+                "SELECT count(*) FROM presses WHERE trial = ?", (row["id"],)
+            ).fetchone()[0]
+            return {
+                "participant": participant,
+                "session": session,
+                "renamed": renamed,
+                "presses": presses,
+            }
 
-    def add_action(self, participant: str, trial: str, step: int, state: int, action: int,
-                   t_start: float, duration: float) -> bool:
+    def add_action(
+        self,
+        participant: str,
+        trial: str,
+        step: int,
+        state: int,
+        action: int,
+        t_start: float,
+        duration: float,
+    ) -> bool:
         """Store one action of a trial; False if this step was already stored alike."""
         with self.transaction() as conn:
-            old = conn.execute("SELECT * FROM actions WHERE trial = ? AND step = ?",
-                               (trial, step)).fetchone()
+            old = conn.execute(
+                "SELECT * FROM actions WHERE trial = ? AND step = ?", (trial, step)
+            ).fetchone()
             _trial(conn, participant, trial, writing=old is None)
             if old is not None:
                 _same(old, state=state, action=action, t_start=t_start, duration=duration)
                 return False
-            before = conn.execute("SELECT max(t_start) FROM actions WHERE trial = ? AND step < ?",
-                                  (trial, step)).fetchone()[0]
-            after = conn.execute("SELECT min(t_start) FROM actions WHERE trial = ? AND step > ?",
-                                 (trial, step)).fetchone()[0]
-            if (before is not None and t_start <= before) or (after is not None
-                                                              and t_start >= after):
+            before = conn.execute(
+                "SELECT max(t_start) FROM actions WHERE trial = ? AND step < ?", (trial, step)
+            ).fetchone()[0]
+            after = conn.execute(
+                "SELECT min(t_start) FROM actions WHERE trial = ? AND step > ?", (trial, step)
+            ).fetchone()[0]
+            if (before is not None and t_start <= before) or (
+                after is not None and t_start >= after
+            ):
                 raise Rejected(409, f"action {step}: t_start must increase with the step")
-            conn.execute("INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?)",
-                         (trial, step, state, action, t_start, duration, time.time()))
+            conn.execute(
+                "INSERT INTO actions VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (trial, step, state, action, t_start, duration, time.time()),
+            )
             return True
 
     def add_press(self, participant: str, press: str, trial: str, t: float, value: int) -> bool:
@@ -309,22 +367,26 @@ class Store:
                 return False
             if row["finished"] is not None:
                 raise Rejected(409, "the trial is finished")
-            conn.execute("INSERT INTO presses VALUES (?, ?, ?, ?, ?)",
-                         (press, trial, t, value, time.time()))
+            conn.execute(
+                "INSERT INTO presses VALUES (?, ?, ?, ?, ?)", (press, trial, t, value, time.time())
+            )
             return True
 
     # ---- oracle modification (self-report) ----------------------------------------------
 
-    def add_slider_event(self, participant: str, event: str, t: float, attribute: str,
-                         value: float) -> bool:
+    def add_slider_event(
+        self, participant: str, event: str, t: float, attribute: str, value: float
+    ) -> bool:
         """Log one slider change; False if already logged alike."""
         with self.transaction() as conn:
             old = conn.execute("SELECT * FROM slider_events WHERE id = ?", (event,)).fetchone()
             if old is not None:
                 _same(old, participant=participant, t=t, attribute=attribute, value=value)
                 return False
-            conn.execute("INSERT INTO slider_events VALUES (?, ?, ?, ?, ?, ?)",
-                         (event, participant, t, attribute, value, time.time()))
+            conn.execute(
+                "INSERT INTO slider_events VALUES (?, ?, ?, ?, ?, ?)",
+                (event, participant, t, attribute, value, time.time()),
+            )
             return True
 
     def save_self_report(self, participant: str, report: str, values: dict) -> bool:
@@ -340,17 +402,22 @@ class Store:
                     _same(old, participant=participant, **values)
                     return False
             reported, now = [values[a] for a in ATTRIBUTES], time.time()
-            conn.execute("INSERT INTO self_report_saves VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                         (report, participant, *reported, now))
-            conn.execute("INSERT OR REPLACE INTO self_reports VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                         (participant, report, *reported, now))
+            conn.execute(
+                "INSERT INTO self_report_saves VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (report, participant, *reported, now),
+            )
+            conn.execute(
+                "INSERT OR REPLACE INTO self_reports VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (participant, report, *reported, now),
+            )
             return True
 
     def self_report(self, participant: str) -> dict | None:
         """The participant's saved self-report (the five values), or None."""
         with self.transaction(write=False) as conn:
-            row = conn.execute("SELECT * FROM self_reports WHERE participant = ?",
-                               (participant,)).fetchone()
+            row = conn.execute(
+                "SELECT * FROM self_reports WHERE participant = ?", (participant,)
+            ).fetchone()
         return None if row is None else {a: row[a] for a in ATTRIBUTES}
 
     # ---- reading everything (researcher, export) ----------------------------------------
@@ -358,16 +425,27 @@ class Store:
     def dump(self) -> dict[str, list[dict]]:
         """Every table as a list of row dicts (one consistent snapshot)."""
         with self.transaction(write=False) as conn:
-            return {table: [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
-                    for table in ("participants", "trials", "actions", "presses",
-                                  "slider_events", "self_reports", "self_report_saves",
-                                  "resets")}
+            return {
+                table: [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
+                for table in (
+                    "participants",
+                    "trials",
+                    "actions",
+                    "presses",
+                    "slider_events",
+                    "self_reports",
+                    "self_report_saves",
+                    "resets",
+                )
+            }
 
 
-def _trial(conn: sqlite3.Connection, participant: str, trial: str,
-           writing: bool = False) -> sqlite3.Row:
-    row = conn.execute("SELECT * FROM trials WHERE id = ? AND participant = ?",
-                       (trial, participant)).fetchone()
+def _trial(
+    conn: sqlite3.Connection, participant: str, trial: str, writing: bool = False
+) -> sqlite3.Row:
+    row = conn.execute(
+        "SELECT * FROM trials WHERE id = ? AND participant = ?", (trial, participant)
+    ).fetchone()
     if row is None:
         raise Rejected(404, f"trial {trial} has not started")
     if writing and conn.execute("SELECT 1 FROM resets WHERE trial = ?", (trial,)).fetchone():

@@ -21,8 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PRACTICE", "PRACTICE_STEPS", "Robot", "Step", "Task", "Trajectory", "load_robot",
-           "load_task"]
+__all__ = [
+    "PRACTICE",
+    "PRACTICE_STEPS",
+    "Robot",
+    "Step",
+    "Task",
+    "Trajectory",
+    "load_robot",
+    "load_task",
+]
 
 PRACTICE = "practice"
 """The session name of the practice trial."""
@@ -51,9 +59,15 @@ class Step:
 
     def public(self) -> dict:
         """What a participant page may see (no rank)."""
-        return {"state": self.state, "action": self.action, "t_start": self.t_start,
-                "duration": self.duration, "arm": self.arm, "sphero": self.sphero,
-                "arm_after": self.arm_after}
+        return {
+            "state": self.state,
+            "action": self.action,
+            "t_start": self.t_start,
+            "duration": self.duration,
+            "arm": self.arm,
+            "sphero": self.sphero,
+            "arm_after": self.arm_after,
+        }
 
 
 @dataclass(frozen=True)
@@ -106,7 +120,8 @@ class Robot:
         order = rng.permutation(np.resize(np.arange(len(self.trajectories)), trials))
         width = max(2, len(str(trials)))
         return [(PRACTICE, self.practice)] + [
-            (f"T{k + 1:0{width}d}", self.trajectories[int(j)]) for k, j in enumerate(order)]
+            (f"T{k + 1:0{width}d}", self.trajectories[int(j)]) for k, j in enumerate(order)
+        ]
 
 
 def load_task(time_scale: float = 1.0, population=None) -> Task:
@@ -164,13 +179,20 @@ def load_robot(seed: int = 0, time_scale: float = 1.0, population=None) -> Robot
             p_x, p_y, d_x, d_y = decode(int(state), size)
             move = MOVES[int(action)]
             duration = design.catch_duration if action == CATCH else design.action_duration
-            steps.append(Step(int(state), int(action), round(t * time_scale, 6),
-                              round(duration * time_scale, 6), (p_x, p_y),
-                              (p_x + d_x, p_y + d_y), (clip(p_x + move[0]), clip(p_y + move[1])),
-                              float(ranks[int(state), int(action)])))
+            steps.append(
+                Step(
+                    int(state),
+                    int(action),
+                    round(t * time_scale, 6),
+                    round(duration * time_scale, 6),
+                    (p_x, p_y),
+                    (p_x + d_x, p_y + d_y),
+                    (clip(p_x + move[0]), clip(p_y + move[1])),
+                    float(ranks[int(state), int(action)]),
+                )
+            )
             t += duration + design.gap
         trajectories.append(Trajectory(index, tuple(steps)))
     shortest = min(trajectories, key=lambda tr: len(tr.steps))
     practice = Trajectory(shortest.index, shortest.steps[:PRACTICE_STEPS])
-    return Robot(load_task(time_scale, population), int(q.shape[0]), tuple(trajectories),
-                 practice)
+    return Robot(load_task(time_scale, population), int(q.shape[0]), tuple(trajectories), practice)

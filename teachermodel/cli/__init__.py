@@ -110,11 +110,13 @@ def extract_command(
 @app.command("simulate-study")
 def simulate_study_command(
     out_dir: str = typer.Argument(..., metavar="OUT_DIR", help="Study directory to write."),
-    participants: int = typer.Option(22, "--participants", min=1, metavar="N",
-                                     help="Number of simulated participants."),
+    participants: int = typer.Option(
+        22, "--participants", min=1, metavar="N", help="Number of simulated participants."
+    ),
     seed: int = typer.Option(..., "--seed", min=0, metavar="S", help="Random seed."),
-    population: str | None = typer.Option(None, "--population", metavar="FILE.toml",
-                                          help="Population file (default: study_v1)."),
+    population: str | None = typer.Option(
+        None, "--population", metavar="FILE.toml", help="Population file (default: study_v1)."
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a non-empty OUT_DIR."),
 ) -> None:
     """A synthetic §5 study: catching task, partly trained robot, presses, self-reports."""
@@ -127,20 +129,28 @@ def simulate_study_command(
 def fit_command(
     study_dir: str = typer.Argument(..., metavar="STUDY_DIR", help="Study directory."),
     out: str = typer.Option(..., "--out", metavar="FILE.nc", help="Posterior file to write."),
-    prior: str = typer.Option("population", "--prior",
-                              help="Prior mode: population, self-report or calibrated."),
+    prior: str = typer.Option(
+        "population", "--prior", help="Prior mode: population, self-report or calibrated."
+    ),
     likelihood: str = typer.Option(
-        "auto", "--likelihood", help="auto (attribution where some press can answer several "
-        "actions, else latest), latest or attribution."),
+        "auto",
+        "--likelihood",
+        help="auto (attribution where some press can answer several "
+        "actions, else latest), latest or attribution.",
+    ),
     sampler: str = typer.Option(
-        "gibbs", "--sampler", help="For attribution: gibbs (NUTS within Gibbs over which "
-        "action each press answers) or nuts (NUTS on the marginal; slow)."),
+        "gibbs",
+        "--sampler",
+        help="For attribution: gibbs (NUTS within Gibbs over which "
+        "action each press answers) or nuts (NUTS on the marginal; slow).",
+    ),
     chains: int = typer.Option(4, "--chains", min=1, help="NUTS chains (run in parallel)."),
     warmup: int = typer.Option(1000, "--warmup", min=1, help="Warm-up iterations per chain."),
     draws: int = typer.Option(1000, "--draws", min=1, help="Kept draws per chain."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
-    model: str | None = typer.Option(None, "--model", metavar="FILE.toml",
-                                     help="Fit spec replacing models/fit/teacher_v2.toml."),
+    model: str | None = typer.Option(
+        None, "--model", metavar="FILE.toml", help="Fit spec replacing models/fit/teacher_v2.toml."
+    ),
     no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
 ) -> None:
     """Fit the hierarchical teacher model (MCMC) and write one posterior file."""
@@ -154,8 +164,15 @@ def fit_command(
     runtime.configure(cpu_devices=chain_devices(), compilation_cache=not no_cache)
     if not Path(out).parent.is_dir():
         raise StudyError("output directory does not exist", file=Path(out).parent)
-    config = make_config(model, prior=prior, likelihood=likelihood, sampler=sampler,
-                             chains=chains, warmup=warmup, draws=draws)
+    config = make_config(
+        model,
+        prior=prior,
+        likelihood=likelihood,
+        sampler=sampler,
+        chains=chains,
+        warmup=warmup,
+        draws=draws,
+    )
     study = logs.load(study_dir)
     print(posterior.save(fit_study(study, config, seed), out))
 
@@ -170,8 +187,16 @@ def _print_frame(frame, title: str, digits: int = 3) -> None:
 
     view = Table(*map(str, frame.columns), title=title)
     for row in frame.itertuples(index=False):
-        view.add_row(*("-" if isinstance(v, float) and v != v else
-                       f"{v:.{digits}f}" if isinstance(v, float) else str(v) for v in row))
+        view.add_row(
+            *(
+                "-"
+                if isinstance(v, float) and v != v
+                else f"{v:.{digits}f}"
+                if isinstance(v, float)
+                else str(v)
+                for v in row
+            )
+        )
     Console(width=200).print(view)
 
 
@@ -187,12 +212,17 @@ def diagnose_command(
 
     result = diagnostics.check(posterior.load(file))
     t = result.thresholds
-    _print_frame(result.table, f"convergence of {file} ({result.n_chains} chains x "
-                 f"{result.n_draws} draws)", digits=3)
+    _print_frame(
+        result.table,
+        f"convergence of {file} ({result.n_chains} chains x {result.n_draws} draws)",
+        digits=3,
+    )
     bfmi = ", ".join(f"{v:.2f}" for v in result.bfmi) or "not recorded (no energy)"
-    print(f"thresholds: R-hat <= {t.rhat_max}, ESS bulk/tail >= {result.ess_min} "
-          f"({t.ess_per_chain} per chain), divergences <= {t.max_divergences}, "
-          f"E-BFMI >= {t.bfmi_min}")
+    print(
+        f"thresholds: R-hat <= {t.rhat_max}, ESS bulk/tail >= {result.ess_min} "
+        f"({t.ess_per_chain} per chain), divergences <= {t.max_divergences}, "
+        f"E-BFMI >= {t.bfmi_min}"
+    )
     print(f"divergences: {result.divergences}; E-BFMI per chain: {bfmi}")
     print("converged" if result.passed else f"NOT converged ({len(result.problems)} problems)")
     for problem in result.problems:
@@ -225,23 +255,31 @@ def summary_command(
 
     cells = table[["participant"]].copy()
     for a in ATTRIBUTES:
-        cells[a] = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
-                    for m, lo, hi in zip(table[a], table[f"{a}_lo"], table[f"{a}_hi"],
-                                         strict=True)]
+        cells[a] = [
+            f"{m:.3f} [{lo:.3f}, {hi:.3f}]"
+            for m, lo, hi in zip(table[a], table[f"{a}_lo"], table[f"{a}_hi"], strict=True)
+        ]
     _print_frame(cells, f"posterior mean [90% interval] of {file}")
 
 
 @app.command("compare")
 def compare_command(
     files: list[str] = typer.Argument(  # noqa: B008 (typer's declaration style)
-        ..., metavar="FILE.nc...", help="Posterior files."),
-    study_dir: str | None = typer.Option(None, "--study", metavar="DIR",
-                                         help="The fitted study: adds the Spearman table."),
-    out_dir: str | None = typer.Option(None, "--out-dir", metavar="DIR",
-                                       help="Write elpd/shift/spearman/self_knowledge CSVs."),
-    unit: str = typer.Option("session", "--unit", metavar="session|participant",
-                             help="What one LOO term leaves out (participant LOO has high "
-                             "Pareto k when each person has many actions)."),
+        ..., metavar="FILE.nc...", help="Posterior files."
+    ),
+    study_dir: str | None = typer.Option(
+        None, "--study", metavar="DIR", help="The fitted study: adds the Spearman table."
+    ),
+    out_dir: str | None = typer.Option(
+        None, "--out-dir", metavar="DIR", help="Write elpd/shift/spearman/self_knowledge CSVs."
+    ),
+    unit: str = typer.Option(
+        "session",
+        "--unit",
+        metavar="session|participant",
+        help="What one LOO term leaves out (participant LOO has high "
+        "Pareto k when each person has many actions).",
+    ),
 ) -> None:
     """LOO/ELPD of the fits, prior->posterior shift, Spearman table of self-reports (paper
     §6.2.3, with --study) and self-knowledge parameters of calibrated fits."""
@@ -264,8 +302,12 @@ def compare_command(
         result = compare.fits(trees, study, unit=unit)
     for note in [*result.notes, *(str(w.message) for w in caught)]:
         print(f"warning: {note}", file=sys.stderr)
-    tables = {"elpd": result.elpd, "shift": result.shift, "spearman": result.spearman,
-              "self_knowledge": result.self_knowledge}
+    tables = {
+        "elpd": result.elpd,
+        "shift": result.shift,
+        "spearman": result.spearman,
+        "self_knowledge": result.self_knowledge,
+    }
     if out_dir is not None:
         for name, table in tables.items():
             if table is not None:
@@ -274,12 +316,16 @@ def compare_command(
     _print_frame(result.elpd, f"PSIS-LOO, one {unit} left out (best first)")
     for name in names:
         shift = result.shift[result.shift["fit"] == name]
-        cell = [f"{a:+.3f} ({b:.2f})" for a, b in zip(shift["shift"], shift["sd_ratio"],
-                                                       strict=True)]
-        wide = shift.assign(cell=cell).pivot(index="participant", columns="attribute",
-                                             values="cell")
-        _print_frame(wide[list(dict.fromkeys(shift["attribute"]))].reset_index(),
-                     f"{name}: posterior - prior mean (posterior/prior sd)")
+        cell = [
+            f"{a:+.3f} ({b:.2f})" for a, b in zip(shift["shift"], shift["sd_ratio"], strict=True)
+        ]
+        wide = shift.assign(cell=cell).pivot(
+            index="participant", columns="attribute", values="cell"
+        )
+        _print_frame(
+            wide[list(dict.fromkeys(shift["attribute"]))].reset_index(),
+            f"{name}: posterior - prior mean (posterior/prior sd)",
+        )
     if result.spearman is not None:
         _print_frame(result.spearman, "Spearman: self-report vs fitted / extracted (§6.2.3)")
     if result.self_knowledge is not None:
@@ -298,8 +344,9 @@ app.command("robustness")(robustness_command)
 
 @app.command("demo")
 def demo_command(
-    out: str = typer.Option("runs/demo", "--out", metavar="DIR",
-                            help="Tables, figures and training curves go here."),
+    out: str = typer.Option(
+        "runs/demo", "--out", metavar="DIR", help="Tables, figures and training curves go here."
+    ),
     fits: str = typer.Option("fits", "--fits", metavar="DIR", help="Posterior files go here."),
     quick: bool = typer.Option(False, "--quick", help="Tiny settings (a smoke test)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),

@@ -13,8 +13,7 @@ from teachermodel.errors import StudyError
 __all__ = ["sweep_command", "train_command"]
 
 
-def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str,
-                    use_cache: bool) -> None:
+def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str, use_cache: bool) -> None:
     """Run a sweep (JAX on every CPU core), write its curves and figure, print both paths."""
     from pathlib import Path
 
@@ -43,18 +42,29 @@ def _qtamer(rule: str, belief: str):
 def train_command(
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
     teacher: str = typer.Option(
-        "perfect", "--teacher", help="Teacher preset, 'none', or a posterior file "
-        "FILE.nc[:PARTICIPANT] (one draw per seed; without PARTICIPANT a new person)."),
-    draw_seed: int = typer.Option(0, "--draw-seed", min=0,
-                                  help="With each run's seed, picks its posterior draw."),
-    settings: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
-    )] = None,
-    rule: str = typer.Option("shaping", "--rule",
-                             help="shaping, biasing, sharing or aware (teacher-aware)."),
-    belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
-                               help="The aware rule's teacher model: the run's own, or "
-                               "(oracle) the perfect teacher."),
+        "perfect",
+        "--teacher",
+        help="Teacher preset, 'none', or a posterior file "
+        "FILE.nc[:PARTICIPANT] (one draw per seed; without PARTICIPANT a new person).",
+    ),
+    draw_seed: int = typer.Option(
+        0, "--draw-seed", min=0, help="With each run's seed, picks its posterior draw."
+    ),
+    settings: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
+        ),
+    ] = None,
+    rule: str = typer.Option(
+        "shaping", "--rule", help="shaping, biasing, sharing or aware (teacher-aware)."
+    ),
+    belief: str = typer.Option(
+        "teacher",
+        "--belief",
+        metavar="teacher|oracle",
+        help="The aware rule's teacher model: the run's own, or (oracle) the perfect teacher.",
+    ),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("train", "--out", metavar="DIR"),
@@ -66,30 +76,38 @@ def train_command(
 
     env_id = sweep.env_id(env)
     settings = settings or []
-    who = conditions.teacher(teacher, sweep.n_actions(env_id),
-                             conditions.parse_settings(settings), draw_seed=draw_seed)
+    who = conditions.teacher(
+        teacher, sweep.n_actions(env_id), conditions.parse_settings(settings), draw_seed=draw_seed
+    )
     name = who.name if isinstance(who, conditions.PosteriorTeacher) else teacher
     name = name if not settings else f"{name}({', '.join(settings)})"
-    sw = sweep.Sweep(env_id, [conditions.Condition(name, who)], range(seeds), episodes,
-                     _qtamer(rule, belief))
-    _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png",
-                    use_cache=not no_cache)
+    sw = sweep.Sweep(
+        env_id, [conditions.Condition(name, who)], range(seeds), episodes, _qtamer(rule, belief)
+    )
+    _sweep_and_plot(sw, out, resume=False, engine=engine, png="curves.png", use_cache=not no_cache)
 
 
 def sweep_command(
     figure3: bool = typer.Option(False, "--figure3", help="The paper's Figure-3 grid."),
-    attribute: str | None = typer.Option(None, "--attribute",
-                                         help="Instead: vary this attribute of --teacher."),
-    values: str | None = typer.Option(None, "--values", metavar="V1,V2,...",
-                                      help="The values of --attribute."),
+    attribute: str | None = typer.Option(
+        None, "--attribute", help="Instead: vary this attribute of --teacher."
+    ),
+    values: str | None = typer.Option(
+        None, "--values", metavar="V1,V2,...", help="The values of --attribute."
+    ),
     teacher: str = typer.Option(
-        "perfect", "--teacher", help="Base of --attribute: a preset or FILE.nc[:PARTICIPANT]."),
+        "perfect", "--teacher", help="Base of --attribute: a preset or FILE.nc[:PARTICIPANT]."
+    ),
     env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
-    rule: str = typer.Option("shaping", "--rule",
-                             help="shaping, biasing, sharing or aware (teacher-aware)."),
-    belief: str = typer.Option("teacher", "--belief", metavar="teacher|oracle",
-                               help="The aware rule's teacher model: the run's own, or "
-                               "(oracle) the perfect teacher."),
+    rule: str = typer.Option(
+        "shaping", "--rule", help="shaping, biasing, sharing or aware (teacher-aware)."
+    ),
+    belief: str = typer.Option(
+        "teacher",
+        "--belief",
+        metavar="teacher|oracle",
+        help="The aware rule's teacher model: the run's own, or (oracle) the perfect teacher.",
+    ),
     episodes: int = typer.Option(2000, "--episodes", min=1),
     seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
     out: str = typer.Option("figure3", "--out", metavar="DIR"),

@@ -210,4 +210,3 @@ def evaluate(env: gym.Env, q: np.ndarray, episodes: int, seed: int) -> Evaluatio
             ended[episode] = terminated
             done = terminated or truncated
     return Evaluation(returns, lengths, ended)
-

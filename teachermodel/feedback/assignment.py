@@ -46,8 +46,9 @@ class Assignment(NamedTuple):
     candidate: Array
 
 
-def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
-                      recursion: Recursion) -> Assignment:
+def sample_assignment(
+    key, data: AttributionData, weights: AttributionWeights, recursion: Recursion
+) -> Assignment:
     """Draw each session's assignment from p(assignment | presses, teacher).
 
     Parameters
@@ -82,8 +83,11 @@ def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
         base = alpha - p_old  # [K+1, B] per previous state
         # a stray keeps the state: the same action (state + shift), or, from the aggregate,
         # any previous state that left the band
-        stray = jnp.where(answering, jnp.where(offs[:, None] == state + shift, alpha, NEG),
-                          jnp.where(offs[:, None] <= shift, base + p_new[0], NEG))
+        stray = jnp.where(
+            answering,
+            jnp.where(offs[:, None] == state + shift, alpha, NEG),
+            jnp.where(offs[:, None] <= shift, base + p_new[0], NEG),
+        )
         lw_k = jnp.take_along_axis(lw, k[None], 0)[0]
         p_k = jnp.take_along_axis(p_new, k[None], 0)[0]
         answer = jnp.where(answering & (offs[:, None] <= k + shift), base + lw_k + p_k, NEG)
@@ -92,8 +96,11 @@ def sample_assignment(key, data: AttributionData, weights: AttributionWeights,
         answered = pick > band
         return jnp.where(answered, pick - band - 1, pick), (answered, k)
 
-    inputs = (uniform[:-1], alpha_prev, *map(major, (data.shift, p_new, p_old, weights.answer,
-                                             weights.stray)))
+    inputs = (
+        uniform[:-1],
+        alpha_prev,
+        *map(major, (data.shift, p_new, p_old, weights.answer, weights.stray)),
+    )
     _, (answered, k) = jax.lax.scan(step, state, inputs, reverse=True)
     answered, k = answered.T & data.press_mask, k.T
     action = jnp.take_along_axis(data.candidate, k[..., None], -1)[..., 0]
@@ -109,26 +116,31 @@ def _categorical(u, logits):
     return jnp.minimum(jnp.sum(total < u * total[-1], 0), logits.shape[0] - 1)
 
 
-def assignment_statistics(data: AttributionData, assignment: Assignment, n_actions: int,
-                          participant, n_participants: int) -> LatestStatistics:
+def assignment_statistics(
+    data: AttributionData, assignment: Assignment, n_actions: int, participant, n_participants: int
+) -> LatestStatistics:
     """`LatestStatistics` per participant of an assignment of B sessions; ``participant``
     [B] maps sessions to participants 0..P-1 (ranks on the grid k/(n_actions - 1))."""
     n_batch, n = data.rank.shape
     level = jnp.clip(jnp.round(data.rank * (n_actions - 1)).astype(int), 0, n_actions - 1)
     rows = jnp.broadcast_to(jnp.arange(n_batch)[:, None], assignment.action.shape)
-    outcome = jnp.full((n_batch, n), 2).at[
-        rows, jnp.where(assignment.answered, assignment.action, n)].set(
-        jnp.where(data.value > 0, 0, 1), mode="drop")
+    outcome = (
+        jnp.full((n_batch, n), 2)
+        .at[rows, jnp.where(assignment.answered, assignment.action, n)]
+        .set(jnp.where(data.value > 0, 0, 1), mode="drop")
+    )
     p_actions = jnp.broadcast_to(participant[:, None], (n_batch, n))
-    counts = jnp.zeros((n_participants, n_actions, 3)).at[p_actions, level, outcome].add(
-        data.action_mask.astype(float))
+    counts = (
+        jnp.zeros((n_participants, n_actions, 3))
+        .at[p_actions, level, outcome]
+        .add(data.action_mask.astype(float))
+    )
     log_delay = jnp.take_along_axis(data.log_delay, assignment.candidate[..., None], -1)[..., 0]
     log_delay = jnp.where(assignment.answered, log_delay, 0.0)
     stray = data.press_mask & ~assignment.answered
 
     def per_participant(x):
-        return jax.ops.segment_sum(jnp.sum(jnp.asarray(x, float), -1), participant,
-                                   n_participants)
+        return jax.ops.segment_sum(jnp.sum(jnp.asarray(x, float), -1), participant, n_participants)
 
     return LatestStatistics(
         counts=counts,

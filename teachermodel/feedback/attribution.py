@@ -72,8 +72,9 @@ _TINY = 1e-300  # floor of linear-space sums (log ≈ -690)
 NEG = -1e30  # "impossible" inside the recursion (finite: no NaN gradients)
 
 
-def attribution_band(t_start, press_time, *, action_mask=None, press_mask=None,
-                     max_delay=math.inf) -> int:
+def attribution_band(
+    t_start, press_time, *, action_mask=None, press_mask=None, max_delay=math.inf
+) -> int:
     """The band the `attribution` recursion needs for these (concrete) sessions: the largest
     number of actions any valid press can answer (started before it, at most ``max_delay``
     seconds before it); at least 1. Pass it as ``band`` when calling under ``jit``."""
@@ -82,8 +83,7 @@ def attribution_band(t_start, press_time, *, action_mask=None, press_mask=None,
     amask = np.ones(t.shape, bool) if action_mask is None else np.atleast_2d(action_mask)
     pmask = np.ones(tau.shape, bool) if press_mask is None else np.atleast_2d(press_mask)
     delta = tau[..., None, :] - t[..., :, None]
-    ok = (amask[..., :, None] & pmask[..., None, :] & (delta > 0)
-          & (delta <= max_delay))
+    ok = amask[..., :, None] & pmask[..., None, :] & (delta > 0) & (delta <= max_delay)
     return max(1, int(ok.sum(-2).max(initial=0)))
 
 
@@ -133,8 +133,10 @@ class AttributionData:
 
 
 jax.tree_util.register_dataclass(
-    AttributionData, meta_fields=["band"],
-    data_fields=[f.name for f in dataclasses.fields(AttributionData) if f.name != "band"])
+    AttributionData,
+    meta_fields=["band"],
+    data_fields=[f.name for f in dataclasses.fields(AttributionData) if f.name != "band"],
+)
 
 
 class AttributionWeights(NamedTuple):
@@ -149,13 +151,23 @@ class AttributionWeights(NamedTuple):
 
 
 @partial(jax.jit, static_argnames=("band",))
-def prepare_attribution(rank, t_start, press_time, press_value, *, action_mask=None,
-                        press_mask=None, span=None, max_delay=math.inf,
-                        band: int) -> AttributionData:
+def prepare_attribution(
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    *,
+    action_mask=None,
+    press_mask=None,
+    span=None,
+    max_delay=math.inf,
+    band: int,
+) -> AttributionData:
     """`AttributionData` of padded sessions [B, N] / [B, M] (1-D: one session), for a
     recursion of ``band`` candidates per press (at least `attribution_band` of the data)."""
     rank, t, amask, tau, phi, pmask, span = prepare_batch(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+        rank, t_start, press_time, press_value, action_mask, press_mask, span
+    )
     n = t.shape[-1]
     t_key = jnp.where(amask, t, jnp.inf)
     h = jax.vmap(partial(jnp.searchsorted, side="left"))(t_key, jnp.where(pmask, tau, -jnp.inf))
@@ -167,35 +179,57 @@ def prepare_attribution(rank, t_start, press_time, press_value, *, action_mask=N
     b = h - band
     b_prev = jnp.concatenate([jnp.full((b.shape[0], 1), -band), b[:, :-1]], -1)
     return AttributionData(
-        rank=rank, action_mask=amask, value=phi, press_mask=pmask, span=span, candidate=ci,
-        allowed=allowed, log_delay=jnp.log(jnp.where(allowed, delta, 1.0)),
+        rank=rank,
+        action_mask=amask,
+        value=phi,
+        press_mask=pmask,
+        span=span,
+        candidate=ci,
+        allowed=allowed,
+        log_delay=jnp.log(jnp.where(allowed, delta, 1.0)),
         state_index=jnp.clip(b[..., None] + jnp.arange(band + 1), 0, n),
-        shift=b - b_prev, max_delay=jnp.asarray(max_delay, dtype=float), band=band)
+        shift=b - b_prev,
+        max_delay=jnp.asarray(max_delay, dtype=float),
+        band=band,
+    )
 
 
-def attribution_weights(data: AttributionData, attributes, kappa, delay_shape, n_actions, *,
-                        stray_rate=DEFAULT_STRAY_RATE, stray_plus=0.5,
-                        rates=None) -> AttributionWeights:
+def attribution_weights(
+    data: AttributionData,
+    attributes,
+    kappa,
+    delay_shape,
+    n_actions,
+    *,
+    stray_rate=DEFAULT_STRAY_RATE,
+    stray_plus=0.5,
+    rates=None,
+) -> AttributionWeights:
     """`AttributionWeights` of one teacher per session (attributes, ``kappa``,
     ``delay_shape``, ``rates`` broadcast against [B]; ``stray_rate`` and ``stray_plus`` are
     scalars or [B]). The delay density of an answer is the LogNormal truncated to
     ``data.max_delay``."""
     attrs = Attributes(*map(per_session, attributes))
     lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, data.rank, per_session(kappa), n_actions, rates=per_session_rates(rates))
+        attrs, data.rank, per_session(kappa), n_actions, rates=per_session_rates(rates)
+    )
 
     def gather(x):  # per action [B, N] -> per candidate [B, M, K]
         x = jnp.broadcast_to(x, data.rank.shape)
         return jnp.take_along_axis(x[:, None, :], data.candidate, -1)
 
     mean, shape = attrs.delay[..., None], per_session(delay_shape)[..., None]  # [B, 1, 1]
-    log_delay = (delay_log_density_of_log(data.log_delay, mean, shape)
-                 - delay_log_cdf(data.max_delay, mean, shape))
+    log_delay = delay_log_density_of_log(data.log_delay, mean, shape) - delay_log_cdf(
+        data.max_delay, mean, shape
+    )
     lp = jnp.where(data.value[..., None] > 0, gather(lp_plus), gather(lp_minus))
     answer = jnp.maximum(jnp.where(data.allowed, lp + log_delay, NEG), NEG)
     silent = jnp.where(data.action_mask, jnp.maximum(lp_none, NEG), 0.0)
-    stray = jnp.where(data.press_mask, stray_log_probability(
-        data.value, per_session(stray_rate), per_session(stray_plus)), 0.0)
+    stray = jnp.where(
+        data.press_mask,
+        stray_log_probability(data.value, per_session(stray_rate), per_session(stray_plus)),
+        0.0,
+    )
     return AttributionWeights(answer, silent, jnp.broadcast_to(stray, data.value.shape))
 
 
@@ -212,8 +246,9 @@ class Recursion(NamedTuple):
     final: Array
 
 
-def forward_filter(data: AttributionData, weights: AttributionWeights, stray_rate=0.0, *,
-                   keep_states: bool = False) -> Recursion:
+def forward_filter(
+    data: AttributionData, weights: AttributionWeights, stray_rate=0.0, *, keep_states: bool = False
+) -> Recursion:
     """log Σ over FIFO assignments of each session, by a forward recursion over presses.
 
     The state after press j is the last answered action c, kept for the K candidates
@@ -230,7 +265,8 @@ def forward_filter(data: AttributionData, weights: AttributionWeights, stray_rat
     lw, log_s = weights.answer, weights.stray
     cum = jnp.concatenate([jnp.zeros((lw.shape[0], 1)), jnp.cumsum(weights.silent, -1)], -1)
     p_new = jnp.take_along_axis(cum, data.state_index.reshape(lw.shape[0], -1), -1).reshape(
-        data.state_index.shape)  # [B, M, K+1] P at the states after each press
+        data.state_index.shape
+    )  # [B, M, K+1] P at the states after each press
     # P at the previous states: the previous press's new states (all c <= 0 before the first)
     p_old = jnp.concatenate([jnp.zeros_like(p_new[:, :1]), p_new[:, :-1]], 1)
     log_answer = lw + p_new[..., :-1]  # [B, M, K] with P[c' - 1]
@@ -239,10 +275,10 @@ def forward_filter(data: AttributionData, weights: AttributionWeights, stray_rat
     def step(alpha, press):  # alpha [K+1, B]
         shift, p_new, p_old, log_answer, log_s = press
         src = offs[1:, None] + shift
-        kept = jnp.where(src <= band, jnp.take_along_axis(alpha, jnp.minimum(src, band), 0),
-                         NEG)
+        kept = jnp.where(src <= band, jnp.take_along_axis(alpha, jnp.minimum(src, band), 0), NEG)
         pooled = jax.nn.logsumexp(
-            jnp.where(offs[:, None] <= shift, alpha + p_new[0] - p_old, NEG), axis=0)
+            jnp.where(offs[:, None] <= shift, alpha + p_new[0] - p_old, NEG), axis=0
+        )
         beta = (jnp.concatenate([pooled[None], kept]) - p_new)[:-1]
         top = jax.lax.stop_gradient(jnp.max(beta, 0))
         # Σ over c < c' in linear space relative to the largest term (a term below e^-690 of
@@ -255,10 +291,12 @@ def forward_filter(data: AttributionData, weights: AttributionWeights, stray_rat
     def major(x):  # [B, M, ...] -> [M, ..., B]
         return jnp.moveaxis(x, 0, -1)
 
-    alpha0 = jnp.broadcast_to(jnp.where(offs == band, 0.0, NEG)[:, None],
-                              (band + 1, lw.shape[0]))  # before any press: c = 0
-    alpha, states = jax.lax.scan(step, alpha0, tuple(map(major, (
-        data.shift, p_new, p_old, log_answer, log_s))))
+    alpha0 = jnp.broadcast_to(
+        jnp.where(offs == band, 0.0, NEG)[:, None], (band + 1, lw.shape[0])
+    )  # before any press: c = 0
+    alpha, states = jax.lax.scan(
+        step, alpha0, tuple(map(major, (data.shift, p_new, p_old, log_answer, log_s)))
+    )
     final = (cum[:, -1:] - p_new[:, -1]).T + alpha
     ll = jax.nn.logsumexp(final, 0) - jnp.asarray(stray_rate, dtype=float) * data.span
     return Recursion(ll, states, p_new, final)
@@ -298,41 +336,97 @@ def log_density_attribution(
     penalised for the mass beyond the window that the sum cannot attribute (the sampler's
     delays are not truncated: the two agree while P(δ > max_delay) is negligible)."""
     if band is None:
-        if any(isinstance(x, jax.core.Tracer) for x in (t_start, press_time, action_mask,
-                                                         press_mask)):
-            raise ValueError("log_density_attribution under jit needs band "
-                             "(see attribution_band)")
-        band = attribution_band(t_start, press_time, action_mask=action_mask,
-                                press_mask=press_mask, max_delay=max_delay)
+        if any(
+            isinstance(x, jax.core.Tracer) for x in (t_start, press_time, action_mask, press_mask)
+        ):
+            raise ValueError("log_density_attribution under jit needs band (see attribution_band)")
+        band = attribution_band(
+            t_start, press_time, action_mask=action_mask, press_mask=press_mask, max_delay=max_delay
+        )
     return _log_density_attribution(
-        attributes, kappa, delay_shape, rank, t_start, press_time, press_value, action_mask,
-        press_mask, stray_rate, stray_plus, span, max_delay, rates, n_actions=n_actions,
-        band=band)
+        attributes,
+        kappa,
+        delay_shape,
+        rank,
+        t_start,
+        press_time,
+        press_value,
+        action_mask,
+        press_mask,
+        stray_rate,
+        stray_plus,
+        span,
+        max_delay,
+        rates,
+        n_actions=n_actions,
+        band=band,
+    )
 
 
 @partial(jax.jit, static_argnames=("n_actions", "band"))
-def _log_density_attribution(attributes, kappa, delay_shape, rank, t_start, press_time,
-                             press_value, action_mask, press_mask, stray_rate, stray_plus, span,
-                             max_delay, rates, *, n_actions, band):
+def _log_density_attribution(
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    action_mask,
+    press_mask,
+    stray_rate,
+    stray_plus,
+    span,
+    max_delay,
+    rates,
+    *,
+    n_actions,
+    band,
+):
     rank, t, amask, tau, phi, pmask, span = prepare_presses(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
-    params = [Attributes(*map(jnp.asarray, attributes)), kappa, delay_shape, stray_rate,
-              stray_plus, None if rates is None else tuple(map(jnp.asarray, rates))]
-    batch = jnp.broadcast_shapes(rank.shape[:-1], tau.shape[:-1], *(
-        jnp.shape(x) for x in jax.tree_util.tree_leaves(params)))
+        rank, t_start, press_time, press_value, action_mask, press_mask, span
+    )
+    params = [
+        Attributes(*map(jnp.asarray, attributes)),
+        kappa,
+        delay_shape,
+        stray_rate,
+        stray_plus,
+        None if rates is None else tuple(map(jnp.asarray, rates)),
+    ]
+    batch = jnp.broadcast_shapes(
+        rank.shape[:-1], tau.shape[:-1], *(jnp.shape(x) for x in jax.tree_util.tree_leaves(params))
+    )
     n, m = rank.shape[-1], tau.shape[-1]
 
     def flat(x, width=None):
         x = jnp.asarray(x)
         shape = batch if width is None else (*batch, width)
-        return jnp.broadcast_to(x, shape).reshape(-1, *shape[len(batch):])
+        return jnp.broadcast_to(x, shape).reshape(-1, *shape[len(batch) :])
 
-    data = prepare_attribution(flat(rank, n), flat(t, n), flat(tau, m), flat(phi, m),
-                               action_mask=flat(amask, n), press_mask=flat(pmask, m),
-                               span=flat(span), max_delay=max_delay, band=band)
+    data = prepare_attribution(
+        flat(rank, n),
+        flat(t, n),
+        flat(tau, m),
+        flat(phi, m),
+        action_mask=flat(amask, n),
+        press_mask=flat(pmask, m),
+        span=flat(span),
+        max_delay=max_delay,
+        band=band,
+    )
     attributes, kappa, delay_shape, stray_rate, stray_plus = (
-        jax.tree_util.tree_map(flat, x) for x in params[:5])
+        jax.tree_util.tree_map(flat, x) for x in params[:5]
+    )
     rates = None if rates is None else tuple(map(flat, params[5]))
-    weights = attribution_weights(data, attributes, kappa, delay_shape, n_actions,
-                                  stray_rate=stray_rate, stray_plus=stray_plus, rates=rates)
+    weights = attribution_weights(
+        data,
+        attributes,
+        kappa,
+        delay_shape,
+        n_actions,
+        stray_rate=stray_rate,
+        stray_plus=stray_plus,
+        rates=rates,
+    )
     return forward_filter(data, weights, stray_rate).log_likelihood.reshape(batch)

@@ -48,9 +48,17 @@ import numpy as np
 from teachermodel.feedback.process import Attributes
 
 __all__ = [
-    "DEFAULT_STRAY_RATE", "STRAY_LOG_FLOOR", "LatestStatistics", "outcome_log_probabilities",
-    "delay_log_cdf", "delay_log_density", "delay_log_density_of_log", "log_density_latest",
-    "latest_statistics", "log_density_latest_from_statistics", "prepare_batch",
+    "DEFAULT_STRAY_RATE",
+    "STRAY_LOG_FLOOR",
+    "LatestStatistics",
+    "outcome_log_probabilities",
+    "delay_log_cdf",
+    "delay_log_density",
+    "delay_log_density_of_log",
+    "log_density_latest",
+    "latest_statistics",
+    "log_density_latest_from_statistics",
+    "prepare_batch",
 ]
 
 Array = Any
@@ -80,8 +88,12 @@ def _log_rates(attributes, rates):
     corner at B = ½)."""
     if rates is not None:
         logit_plus, logit_minus = (jnp.asarray(r, dtype=float) for r in rates)
-        return (jax.nn.log_sigmoid(logit_plus), jax.nn.log_sigmoid(logit_minus),
-                jax.nn.log_sigmoid(-logit_plus), jax.nn.log_sigmoid(-logit_minus))
+        return (
+            jax.nn.log_sigmoid(logit_plus),
+            jax.nn.log_sigmoid(logit_minus),
+            jax.nn.log_sigmoid(-logit_plus),
+            jax.nn.log_sigmoid(-logit_minus),
+        )
     f, b = jnp.asarray(attributes.frequency, dtype=float), jnp.asarray(attributes.bias, float)
     log_f = _log(f)
     log_plus = log_f + jnp.minimum(0.0, _LOG2 + _log(b))
@@ -105,10 +117,12 @@ def outcome_log_probabilities(attributes, rank, kappa, n_actions, *, rates=None)
     sharp = jnp.isinf(kappa)
     kx = jnp.where(sharp, 1.0, kappa) * x
     half = jnp.log(0.5)
-    log_q = jnp.where(sharp, jnp.where(x > 0, 0.0, jnp.where(x < 0, -jnp.inf, half)),
-                      jax.nn.log_sigmoid(kx))
-    log_1mq = jnp.where(sharp, jnp.where(x < 0, 0.0, jnp.where(x > 0, -jnp.inf, half)),
-                        jax.nn.log_sigmoid(-kx))
+    log_q = jnp.where(
+        sharp, jnp.where(x > 0, 0.0, jnp.where(x < 0, -jnp.inf, half)), jax.nn.log_sigmoid(kx)
+    )
+    log_1mq = jnp.where(
+        sharp, jnp.where(x < 0, 0.0, jnp.where(x > 0, -jnp.inf, half)), jax.nn.log_sigmoid(-kx)
+    )
     log_a, log_1ma = _log(a), _log1m(a)
     log_u = jnp.logaddexp(log_a + log_q, log_1ma + log_1mq)  # P(emits +1)
     log_1mu = jnp.logaddexp(log_a + log_1mq, log_1ma + log_q)
@@ -166,17 +180,23 @@ def _masks(rank, press_time, action_mask, press_mask):
         action_mask = jnp.ones(rank.shape, dtype=bool)
     if press_mask is None:
         press_mask = jnp.ones(press_time.shape, dtype=bool)
-    return (jnp.broadcast_to(jnp.asarray(action_mask, dtype=bool), rank.shape),
-            jnp.broadcast_to(jnp.asarray(press_mask, dtype=bool), press_time.shape))
+    return (
+        jnp.broadcast_to(jnp.asarray(action_mask, dtype=bool), rank.shape),
+        jnp.broadcast_to(jnp.asarray(press_mask, dtype=bool), press_time.shape),
+    )
 
 
 def _session_span(t, amask, tau, pmask):
     """The observed window of one session (1-D arrays)."""
     inf = jnp.inf
-    lo = jnp.minimum(jnp.min(jnp.where(amask, t, inf), initial=inf),
-                     jnp.min(jnp.where(pmask, tau, inf), initial=inf))
-    hi = jnp.maximum(jnp.max(jnp.where(amask, t, -inf), initial=-inf),
-                     jnp.max(jnp.where(pmask, tau, -inf), initial=-inf))
+    lo = jnp.minimum(
+        jnp.min(jnp.where(amask, t, inf), initial=inf),
+        jnp.min(jnp.where(pmask, tau, inf), initial=inf),
+    )
+    hi = jnp.maximum(
+        jnp.max(jnp.where(amask, t, -inf), initial=-inf),
+        jnp.max(jnp.where(pmask, tau, -inf), initial=-inf),
+    )
     return jnp.where(jnp.isfinite(lo) & jnp.isfinite(hi), hi - lo, 0.0)
 
 
@@ -192,8 +212,9 @@ def _latest_assign(t, amask, tau, phi, pmask):
     stray = pmask & ~first
     t_padded = jnp.concatenate([t, jnp.zeros((1,))])  # safe to index when n == 0
     delay = jnp.where(first, tau_safe - t_padded[jnp.clip(idx, 0, n)], 0.0)
-    outcome = jnp.full((n,), 2).at[jnp.where(first, idx, n)].set(
-        jnp.where(phi > 0, 0, 1), mode="drop")
+    outcome = (
+        jnp.full((n,), 2).at[jnp.where(first, idx, n)].set(jnp.where(phi > 0, 0, 1), mode="drop")
+    )
     return outcome, first, stray, delay
 
 
@@ -216,11 +237,12 @@ def prepare_presses(rank, t_start, press_time, press_value, action_mask, press_m
 def prepare_batch(rank, t_start, press_time, press_value, action_mask, press_mask, span):
     """`prepare_presses` of sessions given as [S, ...] (1-D: one session, as [1, ...])."""
     rank, t_start, press_time, press_value = map(
-        jnp.atleast_2d, (rank, t_start, press_time, press_value))
-    action_mask, press_mask = (None if m is None else jnp.atleast_2d(m)
-                               for m in (action_mask, press_mask))
-    return prepare_presses(rank, t_start, press_time, press_value, action_mask, press_mask,
-                           span)
+        jnp.atleast_2d, (rank, t_start, press_time, press_value)
+    )
+    action_mask, press_mask = (
+        None if m is None else jnp.atleast_2d(m) for m in (action_mask, press_mask)
+    )
+    return prepare_presses(rank, t_start, press_time, press_value, action_mask, press_mask, span)
 
 
 def per_session(x):
@@ -254,11 +276,16 @@ def log_density_latest(
     """The `latest` log-likelihood of each session, computed from the presses: shape [...].
     ``rates`` (logit ρ₊, logit ρ₋) replace frequency and bias (`outcome_log_probabilities`)."""
     rank, t, amask, tau, phi, pmask, span = prepare_presses(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+        rank, t_start, press_time, press_value, action_mask, press_mask, span
+    )
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
     attrs = Attributes(*map(per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, rank, per_session(kappa), n_actions,
-                                             rates=per_session_rates(rates)), -1)
+    lp = jnp.stack(
+        outcome_log_probabilities(
+            attrs, rank, per_session(kappa), n_actions, rates=per_session_rates(rates)
+        ),
+        -1,
+    )
     lp_actions = jnp.take_along_axis(lp, outcome[..., None], -1)[..., 0]
     ll = jnp.sum(jnp.where(amask, lp_actions, 0.0), -1)
     log_delay = delay_log_density(delay, attrs.delay, per_session(delay_shape))
@@ -319,8 +346,7 @@ def latest_statistics(
         level = rank_np * (n_actions - 1)
         off = amask_np & ~(np.abs(level - np.round(level)) <= 1e-6)
         if off.any() or (amask_np & ((rank_np < 0) | (rank_np > 1))).any():
-            raise ValueError(
-                f"ranks must lie on the grid k/{n_actions - 1} for latest_statistics")
+            raise ValueError(f"ranks must lie on the grid k/{n_actions - 1} for latest_statistics")
         if participant is None:
             participant = np.arange(rank_np.shape[0])
         participant = np.asarray(participant, dtype=int)
@@ -332,18 +358,32 @@ def latest_statistics(
 
 
 @partial(jax.jit, static_argnames=("n_actions", "n_participants"))
-def _latest_statistics(rank, t_start, press_time, press_value, action_mask, press_mask, span,
-                       participant, n_actions, n_participants):
+def _latest_statistics(
+    rank,
+    t_start,
+    press_time,
+    press_value,
+    action_mask,
+    press_mask,
+    span,
+    participant,
+    n_actions,
+    n_participants,
+):
     rank, t, amask, tau, phi, pmask, span = prepare_batch(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span)
+        rank, t_start, press_time, press_value, action_mask, press_mask, span
+    )
     if participant is None:
         participant = jnp.arange(rank.shape[0])
     participant = jnp.asarray(participant, dtype=int)
     level = jnp.clip(jnp.round(rank * (n_actions - 1)).astype(int), 0, n_actions - 1)
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
     p_actions = jnp.broadcast_to(participant[:, None], rank.shape)
-    counts = jnp.zeros((n_participants, n_actions, 3)).at[p_actions, level, outcome].add(
-        amask.astype(float))
+    counts = (
+        jnp.zeros((n_participants, n_actions, 3))
+        .at[p_actions, level, outcome]
+        .add(amask.astype(float))
+    )
     pos = first  # delays are > 0 by the t_i < tau rule
     log_delay = jnp.log(jnp.where(pos, delay, 1.0))
 
@@ -385,16 +425,23 @@ def log_density_latest_from_statistics(
     and the value is log p(presses, assignment | teacher)."""
     levels = jnp.arange(n_actions) / (n_actions - 1)
     attrs = Attributes(*map(per_session, attributes))
-    lp = jnp.stack(outcome_log_probabilities(attrs, levels, per_session(kappa), n_actions,
-                                             rates=per_session_rates(rates)), -1)
+    lp = jnp.stack(
+        outcome_log_probabilities(
+            attrs, levels, per_session(kappa), n_actions, rates=per_session_rates(rates)
+        ),
+        -1,
+    )
     ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
     mean = jnp.asarray(attrs.delay[..., 0])
     sigma = jnp.asarray(delay_shape, dtype=float)
     pos_m = mean > 0
     mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * sigma**2
     n, s1, s2 = stats.n_delay, stats.sum_log_delay, stats.sum_sq_log_delay
-    lognormal = (-s1 - n * (jnp.log(sigma) + _HALF_LOG_2PI)
-                 - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2))
+    lognormal = (
+        -s1
+        - n * (jnp.log(sigma) + _HALF_LOG_2PI)
+        - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2)
+    )
     atom = jnp.where(n > 0, -jnp.inf, 0.0)
     ll += jnp.where(pos_m, lognormal, atom) - n * delay_log_cdf(max_delay, mean, sigma)
     ll += stats.n_stray_plus * stray_log_probability(1, stray_rate, stray_plus)

@@ -215,8 +215,20 @@ def sample_presses(
     """
     if max_strays is None:
         max_strays = _default_max_strays(stray_rate, rank, t_start, mask, duration)
-    return _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, duration,
-                           stray_rate, stray_plus, n_actions, max_strays)
+    return _sample_presses(
+        key,
+        attributes,
+        kappa,
+        delay_shape,
+        rank,
+        t_start,
+        mask,
+        duration,
+        stray_rate,
+        stray_plus,
+        n_actions,
+        max_strays,
+    )
 
 
 def _span(t_start, duration, mask, xp):
@@ -238,8 +250,20 @@ def _session_arrays(rank, t_start, mask, duration, xp):
 
 
 @partial(jax.jit, static_argnames=("n_actions", "max_strays"))
-def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, duration,
-                    stray_rate, stray_plus, n_actions, max_strays):
+def _sample_presses(
+    key,
+    attributes,
+    kappa,
+    delay_shape,
+    rank,
+    t_start,
+    mask,
+    duration,
+    stray_rate,
+    stray_plus,
+    n_actions,
+    max_strays,
+):
     rank, t_start, mask, span = _session_arrays(rank, t_start, mask, duration, jnp)
     n = rank.shape[-1]
     attributes = Attributes(*map(_expand, attributes))
@@ -256,8 +280,13 @@ def _sample_presses(key, attributes, kappa, delay_shape, rank, t_start, mask, du
         shape = (*rank.shape[:-1], max_strays)
         count = jax.random.poisson(k_count, stray_rate * span)  # truncated at max_strays
         is_stray = jnp.arange(max_strays) < count[..., None]
-        times.append(jnp.where(is_stray, t_first[..., None] + span[..., None] *
-                               jax.random.uniform(k_time, shape), jnp.inf))
+        times.append(
+            jnp.where(
+                is_stray,
+                t_first[..., None] + span[..., None] * jax.random.uniform(k_time, shape),
+                jnp.inf,
+            )
+        )
         plus = jax.random.uniform(k_sign, shape) < stray_plus
         values.append(jnp.where(is_stray, jnp.where(plus, 1, -1), 0))
         sources.append(jnp.full(shape, -1))
@@ -274,9 +303,13 @@ def _default_max_strays(stray_rate, rank, t_start, mask, duration) -> int:
         rate = float(stray_rate)
         if rate <= 0.0:
             return 0
-        span = _session_arrays(np.asarray(rank), np.asarray(t_start),
-                               None if mask is None else np.asarray(mask),
-                               np.asarray(duration), np)[3]
+        span = _session_arrays(
+            np.asarray(rank),
+            np.asarray(t_start),
+            None if mask is None else np.asarray(mask),
+            np.asarray(duration),
+            np,
+        )[3]
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError) as err:
         raise ValueError("sample_presses under jit needs an explicit max_strays") from err
     mean = rate * (float(span.max()) if span.size else 0.0)

@@ -12,8 +12,14 @@ from teachermodel.faces import lazy
 
 __all__ = ["FitConfig", "coverage", "fit_study", "load", "make_config", "save"]
 
-_HOME = {"FitConfig": "config", "make_config": "config", "fit_study": "fit",
-         "coverage": "predictive", "load": "posterior", "save": "posterior"}
+_HOME = {
+    "FitConfig": "config",
+    "make_config": "config",
+    "fit_study": "fit",
+    "coverage": "predictive",
+    "load": "posterior",
+    "save": "posterior",
+}
 
 
 __getattr__, __dir__ = lazy(__name__, _HOME)

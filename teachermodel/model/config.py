@@ -27,13 +27,18 @@ class FitConfig(BaseModel):
 
     prior: Literal["population", "self-report", "calibrated"] = "population"
     likelihood: Literal["auto", "latest", "attribution"] = Field(
-        "auto", description="auto: attribution where some press can answer several actions")
+        "auto", description="auto: attribution where some press can answer several actions"
+    )
     sampler: Literal["gibbs", "nuts"] = Field(
-        "gibbs", description="for attribution: NUTS within Gibbs over the assignment, or "
-        "NUTS on the marginal")
+        "gibbs",
+        description="for attribution: NUTS within Gibbs over the assignment, or "
+        "NUTS on the marginal",
+    )
     init: Literal["median", "uniform"] = Field(
-        "median", description="chain starts: the median of 15 prior draws of each chain's "
-        "own, or uniform in [-2, 2] on the unconstrained scale (NumPyro's default)")
+        "median",
+        description="chain starts: the median of 15 prior draws of each chain's "
+        "own, or uniform in [-2, 2] on the unconstrained scale (NumPyro's default)",
+    )
     chains: int = Field(4, ge=1)
     warmup: int = Field(1000, ge=1)
     draws: int = Field(1000, ge=1, description="kept draws per chain")

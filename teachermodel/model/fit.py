@@ -78,8 +78,9 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     runtime.ensure_configured()
     config = FitConfig() if config is None else config
     if config.prior != "population" and study.self_reports is None:
-        raise StudyError(f"prior mode '{config.prior}' needs self-reports; the study has none",
-                         file=study.path)
+        raise StudyError(
+            f"prior mode '{config.prior}' needs self-reports; the study has none", file=study.path
+        )
     # the spec as the model uses it under this prior mode (what the file records)
     config = config.model_copy(update={"model": for_prior(config.model, config.prior)})
     data = arrays.from_study(study)
@@ -88,8 +89,9 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
         likelihood = "attribution" if band > 1 else "latest"
         config = config.model_copy(update={"likelihood": likelihood})
     design = data.design
-    model = partial(teacher_v2, config=config.model, prior=config.prior,
-                    likelihood=config.likelihood)
+    model = partial(
+        teacher_v2, config=config.model, prior=config.prior, likelihood=config.likelihood
+    )
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
 
     draw_prior = predictive.prior_sampler(model, k_prior, design, config.prior_draws)
@@ -98,8 +100,11 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
         prior = draw_prior()
         prior = {k: prior[k] for k in posterior.saved_sites(prior)}
         room = predictive.max_strays(design, prior["stray_rate"])
-        return prior, room, predictive.statistics(k_prior_pc, design, prior,
-                                                  np.arange(config.prior_draws), room)
+        return (
+            prior,
+            room,
+            predictive.statistics(k_prior_pc, design, prior, np.arange(config.prior_draws), room),
+        )
 
     # the prior and its predictive check do not depend on the posterior: a second thread
     # compiles and draws them (and so compiles the press simulator) while MCMC compiles,
@@ -108,16 +113,20 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
         prior_job = pool.submit(prior_and_its_check)
         sampled = sampling.sample(data, config, model, k_mcmc, progress_bar=progress_bar)
         prior, room, prior_pc = prior_job.result()
-    samples = {k: np.asarray(v)
-               for k, v in sampled.mcmc.get_samples(group_by_chain=True).items()}
+    samples = {k: np.asarray(v) for k, v in sampled.mcmc.get_samples(group_by_chain=True).items()}
     per_chain = max(1, min(config.draws, math.ceil(config.predictive_draws / config.chains)))
     picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
     posterior_picks = {k: v[:, picks] for k, v in samples.items()}
     # the same room as the prior's (one compiled simulator) unless the posterior needs more
     room = max(room, predictive.max_strays(design, posterior_picks["stray_rate"]))
     return posterior.assemble(
-        study=study, data=data, config=config, sampled=sampled,
-        prior={k: v for k, v in prior.items() if k in samples}, prior_predictive=prior_pc,
-        posterior_predictive=predictive.statistics(k_post_pc, design, posterior_picks, picks,
-                                                   room),
-        seed=seed, band=band)
+        study=study,
+        data=data,
+        config=config,
+        sampled=sampled,
+        prior={k: v for k, v in prior.items() if k in samples},
+        prior_predictive=prior_pc,
+        posterior_predictive=predictive.statistics(k_post_pc, design, posterior_picks, picks, room),
+        seed=seed,
+        band=band,
+    )

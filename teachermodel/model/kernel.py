@@ -188,12 +188,12 @@ class AssignmentGibbs(MCMCKernel):
         """Initialise NUTS on the model given the statistics in ``model_args``."""
         key, k_inner = jax.random.split(rng_key)
         self._num_warmup = num_warmup
-        hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args[:2],
-                                    model_kwargs)
+        hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args[:2], model_kwargs)
         design, statistics, data = model_args
         weights, recursion = self._filter_at(hmc_state.z, design, data)
-        return AssignmentGibbsState(hmc_state, statistics, jnp.zeros(()),
-                                    median_spacing(design), weights, recursion, key)
+        return AssignmentGibbsState(
+            hmc_state, statistics, jnp.zeros(()), median_spacing(design), weights, recursion, key
+        )
 
     def sample(self, state, model_args, model_kwargs):
         """One iteration: shift, assignment, NUTS (see the module docstring)."""
@@ -204,21 +204,30 @@ class AssignmentGibbs(MCMCKernel):
         if self._shift:
             due = (i < self._num_warmup) | (i % self._shift_every == 0)
             z, weights, recursion, accepted = jax.lax.cond(
-                due, partial(self._shift_move, spacing=state.spacing, design=design, data=data),
-                lambda key, *current: current, k_shift, *current)
+                due,
+                partial(self._shift_move, spacing=state.spacing, design=design, data=data),
+                lambda key, *current: current,
+                k_shift,
+                *current,
+            )
         else:
             z, weights, recursion, accepted = current
         assignment = fb.sample_assignment(k_draw, data, weights, recursion)
-        statistics = fb.assignment_statistics(data, assignment, design.n_actions,
-                                              design.session_participant,
-                                              design.n_participants)
+        statistics = fb.assignment_statistics(
+            data, assignment, design.n_actions, design.session_participant, design.n_participants
+        )
         args = (design, statistics)
         hmc_state = self.inner.refresh(state.hmc_state._replace(z=z), args, model_kwargs)
         hmc_state = self.inner.sample(hmc_state, args, model_kwargs)
         weights, recursion = self._filter_at(hmc_state.z, design, data)
-        return state._replace(hmc_state=hmc_state, statistics=statistics,
-                              shift_accepted=accepted, weights=weights, recursion=recursion,
-                              rng_key=key)
+        return state._replace(
+            hmc_state=hmc_state,
+            statistics=statistics,
+            shift_accepted=accepted,
+            weights=weights,
+            recursion=recursion,
+            rng_key=key,
+        )
 
     # -- the pieces -------------------------------------------------------------------------
 
@@ -230,17 +239,30 @@ class AssignmentGibbs(MCMCKernel):
         local = jnp.zeros(design.n_participants)
         for site in sites.values():
             if site["type"] == "sample" and any(
-                    f.name == "participant" for f in site["cond_indep_stack"]):
+                f.name == "participant" for f in site["cond_indep_stack"]
+            ):
                 local = local + site["fn"].log_prob(site["value"])
-        return (sites["theta"]["value"], jnp.log(sites["delay_shape"]["value"]),
-                sites["kappa"]["value"], sites["stray_rate"]["value"], local)
+        return (
+            sites["theta"]["value"],
+            jnp.log(sites["delay_shape"]["value"]),
+            sites["kappa"]["value"],
+            sites["stray_rate"]["value"],
+            local,
+        )
 
     def _filter(self, design, data, theta, log_shape, kappa, stray_rate):
         """Weights and forward recursion (states kept) of every session at θ."""
         attrs, k, shape, rates = session_teachers(design, theta, kappa, jnp.exp(log_shape))
-        weights = fb.attribution_weights(data, attrs, k, shape, design.n_actions,
-                                         stray_rate=stray_rate, stray_plus=STRAY_PLUS,
-                                         rates=rates)
+        weights = fb.attribution_weights(
+            data,
+            attrs,
+            k,
+            shape,
+            design.n_actions,
+            stray_rate=stray_rate,
+            stray_plus=STRAY_PLUS,
+            rates=rates,
+        )
         return weights, fb.forward_filter(data, weights, stray_rate, keep_states=True)
 
     def _filter_at(self, z, design, data):
@@ -259,16 +281,18 @@ class AssignmentGibbs(MCMCKernel):
         matrix = self._affine_matrix(z, design, v, unflatten)  # [P, 6, 6]
         delay = jnp.exp(theta[:, _DELAY])
         size = jax.random.uniform(k_size, (n_p,), minval=1 - JITTER, maxval=1 + JITTER)
-        proposed = delay + jnp.where(jax.random.bernoulli(k_sign, 0.5, (n_p,)), 1.0,
-                                     -1.0) * size * spacing
+        proposed = (
+            delay + jnp.where(jax.random.bernoulli(k_sign, 0.5, (n_p,)), 1.0, -1.0) * size * spacing
+        )
         valid = proposed > 0
         step = jnp.log(jnp.where(valid, proposed, delay)) - theta[:, _DELAY]
         target = jnp.zeros((n_p, 6)).at[:, _DELAY].set(step).at[:, 5].set(-step)
         v_new = v + jnp.linalg.solve(matrix, target[..., None])[..., 0]
         z_new = unflatten(v_new)
         theta_new, log_shape_new, _, _, local_new = self._local(z_new, design)
-        weights_new, recursion_new = self._filter(design, data, theta_new, log_shape_new,
-                                                  kappa, stray_rate)
+        weights_new, recursion_new = self._filter(
+            design, data, theta_new, log_shape_new, kappa, stray_rate
+        )
 
         def per_person(r):
             return jax.ops.segment_sum(r.log_likelihood, participant, n_p)
@@ -277,8 +301,9 @@ class AssignmentGibbs(MCMCKernel):
         log_ratio = local_new + per_person(recursion_new) - local - per_person(recursion) - step
         accept = valid & (jnp.log(jax.random.uniform(k_accept, (n_p,))) < log_ratio)
         z = unflatten(jnp.where(accept[:, None], v_new, v))
-        weights, recursion = _select(accept[participant], (weights, recursion),
-                                     (weights_new, recursion_new))
+        weights, recursion = _select(
+            accept[participant], (weights, recursion), (weights_new, recursion_new)
+        )
         return z, weights, recursion, jnp.mean(accept.astype(float))
 
     def _affine_matrix(self, z, design, v, unflatten):
@@ -323,10 +348,15 @@ def _select(use_second, first, second):
 
     (weights, recursion), (weights_b, recursion_b) = first, second
     last = ("alpha", "final")
-    return (fb.AttributionWeights(*map(pick, weights, weights_b)),
-            recursion._replace(**{f: pick(getattr(recursion, f), getattr(recursion_b, f),
-                                          -1 if f in last else 0)
-                                  for f in recursion._fields}))
+    return (
+        fb.AttributionWeights(*map(pick, weights, weights_b)),
+        recursion._replace(
+            **{
+                f: pick(getattr(recursion, f), getattr(recursion_b, f), -1 if f in last else 0)
+                for f in recursion._fields
+            }
+        ),
+    )
 
 
 def median_spacing(design) -> Array:

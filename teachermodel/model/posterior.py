@@ -41,8 +41,16 @@ from teachermodel.errors import StudyError
 from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, RETIRED, SUPPORTED_VERSIONS
 from teachermodel.outputs import atomic_file
 
-__all__ = ["COMPRESSION_LEVEL", "GROUPS", "ROOT_ATTRS", "SAMPLE_DIMS", "assemble", "load",
-           "save", "validate"]
+__all__ = [
+    "COMPRESSION_LEVEL",
+    "GROUPS",
+    "ROOT_ATTRS",
+    "SAMPLE_DIMS",
+    "assemble",
+    "load",
+    "save",
+    "validate",
+]
 
 #: the sample dimensions of every group of draws (posterior, prior, predictive)
 SAMPLE_DIMS = ("chain", "draw")
@@ -79,8 +87,18 @@ _ENGINE = "h5netcdf"
 _NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "delay_shape_z", "delay_shape_eta")
 
 
-def assemble(*, study, data, config, sampled, prior, prior_predictive, posterior_predictive,
-             seed: int, band: int):
+def assemble(
+    *,
+    study,
+    data,
+    config,
+    sampled,
+    prior,
+    prior_predictive,
+    posterior_predictive,
+    seed: int,
+    band: int,
+):
     """A fit's `xarray.DataTree` from its parts (the layout in the module docstring).
 
     Parameters
@@ -116,21 +134,25 @@ def assemble(*, study, data, config, sampled, prior, prior_predictive, posterior
     tree = arviz_base.from_numpyro(adapter, coords=coords, dims=DIMS)
 
     def dataset(values, **kw):
-        return arviz_base.dict_to_dataset(values, coords=coords, dims=DIMS,
-                                          inference_library=numpyro, **kw)
+        return arviz_base.dict_to_dataset(
+            values, coords=coords, dims=DIMS, inference_library=numpyro, **kw
+        )
 
     # each participant's feedback log-likelihood is the sum over their sessions
     per_session = sampled.session_log_likelihood
     sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
-        design.n_participants)
+        design.n_participants
+    )
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
     groups["sample_stats"] = groups["sample_stats"].drop_vars(
-        [v for v in groups["sample_stats"].data_vars if v.startswith("log_likelihood")])
+        [v for v in groups["sample_stats"].data_vars if v.startswith("log_likelihood")]
+    )
     groups["posterior"].attrs["sampling_time"] = sampled.sampling_time
-    groups["log_likelihood"] = dataset({"feedback": per_session @ sessions_of,
-                                        "feedback_session": per_session},
-                                       skip_event_dims=True)
+    groups["log_likelihood"] = dataset(
+        {"feedback": per_session @ sessions_of, "feedback_session": per_session},
+        skip_event_dims=True,
+    )
     groups["prior"] = dataset(prior)
     groups["prior_predictive"] = prior_predictive
     groups["posterior_predictive"] = posterior_predictive
@@ -183,8 +205,9 @@ def validate(tree, file=None) -> None:
             file=file,
         )
     if attrs["model_name"] in RETIRED:
-        raise StudyError(f"a {attrs['model_name']} posterior file: "
-                         f"{RETIRED[attrs['model_name']]}", file=file)
+        raise StudyError(
+            f"a {attrs['model_name']} posterior file: {RETIRED[attrs['model_name']]}", file=file
+        )
     if attrs["model_name"] != MODEL_NAME:
         raise StudyError(
             f"model '{attrs['model_name']}' is not known to this teachermodel "
@@ -234,11 +257,13 @@ def _compression(tree) -> dict:
     encoding = {}
     for node in tree.subtree:
         own = node.to_dataset(inherit=False)
-        numeric = [name for name, var in own.variables.items()
-                   if var.dtype.kind in "biuf" and var.ndim > 0]
+        numeric = [
+            name for name, var in own.variables.items() if var.dtype.kind in "biuf" and var.ndim > 0
+        ]
         if numeric:
-            encoding[node.path] = {name: {"zlib": True, "complevel": COMPRESSION_LEVEL}
-                                   for name in numeric}
+            encoding[node.path] = {
+                name: {"zlib": True, "complevel": COMPRESSION_LEVEL} for name in numeric
+            }
     return encoding
 
 
@@ -290,19 +315,21 @@ def _observed_data(data, coords):
     stats = arrays.section4a_statistics(design, presses.time, presses.value, presses.mask)
     p = ("participant",)
     data_vars = {name: (p, np.asarray(v)) for name, v in stats.items()}
-    data_vars["latest_counts"] = (("participant", "rank_level", "outcome"),
-                                  np.asarray(latest.counts))
+    data_vars["latest_counts"] = (
+        ("participant", "rank_level", "outcome"),
+        np.asarray(latest.counts),
+    )
     for field in latest._fields[1:]:
         data_vars[f"latest_{field}"] = (p, np.asarray(getattr(latest, field)))
     data_vars["press_time"] = (("session", "press"), np.asarray(presses.time))
     data_vars["press_value"] = (("session", "press"), np.asarray(presses.value))
     data_vars["press_mask"] = (("session", "press"), np.asarray(presses.mask))
     if design.has_reports:
-        reports = np.where(np.asarray(design.report_observed),
-                           np.asarray(design.report_value), np.nan)
+        reports = np.where(
+            np.asarray(design.report_observed), np.asarray(design.report_value), np.nan
+        )
         data_vars["self_report"] = (("participant", "attribute"), reports)
-    keep = {k: coords[k] for k in ("participant", "attribute", "session", "rank_level",
-                                   "outcome")}
+    keep = {k: coords[k] for k in ("participant", "attribute", "session", "rank_level", "outcome")}
     return xr.Dataset(data_vars, coords=keep)
 
 
@@ -317,8 +344,7 @@ def _constant_data(design, coords):
         "t_start": (sa, np.asarray(design.t_start)),
         "duration": (sa, np.asarray(design.duration)),
         "action_mask": (sa, np.asarray(design.action_mask)),
-        "session_participant": (("session",),
-                                participants[np.asarray(design.session_participant)]),
+        "session_participant": (("session",), participants[np.asarray(design.session_participant)]),
         "session_id": (("session",), np.asarray(design.sessions, dtype=object)),
         "n_actions": ((), design.n_actions),
     }

@@ -37,11 +37,20 @@ def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, ma
     def one(key, attributes, kappa, delay_shape, stray_rate):
         a = feedback.Attributes(*(attributes[sp, k] for k in range(len(ATTRIBUTES))))
         presses = feedback.sample_presses(
-            key, a, kappa[sp], delay_shape[sp], design.rank, design.t_start, design.n_actions,
-            stray_rate, mask=design.action_mask, duration=design.duration,
-            stray_plus=STRAY_PLUS, max_strays=max_strays)
-        return arrays.section4a_statistics(design, presses.time, presses.value,
-                                              presses.mask)
+            key,
+            a,
+            kappa[sp],
+            delay_shape[sp],
+            design.rank,
+            design.t_start,
+            design.n_actions,
+            stray_rate,
+            mask=design.action_mask,
+            duration=design.duration,
+            stray_plus=STRAY_PLUS,
+            max_strays=max_strays,
+        )
+        return arrays.section4a_statistics(design, presses.time, presses.value, presses.mask)
 
     # lax.map, not vmap: the batched sampler takes 2–3× longer to compile, and compile
     # time, not run time, dominates here
@@ -78,15 +87,24 @@ def statistics(key, design, draws: dict, draw_index, max_strays: int):
     pad = -n % _CHUNK
     flat = [np.concatenate([x, np.repeat(x[-1:], pad, 0)]) for x in flat]
     keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, 0)])
-    parts = [_simulate_chunk(keys[i:i + _CHUNK], *(x[i:i + _CHUNK] for x in flat), design,
-                             max_strays=max_strays) for i in range(0, n + pad, _CHUNK)]
-    stats = {name: np.concatenate([np.asarray(p[name]) for p in parts])[:n]
-             for name in parts[0]}
-    data_vars = {name: (("chain", "draw", "participant"), v.reshape(*shape, -1))
-                 for name, v in stats.items()}
-    return xr.Dataset(data_vars, coords={"chain": np.arange(shape[0]),
-                                         "draw": np.asarray(draw_index),
-                                         "participant": list(design.participants)})
+    parts = [
+        _simulate_chunk(
+            keys[i : i + _CHUNK], *(x[i : i + _CHUNK] for x in flat), design, max_strays=max_strays
+        )
+        for i in range(0, n + pad, _CHUNK)
+    ]
+    stats = {name: np.concatenate([np.asarray(p[name]) for p in parts])[:n] for name in parts[0]}
+    data_vars = {
+        name: (("chain", "draw", "participant"), v.reshape(*shape, -1)) for name, v in stats.items()
+    }
+    return xr.Dataset(
+        data_vars,
+        coords={
+            "chain": np.arange(shape[0]),
+            "draw": np.asarray(draw_index),
+            "participant": list(design.participants),
+        },
+    )
 
 
 def prior_draws(model, key, design, n: int, names=None) -> dict:
@@ -111,8 +129,7 @@ def prior_sampler(model, key, design, n: int):
 
     def draw(names=None) -> dict:
         draws = lowered.compile()(key, design)
-        return {name: np.asarray(draws[name])[None]
-                for name in (draws if names is None else names)}
+        return {name: np.asarray(draws[name])[None] for name in (draws if names is None else names)}
 
     return draw
 
@@ -144,10 +161,12 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
     design = arrays.from_study(study).design
     k_prior, k_sim = jax.random.split(jax.random.key(seed))
     model = partial(teacher_v2, config=config.model, prior=config.prior)
-    out = prior_draws(model, k_prior, design, draws,
-                      ("attributes", "kappa", "delay_shape", "stray_rate"))
-    return out, statistics(k_sim, design, out, np.arange(draws),
-                           max_strays(design, out["stray_rate"]))
+    out = prior_draws(
+        model, k_prior, design, draws, ("attributes", "kappa", "delay_shape", "stray_rate")
+    )
+    return out, statistics(
+        k_sim, design, out, np.arange(draws), max_strays(design, out["stray_rate"])
+    )
 
 
 def coverage(tree, *, level: float = 0.9, group: str = "posterior_predictive"):

@@ -48,9 +48,13 @@ class ReportingNUTS(NUTS):
         divergence."""
         state = super().sample(state, model_args, model_kwargs)
         periodic = (state.i + 1) % REPORT_EVERY == 0
-        jax.lax.cond(periodic | state.diverging, lambda: jax.debug.callback(
-            self._report, state.i, state.adapt_state.step_size, state.diverging, periodic),
-            lambda: None)
+        jax.lax.cond(
+            periodic | state.diverging,
+            lambda: jax.debug.callback(
+                self._report, state.i, state.adapt_state.step_size, state.diverging, periodic
+            ),
+            lambda: None,
+        )
         return state
 
 
@@ -94,13 +98,21 @@ class FitProgress:
         console = Console(file=self._stream)
         if console.is_terminal:
             self._progress = Progress(
-                TextColumn(f"NUTS {self.chains} chains  {{task.fields[phase]}}"), BarColumn(),
-                MofNCompleteColumn(), TextColumn("step {task.fields[step]}"),
-                TextColumn("div {task.fields[div]}"), TimeElapsedColumn(), TextColumn("<"),
-                TimeRemainingColumn(), console=console, transient=False)
+                TextColumn(f"NUTS {self.chains} chains  {{task.fields[phase]}}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("step {task.fields[step]}"),
+                TextColumn("div {task.fields[div]}"),
+                TimeElapsedColumn(),
+                TextColumn("<"),
+                TimeRemainingColumn(),
+                console=console,
+                transient=False,
+            )
             self._progress.start()
-            self._task = self._progress.add_task("fit", total=self.total, phase="warm-up",
-                                                 step="-", div=0)
+            self._task = self._progress.add_task(
+                "fit", total=self.total, phase="warm-up", step="-", div=0
+            )
         return self
 
     def __exit__(self, exc_type, *exc):
@@ -143,18 +155,26 @@ class FitProgress:
         self._last_draw = now
         step = f"{np.nanmean(self._step):.3g}" if np.isfinite(self._step).any() else "-"
         if self._progress is not None:
-            self._progress.update(self._task, completed=self.done, phase=self._phase,
-                                  step=step, div=self.divergences)
+            self._progress.update(
+                self._task, completed=self.done, phase=self._phase, step=step, div=self.divergences
+            )
             return
         share = self.done / self.total
-        if (share >= self._next_line or self.done == self.total
-                or now - self._last_line >= PLAIN_EVERY_S):
+        if (
+            share >= self._next_line
+            or self.done == self.total
+            or now - self._last_line >= PLAIN_EVERY_S
+        ):
             self._last_line = now
             elapsed = now - self._start
             left = self._time_left(now)
-            print(f"NUTS {self.chains} chains  {self._phase}  {self.done}/{self.total}  "
-                  f"step {step}  div {self.divergences}  {elapsed:.0f} s, about {left:.0f} s "
-                  "left", file=self._stream, flush=True)
+            print(
+                f"NUTS {self.chains} chains  {self._phase}  {self.done}/{self.total}  "
+                f"step {step}  div {self.divergences}  {elapsed:.0f} s, about {left:.0f} s "
+                "left",
+                file=self._stream,
+                flush=True,
+            )
             while self._next_line <= share:
                 self._next_line += 0.1
 

@@ -28,8 +28,14 @@ from teachermodel.model.teacher_v2 import feedback_log_likelihood
 __all__ = ["Sampled", "sample"]
 
 #: NUTS statistics kept in ``sample_stats`` (ArviZ renames them: lp, step_size, n_steps, …)
-EXTRA_FIELDS = ("diverging", "accept_prob", "energy", "potential_energy", "num_steps",
-                "adapt_state.step_size")
+EXTRA_FIELDS = (
+    "diverging",
+    "accept_prob",
+    "energy",
+    "potential_energy",
+    "num_steps",
+    "adapt_state.step_size",
+)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,18 +83,29 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
     """
     design = data.design
     max_delay = config.model.attribution.max_delay
-    sampler = "assignment-gibbs" if (config.likelihood == "attribution"
-                                     and config.sampler == "gibbs") else "nuts"
-    observed = (data.latest if sampler == "assignment-gibbs"
-                else data.observations(config.likelihood, max_delay))
+    sampler = (
+        "assignment-gibbs"
+        if (config.likelihood == "attribution" and config.sampler == "gibbs")
+        else "nuts"
+    )
+    observed = (
+        data.latest
+        if sampler == "assignment-gibbs"
+        else data.observations(config.likelihood, max_delay)
+    )
     chain_method = "parallel" if jax.local_device_count() >= config.chains else "sequential"
     bar = progress.FitProgress(config.chains, config.warmup, config.draws)
     init = init_to_median(num_samples=15) if config.init == "median" else init_to_uniform()
-    options = dict(init_strategy=init,
-                   target_accept_prob=config.target_accept,
-                   max_tree_depth=config.max_tree_depth)
-    kernel = (progress.ReportingNUTS(model, report=bar.report, **options) if progress_bar
-              else NUTS(model, **options))
+    options = dict(
+        init_strategy=init,
+        target_accept_prob=config.target_accept,
+        max_tree_depth=config.max_tree_depth,
+    )
+    kernel = (
+        progress.ReportingNUTS(model, report=bar.report, **options)
+        if progress_bar
+        else NUTS(model, **options)
+    )
     extra_fields, args = EXTRA_FIELDS, (design, observed)
     if sampler == "assignment-gibbs":
         # starts from the latest assignment's statistics; every iteration draws a new one
@@ -96,8 +113,14 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
         # ... and reads each draw's exact per-session log-likelihood off its recursion
         extra_fields = (*EXTRA_FIELDS, "shift_accepted", "log_likelihood")
         args = (*args, data.attribution(max_delay))
-    mcmc = MCMC(kernel, num_warmup=config.warmup, num_samples=config.draws,
-                num_chains=config.chains, chain_method=chain_method, progress_bar=False)
+    mcmc = MCMC(
+        kernel,
+        num_warmup=config.warmup,
+        num_samples=config.draws,
+        num_chains=config.chains,
+        chain_method=chain_method,
+        progress_bar=False,
+    )
     start = time.monotonic()
     with bar if progress_bar else contextlib.nullcontext():
         mcmc.run(key, *args, extra_fields=extra_fields)
@@ -105,23 +128,38 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
     if sampler == "assignment-gibbs":
         per_session = np.asarray(mcmc.get_extra_fields(group_by_chain=True)["log_likelihood"])
     else:
-        per_session = _session_log_likelihood(mcmc.get_samples(group_by_chain=True), data,
-                                              config)
-    return Sampled(mcmc=mcmc, sampler=sampler, chain_method=chain_method,
-                   sampling_time=float(sampling_time), session_log_likelihood=per_session)
+        per_session = _session_log_likelihood(mcmc.get_samples(group_by_chain=True), data, config)
+    return Sampled(
+        mcmc=mcmc,
+        sampler=sampler,
+        chain_method=chain_method,
+        sampling_time=float(sampling_time),
+        session_log_likelihood=per_session,
+    )
 
 
 def _session_log_likelihood(samples, data, config) -> np.ndarray:
     """The feedback log-likelihood of each session at every posterior draw [C, D, S]."""
     design = data.design
-    observed = (data.session_statistics() if config.likelihood == "latest"
-                else data.observations("attribution", config.model.attribution.max_delay))
+    observed = (
+        data.session_statistics()
+        if config.likelihood == "latest"
+        else data.observations("attribution", config.model.attribution.max_delay)
+    )
 
     @jax.jit
     def one(theta, kappa, delay_shape, stray_rate):
         return feedback_log_likelihood(
-            design, observed, theta, kappa, delay_shape, stray_rate,
-            likelihood=config.likelihood, config=config.model, per_session=True)
+            design,
+            observed,
+            theta,
+            kappa,
+            delay_shape,
+            stray_rate,
+            likelihood=config.likelihood,
+            config=config.model,
+            per_session=True,
+        )
 
     names = ("theta", "kappa", "delay_shape", "stray_rate")
     chains, draws = np.shape(samples["theta"])[:2]

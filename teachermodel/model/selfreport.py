@@ -43,6 +43,9 @@ def log_likelihood(design, theta, alpha, beta, omega, config):
     left, right = value <= bound_lo, value >= bound_hi
     loc = alpha + beta * theta
     exact = dist.Normal(loc, omega).log_prob(y)
-    terms = jnp.where(left, log_ndtr((lower - loc) / omega),
-                      jnp.where(right, log_ndtr((loc - upper) / omega), exact))
+    terms = jnp.where(
+        left,
+        log_ndtr((lower - loc) / omega),
+        jnp.where(right, log_ndtr((loc - upper) / omega), exact),
+    )
     return jnp.sum(jnp.where(design.report_observed, terms, 0.0), -1)

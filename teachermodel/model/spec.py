@@ -39,9 +39,11 @@ MODEL_VERSION = 1
 #: model versions this package can read back from a posterior file
 SUPPORTED_VERSIONS = (1,)
 #: models this package no longer fits or reads, and why (named in the error message)
-RETIRED = {"teacher_v1": "teacher_v1 (point mass at F = 1, bias with a corner at B = ½) was "
-           "replaced by teacher_v2 (smooth per-sign response rates) in teachermodel 0.2; "
-           "refit the study, or use teachermodel 0.1 to read it"}
+RETIRED = {
+    "teacher_v1": "teacher_v1 (point mass at F = 1, bias with a corner at B = ½) was "
+    "replaced by teacher_v2 (smooth per-sign response rates) in teachermodel 0.2; "
+    "refit the study, or use teachermodel 0.1 to read it"
+}
 
 
 class _Strict(BaseModel):
@@ -101,8 +103,10 @@ class DelayShape(_Strict):
     mean_scale: PositiveFloat
     sd_scale: PositiveFloat
     parameterization: Literal["non-centred", "centred"] = Field(
-        "non-centred", description="how log σ_δp is sampled: non-centred by default (the "
-        "centred form has a funnel when people's σ_δ are alike: models/fit/teacher_v2.toml)")
+        "non-centred",
+        description="how log σ_δp is sampled: non-centred by default (the "
+        "centred form has a funnel when people's σ_δ are alike: models/fit/teacher_v2.toml)",
+    )
 
 
 class Stray(_Strict):
@@ -133,8 +137,10 @@ class Hierarchy(_Strict):
     """Which θ slots are sampled centred (the others non-centred)."""
 
     centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
-        (), description="attributes (θ slots) sampled directly from their population normal "
-        "given the others, for everyone; the others non-centred (mu + tau·L·z_p)")
+        (),
+        description="attributes (θ slots) sampled directly from their population normal "
+        "given the others, for everyone; the others non-centred (mu + tau·L·z_p)",
+    )
 
     @model_validator(mode="after")
     def _distinct(self):
@@ -147,8 +153,10 @@ class Attribution(_Strict):
     """The ``attribution`` likelihood's band: the longest delay a press may have."""
 
     max_delay: PositiveFloat = Field(
-        8.0, description="seconds: a press answers only an action started at most this long "
-        "before it (the band of the attribution recursion); older ones leave it a stray")
+        8.0,
+        description="seconds: a press answers only an action started at most this long "
+        "before it (the band of the attribution recursion); older ones leave it a stray",
+    )
 
 
 class ModelConfig(_Strict):

@@ -139,8 +139,15 @@ def to_natural(theta):
     """θ [..., 5] → the attributes (F, D, S, B, A) [..., 5]: F and B from the per-sign rates
     (`teachermodel.feedback.frequency_bias`), exp for delay, sigmoid for the other two."""
     f, b = fb.frequency_bias(*map(jax.nn.sigmoid, _rates(theta)))
-    return jax.nn.sigmoid(theta).at[..., 1].set(jnp.exp(theta[..., 1])) \
-        .at[..., _F].set(f).at[..., _B].set(b)
+    return (
+        jax.nn.sigmoid(theta)
+        .at[..., 1]
+        .set(jnp.exp(theta[..., 1]))
+        .at[..., _F]
+        .set(f)
+        .at[..., _B]
+        .set(b)
+    )
 
 
 def link_attributes(theta):
@@ -175,13 +182,20 @@ def for_prior(config: ModelConfig, prior: str) -> ModelConfig:
     on the report, not the population normal a centred site is drawn from), so its
     ``hierarchy.centred`` is emptied.  `teachermodel.model.fit.fit_study` records this config."""
     if prior == "self-report" and config.hierarchy.centred:
-        return config.model_copy(update={"hierarchy": config.hierarchy.model_copy(
-            update={"centred": ()})})
+        return config.model_copy(
+            update={"hierarchy": config.hierarchy.model_copy(update={"centred": ()})}
+        )
     return config
 
 
-def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "population",
-               likelihood: str = "latest"):
+def teacher_v2(
+    design,
+    feedback=None,
+    *,
+    config: ModelConfig,
+    prior: str = "population",
+    likelihood: str = "latest",
+):
     """The `teacher_v2` NumPyro model.
 
     Parameters
@@ -211,8 +225,10 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     n_p, n_k = design.n_participants, len(ATTRIBUTES)
 
     with numpyro.plate("attribute", n_k):
-        mu = numpyro.sample("mu", dist.Normal(_vector(attrs_cfg.column("mu_loc")),
-                                              _vector(attrs_cfg.column("mu_scale"))))
+        mu = numpyro.sample(
+            "mu",
+            dist.Normal(_vector(attrs_cfg.column("mu_loc")), _vector(attrs_cfg.column("mu_scale"))),
+        )
         tau = numpyro.sample("tau", dist.HalfNormal(_vector(attrs_cfg.column("tau_scale"))))
     chol = numpyro.sample("L", dist.LKJCholesky(n_k, config.correlation.lkj_concentration))
     numpyro.deterministic("corr", chol @ chol.T)
@@ -220,11 +236,11 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
     k_cfg, d_cfg = config.kappa, config.delay_shape
     kappa_mean = numpyro.sample("kappa_mean", dist.Normal(k_cfg.mean_loc, k_cfg.mean_scale))
     kappa_sd = numpyro.sample("kappa_sd", dist.HalfNormal(k_cfg.sd_scale))
-    shape_mean = numpyro.sample("delay_shape_mean",
-                                dist.Normal(d_cfg.mean_loc, d_cfg.mean_scale))
+    shape_mean = numpyro.sample("delay_shape_mean", dist.Normal(d_cfg.mean_loc, d_cfg.mean_scale))
     shape_sd = numpyro.sample("delay_shape_sd", dist.HalfNormal(d_cfg.sd_scale))
     stray_rate = numpyro.sample(
-        "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale))
+        "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale)
+    )
 
     theta = _theta(design, mu, tau[:, None] * chol, config, prior)
     with numpyro.plate("participant", n_p):
@@ -235,8 +251,9 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
             shape_z = numpyro.sample("delay_shape_z", dist.Normal(0.0, 1.0))
             log_shape = shape_mean + shape_sd * shape_z
     log_max = jnp.log(k_cfg.max)
-    kappa = numpyro.deterministic("kappa", jnp.exp(
-        log_max - jax.nn.softplus(log_max - (kappa_mean + kappa_sd * kappa_z))))
+    kappa = numpyro.deterministic(
+        "kappa", jnp.exp(log_max - jax.nn.softplus(log_max - (kappa_mean + kappa_sd * kappa_z)))
+    )
     delay_shape = numpyro.deterministic("delay_shape", jnp.exp(log_shape))
     numpyro.deterministic("attributes", to_natural(theta))
 
@@ -245,15 +262,26 @@ def teacher_v2(design, feedback=None, *, config: ModelConfig, prior: str = "popu
         with numpyro.plate("attribute", n_k):
             alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
             beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
-            omega = numpyro.sample("report_omega",
-                                   dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
+            omega = numpyro.sample("report_omega", dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
         with numpyro.plate("participant", n_p):
-            numpyro.factor("self_report", selfreport.log_likelihood(
-                design, link_attributes(theta), alpha, beta, omega, config))
+            numpyro.factor(
+                "self_report",
+                selfreport.log_likelihood(
+                    design, link_attributes(theta), alpha, beta, omega, config
+                ),
+            )
     if feedback is None:
         return
-    ll = feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate,
-                                 likelihood=likelihood, config=config)
+    ll = feedback_log_likelihood(
+        design,
+        feedback,
+        theta,
+        kappa,
+        delay_shape,
+        stray_rate,
+        likelihood=likelihood,
+        config=config,
+    )
     with numpyro.plate("participant", n_p):
         numpyro.factor("feedback", ll)
 
@@ -296,8 +324,7 @@ def _partly_centred_theta(mu, scale, centred: list[int], n_p: int):
     loc = mu[c] + (theta_r - mu[r]) @ gain
     chol_c = jnp.linalg.cholesky(cov[np.ix_(c, c)] - cov[np.ix_(c, r)] @ gain)
     with numpyro.plate("participant", n_p):
-        theta_c = numpyro.sample("theta_centred", dist.MultivariateNormal(loc,
-                                                                          scale_tril=chol_c))
+        theta_c = numpyro.sample("theta_centred", dist.MultivariateNormal(loc, scale_tril=chol_c))
     return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
@@ -310,8 +337,18 @@ def session_teachers(design, theta, kappa, delay_shape):
     return attributes, kappa[sp], delay_shape[sp], tuple(r[sp] for r in _rates(theta))
 
 
-def feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_rate, *,
-                            likelihood, config, per_session: bool = False):
+def feedback_log_likelihood(
+    design,
+    feedback,
+    theta,
+    kappa,
+    delay_shape,
+    stray_rate,
+    *,
+    likelihood,
+    config,
+    per_session: bool = False,
+):
     """Log-likelihood of the feedback at θ [P, 5], per participant [P] (or per session [S]).
 
     ``feedback`` is one of
@@ -326,21 +363,37 @@ def feedback_log_likelihood(design, feedback, theta, kappa, delay_shape, stray_r
       assignments (`teachermodel.study.arrays.StudyData.attribution`).
     """
     if isinstance(feedback, fb.AttributionData):
-        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa,
-                                                                 delay_shape)
-        weights = fb.attribution_weights(feedback, attributes, kappa, delay_shape,
-                                         design.n_actions, stray_rate=stray_rate,
-                                         stray_plus=STRAY_PLUS, rates=rates)
+        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa, delay_shape)
+        weights = fb.attribution_weights(
+            feedback,
+            attributes,
+            kappa,
+            delay_shape,
+            design.n_actions,
+            stray_rate=stray_rate,
+            stray_plus=STRAY_PLUS,
+            rates=rates,
+        )
         per = fb.forward_filter(feedback, weights, stray_rate).log_likelihood
-        return per if per_session else jax.ops.segment_sum(
-            per, design.session_participant, design.n_participants)
+        return (
+            per
+            if per_session
+            else jax.ops.segment_sum(per, design.session_participant, design.n_participants)
+        )
     natural = to_natural(theta)
     attributes = fb.Attributes(*(natural[..., k] for k in range(len(ATTRIBUTES))))
     rates = _rates(theta)
     if per_session:
-        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa,
-                                                                 delay_shape)
+        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa, delay_shape)
     max_delay = config.attribution.max_delay if likelihood == "attribution" else np.inf
     return fb.log_density_latest_from_statistics(
-        feedback, attributes, kappa, delay_shape, design.n_actions, stray_rate=stray_rate,
-        stray_plus=STRAY_PLUS, rates=rates, max_delay=max_delay)
+        feedback,
+        attributes,
+        kappa,
+        delay_shape,
+        design.n_actions,
+        stray_rate=stray_rate,
+        stray_plus=STRAY_PLUS,
+        rates=rates,
+        max_delay=max_delay,
+    )

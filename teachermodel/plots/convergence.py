@@ -38,8 +38,10 @@ _VARIABLE_UNITS = {
     "report_beta": "report slope β",
     "report_omega": "report scatter ω (link)",
 }
-_LINK_NOTE = ("θ: frequency = η (responsiveness), bias = Δ (sign preference), logit of "
-              "strictness and accuracy, log of delay [s]")
+_LINK_NOTE = (
+    "θ: frequency = η (responsiveness), bias = Δ (sign preference), logit of "
+    "strictness and accuracy, log of delay [s]"
+)
 
 
 def population_variables(tree) -> list[str]:
@@ -81,8 +83,15 @@ def _chain_legend(fig, pc, variables, y=0.995, visual="trace", attributes=True, 
     if divergent:
         handles.append(Line2D([], [], ls="none", marker="|", color="black", ms=9, mew=1.5))
         labels.append(f"divergent transition ({divergent})")
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
-               frameon=False, bbox_to_anchor=(0.5, y))
+    fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        ncol=len(labels),
+        fontsize=9,
+        frameon=False,
+        bbox_to_anchor=(0.5, y),
+    )
 
 
 def trace(tree, path, *, var_names=None) -> Path:
@@ -96,7 +105,10 @@ def trace(tree, path, *, var_names=None) -> Path:
     pyplot()
     variables = list(var_names or population_variables(tree))
     pc = azp.plot_trace_dist(
-        tree, var_names=variables, backend="matplotlib", compact=True,
+        tree,
+        var_names=variables,
+        backend="matplotlib",
+        compact=True,
         aes={"color": ["attribute"], "linestyle": ["chain"]},
         figure_kwargs={"figsize": (12.5, 1.75 * len(variables) + 1.4)},
     )
@@ -110,10 +122,10 @@ def trace(tree, path, *, var_names=None) -> Path:
     for ax in fig.axes:
         if ax.get_xlabel() == "Draw":
             ax.set_xlabel("draw (after warm-up)")
-    fig.suptitle(f"Trace and posterior density per chain\n{fit_label(tree)}", y=0.998,
-                 fontsize=11)
-    _chain_legend(fig, pc, variables, y=0.975,
-                  divergent=int(tree["sample_stats"]["diverging"].sum()))
+    fig.suptitle(f"Trace and posterior density per chain\n{fit_label(tree)}", y=0.998, fontsize=11)
+    _chain_legend(
+        fig, pc, variables, y=0.975, divergent=int(tree["sample_stats"]["diverging"].sum())
+    )
     fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
     fig.subplots_adjust(top=0.92, bottom=0.06, hspace=0.75)
     return save_figure(fig, path)
@@ -129,26 +141,36 @@ def rank(tree, path, *, var_names=None) -> Path:
     pyplot()
     variables = list(var_names or population_variables(tree))
     post = tree["posterior"]
-    panels = sum(int(np.prod([post[v].sizes[d] for d in post[v].dims
-                              if d not in SAMPLE_DIMS] or [1])) for v in variables)
+    panels = sum(
+        int(np.prod([post[v].sizes[d] for d in post[v].dims if d not in SAMPLE_DIMS] or [1]))
+        for v in variables
+    )
     cols = 5
     rows = int(np.ceil(panels / cols))
     with warnings.catch_warnings():
         # arviz-plots 1.3 calls Dataset.to_array, deprecated from xarray 2026.12: not ours.
         warnings.filterwarnings("ignore", "Dataset.to_array is deprecated", FutureWarning)
-        pc = azp.plot_rank(tree, var_names=variables, backend="matplotlib", col_wrap=cols,
-                           figure_kwargs={"figsize": (15, 2.3 * rows + 1.2)})
+        pc = azp.plot_rank(
+            tree,
+            var_names=variables,
+            backend="matplotlib",
+            col_wrap=cols,
+            figure_kwargs={"figsize": (15, 2.3 * rows + 1.2)},
+        )
     fig = _figure(pc)
     for ax in fig.axes:
         ax.title.set_fontsize(9)
         if ax.get_xlabel():
             ax.set_xlabel("fractional rank over all chains", fontsize=8)
-    fig.suptitle("Rank plots: Δ-ECDF of each chain's fractional ranks (near 0 = chains agree; "
-                 "black dots: outside the simultaneous 99% envelope; p: uniformity test)\n"
-                 f"{fit_label(tree)}", fontsize=11)
-    _chain_legend(fig, pc, variables, y=1 - 0.62 / (2.3 * rows + 1.2), visual="ecdf_lines",
-                  attributes=False)
+    fig.suptitle(
+        "Rank plots: Δ-ECDF of each chain's fractional ranks (near 0 = chains agree; "
+        "black dots: outside the simultaneous 99% envelope; p: uniformity test)\n"
+        f"{fit_label(tree)}",
+        fontsize=11,
+    )
+    _chain_legend(
+        fig, pc, variables, y=1 - 0.62 / (2.3 * rows + 1.2), visual="ecdf_lines", attributes=False
+    )
     fig.text(0.5, 0.003, _LINK_NOTE, ha="center", fontsize=8, color="0.3")
-    fig.subplots_adjust(top=1 - 1.5 / (2.3 * rows + 1.2), bottom=0.07, hspace=1.1,
-                        wspace=0.25)
+    fig.subplots_adjust(top=1 - 1.5 / (2.3 * rows + 1.2), bottom=0.07, hspace=1.1, wspace=0.25)
     return save_figure(fig, path)

@@ -14,14 +14,16 @@ from teachermodel.plots import style
 __all__ = ["attributes", "curves", "distribution", "failure"]
 
 
-def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, path, *,
-                 title: str | None = None) -> Path:
+def distribution(
+    table: pd.DataFrame, references: pd.DataFrame, level: float, path, *, title: str | None = None
+) -> Path:
     """Histogram of the teachers' final return per rule, with the perfect oracle's and no
     teacher's mean final return and the failure level as vertical lines."""
     plt = style.pyplot()
     rules = list(dict.fromkeys(table["rule"]))
-    fig, axes = plt.subplots(1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(
+        1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False, sharey=True
+    )
     lo = min(table["final"].min(), references["final"].min())
     hi = max(table["final"].max(), references["final"].max())
     edges = np.linspace(lo, hi if hi > lo else lo + 1, 31)
@@ -29,8 +31,9 @@ def distribution(table: pd.DataFrame, references: pd.DataFrame, level: float, pa
     for ax, rule in zip(axes[0], rules, strict=True):
         part = table[table["rule"] == rule]
         ax.hist(part["final"], bins=edges, color="tab:blue", alpha=0.8)
-        perfect = references.loc[(references["condition"] == "perfect")
-                                 & (references["rule"] == rule), "final"].mean()
+        perfect = references.loc[
+            (references["condition"] == "perfect") & (references["rule"] == rule), "final"
+        ].mean()
         ax.axvline(perfect, color="tab:green", label="perfect oracle")
         ax.axvline(none, color="black", label="no teacher")
         ax.axvline(level, color="tab:red", ls="--", label="failure level")
@@ -53,22 +56,35 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
 
     plt = style.pyplot()
     # per rule: the rules' runs share their seeds (common random numbers)
-    avg = pd.concat([moving_average(part, window) for _, part in
-                     table.groupby("rule", sort=False)], ignore_index=True)
+    avg = pd.concat(
+        [moving_average(part, window) for _, part in table.groupby("rule", sort=False)],
+        ignore_index=True,
+    )
     rules = list(dict.fromkeys(avg["rule"]))
-    fig, axes = plt.subplots(1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(
+        1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False, sharey=True
+    )
     none = avg[avg["condition"] == "none"].groupby("episode")["average"].mean()
     for ax, rule in zip(axes[0], rules, strict=True):
         part = avg[(avg["rule"] == rule) & (avg["condition"] == "teacher")]
         wide = part.pivot_table(index="episode", columns="teacher", values="average")
         x = wide.index.to_numpy() + 1
         ax.plot(x, wide.mean(axis=1), color="tab:blue", label="teachers (mean)")
-        ax.fill_between(x, wide.quantile(0.1, axis=1), wide.quantile(0.9, axis=1),
-                        color="tab:blue", alpha=0.2, lw=0, label="teachers 10–90%")
+        ax.fill_between(
+            x,
+            wide.quantile(0.1, axis=1),
+            wide.quantile(0.9, axis=1),
+            color="tab:blue",
+            alpha=0.2,
+            lw=0,
+            label="teachers 10–90%",
+        )
         perfect = avg[(avg["rule"] == rule) & (avg["condition"] == "perfect")]
-        ax.plot(perfect.groupby("episode")["average"].mean(), color=style.PERFECT_COLOR,
-                label="perfect oracle")
+        ax.plot(
+            perfect.groupby("episode")["average"].mean(),
+            color=style.PERFECT_COLOR,
+            label="perfect oracle",
+        )
         ax.plot(none, color=style.NONE_COLOR, ls="--", label="no teacher")
         ax.set_title(rule)
         ax.set_xlabel("episode")
@@ -87,17 +103,20 @@ def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
     attribute's quantile bins (`teachermodel.training.outcomes.binned`), one line per rule."""
     plt = style.pyplot()
     names = list(dict.fromkeys(bins["attribute"]))
-    fig, axes = plt.subplots(2, len(names), figsize=(3.0 * len(names), 5.2), squeeze=False,
-                             sharey="row")
+    fig, axes = plt.subplots(
+        2, len(names), figsize=(3.0 * len(names), 5.2), squeeze=False, sharey="row"
+    )
     for j, name in enumerate(names):
         for rule, part in bins[bins["attribute"] == name].groupby("rule", sort=False):
             x = part["middle"].to_numpy()
-            for i, (col, lo, hi) in enumerate((("mean", "mean_lo", "mean_hi"),
-                                               ("failed", "failed_lo", "failed_hi"))):
+            for i, (col, lo, hi) in enumerate(
+                (("mean", "mean_lo", "mean_hi"), ("failed", "failed_lo", "failed_hi"))
+            ):
                 y = part[col].to_numpy()
                 err = np.abs(np.vstack([y - part[lo].to_numpy(), part[hi].to_numpy() - y]))
-                axes[i][j].errorbar(x, y, yerr=np.nan_to_num(err), marker="o", ms=3,
-                                    capsize=2, label=rule)
+                axes[i][j].errorbar(
+                    x, y, yerr=np.nan_to_num(err), marker="o", ms=3, capsize=2, label=rule
+                )
         axes[1][j].set_xlabel(name)
     axes[0][0].set_ylabel("final return")
     axes[1][0].set_ylabel("share failed")
@@ -116,8 +135,13 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
     plt = style.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     if coefficients.empty:
-        ax.text(0.5, 0.5, "no logistic regression (no failures, all failures,\n"
-                "or the fit failed: see report.md)", ha="center", va="center")
+        ax.text(
+            0.5,
+            0.5,
+            "no logistic regression (no failures, all failures,\nor the fit failed: see report.md)",
+            ha="center",
+            va="center",
+        )
         ax.set_axis_off()
     else:
         names = list(dict.fromkeys(coefficients["attribute"]))
@@ -126,9 +150,14 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
             part = coefficients[coefficients["rule"] == rule].set_index("attribute")
             part = part.reindex(names)
             y = np.arange(len(names)) + (k - (len(rules) - 1) / 2) * 0.15
-            ax.errorbar(part["coef"], y, xerr=np.abs(np.vstack(
-                [part["coef"] - part["lo"], part["hi"] - part["coef"]])), fmt="o", capsize=2,
-                label=rule)
+            ax.errorbar(
+                part["coef"],
+                y,
+                xerr=np.abs(np.vstack([part["coef"] - part["lo"], part["hi"] - part["coef"]])),
+                fmt="o",
+                capsize=2,
+                label=rule,
+            )
         ax.axvline(0, color="grey", lw=0.8)
         ax.set_yticks(np.arange(len(names)), names)
         ax.set_xlabel("log odds of failing per sd (95% interval)")

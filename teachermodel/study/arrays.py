@@ -133,23 +133,41 @@ class StudyData:
         (`teachermodel.feedback.prepare_attribution`), its band from the data."""
         d, p = self.design, self.presses
         return feedback.prepare_attribution(
-            d.rank, d.t_start, p.time, p.value, action_mask=d.action_mask, press_mask=p.mask,
-            max_delay=max_delay, band=self.attribution_band(max_delay))
+            d.rank,
+            d.t_start,
+            p.time,
+            p.value,
+            action_mask=d.action_mask,
+            press_mask=p.mask,
+            max_delay=max_delay,
+            band=self.attribution_band(max_delay),
+        )
 
     def session_statistics(self) -> feedback.LatestStatistics:
         """The `latest` sufficient statistics per session (P = the sessions), for a
         leave-one-session-out log-likelihood."""
         d, p = self.design, self.presses
         return feedback.latest_statistics(
-            d.rank, d.t_start, p.time, p.value, d.n_actions, action_mask=d.action_mask,
-            press_mask=p.mask, n_participants=len(d.sessions))
+            d.rank,
+            d.t_start,
+            p.time,
+            p.value,
+            d.n_actions,
+            action_mask=d.action_mask,
+            press_mask=p.mask,
+            n_participants=len(d.sessions),
+        )
 
     def attribution_band(self, max_delay: float) -> int:
         """The `attribution` recursion's band for these presses
         (`teachermodel.feedback.attribution_band`)."""
         return feedback.attribution_band(
-            self.design.t_start, self.presses.time, action_mask=self.design.action_mask,
-            press_mask=self.presses.mask, max_delay=max_delay)
+            self.design.t_start,
+            self.presses.time,
+            action_mask=self.design.action_mask,
+            press_mask=self.presses.mask,
+            max_delay=max_delay,
+        )
 
 
 _pytree(StudyData)
@@ -191,7 +209,9 @@ def from_study(study) -> StudyData:
         raise StudyError(
             f"rank must lie on the grid k/{n_actions - 1} of {n_actions} actions "
             "(set n_actions in study.toml if the task has more actions than the log uses)",
-            file=study.path / "actions", column="rank", rows=rows,
+            file=study.path / "actions",
+            column="rank",
+            rows=rows,
         )
 
     keys = ["participant", "session"]
@@ -241,9 +261,15 @@ def from_study(study) -> StudyData:
         mask=jnp.asarray(press_mask),
     )
     latest = feedback.latest_statistics(
-        design.rank, design.t_start, observed.time, observed.value, n_actions,
-        action_mask=design.action_mask, press_mask=observed.mask,
-        participant=design.session_participant, n_participants=len(participants),
+        design.rank,
+        design.t_start,
+        observed.time,
+        observed.value,
+        n_actions,
+        action_mask=design.action_mask,
+        press_mask=observed.mask,
+        participant=design.session_participant,
+        n_participants=len(participants),
     )
     return StudyData(design=design, presses=observed, latest=latest)
 
@@ -265,12 +291,11 @@ def section4a_statistics(design: SessionActions, press_time, press_value, press_
     end = t + design.duration + 1.0
     tau = jnp.where(press_mask, press_time, jnp.inf)
     phi = jnp.where(press_mask, press_value, 0)
-    total = jnp.concatenate([jnp.zeros(tau.shape[:-1] + (1,), phi.dtype),
-                             jnp.cumsum(phi, -1)], -1)
-    left = jnp.vectorize(lambda a, v: jnp.searchsorted(a, v, side="left"),
-                         signature="(m),(n)->(n)")
-    right = jnp.vectorize(lambda a, v: jnp.searchsorted(a, v, side="right"),
-                          signature="(m),(n)->(n)")
+    total = jnp.concatenate([jnp.zeros(tau.shape[:-1] + (1,), phi.dtype), jnp.cumsum(phi, -1)], -1)
+    left = jnp.vectorize(lambda a, v: jnp.searchsorted(a, v, side="left"), signature="(m),(n)->(n)")
+    right = jnp.vectorize(
+        lambda a, v: jnp.searchsorted(a, v, side="right"), signature="(m),(n)->(n)"
+    )
     first, last = left(tau, t), right(tau, end)
     net = jnp.sign(jnp.take_along_axis(total, last, -1) - jnp.take_along_axis(total, first, -1))
     net = jnp.where(amask, net, 0)

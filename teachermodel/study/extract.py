@@ -117,8 +117,9 @@ def extract(study) -> pd.DataFrame:
     )
     by = per_action.groupby("participant", sort=True)
     means = by.mean()
-    per_press = pd.DataFrame({"participant": study.presses["participant"].to_numpy(),
-                              "delay": delay})
+    per_press = pd.DataFrame(
+        {"participant": study.presses["participant"].to_numpy(), "delay": delay}
+    )
     delays = per_press.groupby("participant")["delay"]
     table = pd.DataFrame(
         {
@@ -129,8 +130,11 @@ def extract(study) -> pd.DataFrame:
             "accuracy": means["correct"],
         }
     )
-    _warn_undefined(means, delays.size().reindex(means.index, fill_value=0),
-                    delays.count().reindex(means.index, fill_value=0))
+    _warn_undefined(
+        means,
+        delays.size().reindex(means.index, fill_value=0),
+        delays.count().reindex(means.index, fill_value=0),
+    )
     table = table.rename_axis("participant").reset_index()
     return table[["participant", *ATTRIBUTES]]
 
@@ -138,16 +142,29 @@ def extract(study) -> pd.DataFrame:
 def _warn_undefined(means: pd.DataFrame, n_presses: pd.Series, n_delays: pd.Series) -> None:
     """One `ExtractionWarning` per participant and reason."""
     for who in means.index[means["rank_if_positive"].isna() | means["unrank_if_negative"].isna()]:
-        signs = [s for s, col in (("+1", "rank_if_positive"), ("-1", "unrank_if_negative"))
-                 if np.isnan(means.at[who, col])]
-        warnings.warn(f"participant {who!r}: no action got net feedback {' or '.join(signs)}; "
-                      "strictness is undefined (NaN)", ExtractionWarning, stacklevel=3)
+        signs = [
+            s
+            for s, col in (("+1", "rank_if_positive"), ("-1", "unrank_if_negative"))
+            if np.isnan(means.at[who, col])
+        ]
+        warnings.warn(
+            f"participant {who!r}: no action got net feedback {' or '.join(signs)}; "
+            "strictness is undefined (NaN)",
+            ExtractionWarning,
+            stacklevel=3,
+        )
     for who in means.index[n_presses == 0]:
-        warnings.warn(f"participant {who!r}: no presses; delay is undefined (NaN)",
-                      ExtractionWarning, stacklevel=3)
+        warnings.warn(
+            f"participant {who!r}: no presses; delay is undefined (NaN)",
+            ExtractionWarning,
+            stacklevel=3,
+        )
     left_out = (n_presses - n_delays)[(n_presses > 0) & (n_presses > n_delays)]
     for who, count in left_out.items():
         tail = "; delay is undefined (NaN)" if n_delays[who] == 0 else ""
-        warnings.warn(f"participant {who!r}: {count} press(es) at or before the first action "
-                      f"start of their session left out of the delay mean{tail}",
-                      ExtractionWarning, stacklevel=3)
+        warnings.warn(
+            f"participant {who!r}: {count} press(es) at or before the first action "
+            f"start of their session left out of the delay mean{tail}",
+            ExtractionWarning,
+            stacklevel=3,
+        )

@@ -233,15 +233,18 @@ def _read(path: Path) -> pd.DataFrame:
         header = str(frame.columns[0])
         for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
             if sep in header:
-                raise StudyError(f"one column only: the fields seem separated by {name}; "
-                                 "write the file with commas", file=path)
+                raise StudyError(
+                    f"one column only: the fields seem separated by {name}; "
+                    "write the file with commas",
+                    file=path,
+                )
     return frame.reset_index(drop=True)
 
 
 def _short(exc: BaseException, limit: int = 200) -> str:
     """An exception's message on one line, cut to ``limit`` characters."""
     text = " ".join(str(exc).split())
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _read_config(path: Path) -> StudyConfig:
@@ -264,8 +267,9 @@ def _read_config(path: Path) -> StudyConfig:
             match = re.search(rf"^[ \t]*{key}[ \t]*=", text, re.MULTILINE)
             return f", line {text.count(chr(10), 0, match.start()) + 1}" if match else ""
 
-        raise from_validation(exc, "key", file=path, allowed=StudyConfig.model_fields,
-                              where=line) from None
+        raise from_validation(
+            exc, "key", file=path, allowed=StudyConfig.model_fields, where=line
+        ) from None
 
 
 # ---- semantic checks ----------------------------------------------------------------------
@@ -275,8 +279,9 @@ def _check(frames: dict, files: dict, config: StudyConfig) -> tuple:
     """Schema, then semantic checks; return the sorted (actions, presses, self_reports)."""
     raw = frames["actions"]
     if "rank" not in raw.columns:
-        raise StudyError(f"required column is missing; {_ANNOTATE}", file=files["actions"],
-                         column="rank")
+        raise StudyError(
+            f"required column is missing; {_ANNOTATE}", file=files["actions"], column="rank"
+        )
     actions = validate(raw, "actions", files["actions"])
     presses = validate(frames["presses"], "presses", files["presses"])
     reports = frames["self_reports"]
@@ -308,39 +313,69 @@ def _check_actions(actions: pd.DataFrame, file, config: StudyConfig) -> None:
     duplicated = actions.duplicated(keys, keep=False)
     if duplicated.any():
         who, session, step = actions.loc[duplicated].iloc[0][keys]
-        raise StudyError(f"duplicate (participant, session, step) = ({who!r}, {session!r}, "
-                         f"{int(step)})", file=file, column="step", rows=_rows(duplicated))
+        raise StudyError(
+            f"duplicate (participant, session, step) = ({who!r}, {session!r}, {int(step)})",
+            file=file,
+            column="step",
+            rows=_rows(duplicated),
+        )
     ordered = actions.sort_values(keys, kind="stable")
     gaps = ordered.groupby(_IDS, sort=False)["t_start"].diff()
     later = (gaps <= 0).reindex(actions.index)
     if later.any():
         where = tuple(actions.loc[later].iloc[0][_IDS])
-        raise StudyError(f"t_start does not increase with step in session {where}", file=file,
-                         column="t_start", rows=_rows(later))
+        raise StudyError(
+            f"t_start does not increase with step in session {where}",
+            file=file,
+            column="t_start",
+            rows=_rows(later),
+        )
     if config.n_actions is not None:
         outside = actions["action"] >= config.n_actions
         if outside.any():
-            raise StudyError(f"action index not below n_actions = {config.n_actions} of "
-                             "study.toml", file=file, column="action", rows=_rows(outside))
+            raise StudyError(
+                f"action index not below n_actions = {config.n_actions} of study.toml",
+                file=file,
+                column="action",
+                rows=_rows(outside),
+            )
 
 
 def _check_presses(presses: pd.DataFrame, actions: pd.DataFrame, file) -> None:
     sessions = set(zip(actions["participant"], actions["session"], strict=True))
-    unknown = np.fromiter((key not in sessions for key in zip(
-        presses["participant"], presses["session"], strict=True)), bool, len(presses))
+    unknown = np.fromiter(
+        (
+            key not in sessions
+            for key in zip(presses["participant"], presses["session"], strict=True)
+        ),
+        bool,
+        len(presses),
+    )
     if unknown.any():
         where = tuple(presses.loc[unknown].iloc[0][_IDS])
-        raise StudyError(f"press in no known session: (participant, session) {where} has no "
-                         "actions", file=file, column="session", rows=_rows(unknown))
+        raise StudyError(
+            f"press in no known session: (participant, session) {where} has no actions",
+            file=file,
+            column="session",
+            rows=_rows(unknown),
+        )
 
 
 def _check_self_reports(reports: pd.DataFrame, actions: pd.DataFrame, file) -> None:
     duplicated = reports.duplicated("participant", keep=False)
     if duplicated.any():
-        raise StudyError("duplicate participant (one self-report per participant)", file=file,
-                         column="participant", rows=_rows(duplicated))
+        raise StudyError(
+            "duplicate participant (one self-report per participant)",
+            file=file,
+            column="participant",
+            rows=_rows(duplicated),
+        )
     unknown = ~reports["participant"].isin(actions["participant"].unique())
     if unknown.any():
         who = reports.loc[unknown, "participant"].iloc[0]
-        raise StudyError(f"self-report of unknown participant {who!r} (not in the actions)",
-                         file=file, column="participant", rows=_rows(unknown))
+        raise StudyError(
+            f"self-report of unknown participant {who!r} (not in the actions)",
+            file=file,
+            column="participant",
+            rows=_rows(unknown),
+        )

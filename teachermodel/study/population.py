@@ -237,18 +237,25 @@ def build_truth(attributes: pd.DataFrame, ids: list[str]) -> pd.DataFrame:
     table = attributes[list(_PARAMETERS)].astype(float).reset_index(drop=True)
     unit = table[[c for c in _PARAMETERS if c in LOGIT]].to_numpy()
     finite = table.drop(columns="kappa").to_numpy()
-    ok = ((unit >= 0) & (unit <= 1)).all() and np.isfinite(finite).all() \
-        and (table["delay"] >= 0).all() and (table["delay_shape"] >= 0).all() \
-        and (table["kappa"] > 0).all()  # NaN fails every comparison
+    ok = (
+        ((unit >= 0) & (unit <= 1)).all()
+        and np.isfinite(finite).all()
+        and (table["delay"] >= 0).all()
+        and (table["delay_shape"] >= 0).all()
+        and (table["kappa"] > 0).all()
+    )  # NaN fails every comparison
     if not ok:
-        raise ValueError("attributes outside their ranges: probabilities in [0, 1], delay and "
-                         "delay_shape finite and >= 0, kappa > 0 (inf allowed)")
+        raise ValueError(
+            "attributes outside their ranges: probabilities in [0, 1], delay and "
+            "delay_shape finite and >= 0, kappa > 0 (inf allowed)"
+        )
     table.insert(0, "participant", ids)
     return table
 
 
-def draw_self_reports(truth: pd.DataFrame, model: SelfPerception,
-                      seq: np.random.SeedSequence) -> pd.DataFrame:
+def draw_self_reports(
+    truth: pd.DataFrame, model: SelfPerception, seq: np.random.SeedSequence
+) -> pd.DataFrame:
     """Self-reports of the participants in ``truth`` under ``model`` (see the module
     docstring); one stream spawned from ``seq`` per participant."""
     rows = []
@@ -256,16 +263,20 @@ def draw_self_reports(truth: pd.DataFrame, model: SelfPerception,
         g = np.random.default_rng(s)
         e = g.standard_normal(5)
         high = g.random() < np.clip(
-            0.5 + model.strictness_coupling * (t["strictness"] - model.strictness_center), 0, 1)
-        rows.append({
-            "participant": t["participant"],
-            "frequency": t["frequency"] + model.frequency_shift + model.frequency_sd * e[0],
-            "delay": np.clip(t["delay"] * model.delay_shrink + model.delay_sd * e[1],
-                             0.0, model.delay_max),
-            "strictness": model.strictness_modes[int(high)] + model.strictness_sd * e[2],
-            "bias": t["bias"] + model.bias_sd * e[3],
-            "accuracy": t["accuracy"] + model.accuracy_shift + model.accuracy_sd * e[4],
-        })
+            0.5 + model.strictness_coupling * (t["strictness"] - model.strictness_center), 0, 1
+        )
+        rows.append(
+            {
+                "participant": t["participant"],
+                "frequency": t["frequency"] + model.frequency_shift + model.frequency_sd * e[0],
+                "delay": np.clip(
+                    t["delay"] * model.delay_shrink + model.delay_sd * e[1], 0.0, model.delay_max
+                ),
+                "strictness": model.strictness_modes[int(high)] + model.strictness_sd * e[2],
+                "bias": t["bias"] + model.bias_sd * e[3],
+                "accuracy": t["accuracy"] + model.accuracy_shift + model.accuracy_sd * e[4],
+            }
+        )
     reports = pd.DataFrame(rows, columns=["participant", *ATTRIBUTES])
     for name in ("frequency", "strictness", "bias", "accuracy"):
         reports[name] = reports[name].clip(0.0, 1.0)
@@ -277,8 +288,12 @@ def draw_self_reports(truth: pd.DataFrame, model: SelfPerception,
 
 def _toml_tables(settings: dict, prefix: str = "population") -> str:
     """The population as TOML tables (no comments) under ``[population...]``."""
-    scalars = {k: v for k, v in settings.items() if not isinstance(v, dict | list)
-               or (isinstance(v, list) and not (v and isinstance(v[0], dict)))}
+    scalars = {
+        k: v
+        for k, v in settings.items()
+        if not isinstance(v, dict | list)
+        or (isinstance(v, list) and not (v and isinstance(v[0], dict)))
+    }
     lines = [f"[{prefix}]"] + [f"{k} = {_toml_value(v)}" for k, v in scalars.items()]
     text = "\n".join(lines) + "\n"
     for key, value in settings.items():
@@ -287,7 +302,8 @@ def _toml_tables(settings: dict, prefix: str = "population") -> str:
         elif isinstance(value, list) and value and isinstance(value[0], dict):
             for item in value:
                 text += f"\n[[{prefix}.{key}]]\n" + "".join(
-                    f"{k} = {_toml_value(v)}\n" for k, v in item.items())
+                    f"{k} = {_toml_value(v)}\n" for k, v in item.items()
+                )
     return text
 
 

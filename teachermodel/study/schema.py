@@ -25,7 +25,6 @@ from teachermodel.errors import StudyError
 __all__ = ["ACTIONS", "PRESSES", "SELF_REPORTS", "SCHEMAS", "validate"]
 
 
-
 def _whole_floats_to_int(series: pd.Series) -> pd.Series:
     """Turn a float column holding only whole numbers into ``int64`` (lossless)."""
     if pd.api.types.is_float_dtype(series) and series.notna().all() and (series % 1 == 0).all():
@@ -82,9 +81,7 @@ SELF_REPORTS = _table(
     [
         _id("participant"),
         _float("frequency", _UNIT, nullable=True),
-        _float(
-            "delay", _FINITE, pa.Check.ge(0.0, error="must be >= 0 seconds"), nullable=True
-        ),
+        _float("delay", _FINITE, pa.Check.ge(0.0, error="must be >= 0 seconds"), nullable=True),
         _float("strictness", _UNIT, nullable=True),
         _float("bias", _UNIT, nullable=True),
         _float("accuracy", _UNIT, nullable=True),
@@ -141,8 +138,11 @@ def _check_columns(frame: pd.DataFrame, schema, file) -> None:
     if missing:
         raise StudyError(f"required column is missing{found}", file=file, column=missing[0])
     if unknown:
-        raise StudyError(f"unknown column (the {schema.name} columns are "
-                         f"{', '.join(schema.columns)})", file=file, column=unknown[0])
+        raise StudyError(
+            f"unknown column (the {schema.name} columns are {', '.join(schema.columns)})",
+            file=file,
+            column=unknown[0],
+        )
 
 
 def _priority(check: str) -> int:
@@ -184,7 +184,7 @@ def _first_error(cases: pd.DataFrame, frame: pd.DataFrame, schema, file) -> Stud
 def _show(value, limit: int = 40) -> str:
     """A cell as the message shows it: strings quoted, anything cut to ``limit`` characters."""
     text = repr(value) if isinstance(value, str) else str(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _plus1(positions: list[int]) -> list[int]:

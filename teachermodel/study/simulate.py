@@ -108,8 +108,13 @@ def record_trajectories(design: Design, seed) -> list[pd.DataFrame]:
     train_seq, env_seq, agent_seq = _seq(seed).spawn(3)
     env = gym.make(design.env_id)
     try:
-        q = train_q_learning(env, design.train_episodes, int(train_seq.generate_state(1)[0]),
-                             alpha=design.train_alpha, epsilon=design.train_epsilon).q
+        q = train_q_learning(
+            env,
+            design.train_episodes,
+            int(train_seq.generate_state(1)[0]),
+            alpha=design.train_alpha,
+            epsilon=design.train_epsilon,
+        ).q
         rng = np.random.default_rng(agent_seq)
         n_actions = q.shape[1]
         kept: list[pd.DataFrame] = []
@@ -132,8 +137,10 @@ def record_trajectories(design: Design, seed) -> list[pd.DataFrame]:
                     return kept
     finally:
         env.close()
-    raise RuntimeError(f"fewer than {design.trajectories} episodes of at least "
-                       f"{design.min_steps} steps in {1000 * design.trajectories} tries")
+    raise RuntimeError(
+        f"fewer than {design.trajectories} episodes of at least "
+        f"{design.min_steps} steps in {1000 * design.trajectories} tries"
+    )
 
 
 def simulate_study(
@@ -177,11 +184,16 @@ def simulate_study(
     design = population.design
     robot_seq, order_seq, trait_seq, press_seq, report_seq = _seq(seed).spawn(5)
     ids = _participant_ids(n_participants)
-    truth = (draw_truth(population.attributes, trait_seq, ids) if attributes is None
-             else build_truth(attributes, ids))
+    truth = (
+        draw_truth(population.attributes, trait_seq, ids)
+        if attributes is None
+        else build_truth(attributes, ids)
+    )
     trajectories, q = _robot(design, robot_seq.entropy, tuple(robot_seq.spawn_key))
-    orders = [np.random.default_rng(s).permutation(
-        np.resize(np.arange(len(trajectories)), design.trials)) for s in order_seq.spawn(len(ids))]
+    orders = [
+        np.random.default_rng(s).permutation(np.resize(np.arange(len(trajectories)), design.trials))
+        for s in order_seq.spawn(len(ids))
+    ]
     actions = _actions(ids, orders, trajectories, design)
     actions = annotate(actions, q)
 
@@ -204,20 +216,29 @@ def simulate_study(
         presses = feedback.sample_presses(
             jax.random.fold_in(key, p),
             feedback.Attributes(*(float(row[a]) for a in ATTRIBUTES)),
-            float(row["kappa"]), float(row["delay_shape"]), grid["rank"], grid["t_start"],
-            n_actions, design.stray_rate, mask=mask, duration=grid["duration"],
+            float(row["kappa"]),
+            float(row["delay_shape"]),
+            grid["rank"],
+            grid["t_start"],
+            n_actions,
+            design.stray_rate,
+            mask=mask,
+            duration=grid["duration"],
         )
         valid = np.asarray(presses.mask)
         k_index = np.nonzero(valid)[0]
-        frames.append(pd.DataFrame({
-            "participant": who,
-            "session": np.asarray(sessions, dtype=object)[k_index],
-            "t": np.round(np.asarray(presses.time)[valid].astype(float), _TIME_DECIMALS),
-            "value": np.asarray(presses.value)[valid].astype(np.int64),
-        }))
+        frames.append(
+            pd.DataFrame(
+                {
+                    "participant": who,
+                    "session": np.asarray(sessions, dtype=object)[k_index],
+                    "t": np.round(np.asarray(presses.time)[valid].astype(float), _TIME_DECIMALS),
+                    "value": np.asarray(presses.value)[valid].astype(np.int64),
+                }
+            )
+        )
     presses = pd.concat(frames, ignore_index=True)
-    presses = presses.sort_values(["participant", "session", "t"], kind="stable",
-                                  ignore_index=True)
+    presses = presses.sort_values(["participant", "session", "t"], kind="stable", ignore_index=True)
     reports = draw_self_reports(truth, population.self_report, report_seq)
     return SimulatedStudy(actions, presses, reports, truth)
 
@@ -255,8 +276,11 @@ def write_study(
     else:
         name = "(in memory)"
     design = population.design
-    config = logs.StudyConfig(env_id=design.env_id, n_actions=int(_n_actions(design.env_id)),
-                              action_duration=design.action_duration)
+    config = logs.StudyConfig(
+        env_id=design.env_id,
+        n_actions=int(_n_actions(design.env_id)),
+        action_duration=design.action_duration,
+    )
     with atomic_directory(out) as stage:
         logs.write(stage, study.actions, study.presses, study.self_reports, config)
         write_table(study.truth, stage / "truth.csv")
@@ -268,8 +292,7 @@ def write_study(
             f"participants = {study.truth.shape[0]}\n"
             f"population_file = {_toml_value(name)}\n"
             f"population_sha256 = {_toml_value(digest)}\n"
-            f"teachermodel_version = {_toml_value(__version__)}\n\n"
-            + format_population(population)
+            f"teachermodel_version = {_toml_value(__version__)}\n\n" + format_population(population)
         )
     return out
 
@@ -311,13 +334,15 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
         raise StudyError("exists and is not a directory", file=out)
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise StudyError("directory exists and is not empty (pass --overwrite to replace it)",
-                         file=out)
+        raise StudyError(
+            "directory exists and is not empty (pass --overwrite to replace it)", file=out
+        )
 
 
 @functools.lru_cache(maxsize=4)
-def _robot(design: Design, entropy, spawn_key: tuple) -> tuple[tuple[pd.DataFrame, ...],
-                                                              np.ndarray]:
+def _robot(
+    design: Design, entropy, spawn_key: tuple
+) -> tuple[tuple[pd.DataFrame, ...], np.ndarray]:
     """The recorded trajectories and ``q_star`` (cached: both depend on the design and seed only;
     callers only read them)."""
     from teachermodel.envs import q_star
@@ -353,21 +378,24 @@ def _participant_ids(n: int) -> list[str]:
     return [f"P{p + 1:0{width}d}" for p in range(n)]
 
 
-
 def _actions(ids, orders, trajectories, design: Design) -> pd.DataFrame:
     from teachermodel.envs.catch_sphero import CATCH
 
     timing = []
     for traj in trajectories:
-        duration = np.where(traj["action"].to_numpy() == CATCH, design.catch_duration,
-                            design.action_duration).astype(float)
-        t_start = np.round(np.concatenate([[0.0], np.cumsum(duration + design.gap)[:-1]]),
-                           _TIME_DECIMALS)
-        timing.append((traj["state"].to_numpy(np.int64), traj["action"].to_numpy(np.int64),
-                       t_start, duration))
+        duration = np.where(
+            traj["action"].to_numpy() == CATCH, design.catch_duration, design.action_duration
+        ).astype(float)
+        t_start = np.round(
+            np.concatenate([[0.0], np.cumsum(duration + design.gap)[:-1]]), _TIME_DECIMALS
+        )
+        timing.append(
+            (traj["state"].to_numpy(np.int64), traj["action"].to_numpy(np.int64), t_start, duration)
+        )
     width = max(2, len(str(design.trials)))
-    columns = {c: [] for c in ("participant", "session", "step", "state", "action", "t_start",
-                               "duration")}
+    columns = {
+        c: [] for c in ("participant", "session", "step", "state", "action", "t_start", "duration")
+    }
     for who, order in zip(ids, orders, strict=True):
         for k, j in enumerate(order):
             state, action, t_start, duration = timing[int(j)]
@@ -375,8 +403,11 @@ def _actions(ids, orders, trajectories, design: Design) -> pd.DataFrame:
             columns["participant"].append(np.full(n, who, dtype=object))
             columns["session"].append(np.full(n, f"{who}-T{k + 1:0{width}d}", dtype=object))
             columns["step"].append(np.arange(n, dtype=np.int64))
-            for name, values in zip(("state", "action", "t_start", "duration"),
-                                    (state, action, t_start, duration), strict=True):
+            for name, values in zip(
+                ("state", "action", "t_start", "duration"),
+                (state, action, t_start, duration),
+                strict=True,
+            ):
                 columns[name].append(values)
     frame = pd.DataFrame({name: np.concatenate(parts) for name, parts in columns.items()})
     return frame.astype({"participant": str, "session": str})

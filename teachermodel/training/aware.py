@@ -75,8 +75,15 @@ from teachermodel import feedback
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.training.teacher import SimulatedTeacher
 
-__all__ = ["BELIEFS", "LAPSE", "belief_teacher", "outcome_table", "population_mean", "press",
-           "silence"]
+__all__ = [
+    "BELIEFS",
+    "LAPSE",
+    "belief_teacher",
+    "outcome_table",
+    "population_mean",
+    "press",
+    "silence",
+]
 
 BELIEFS = ("teacher", "oracle")
 """The named beliefs of the teacher-aware rule (or a `SimulatedTeacher`)."""
@@ -93,8 +100,9 @@ def belief_teacher(belief, teacher: SimulatedTeacher | None) -> SimulatedTeacher
         return None
     if isinstance(belief, SimulatedTeacher):
         if belief.n_actions != teacher.n_actions:
-            raise ValueError(f"a belief for {belief.n_actions} actions, the teacher has "
-                             f"{teacher.n_actions}")
+            raise ValueError(
+                f"a belief for {belief.n_actions} actions, the teacher has {teacher.n_actions}"
+            )
         return belief
     if belief == "teacher":
         return teacher
@@ -121,8 +129,11 @@ def population_mean(people: Sequence[SimulatedTeacher]) -> SimulatedTeacher:
     values = np.array([[getattr(t.attributes, a) for a in ATTRIBUTES] for t in people])
     return SimulatedTeacher(
         feedback.Attributes(*(float(v) for v in values.mean(axis=0))),
-        n_actions=people[0].n_actions, kappa=float(np.median([t.kappa for t in people])),
-        delay_shape=float(np.mean([t.delay_shape for t in people])), name="population-mean")
+        n_actions=people[0].n_actions,
+        kappa=float(np.median([t.kappa for t in people])),
+        delay_shape=float(np.mean([t.delay_shape for t in people])),
+        name="population-mean",
+    )
 
 
 def _dot(row, values) -> float:
@@ -141,16 +152,21 @@ def _set_row(posterior, h, s: int, a: int, new: list[float], value) -> None:
     h[s, a] = _dot(row, value)
 
 
-def press(posterior: np.ndarray, h: np.ndarray, window: Sequence[list], credit: np.ndarray,
-          table: np.ndarray, sign: int) -> None:
+def press(
+    posterior: np.ndarray,
+    h: np.ndarray,
+    window: Sequence[list],
+    credit: np.ndarray,
+    table: np.ndarray,
+    sign: int,
+) -> None:
     """One press of ``sign`` arriving now, in place (module docstring, "A press").
 
     ``posterior [S, A, K]`` and ``h [S, A]``: the tables; ``window``: ``[state, action,
     answered]`` of the recent steps, newest first (``answered`` is increased); ``credit``:
     ``c[0 … n-1]``; ``table``: :func:`outcome_table`."""
     like = table[0] if sign > 0 else table[1]
-    share = [float(credit[d]) * _dot(posterior[s, a], like)
-             for d, (s, a, _) in enumerate(window)]
+    share = [float(credit[d]) * _dot(posterior[s, a], like) for d, (s, a, _) in enumerate(window)]
     z = 0.0
     for x in share:
         z += x
@@ -162,9 +178,14 @@ def press(posterior: np.ndarray, h: np.ndarray, window: Sequence[list], credit: 
             continue
         s, a = entry[0], entry[1]
         rest = z - share[d]
-        _set_row(posterior, h, s, a, [float(p) * (c * float(x) + rest)
-                                      for p, x in zip(posterior[s, a], like, strict=True)],
-                 table[3])
+        _set_row(
+            posterior,
+            h,
+            s,
+            a,
+            [float(p) * (c * float(x) + rest) for p, x in zip(posterior[s, a], like, strict=True)],
+            table[3],
+        )
         entry[2] += share[d] / z
 
 
@@ -175,6 +196,14 @@ def silence(posterior: np.ndarray, h: np.ndarray, entry: Sequence, table: np.nda
     if not m < 1.0:
         return
     s, a = entry[0], entry[1]
-    _set_row(posterior, h, s, a, [float(p) * (m + (1.0 - m) * float(x))
-                                  for p, x in zip(posterior[s, a], table[2], strict=True)],
-             table[3])
+    _set_row(
+        posterior,
+        h,
+        s,
+        a,
+        [
+            float(p) * (m + (1.0 - m) * float(x))
+            for p, x in zip(posterior[s, a], table[2], strict=True)
+        ],
+        table[3],
+    )

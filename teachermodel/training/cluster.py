@@ -50,13 +50,13 @@ def connect(address: str):
             # execs at once and runs no JAX
             warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
             if address == "local":
-                ray.init(num_cpus=os.cpu_count() or 1, include_dashboard=False,
-                         log_to_driver=False)
+                ray.init(num_cpus=os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
             else:
                 ray.init(address=address, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as err:
-        raise StudyError(f"--ray {address}: cannot connect ({' '.join(str(err).split())})"
-                         ) from None
+        raise StudyError(
+            f"--ray {address}: cannot connect ({' '.join(str(err).split())})"
+        ) from None
     try:
         yield ray
     finally:
@@ -82,8 +82,7 @@ def map_batches(fn, task, batches: dict, *, cache_dir=None, max_retries: int = M
     ray = require()
     remote = ray.remote(num_cpus=1, max_retries=max_retries)(_worker)
     shared = ray.put(task)
-    pending = {remote.remote(fn, shared, batch, cache_dir): name
-               for name, batch in batches.items()}
+    pending = {remote.remote(fn, shared, batch, cache_dir): name for name, batch in batches.items()}
     try:
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)

@@ -96,8 +96,9 @@ class PosteriorTeacher:
         changes).
         """
         rng = np.random.default_rng([self.draw_seed, int(seed)])
-        drawn = SimulatedTeacher.from_posterior(self.tree, self.participant, seed=rng,
-                                                n_actions=self.n_actions)
+        drawn = SimulatedTeacher.from_posterior(
+            self.tree, self.participant, seed=rng, n_actions=self.n_actions
+        )
         if not self.changes:
             return drawn
         return drawn.replace(name=f"{drawn.name}*", **dict(self.changes))
@@ -105,13 +106,18 @@ class PosteriorTeacher:
     def replace(self, **changes) -> PosteriorTeacher:
         """The same source with more ``changes`` (later values win)."""
         merged = dict(self.changes) | changes
-        return PosteriorTeacher(self.tree, self.participant, self.n_actions,
-                                tuple(merged.items()), self.draw_seed)
+        return PosteriorTeacher(
+            self.tree, self.participant, self.n_actions, tuple(merged.items()), self.draw_seed
+        )
 
     def describe(self) -> dict:
         """A JSON description (without the draws)."""
-        return {"participant": self.participant, "changes": dict(self.changes),
-                "draw_seed": self.draw_seed, "n_actions": self.n_actions}
+        return {
+            "participant": self.participant,
+            "changes": dict(self.changes),
+            "draw_seed": self.draw_seed,
+            "n_actions": self.n_actions,
+        }
 
 
 @dataclass(frozen=True)
@@ -141,8 +147,9 @@ class Condition:
         return self.teacher
 
 
-def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None, *,
-            draw_seed: int = 0) -> SimulatedTeacher | PosteriorTeacher | None:
+def teacher(
+    spec: str, n_actions: int, changes: dict[str, float] | None = None, *, draw_seed: int = 0
+) -> SimulatedTeacher | PosteriorTeacher | None:
     """The teacher of the command line's ``--teacher`` word, with ``changes`` applied.
 
     Parameters
@@ -174,8 +181,13 @@ def teacher(spec: str, n_actions: int, changes: dict[str, float] | None = None, 
         if path.endswith(".nc"):
             from teachermodel.model import posterior
 
-            return PosteriorTeacher(posterior.load(path), participant or None, n_actions,
-                                    tuple((changes or {}).items()), draw_seed)
+            return PosteriorTeacher(
+                posterior.load(path),
+                participant or None,
+                n_actions,
+                tuple((changes or {}).items()),
+                draw_seed,
+            )
         base = SimulatedTeacher.from_preset(spec, n_actions=n_actions)
         return base.replace(name=f"{base.name}*", **changes) if changes else base
     except StudyError:
@@ -218,8 +230,12 @@ def figure3(n_actions: int, values: dict[str, Sequence[float]] | None = None) ->
     for attribute, vals in values.items():
         extra = {"delay_shape": FIGURE3_DELAY_SHAPE} if attribute == "delay" else {}
         conditions += [
-            Condition(f"{attribute}={v:g}", perfect.replace(**{attribute: v}, **extra),
-                      attribute, float(v))
+            Condition(
+                f"{attribute}={v:g}",
+                perfect.replace(**{attribute: v}, **extra),
+                attribute,
+                float(v),
+            )
             for v in vals
         ]
     return conditions
@@ -235,8 +251,9 @@ def attribute_sweep(
         raise StudyError("an attribute sweep needs a teacher to vary, not 'none'")
     if attribute not in ATTRIBUTES:
         raise StudyError(f"unknown attribute {attribute!r}; one of {', '.join(ATTRIBUTES)}")
-    perfect = (isinstance(base, SimulatedTeacher)
-               and tuple(base.attributes) == tuple(feedback.PERFECT_ORACLE))
+    perfect = isinstance(base, SimulatedTeacher) and tuple(base.attributes) == tuple(
+        feedback.PERFECT_ORACLE
+    )
     conditions = [Condition("perfect" if perfect else "base", base), Condition("none", None)]
     try:
         conditions += [

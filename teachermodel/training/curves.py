@@ -38,23 +38,32 @@ def summarize(curves: pd.DataFrame, level: float = 0.0, window: int = 100) -> pd
         ret = run["return"].to_numpy()
         full = run["average"].to_numpy()
         hit = np.flatnonzero((full >= level) & (np.arange(ret.size) >= window - 1))
-        rows.append({
-            "condition": condition,
-            "attribute": run["attribute"].iloc[0],
-            "value": run["value"].iloc[0],
-            "seed": seed,
-            "auc": ret.mean(),
-            "early": ret[:250].mean(),
-            "final": ret[-window:].mean(),
-            "to_level": float(hit[0] + 1) if hit.size else math.nan,
-        })
+        rows.append(
+            {
+                "condition": condition,
+                "attribute": run["attribute"].iloc[0],
+                "value": run["value"].iloc[0],
+                "seed": seed,
+                "auc": ret.mean(),
+                "early": ret[:250].mean(),
+                "final": ret[-window:].mean(),
+                "to_level": float(hit[0] + 1) if hit.size else math.nan,
+            }
+        )
     per_run = pd.DataFrame(rows)
     grouped = per_run.groupby("condition", sort=False)
     out = grouped.agg(
-        attribute=("attribute", "first"), value=("value", "first"), seeds=("seed", "size"),
-        auc_mean=("auc", "mean"), auc_sd=("auc", "std"), early_mean=("early", "mean"),
-        early_sd=("early", "std"), final_mean=("final", "mean"), final_sd=("final", "std"),
-        to_level_mean=("to_level", "mean"), to_level_sd=("to_level", "std"),
+        attribute=("attribute", "first"),
+        value=("value", "first"),
+        seeds=("seed", "size"),
+        auc_mean=("auc", "mean"),
+        auc_sd=("auc", "std"),
+        early_mean=("early", "mean"),
+        early_sd=("early", "std"),
+        final_mean=("final", "mean"),
+        final_sd=("final", "std"),
+        to_level_mean=("to_level", "mean"),
+        to_level_sd=("to_level", "std"),
         reached=("to_level", "count"),
     )
     return out.reset_index()

@@ -42,15 +42,19 @@ def failure_level(references: pd.DataFrame) -> float:
     return float(final.mean() - 2.0 * sd)
 
 
-def with_level(references: pd.DataFrame, done: dict, jobs: dict, level: float,
-               window: int) -> pd.DataFrame:
+def with_level(
+    references: pd.DataFrame, done: dict, jobs: dict, level: float, window: int
+) -> pd.DataFrame:
     """``references`` with ``episodes_to_level`` computed for ``level`` from their curves
     (``done[name][1]``, the curves of job ``name``)."""
     parts = []
     for name in jobs:
         table, curves = done[name][0], done[name][1]
-        returns = np.stack([g["return"].to_numpy() for _, g in
-                            curves.groupby("seed", sort=False)]) if len(curves) else None
+        returns = (
+            np.stack([g["return"].to_numpy() for _, g in curves.groupby("seed", sort=False)])
+            if len(curves)
+            else None
+        )
         order = list(dict.fromkeys(curves["seed"]))
         _, _, first = measure(returns, level, window)
         to = dict(zip(order, first, strict=True))
@@ -69,8 +73,9 @@ def share(failed) -> tuple[float, float, float]:
     return float(failed.mean()), float(lo), float(hi)
 
 
-def binned(table: pd.DataFrame, attribute: str, outcome: str = "final",
-           bins: int = 5) -> pd.DataFrame:
+def binned(
+    table: pd.DataFrame, attribute: str, outcome: str = "final", bins: int = 5
+) -> pd.DataFrame:
     """``outcome`` against ``attribute`` in (up to) ``bins`` quantile bins, per rule.
 
     Columns: ``rule, attribute, lo, hi, middle`` (the bin's edges and median attribute),
@@ -93,14 +98,28 @@ def binned(table: pd.DataFrame, attribute: str, outcome: str = "final",
             y = inside[outcome].to_numpy(dtype=float)
             y = y[np.isfinite(y)]
             mean = y.mean() if y.size else np.nan
-            half = (stats.t.ppf(0.975, y.size - 1) * y.std(ddof=1) / np.sqrt(y.size)
-                    if y.size > 1 else np.nan)
+            half = (
+                stats.t.ppf(0.975, y.size - 1) * y.std(ddof=1) / np.sqrt(y.size)
+                if y.size > 1
+                else np.nan
+            )
             fail, flo, fhi = share(inside["failed"])
-            rows.append({"rule": rule, "attribute": attribute, "lo": edges[b],
-                         "hi": edges[b + 1], "middle": float(np.median(x[which == b])),
-                         "n": len(inside), "mean": mean, "mean_lo": mean - half,
-                         "mean_hi": mean + half, "failed": fail, "failed_lo": flo,
-                         "failed_hi": fhi})
+            rows.append(
+                {
+                    "rule": rule,
+                    "attribute": attribute,
+                    "lo": edges[b],
+                    "hi": edges[b + 1],
+                    "middle": float(np.median(x[which == b])),
+                    "n": len(inside),
+                    "mean": mean,
+                    "mean_lo": mean - half,
+                    "mean_hi": mean + half,
+                    "failed": fail,
+                    "failed_lo": flo,
+                    "failed_hi": fhi,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -131,14 +150,23 @@ def explain(table: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
                 warnings.simplefilter("error")  # separation and non-convergence: a note
                 fit = sm.Logit(y, sm.add_constant(z, has_constant="add")).fit(disp=0)
         except Exception as err:  # noqa: BLE001  (statsmodels raises several kinds)
-            notes.append(f"{rule}: the logistic regression failed ({type(err).__name__}: "
-                         f"{' '.join(str(err).split())[:120]})")
+            notes.append(
+                f"{rule}: the logistic regression failed ({type(err).__name__}: "
+                f"{' '.join(str(err).split())[:120]})"
+            )
             continue
         ci = np.asarray(fit.conf_int(0.05))
         for j, name in enumerate(names, start=1):
-            rows.append({"rule": rule, "attribute": name, "coef": float(fit.params[j]),
-                         "lo": float(ci[j, 0]), "hi": float(ci[j, 1]),
-                         "odds_ratio": float(np.exp(fit.params[j])),
-                         "p": float(fit.pvalues[j])})
+            rows.append(
+                {
+                    "rule": rule,
+                    "attribute": name,
+                    "coef": float(fit.params[j]),
+                    "lo": float(ci[j, 0]),
+                    "hi": float(ci[j, 1]),
+                    "odds_ratio": float(np.exp(fit.params[j])),
+                    "p": float(fit.pvalues[j]),
+                }
+            )
     columns = ["rule", "attribute", "coef", "lo", "hi", "odds_ratio", "p"]
     return pd.DataFrame(rows, columns=columns), notes

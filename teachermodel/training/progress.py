@@ -53,10 +53,16 @@ class TrainingProgress:
 
         console = Console(file=self.stream)
         if console.is_terminal:
-            self._bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("runs  {task.fields[rate]} agent-steps/s"),
-                                 TimeElapsedColumn(), TextColumn("<"), TimeRemainingColumn(),
-                                 console=console)
+            self._bar = Progress(
+                "{task.description}",
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("runs  {task.fields[rate]} agent-steps/s"),
+                TimeElapsedColumn(),
+                TextColumn("<"),
+                TimeRemainingColumn(),
+                console=console,
+            )
             self._bar.__enter__()
             self._task = self._bar.add_task(self.label, total=self.total, rate="-")
         return self
@@ -75,8 +81,12 @@ class TrainingProgress:
         share = self.done / self.total
         if share >= self._next_line or self.done == self.total:
             left = elapsed * (1.0 - share) / share
-            print(f"{self.label}: {self.done}/{self.total} runs  {rate:,.0f} agent-steps/s  "
-                  f"{elapsed:.0f} s, about {left:.0f} s left", file=self.stream, flush=True)
+            print(
+                f"{self.label}: {self.done}/{self.total} runs  {rate:,.0f} agent-steps/s  "
+                f"{elapsed:.0f} s, about {left:.0f} s left",
+                file=self.stream,
+                flush=True,
+            )
             while self._next_line <= share:
                 self._next_line += 0.1
 

@@ -106,8 +106,9 @@ class QTamerConfig:
         if int(self.window) != self.window or self.window < 0:
             raise ValueError(f"window must be an integer >= 0, got {self.window}")
         if not (isinstance(self.belief, SimulatedTeacher) or self.belief in aware.BELIEFS):
-            raise ValueError(f"belief must be one of {aware.BELIEFS} or a SimulatedTeacher, "
-                             f"got {self.belief!r}")
+            raise ValueError(
+                f"belief must be one of {aware.BELIEFS} or a SimulatedTeacher, got {self.belief!r}"
+            )
 
     @property
     def coefficients(self) -> tuple[float, float, float]:
@@ -176,8 +177,10 @@ def credit_weights(
     delay, shape = float(teacher.attributes.delay), float(teacher.delay_shape)
     cdf = _lag_cdf(delay, shape, step_seconds, np.arange(MAX_LAG, dtype=float))
     if cdf[-1] < DELAY_COVERAGE:
-        raise ValueError(f"the teacher's delays (mean {delay} s) reach beyond {MAX_LAG} "
-                         f"steps of {step_seconds} s")
+        raise ValueError(
+            f"the teacher's delays (mean {delay} s) reach beyond {MAX_LAG} "
+            f"steps of {step_seconds} s"
+        )
     n = int(np.argmax(cdf >= DELAY_COVERAGE)) + 1
     p = np.diff(np.r_[0.0, cdf[:n]])
     return p / p.sum()
@@ -300,8 +303,7 @@ class QTamer(QLearner):
             return
         if self.table is not None:  # one press after the other, the +1s first
             for sign in sorted((int(v) for v in values), reverse=True):
-                aware.press(self.posterior, self.h, self._recent, self.credit, self.table,
-                            sign)
+                aware.press(self.posterior, self.h, self._recent, self.credit, self.table, sign)
             return
         net = float(sum(int(v) for v in values)) / len(values)
         for (state, action, _), step in zip(self._recent, self._step_size, strict=False):

@@ -70,8 +70,9 @@ def train(
     if teacher is None:  # no teacher: plain Q-learning, whatever the rule
         config = dataclasses.replace(config, rule="shaping", beta=0.0, share=0.0)
     table = aware.outcome_table(config.believed(teacher), n_actions)
-    agent = QTamer(n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds),
-                   table)
+    agent = QTamer(
+        n_states, n_actions, rng, config, credit_weights(config, teacher, step_seconds), table
+    )
     returns, steps = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
     presses = np.zeros(episodes, dtype=np.int64)
     for episode in range(episodes):

@@ -54,25 +54,55 @@ from teachermodel.training.progress import TrainingProgress
 from teachermodel.training.teacher import SimulatedTeacher, posterior_teachers
 from teachermodel.training.wrappers import STEP_SECONDS
 
-__all__ = ["BASELINE_COLUMNS", "BLOCK", "OUTCOME_COLUMNS", "POPULATION_CURVE_COLUMNS", "Batch",
-           "Outcome", "Plan", "draw_teachers", "run_seeds", "train_batch", "train_population"]
+__all__ = [
+    "BASELINE_COLUMNS",
+    "BLOCK",
+    "OUTCOME_COLUMNS",
+    "POPULATION_CURVE_COLUMNS",
+    "Batch",
+    "Outcome",
+    "Plan",
+    "draw_teachers",
+    "run_seeds",
+    "train_batch",
+    "train_population",
+]
 
 BLOCK = 1024
 """Teachers drawn per generator (see the module docstring)."""
 
-OUTCOME_COLUMNS = ("rule", "teacher", "name", "participant", *ATTRIBUTES, "kappa",
-                   "delay_shape", "seed", "auc", "final", "episodes_to_level", "failed",
-                   "agent_steps")
+OUTCOME_COLUMNS = (
+    "rule",
+    "teacher",
+    "name",
+    "participant",
+    *ATTRIBUTES,
+    "kappa",
+    "delay_shape",
+    "seed",
+    "auc",
+    "final",
+    "episodes_to_level",
+    "failed",
+    "agent_steps",
+)
 """One row per teacher and rule: ``teacher`` its index, ``name`` its draw (``"new@1.27"``),
 ``participant`` ``"new"`` or the fitted id, ``seed`` the run seed, ``agent_steps`` the
 run's steps over all episodes."""
 
-BASELINE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level",
-                    "agent_steps")
+BASELINE_COLUMNS = ("rule", "condition", "seed", "auc", "final", "episodes_to_level", "agent_steps")
 """One row per baseline run (``condition`` ``"perfect"`` or ``"none"``)."""
 
-POPULATION_CURVE_COLUMNS = ("rule", "condition", "teacher", "seed", "episode", "return", "steps",
-                            "presses")
+POPULATION_CURVE_COLUMNS = (
+    "rule",
+    "condition",
+    "teacher",
+    "seed",
+    "episode",
+    "return",
+    "steps",
+    "presses",
+)
 """Learning curves of the baselines and the first ``Plan.curves`` teachers (``condition``
 ``"teacher"``, ``"perfect"`` or ``"none"``; ``teacher`` the index, -1 for baselines); not the
 sweep's curves (`teachermodel.training.sweep.CURVE_COLUMNS`, per condition and attribute)."""
@@ -105,8 +135,9 @@ class Plan:
             object.__setattr__(self, "window", min(100, max(1, self.episodes // 8)))
         bad = [r for r in self.rules if r not in RULES]
         if bad or not self.rules or len(set(self.rules)) != len(self.rules):
-            raise StudyError(f"--rule takes distinct names of {', '.join(RULES)}, got "
-                             f"{','.join(self.rules)!r}")
+            raise StudyError(
+                f"--rule takes distinct names of {', '.join(RULES)}, got {','.join(self.rules)!r}"
+            )
         if self.belief not in ("teacher", "mean", "oracle"):
             raise StudyError(f"--belief takes teacher, mean or oracle, got {self.belief!r}")
         for name in ("teachers", "episodes", "batch", "baselines", "window"):
@@ -124,18 +155,24 @@ class Plan:
     def describe(self, tree) -> dict:
         """A JSON description: what makes two runs the same (checked on resume)."""
         fit = {k: str(tree.attrs[k]) for k in ("data_sha256", "created_at", "seed", "config")}
-        return {"plan": dataclasses.asdict(self), "posterior": fit,
-                "columns": [list(OUTCOME_COLUMNS), list(POPULATION_CURVE_COLUMNS)]}
+        return {
+            "plan": dataclasses.asdict(self),
+            "posterior": fit,
+            "columns": [list(OUTCOME_COLUMNS), list(POPULATION_CURVE_COLUMNS)],
+        }
 
 
 def run_seeds(seed: int, start: int, stop: int) -> np.ndarray:
     """The run seeds of teachers ``start … stop - 1`` (int64, below 2³²)."""
-    return np.asarray([np.random.SeedSequence([seed, i, 1]).generate_state(1)[0]
-                       for i in range(start, stop)], dtype=np.int64)
+    return np.asarray(
+        [np.random.SeedSequence([seed, i, 1]).generate_state(1)[0] for i in range(start, stop)],
+        dtype=np.int64,
+    )
 
 
-def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
-                  n_actions: int | None = None) -> list[SimulatedTeacher]:
+def draw_teachers(
+    tree, n: int, seed: int, *, participants: bool = False, n_actions: int | None = None
+) -> list[SimulatedTeacher]:
     """``n`` teachers from a posterior file's `xarray.DataTree`, each its own draw.
 
     Parameters
@@ -161,8 +198,11 @@ def draw_teachers(tree, n: int, seed: int, *, participants: bool = False,
     for block in range(-(-n // BLOCK)):
         rng = np.random.default_rng([seed, block])
         flat = rng.integers(total, size=BLOCK)
-        who = ([ids[i % len(ids)] for i in range(block * BLOCK, (block + 1) * BLOCK)]
-               if participants else None)
+        who = (
+            [ids[i % len(ids)] for i in range(block * BLOCK, (block + 1) * BLOCK)]
+            if participants
+            else None
+        )
         out += posterior_teachers(tree, flat, rng, who, n_actions=n_actions)
     return out[:n]
 
@@ -194,42 +234,56 @@ def train_batch(task, batch: Batch) -> tuple[pd.DataFrame, pd.DataFrame, int]:
 
     plan = batch.plan
     config = QTamerConfig(rule=batch.rule, belief=batch.belief)
-    runs = train_by_width(task, batch.teachers, batch.seeds, plan.episodes, config,
-                          step_seconds=plan.step_seconds)
+    runs = train_by_width(
+        task, batch.teachers, batch.seeds, plan.episodes, config, step_seconds=plan.step_seconds
+    )
     auc, final, to_level = outcomes.measure(runs.returns, batch.level, plan.window)
     n = len(batch.seeds)
     index = np.arange(batch.start, batch.start + n)
     common = {"rule": pd.Series([batch.rule] * n, dtype="string")}
-    stats = {"seed": np.asarray(batch.seeds, dtype=np.int64), "auc": auc, "final": final,
-             "episodes_to_level": to_level,
-             "agent_steps": runs.steps.sum(axis=1).astype(np.int64)}
+    stats = {
+        "seed": np.asarray(batch.seeds, dtype=np.int64),
+        "auc": auc,
+        "final": final,
+        "episodes_to_level": to_level,
+        "agent_steps": runs.steps.sum(axis=1).astype(np.int64),
+    }
     if batch.condition != "teacher":
-        table = pd.DataFrame(common | {"condition": pd.Series([batch.condition] * n,
-                                                               dtype="string")} | stats)
+        table = pd.DataFrame(
+            common | {"condition": pd.Series([batch.condition] * n, dtype="string")} | stats
+        )
         keep = np.arange(n)
     else:
         ts = batch.teachers
-        table = pd.DataFrame(common | {
-            "teacher": index.astype(np.int64),
-            "name": pd.Series([t.name for t in ts], dtype="string"),
-            "participant": pd.Series([t.name.split("@")[0] for t in ts], dtype="string"),
-            **{a: np.asarray([getattr(t.attributes, a) for t in ts]) for a in ATTRIBUTES},
-            "kappa": np.asarray([t.kappa for t in ts]),
-            "delay_shape": np.asarray([t.delay_shape for t in ts]),
-        } | stats | {"failed": final < batch.level, "agent_steps": stats["agent_steps"]})
+        table = pd.DataFrame(
+            common
+            | {
+                "teacher": index.astype(np.int64),
+                "name": pd.Series([t.name for t in ts], dtype="string"),
+                "participant": pd.Series([t.name.split("@")[0] for t in ts], dtype="string"),
+                **{a: np.asarray([getattr(t.attributes, a) for t in ts]) for a in ATTRIBUTES},
+                "kappa": np.asarray([t.kappa for t in ts]),
+                "delay_shape": np.asarray([t.delay_shape for t in ts]),
+            }
+            | stats
+            | {"failed": final < batch.level, "agent_steps": stats["agent_steps"]}
+        )
         keep = np.flatnonzero(index < plan.curves)
     e = plan.episodes
-    curves = pd.DataFrame({
-        "rule": pd.Series([batch.rule] * (len(keep) * e), dtype="string"),
-        "condition": pd.Series([batch.condition] * (len(keep) * e), dtype="string"),
-        "teacher": np.repeat(index[keep] if batch.condition == "teacher"
-                             else np.full(len(keep), -1), e).astype(np.int64),
-        "seed": np.repeat(np.asarray(batch.seeds, dtype=np.int64)[keep], e),
-        "episode": np.tile(np.arange(e, dtype=np.int64), len(keep)),
-        "return": runs.returns[keep].ravel().astype(float),
-        "steps": runs.steps[keep].ravel().astype(np.int64),
-        "presses": runs.presses[keep].ravel().astype(np.int64),
-    })
+    curves = pd.DataFrame(
+        {
+            "rule": pd.Series([batch.rule] * (len(keep) * e), dtype="string"),
+            "condition": pd.Series([batch.condition] * (len(keep) * e), dtype="string"),
+            "teacher": np.repeat(
+                index[keep] if batch.condition == "teacher" else np.full(len(keep), -1), e
+            ).astype(np.int64),
+            "seed": np.repeat(np.asarray(batch.seeds, dtype=np.int64)[keep], e),
+            "episode": np.tile(np.arange(e, dtype=np.int64), len(keep)),
+            "return": runs.returns[keep].ravel().astype(float),
+            "steps": runs.steps[keep].ravel().astype(np.int64),
+            "presses": runs.presses[keep].ravel().astype(np.int64),
+        }
+    )
     return table, curves, int(runs.steps.sum())
 
 
@@ -246,9 +300,17 @@ class Outcome(NamedTuple):
     level: float
 
 
-def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
-                     ray: str | None = None, progress: bool = True, cache_dir=None,
-                     batch_fn=None) -> Outcome:
+def train_population(
+    tree,
+    plan: Plan,
+    out_dir,
+    *,
+    resume: bool = False,
+    ray: str | None = None,
+    progress: bool = True,
+    cache_dir=None,
+    batch_fn=None,
+) -> Outcome:
     """Train ``plan`` with teachers of ``tree``, each finished batch stored under ``out_dir``.
 
     Parameters
@@ -284,19 +346,26 @@ def train_population(tree, plan: Plan, out_dir, *, resume: bool = False,
     for path in (out, out / "runs"):
         if path.exists() and not path.is_dir():
             raise StudyError("exists and is not a directory", file=path)
-    text = json.dumps({**plan.describe(tree), "stream": engine.STREAM}, indent=1,
-                      sort_keys=True)
+    text = json.dumps({**plan.describe(tree), "stream": engine.STREAM}, indent=1, sort_keys=True)
     n_actions = sweep.n_actions(plan.env_id)
     try:
         task = engine.task(plan.env_id)
     except (TypeError, ValueError) as err:
         raise StudyError(f"{plan.env_id} cannot be trained on: {err}") from err
-    teachers = draw_teachers(tree, plan.teachers, plan.seed, participants=plan.participants,
-                             n_actions=n_actions)
+    teachers = draw_teachers(
+        tree, plan.teachers, plan.seed, participants=plan.participants, n_actions=n_actions
+    )
     seeds = [int(s) for s in run_seeds(plan.seed, 0, plan.teachers)]
-    batches = _Batches(runs=out / "runs", key=hashlib.sha256(text.encode()).hexdigest()[:12],
-                       resume=resume, task=task, fn=train_batch if batch_fn is None else batch_fn,
-                       ray=ray, progress=progress, cache_dir=cache_dir)
+    batches = _Batches(
+        runs=out / "runs",
+        key=hashlib.sha256(text.encode()).hexdigest()[:12],
+        resume=resume,
+        task=task,
+        fn=train_batch if batch_fn is None else batch_fn,
+        ray=ray,
+        progress=progress,
+        cache_dir=cache_dir,
+    )
     with contextlib.ExitStack() as stack:
         if ray is not None:  # connected before anything is written: a bad address writes nothing
             from teachermodel.training import cluster
@@ -317,9 +386,12 @@ def _train(plan: Plan, batches: _Batches, teachers, seeds, belief, perfect) -> O
     the teachers' batches."""
     base_seeds = tuple(int(s) for s in run_seeds(plan.seed, 0, plan.baselines))
     bases = [("none", plan.rules[0], None)] + [("perfect", r, perfect) for r in plan.rules]
-    jobs = {f"baseline_{c}_{r}": Batch(plan, r, 0, (t,) * len(base_seeds), base_seeds,
-                                        np.nan, condition=c, belief=belief)
-            for c, r, t in bases}
+    jobs = {
+        f"baseline_{c}_{r}": Batch(
+            plan, r, 0, (t,) * len(base_seeds), base_seeds, np.nan, condition=c, belief=belief
+        )
+        for c, r, t in bases
+    }
     done = batches.execute(jobs, "baselines")
     baselines = pd.concat([done[k][0] for k in jobs], ignore_index=True)
     level = outcomes.failure_level(baselines)
@@ -329,14 +401,25 @@ def _train(plan: Plan, batches: _Batches, teachers, seeds, belief, perfect) -> O
         for start in range(0, plan.teachers, plan.batch):
             stop = min(start + plan.batch, plan.teachers)
             teacher_jobs[f"{rule}__batch{start // plan.batch:05d}"] = Batch(
-                plan, rule, start, tuple(teachers[start:stop]), tuple(seeds[start:stop]), level,
-                belief=belief)
-    done |= batches.execute(teacher_jobs, f"{plan.env_id}: {plan.teachers} teachers × "
-                                          f"{len(plan.rules)} rules")
+                plan,
+                rule,
+                start,
+                tuple(teachers[start:stop]),
+                tuple(seeds[start:stop]),
+                level,
+                belief=belief,
+            )
+    done |= batches.execute(
+        teacher_jobs, f"{plan.env_id}: {plan.teachers} teachers × {len(plan.rules)} rules"
+    )
     table = pd.concat([done[k][0] for k in teacher_jobs], ignore_index=True)
     curves = pd.concat([done[k][1] for k in [*jobs, *teacher_jobs]], ignore_index=True)
-    return Outcome(table[list(OUTCOME_COLUMNS)], baselines[list(BASELINE_COLUMNS)],
-                   curves[list(POPULATION_CURVE_COLUMNS)], level)
+    return Outcome(
+        table[list(OUTCOME_COLUMNS)],
+        baselines[list(BASELINE_COLUMNS)],
+        curves[list(POPULATION_CURVE_COLUMNS)],
+        level,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -362,11 +445,12 @@ class _Batches:
         if not (self.resume and self.path(name).exists()):
             return None
         try:
-            return (pd.read_parquet(self.path(name)),
-                    pd.read_parquet(self.path(name + "_curves")))
+            return (pd.read_parquet(self.path(name)), pd.read_parquet(self.path(name + "_curves")))
         except (OSError, ValueError) as err:
-            raise StudyError(f"not a readable batch ({type(err).__name__}); delete it to "
-                             "train it again", file=self.path(name)) from None
+            raise StudyError(
+                f"not a readable batch ({type(err).__name__}); delete it to train it again",
+                file=self.path(name),
+            ) from None
 
     def store(self, name: str, result) -> None:
         write_table(result[1], self.path(name + "_curves"))

@@ -35,8 +35,17 @@ from teachermodel.training.wrappers import STEP_SECONDS
 
 __all__ = ["CURVE_COLUMNS", "Sweep", "env_id", "n_actions", "train_conditions"]
 
-CURVE_COLUMNS = ("condition", "attribute", "value", "seed", "episode", "return", "steps",
-                 "presses", "teacher")
+CURVE_COLUMNS = (
+    "condition",
+    "attribute",
+    "value",
+    "seed",
+    "episode",
+    "return",
+    "steps",
+    "presses",
+    "teacher",
+)
 """Columns of the sweep's tidy curves: ``attribute``/``value`` are null for the baseline
 conditions (``"perfect"`` or ``"base"``, and ``"none"``); ``teacher`` is the name of the run's
 teacher (for a posterior condition its draw, e.g. ``"P03@1.27"``; null without
@@ -102,20 +111,27 @@ class Sweep:
     def describe(self) -> dict:
         """A JSON description: what makes two sweeps the same (checked on resume); a
         posterior condition lists the teacher drawn for each seed."""
+
         def who(t):
             if t is None:
                 return None
-            return {"name": t.name, "attributes": dict(t.attributes._asdict()),
-                    "kappa": repr(t.kappa), "delay_shape": t.delay_shape,
-                    "n_actions": t.n_actions}
+            return {
+                "name": t.name,
+                "attributes": dict(t.attributes._asdict()),
+                "kappa": repr(t.kappa),
+                "delay_shape": t.delay_shape,
+                "n_actions": t.n_actions,
+            }
 
         drawn = dict(zip(((c.name, s) for c, s in self.runs), self.teachers, strict=True))
 
         def teacher(c):
             if not isinstance(c.teacher, PosteriorTeacher):
                 return who(c.teacher)
-            return {"posterior": c.teacher.describe(),
-                    "draws": {str(s): who(drawn[c.name, s]) for s in self.seeds}}
+            return {
+                "posterior": c.teacher.describe(),
+                "draws": {str(s): who(drawn[c.name, s]) for s in self.seeds},
+            }
 
         return {
             "columns": list(CURVE_COLUMNS),
@@ -125,8 +141,7 @@ class Sweep:
             "config": dataclasses.asdict(self.config),
             "step_seconds": self.step_seconds,
             "conditions": [
-                {"name": c.name, "attribute": c.attribute, "value": c.value,
-                 "teacher": teacher(c)}
+                {"name": c.name, "attribute": c.attribute, "value": c.value, "teacher": teacher(c)}
                 for c in self.conditions
             ],
         }
@@ -146,8 +161,11 @@ def _read_chunk(path: Path, condition: Condition, seed: int, episodes: int) -> p
     try:
         frame = pd.read_parquet(path)
     except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
-        raise StudyError(f"not a readable run of this sweep ({type(err).__name__}); delete "
-                         "it to train the run again", file=path) from None
+        raise StudyError(
+            f"not a readable run of this sweep ({type(err).__name__}); delete "
+            "it to train the run again",
+            file=path,
+        ) from None
     problem = None
     if tuple(frame.columns) != CURVE_COLUMNS:
         problem = f"columns {', '.join(map(str, frame.columns))}"
@@ -156,24 +174,29 @@ def _read_chunk(path: Path, condition: Condition, seed: int, episodes: int) -> p
     elif not ((frame["condition"] == condition.name).all() and (frame["seed"] == seed).all()):
         problem = "rows of another condition or seed"
     if problem is not None:
-        raise StudyError(f"not the run ({condition.name!r}, seed {seed}) of this sweep: "
-                         f"{problem}; delete it to train the run again", file=path)
+        raise StudyError(
+            f"not the run ({condition.name!r}, seed {seed}) of this sweep: "
+            f"{problem}; delete it to train the run again",
+            file=path,
+        )
     return frame
 
 
 def _frame(condition: Condition, seed: int, teacher, returns, steps, presses) -> pd.DataFrame:
     n = len(returns)
-    return pd.DataFrame({
-        "condition": pd.Series([condition.name] * n, dtype="string"),
-        "attribute": pd.Series([condition.attribute] * n, dtype="string"),
-        "value": np.full(n, np.nan if condition.value is None else condition.value),
-        "seed": np.full(n, seed, dtype=np.int64),
-        "episode": np.arange(n, dtype=np.int64),
-        "return": np.asarray(returns, dtype=float),
-        "steps": np.asarray(steps, dtype=np.int64),
-        "presses": np.asarray(presses, dtype=np.int64),
-        "teacher": pd.Series([None if teacher is None else teacher.name] * n, dtype="string"),
-    })
+    return pd.DataFrame(
+        {
+            "condition": pd.Series([condition.name] * n, dtype="string"),
+            "attribute": pd.Series([condition.attribute] * n, dtype="string"),
+            "value": np.full(n, np.nan if condition.value is None else condition.value),
+            "seed": np.full(n, seed, dtype=np.int64),
+            "episode": np.arange(n, dtype=np.int64),
+            "return": np.asarray(returns, dtype=float),
+            "steps": np.asarray(steps, dtype=np.int64),
+            "presses": np.asarray(presses, dtype=np.int64),
+            "teacher": pd.Series([None if teacher is None else teacher.name] * n, dtype="string"),
+        }
+    )
 
 
 def train_conditions(
@@ -213,8 +236,11 @@ def train_conditions(
     all_runs = sweep.runs
     paths = [_chunk_path(runs_dir, c, s, key) for c, s in all_runs]
     todo = [i for i, p in enumerate(paths) if not (resume and p.exists())]
-    finished = {i: _read_chunk(paths[i], *all_runs[i], sweep.episodes)
-                for i in range(len(paths)) if i not in todo}
+    finished = {
+        i: _read_chunk(paths[i], *all_runs[i], sweep.episodes)
+        for i in range(len(paths))
+        if i not in todo
+    }
     # the task is checked before anything is written: bad input leaves OUT as it was
     task = _task(sweep.env_id, engine) if todo else None
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -222,8 +248,7 @@ def train_conditions(
 
     def store(i: int, returns, steps, presses) -> None:
         condition, seed = all_runs[i]
-        write_table(_frame(condition, seed, sweep.teachers[i], returns, steps, presses),
-                         paths[i])
+        write_table(_frame(condition, seed, sweep.teachers[i], returns, steps, presses), paths[i])
         if on_run is not None:
             on_run(condition, seed)
 
@@ -280,9 +305,15 @@ def _run_reference(sweep: Sweep, todo: list[int], store, advance) -> None:
     all_runs = sweep.runs
     q = envs.q_star(sweep.env_id)
     for i in todo:
-        result = reference.train(sweep.env_id, sweep.teachers[i], sweep.episodes,
-                                 all_runs[i][1], sweep.config, q=q,
-                                 step_seconds=sweep.step_seconds)
+        result = reference.train(
+            sweep.env_id,
+            sweep.teachers[i],
+            sweep.episodes,
+            all_runs[i][1],
+            sweep.config,
+            q=q,
+            step_seconds=sweep.step_seconds,
+        )
         store(i, result.returns, result.steps, result.presses)
         advance(1)
 
@@ -299,8 +330,13 @@ class _progress:
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-        self.bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
-                            TimeElapsedColumn(), console=Console(stderr=True))
+        self.bar = Progress(
+            "{task.description}",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=Console(stderr=True),
+        )
         self.bar.__enter__()
         task = self.bar.add_task(self.label, total=self.total)
         return lambda n: self.bar.advance(task, n)

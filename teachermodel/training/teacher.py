@@ -322,8 +322,9 @@ class SimulatedTeacher:
         )
 
 
-def posterior_teachers(tree, flat, rng: np.random.Generator, participants=None, *,
-                       n_actions: int | None = None) -> list[SimulatedTeacher]:
+def posterior_teachers(
+    tree, flat, rng: np.random.Generator, participants=None, *, n_actions: int | None = None
+) -> list[SimulatedTeacher]:
     """The teachers of posterior draws: the one home of "a teacher from a posterior draw".
 
     Each name records the draw: ``"<participant>@<chain>.<draw>"`` (``"new@…"`` for a new
@@ -369,11 +370,21 @@ def posterior_teachers(tree, flat, rng: np.random.Generator, participants=None, 
         labels = [str(p) for p in participants]
         who = np.asarray([ids.index(p) for p in labels], dtype=np.int64)
         order = ("chain", "draw", "participant")
-        values = post["attributes"].sel(attribute=list(feedback.Attributes._fields)).transpose(
-            *order, "attribute").values[chain, draw, who]
+        values = (
+            post["attributes"]
+            .sel(attribute=list(feedback.Attributes._fields))
+            .transpose(*order, "attribute")
+            .values[chain, draw, who]
+        )
         kappa = post["kappa"].transpose(*order).values[chain, draw, who]
         shape = post["delay_shape"].transpose(*order).values[chain, draw, who]
-    return [SimulatedTeacher(feedback.Attributes(*(float(v) for v in values[j])),
-                             n_actions=n_actions, kappa=float(kappa[j]),
-                             delay_shape=float(shape[j]), name=f"{labels[j]}@{chain[j]}.{draw[j]}")
-            for j in range(flat.size)]
+    return [
+        SimulatedTeacher(
+            feedback.Attributes(*(float(v) for v in values[j])),
+            n_actions=n_actions,
+            kappa=float(kappa[j]),
+            delay_shape=float(shape[j]),
+            name=f"{labels[j]}@{chain[j]}.{draw[j]}",
+        )
+        for j in range(flat.size)
+    ]

@@ -54,8 +54,11 @@ def test_elpd_of_one_fit_matches_arviz(fit):
         assert table.loc[0, "elpd"] == pytest.approx(loo.elpd)
         assert table.loc[0, "weight"] == 1.0
         k = np.asarray(loo.pareto_k)
-        assert table.loc[0, "n_units"] == k.size == fit.tree["log_likelihood"].sizes[
-            "session" if unit == "session" else "participant"]
+        assert (
+            table.loc[0, "n_units"]
+            == k.size
+            == fit.tree["log_likelihood"].sizes["session" if unit == "session" else "participant"]
+        )
         assert table.loc[0, "n_k_high"] == int(np.sum(k > compare.K_HIGH))
         assert table.loc[0, "pareto_k_max"] == pytest.approx(k.max())
 
@@ -68,8 +71,9 @@ def test_high_pareto_k_is_a_plain_warning(fit):
     tree = fitted.replace_groups(fit.tree, log_likelihood=ll)
     table, notes = compare.elpd({"wild": tree}, unit="participant")
     assert table.loc[0, "n_k_high"] > 0
-    assert any(n.startswith("wild: ") and "unreliable" in n and "--unit session" in n
-               for n in notes)
+    assert any(
+        n.startswith("wild: ") and "unreliable" in n and "--unit session" in n for n in notes
+    )
     with pytest.raises(StudyError, match="unit"):
         compare.elpd({"wild": tree}, unit="trial")
 

@@ -36,18 +36,22 @@ def _iid(tree, chains=4, draws=1000, seed=0):
         fresh[name] = (da.dims, values)
     coords = {k: v for k, v in post.coords.items() if k not in ("chain", "draw")}
     coords.update(chain=np.arange(chains), draw=np.arange(draws))
-    stats = xr.Dataset({"diverging": (("chain", "draw"), np.zeros(shape, bool)),
-                        "energy": (("chain", "draw"), rng.normal(size=shape))},
-                       coords={"chain": np.arange(chains), "draw": np.arange(draws)})
-    return fitted.replace_groups(tree, posterior=xr.Dataset(fresh, coords=coords),
-                                 sample_stats=stats)
+    stats = xr.Dataset(
+        {
+            "diverging": (("chain", "draw"), np.zeros(shape, bool)),
+            "energy": (("chain", "draw"), rng.normal(size=shape)),
+        },
+        coords={"chain": np.arange(chains), "draw": np.arange(draws)},
+    )
+    return fitted.replace_groups(
+        tree, posterior=xr.Dataset(fresh, coords=coords), sample_stats=stats
+    )
 
 
 @slow
 def test_table_has_one_row_per_variable(fit):
     result = diagnostics.check(fit.tree)
-    assert list(result.table.columns) == ["variable", "size", "rhat", "ess_bulk", "ess_tail",
-                                          "ok"]
+    assert list(result.table.columns) == ["variable", "size", "rhat", "ess_bulk", "ess_tail", "ok"]
     # attributes are derived from theta (checked)
     derived = set(diagnostics.DERIVED)
     assert set(result.table["variable"]) == set(fit.tree["posterior"].data_vars) - derived
@@ -66,13 +70,19 @@ def test_elements_are_what_the_table_reduces(fit):
     grouped = per_element.groupby("variable")
     assert (grouped.size() == table.loc[grouped.size().index, "size"]).all()
     np.testing.assert_allclose(grouped["rhat"].max(), table.loc[grouped.size().index, "rhat"])
-    np.testing.assert_allclose(grouped["ess_tail"].min(),
-                               table.loc[grouped.size().index, "ess_tail"])
+    np.testing.assert_allclose(
+        grouped["ess_tail"].min(), table.loc[grouped.size().index, "ess_tail"]
+    )
     theta = per_element[per_element["variable"] == "theta"]
     participant = str(fit.tree["posterior"]["participant"].values[0])
     assert f"{participant}, delay" in set(theta["element"])
     assert set(per_element.loc[per_element["variable"] == "mu", "element"]) == {
-        "frequency", "delay", "strictness", "bias", "accuracy"}
+        "frequency",
+        "delay",
+        "strictness",
+        "bias",
+        "accuracy",
+    }
     assert set(per_element.loc[per_element["variable"] == "stray_rate", "element"]) == {""}
 
 
@@ -161,5 +171,8 @@ def test_a_chain_in_a_minor_mode_is_named(fit):
     result = diagnostics.check(stuck)
     assert not result.passed
     minor = [p for p in result.problems if "minor mode" in p]
-    assert len(minor) == 1 and re.match(r"chain 2 is in a minor mode: its log density is "
-                                        r"1(08|09|10) below the other chains'", minor[0])
+    assert len(minor) == 1 and re.match(
+        r"chain 2 is in a minor mode: its log density is "
+        r"1(08|09|10) below the other chains'",
+        minor[0],
+    )

@@ -13,9 +13,25 @@ from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.teacher_v2 import to_natural
 
 slow = pytest.mark.slow
-COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy",
-           "frequency_lo", "frequency_hi", "delay_lo", "delay_hi", "strictness_lo",
-           "strictness_hi", "bias_lo", "bias_hi", "accuracy_lo", "accuracy_hi", "answers_all"]
+COLUMNS = [
+    "participant",
+    "frequency",
+    "delay",
+    "strictness",
+    "bias",
+    "accuracy",
+    "frequency_lo",
+    "frequency_hi",
+    "delay_lo",
+    "delay_hi",
+    "strictness_lo",
+    "strictness_hi",
+    "bias_lo",
+    "bias_hi",
+    "accuracy_lo",
+    "accuracy_hi",
+    "answers_all",
+]
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +73,8 @@ def test_means_and_90_percent_interval(fit, table):
         np.testing.assert_allclose(rows[f"{a}_lo"], np.quantile(draws[:, :, k], 0.05, 0))
         np.testing.assert_allclose(rows[f"{a}_hi"], np.quantile(draws[:, :, k], 0.95, 0))
         inside = (draws[:, :, k] >= rows[f"{a}_lo"].to_numpy()) & (
-            draws[:, :, k] <= rows[f"{a}_hi"].to_numpy())
+            draws[:, :, k] <= rows[f"{a}_hi"].to_numpy()
+        )
         if a == "frequency":  # F rounds to 1.0 at large η: ties at the upper bound
             assert np.all(inside.mean(0) >= 0.88)
         else:
@@ -70,8 +87,9 @@ def test_population_row_is_the_typical_person_at_mu(fit, table):
     natural = np.asarray(to_natural(mu))
     row = table.set_index("participant").loc["population"]
     np.testing.assert_allclose(row[list(ATTRIBUTES)].to_numpy(float), natural.mean(0))
-    np.testing.assert_allclose(row[[f"{a}_lo" for a in ATTRIBUTES]].to_numpy(float),
-                               np.quantile(natural, 0.05, 0))
+    np.testing.assert_allclose(
+        row[[f"{a}_lo" for a in ATTRIBUTES]].to_numpy(float), np.quantile(natural, 0.05, 0)
+    )
 
 
 @slow
@@ -90,8 +108,10 @@ def test_new_participant_row_is_seeded_and_in_range(fit, table):
     pd.testing.assert_frame_equal(table, again)
     other = summary.participants(fit.tree, seed=1).set_index("participant")
     new = table.set_index("participant").loc["new_participant"]
-    assert not np.allclose(new[list(ATTRIBUTES)].to_numpy(float),
-                           other.loc["new_participant", list(ATTRIBUTES)].to_numpy(float))
+    assert not np.allclose(
+        new[list(ATTRIBUTES)].to_numpy(float),
+        other.loc["new_participant", list(ATTRIBUTES)].to_numpy(float),
+    )
     for a in ATTRIBUTES:
         assert new[f"{a}_lo"] <= new[a] <= new[f"{a}_hi"]
         upper = np.inf if a == "delay" else 1.0
@@ -114,8 +134,7 @@ def test_new_participant_draws_follow_the_hierarchy(fit):
 def test_summary_of_a_plain_xarray_reload(fit):
     with xr.open_datatree(fit.path, engine="h5netcdf") as opened:
         reloaded = opened.load()
-    pd.testing.assert_frame_equal(summary.participants(reloaded),
-                                  summary.participants(fit.tree))
+    pd.testing.assert_frame_equal(summary.participants(reloaded), summary.participants(fit.tree))
 
 
 @slow

@@ -33,8 +33,14 @@ def _start(served, key, trial, session="T01"):
 
 
 def _action(served, key, trial, k, step, t=None):
-    body = {"trial": trial, "step": k, "state": step["state"], "action": step["action"],
-            "t_start": step["t_start"] if t is None else t, "duration": step["duration"]}
+    body = {
+        "trial": trial,
+        "step": k,
+        "state": step["state"],
+        "action": step["action"],
+        "t_start": step["t_start"] if t is None else t,
+        "duration": step["duration"],
+    }
     return call(served.url, "/api/actions", body, key=key)
 
 
@@ -60,8 +66,10 @@ def test_bad_requests_get_a_4xx_and_one_line_and_change_nothing(served, key):
         (405, call(served.url, "/api/presses", key=key)),
         (401, call(served.url, "/api/researcher/overview", token="wrong")),
         (401, call(served.url, "/api/researcher/participants", {"participant": "X"})),
-        (422, call(served.url, "/api/researcher/participants", {"participant": "a b"},
-                   token=TOKEN)),
+        (
+            422,
+            call(served.url, "/api/researcher/participants", {"participant": "a b"}, token=TOKEN),
+        ),
     ]
     for status, (got, answer) in bad:
         assert got == status, answer
@@ -132,7 +140,10 @@ def test_a_study_keeps_the_settings_of_its_first_run(tmp_path, cli):
 
     assert settings(str(tmp_path), trials=3, seed=None, time_scale=None)["trials"] == 3
     assert settings(str(tmp_path), trials=None, seed=None, time_scale=None) == {
-        "trials": 3, "seed": 0, "time_scale": 1.0}
+        "trials": 3,
+        "seed": 0,
+        "time_scale": 1.0,
+    }
     code, _, err = cli("app", tmp_path, "--trials", "4")
     assert code == 2 and "--trials 3, not 4" in err
 
@@ -140,8 +151,9 @@ def test_a_study_keeps_the_settings_of_its_first_run(tmp_path, cli):
 def test_the_perfect_oracle_labels_exactly_the_optimal_actions(served, key):
     perfect = dict(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
     for replay in range(len(served.robot.trajectories)):
-        status, answer = call(served.url, "/api/oracle/replay",
-                              {"attributes": perfect, "replay": replay}, key=key)
+        status, answer = call(
+            served.url, "/api/oracle/replay", {"attributes": perfect, "replay": replay}, key=key
+        )
         assert status == 200
         ranks = [s.rank for s in served.robot.trajectories[replay].steps]
         assert [lab["value"] for lab in answer["labels"]] == [1 if r == 1 else -1 for r in ranks]
@@ -154,15 +166,34 @@ def _study(rows):
 
     actions, presses = [], []
     for group, session, steps, labels in rows:
-        actions += [(group, session, k, s.state, s.action, s.t_start, s.duration, s.rank,
-                     s.rank == 1.0) for k, s in enumerate(steps)]
+        actions += [
+            (group, session, k, s.state, s.action, s.t_start, s.duration, s.rank, s.rank == 1.0)
+            for k, s in enumerate(steps)
+        ]
         presses += [(group, session, t, v) for t, v in labels]
-    actions = pd.DataFrame(actions, columns=["participant", "session", "step", "state", "action",
-                                             "t_start", "duration", "rank", "optimal"])
+    actions = pd.DataFrame(
+        actions,
+        columns=[
+            "participant",
+            "session",
+            "step",
+            "state",
+            "action",
+            "t_start",
+            "duration",
+            "rank",
+            "optimal",
+        ],
+    )
     presses = pd.DataFrame(presses, columns=["participant", "session", "t", "value"])
-    return logs.Study(actions.sort_values(["participant", "session", "step"], ignore_index=True),
-                      presses.sort_values(["participant", "session", "t"], ignore_index=True),
-                      None, logs.StudyConfig(), None, "")
+    return logs.Study(
+        actions.sort_values(["participant", "session", "step"], ignore_index=True),
+        presses.sort_values(["participant", "session", "t"], ignore_index=True),
+        None,
+        logs.StudyConfig(),
+        None,
+        "",
+    )
 
 
 def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, key):
@@ -177,16 +208,28 @@ def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, ke
     rng = np.random.default_rng(2024)
     page, direct = [], []
     for r in range(groups * per_group):
-        status, answer = call(served.url, "/api/oracle/replay",
-                              {"attributes": ATTRS, "replay": r}, key=key)
+        status, answer = call(
+            served.url, "/api/oracle/replay", {"attributes": ATTRS, "replay": r}, key=key
+        )
         assert status == 200
         steps = robot.trajectories[r % len(robot.trajectories)].steps
-        page.append((f"G{r // per_group:02d}", f"R{r}", steps,
-                     [(lab["t"], lab["value"]) for lab in answer["labels"]]))
+        page.append(
+            (
+                f"G{r // per_group:02d}",
+                f"R{r}",
+                steps,
+                [(lab["t"], lab["value"]) for lab in answer["labels"]],
+            )
+        )
         sign, delay = teacher.feedback(np.array([s.rank for s in steps]), rng)
-        direct.append((f"G{r // per_group:02d}", f"R{r}", steps,
-                       [(s.t_start + d, v) for s, v, d in zip(steps, sign, delay, strict=True)
-                        if v != 0]))
+        direct.append(
+            (
+                f"G{r // per_group:02d}",
+                f"R{r}",
+                steps,
+                [(s.t_start + d, v) for s, v, d in zip(steps, sign, delay, strict=True) if v != 0],
+            )
+        )
     ours, theirs = extract(_study(page)), extract(_study(direct))
     for attribute in ATTRS:
         a, b = ours[attribute].to_numpy(), theirs[attribute].to_numpy()

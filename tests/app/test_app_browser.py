@@ -15,15 +15,28 @@ CHROMIUM = "/usr/bin/chromium"
 SCALE = 0.15  # a 1.2 s action lasts 0.18 s: the practice 1.2 s, a 40-action trial 8 s
 SLIDERS = {  # per participant: where each slider is moved, in this order (the first twice;
     # the delay in seconds of this time scale, on its slider's 0 to 0.45 s in steps of 7.5 ms)
-    "P01": [("frequency", 0.9), ("frequency", 0.8), ("delay", 0.3), ("strictness", 0.6),
-            ("bias", 0.6), ("accuracy", 0.85)],
-    "P02": [("frequency", 0.5), ("frequency", 0.65), ("delay", 0.375), ("strictness", 0.75),
-            ("bias", 0.45), ("accuracy", 0.95)],
+    "P01": [
+        ("frequency", 0.9),
+        ("frequency", 0.8),
+        ("delay", 0.3),
+        ("strictness", 0.6),
+        ("bias", 0.6),
+        ("accuracy", 0.85),
+    ],
+    "P02": [
+        ("frequency", 0.5),
+        ("frequency", 0.65),
+        ("delay", 0.375),
+        ("strictness", 0.75),
+        ("bias", 0.45),
+        ("accuracy", 0.95),
+    ],
 }
 SCREENSHOTS = os.environ.get("TEACHERMODEL_APP_SCREENSHOTS")  # a folder: copy the PNGs there
 
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium "
-                                "(make test installs it)")
+pytestmark = pytest.mark.skipif(
+    not os.path.exists(CHROMIUM), reason="needs Debian's chromium (make test installs it)"
+)
 
 
 def _press_during_trials(pages, sent, screenshot=None):
@@ -46,8 +59,9 @@ def _press_during_trials(pages, sent, screenshot=None):
     if screenshot:
         pages["P01"].screenshot(path=screenshot)
     for page in pages.values():
-        page.wait_for_function("window.study.trial === null && window.study.outbox.pending() === 0",
-                               timeout=30_000)
+        page.wait_for_function(
+            "window.study.trial === null && window.study.outbox.pending() === 0", timeout=30_000
+        )
     return sessions
 
 
@@ -68,16 +82,21 @@ def run(tmp_path_factory):
         for who in ("P01", "P02"):
             researcher.fill("#new-participant", who)
             researcher.click("#add")
-            researcher.wait_for_function(f"document.getElementById('status').textContent"
-                                         f".includes('participant {who}')")
-        keys = {p["participant"]: p["key"] for p in call(
-            served.url, "/api/researcher/overview", token=TOKEN)[1]["participants"]}
+            researcher.wait_for_function(
+                f"document.getElementById('status').textContent.includes('participant {who}')"
+            )
+        keys = {
+            p["participant"]: p["key"]
+            for p in call(served.url, "/api/researcher/overview", token=TOKEN)[1]["participants"]
+        }
         pages = {}
         for who, key in keys.items():  # one browser context each: two separate browsers
             pages[who] = browser.new_context(viewport={"width": 900, "height": 700}).new_page()
             pages[who].goto(f"{served.url}/feedback?key={key}")
-        played = [_press_during_trials(pages, sent, shots / "app-feedback.png" if k == 2
-                                       else None) for k in range(3)]
+        played = [
+            _press_during_trials(pages, sent, shots / "app-feedback.png" if k == 2 else None)
+            for k in range(3)
+        ]
         plans = {who: page.evaluate("window.study.sessions") for who, page in pages.items()}
         bodies = {who: page.evaluate("window.study.presses") for who, page in pages.items()}
         errors = [page.evaluate("window.study.outbox.errors") for page in pages.values()]
@@ -101,9 +120,16 @@ def run(tmp_path_factory):
     if SCREENSHOTS:
         for png in shots.iterdir():
             shutil.copy(png, SCREENSHOTS)
-    return {"dir": study_dir, "sent": sent, "played": played, "plans": plans, "tree": tree,
-            "bodies": bodies, "errors": errors,
-            "shots": shots}
+    return {
+        "dir": study_dir,
+        "sent": sent,
+        "played": played,
+        "plans": plans,
+        "tree": tree,
+        "bodies": bodies,
+        "errors": errors,
+        "shots": shots,
+    }
 
 
 def _fit(study_dir):
@@ -131,8 +157,9 @@ def test_export_is_a_study_with_the_presses_sent(run):
     sent = [s for s in run["sent"] if s[1] != "practice"]  # the practice is not data
     assert len(study.presses) == len(sent) > 0
     for who, session, before, after, value in sent:  # the key went down between the two
-        mine = study.presses[(study.presses["session"] == f"{who}-{session}")
-                             & (study.presses["value"] == value)]["t"].to_numpy()
+        mine = study.presses[
+            (study.presses["session"] == f"{who}-{session}") & (study.presses["value"] == value)
+        ]["t"].to_numpy()
         assert np.any((mine >= before - 0.001) & (mine <= after + 0.001)), (who, session)
     for who, bodies in run["bodies"].items():  # what each page sent, as stored
         bodies = [b for b in bodies if b["session"] != "practice"]
@@ -160,7 +187,9 @@ def test_two_participants_do_not_mix(run):
     for who, sessions in run["plans"].items():
         assert sessions == ["practice", "T01", "T02"]
         assert set(trials.loc[trials["participant"] == who, "session"]) == {
-            f"{who}-T01", f"{who}-T02"}
+            f"{who}-T01",
+            f"{who}-T02",
+        }
 
 
 def test_sliders_are_the_self_reports_and_their_path_is_logged(run):

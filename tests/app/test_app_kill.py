@@ -15,8 +15,9 @@ from app_server import call, free_port, start
 CHROMIUM = "/usr/bin/chromium"
 SCALE = 0.2  # a 1.2 s action lasts 0.24 s
 
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium "
-                                "(make test installs it)")
+pytestmark = pytest.mark.skipif(
+    not os.path.exists(CHROMIUM), reason="needs Debian's chromium (make test installs it)"
+)
 
 
 def _press(page, values):
@@ -33,15 +34,15 @@ def test_every_acknowledged_press_survives_a_kill_exactly_once(tmp_path):
     from teachermodel.study import logs
 
     robot = load_robot(0, SCALE)  # a participant whose trial is long enough to kill it in
-    who = next(p for p in (f"K{i:02d}" for i in range(1, 50))
-               if len(robot.plan(p, 1)[1][1].steps) >= 30)
+    who = next(
+        p for p in (f"K{i:02d}" for i in range(1, 50)) if len(robot.plan(p, 1)[1][1].steps) >= 30
+    )
     port = free_port()
     url = f"http://127.0.0.1:{port}"
     options = ("--trials", "1", "--time-scale", str(SCALE))
     server, token = start(tmp_path, port, *options)
     try:
-        key = call(url, "/api/researcher/participants", {"participant": who},
-                   token=token)[1]["key"]
+        key = call(url, "/api/researcher/participants", {"participant": who}, token=token)[1]["key"]
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM)
             page = browser.new_page()
@@ -59,8 +60,9 @@ def test_every_acknowledged_press_survives_a_kill_exactly_once(tmp_path):
             page.wait_for_function("window.study.outbox.offline")
             assert page.evaluate("window.study.trial") is not None
             server, _ = start(tmp_path, port, *options)
-            page.wait_for_function("window.study.done && window.study.outbox.pending() === 0",
-                                   timeout=60_000)
+            page.wait_for_function(
+                "window.study.done && window.study.outbox.pending() === 0", timeout=60_000
+            )
             sent = page.evaluate("window.study.presses")
             errors = page.evaluate("window.study.outbox.errors")
             browser.close()

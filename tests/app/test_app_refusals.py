@@ -32,8 +32,15 @@ def _start(served, key, trial, session="T01"):
 
 
 def _action(trial, k, recorded, **change):
-    return {"trial": trial, "step": k, "state": recorded["state"], "action": recorded["action"],
-            "t_start": recorded["t_start"], "duration": recorded["duration"], **change}
+    return {
+        "trial": trial,
+        "step": k,
+        "state": recorded["state"],
+        "action": recorded["action"],
+        "t_start": recorded["t_start"],
+        "duration": recorded["duration"],
+        **change,
+    }
 
 
 def _refused(served, requests):
@@ -48,8 +55,9 @@ def _refused(served, requests):
 
 
 def _statuses(served, key):
-    return {s["session"]: s["status"] for s in call(served.url, "/api/plan", key=key)[1][
-        "sessions"]}
+    return {
+        s["session"]: s["status"] for s in call(served.url, "/api/plan", key=key)[1]["sessions"]
+    }
 
 
 def test_presses_and_actions_must_lie_within_the_trials_span_in_strict_types(served):
@@ -62,29 +70,45 @@ def test_presses_and_actions_must_lie_within_the_trials_span_in_strict_types(ser
     press = {"id": "press-span-1", "trial": "trial-span-1", "t": 0.5, "value": 1}
     last = len(steps) - 1
     me = {"key": key}
-    _refused(served, [
-        (422, "/api/presses", {**press, "t": 86_400.0}, me),  # an abandoned trial's press
-        (422, "/api/presses", {**press, "t": span + 0.01}, me),
-        (422, "/api/presses", {**press, "t": 1_500.0}, me),  # a controller sending ms
-        (422, "/api/presses", {**press, "t": "1.5"}, me),
-        (422, "/api/presses", {**press, "t": True}, me),
-        (422, "/api/presses", {**press, "value": True}, me),
-        (422, "/api/presses", {**press, "value": 1.0}, me),
-        (422, "/api/presses", {**press, "value": "1"}, me),
-        (422, "/api/presses", {**press, "id": 12345678}, me),
-        (422, "/api/actions", _action("trial-span-1", 1, steps[1], step=1.0), me),
-        (422, "/api/actions", _action("trial-span-1", 1, steps[1], t_start="1.3"), me),
-        (422, "/api/actions", _action("trial-span-1", 1, steps[1], state=True), me),
-        (422, "/api/actions", _action("trial-span-1", last, steps[last],
-                                      t_start=span - steps[last]["duration"] + 0.01), me),
-        (422, "/api/actions", _action("trial-span-1", last + 1, steps[last],
-                                      t_start=steps[last]["t_start"] + 2.0), me),
-        (422, "/api/trials", {"id": "trial-span-2", "session": 1}, me),
-    ])
+    _refused(
+        served,
+        [
+            (422, "/api/presses", {**press, "t": 86_400.0}, me),  # an abandoned trial's press
+            (422, "/api/presses", {**press, "t": span + 0.01}, me),
+            (422, "/api/presses", {**press, "t": 1_500.0}, me),  # a controller sending ms
+            (422, "/api/presses", {**press, "t": "1.5"}, me),
+            (422, "/api/presses", {**press, "t": True}, me),
+            (422, "/api/presses", {**press, "value": True}, me),
+            (422, "/api/presses", {**press, "value": 1.0}, me),
+            (422, "/api/presses", {**press, "value": "1"}, me),
+            (422, "/api/presses", {**press, "id": 12345678}, me),
+            (422, "/api/actions", _action("trial-span-1", 1, steps[1], step=1.0), me),
+            (422, "/api/actions", _action("trial-span-1", 1, steps[1], t_start="1.3"), me),
+            (422, "/api/actions", _action("trial-span-1", 1, steps[1], state=True), me),
+            (
+                422,
+                "/api/actions",
+                _action(
+                    "trial-span-1", last, steps[last], t_start=span - steps[last]["duration"] + 0.01
+                ),
+                me,
+            ),
+            (
+                422,
+                "/api/actions",
+                _action(
+                    "trial-span-1", last + 1, steps[last], t_start=steps[last]["t_start"] + 2.0
+                ),
+                me,
+            ),
+            (422, "/api/trials", {"id": "trial-span-2", "session": 1}, me),
+        ],
+    )
     # the bounds themselves are inside, and a JSON integer is a number
     assert call(served.url, "/api/presses", {**press, "t": span}, key=key)[0] == 200
-    assert call(served.url, "/api/presses", {**press, "id": "press-span-2", "t": 1},
-                key=key)[0] == 200
+    assert (
+        call(served.url, "/api/presses", {**press, "id": "press-span-2", "t": 1}, key=key)[0] == 200
+    )
     late = _action("trial-span-1", last, steps[last], t_start=span - steps[last]["duration"])
     assert call(served.url, "/api/actions", late, key=key)[0] == 200
 
@@ -99,18 +123,25 @@ def test_slider_and_self_report_values_must_lie_within_the_sliders_ranges(served
     event = {"id": "event-range-1", "t": 1.0, "attribute": "frequency", "value": 0.5}
     report = {"id": "report-range-1", **PERFECT}
     me = {"key": key}
-    _refused(served, [
-        (422, "/api/slider-events", {**event, "value": 7.0}, me),
-        (422, "/api/slider-events", {**event, "attribute": "delay", "value": 3.01}, me),
-        (422, "/api/slider-events", {**event, "value": -0.01}, me),
-        (422, "/api/slider-events", {**event, "value": True}, me),
-        (422, "/api/self-report", {**report, "delay": 9.5}, me),
-        (422, "/api/self-report", {**report, "frequency": 1.5}, me),
-        (422, "/api/self-report", {**report, "bias": "0.5"}, me),
-        (422, "/api/oracle/replay", {"attributes": {**PERFECT, "delay": 9.5}, "replay": 0}, me),
-    ])
-    assert call(served.url, "/api/slider-events", {**event, "attribute": "delay",
-                                                   "value": 3.0}, key=key)[0] == 200
+    _refused(
+        served,
+        [
+            (422, "/api/slider-events", {**event, "value": 7.0}, me),
+            (422, "/api/slider-events", {**event, "attribute": "delay", "value": 3.01}, me),
+            (422, "/api/slider-events", {**event, "value": -0.01}, me),
+            (422, "/api/slider-events", {**event, "value": True}, me),
+            (422, "/api/self-report", {**report, "delay": 9.5}, me),
+            (422, "/api/self-report", {**report, "frequency": 1.5}, me),
+            (422, "/api/self-report", {**report, "bias": "0.5"}, me),
+            (422, "/api/oracle/replay", {"attributes": {**PERFECT, "delay": 9.5}, "replay": 0}, me),
+        ],
+    )
+    assert (
+        call(
+            served.url, "/api/slider-events", {**event, "attribute": "delay", "value": 3.0}, key=key
+        )[0]
+        == 200
+    )
     assert call(served.url, "/api/self-report", {**report, "delay": 3.0}, key=key)[0] == 200
 
 
@@ -119,15 +150,15 @@ def test_a_replaced_self_report_keeps_its_history(served, tmp_path):
 
     key = participant(served, "S03")
     steps = _start(served, key, "trial-history-1")
-    assert call(served.url, "/api/actions", _action("trial-history-1", 0, steps[0]),
-                key=key)[0] == 200
+    assert (
+        call(served.url, "/api/actions", _action("trial-history-1", 0, steps[0]), key=key)[0] == 200
+    )
     first = {"id": "report-history-1", **PERFECT, "frequency": 0.4}
     second = {"id": "report-history-2", **PERFECT, "frequency": 0.6, "delay": 1.25}
     assert call(served.url, "/api/self-report", first, key=key) == (200, {"stored": True})
     assert call(served.url, "/api/self-report", second, key=key) == (200, {"stored": True})
     assert call(served.url, "/api/self-report", first, key=key) == (200, {"stored": False})
-    assert call(served.url, "/api/oracle", key=key)[1]["saved"] == {
-        a: second[a] for a in PERFECT}
+    assert call(served.url, "/api/oracle", key=key)[1]["saved"] == {a: second[a] for a in PERFECT}
     tables = export.write(tmp_path, served.store, served.robot.task)
     saves = pd.read_csv(tmp_path / "self_report_saves.csv")
     mine = saves[saves["participant"] == "S03"]
@@ -140,24 +171,30 @@ def test_one_participant_runs_one_trial_at_a_time(served):
     key = participant(served, "S04")
     steps = _start(served, key, "trial-once-1")
     assert _statuses(served, key) == {"practice": "new", "T01": "running", "T02": "new"}
-    _refused(served, [  # a second tab of the same participant
-        (409, "/api/trials", {"id": "trial-once-2", "session": "T02"}, {"key": key}),
-        (409, "/api/trials", {"id": "trial-once-3", "session": "T01"}, {"key": key}),
-    ])
+    _refused(
+        served,
+        [  # a second tab of the same participant
+            (409, "/api/trials", {"id": "trial-once-2", "session": "T02"}, {"key": key}),
+            (409, "/api/trials", {"id": "trial-once-3", "session": "T01"}, {"key": key}),
+        ],
+    )
     other = participant(served, "S05")  # another participant is not held up
     _start(served, other, "trial-once-4")
     time.sleep(IDLE + 0.1)  # S04's page fell silent: the trial was interrupted
     assert _statuses(served, key)["T01"] == "interrupted"
-    _refused(served, [(409, "/api/trials", {"id": "trial-once-6", "session": "T01"},
-                       {"key": key})])  # until the researcher resets it
-    assert "already started (the researcher can reset it)" in call(
-        served.url, "/api/trials", {"id": "trial-once-6", "session": "T01"}, key=key)[1]["error"]
+    _refused(
+        served, [(409, "/api/trials", {"id": "trial-once-6", "session": "T01"}, {"key": key})]
+    )  # until the researcher resets it
+    assert (
+        "already started (the researcher can reset it)"
+        in call(served.url, "/api/trials", {"id": "trial-once-6", "session": "T01"}, key=key)[1][
+            "error"
+        ]
+    )
     _start(served, key, "trial-once-5", "T02")
-    assert call(served.url, "/api/actions", _action("trial-once-5", 0, steps[0]),
-                key=key)[0] == 200
+    assert call(served.url, "/api/actions", _action("trial-once-5", 0, steps[0]), key=key)[0] == 200
     assert call(served.url, "/api/trials/trial-once-5/finish", {}, key=key)[0] == 200
-    assert _statuses(served, key) == {"practice": "new", "T01": "interrupted",
-                                      "T02": "finished"}
+    assert _statuses(served, key) == {"practice": "new", "T01": "interrupted", "T02": "finished"}
 
 
 def test_a_reset_trial_keeps_its_presses_apart_and_can_be_done_again(served, tmp_path):
@@ -166,41 +203,53 @@ def test_a_reset_trial_keeps_its_presses_apart_and_can_be_done_again(served, tmp
     key = participant(served, "S06")
     steps = _start(served, key, "trial-reset-1")
     for k in range(3):
-        assert call(served.url, "/api/actions", _action("trial-reset-1", k, steps[k]),
-                    key=key)[0] == 200
+        assert (
+            call(served.url, "/api/actions", _action("trial-reset-1", k, steps[k]), key=key)[0]
+            == 200
+        )
     press = {"id": "press-reset-1", "trial": "trial-reset-1", "t": 0.7, "value": -1}
     assert call(served.url, "/api/presses", press, key=key)[0] == 200
     reset = {"participant": "S06", "session": "T01"}
     path = "/api/researcher/trials/reset"
-    _refused(served, [
-        (409, path, reset, {"token": TOKEN}),  # still running
-        (401, path, reset, {}),
-        (404, path, {**reset, "participant": "S99"}, {"token": TOKEN}),
-        (404, path, {**reset, "session": "T02"}, {"token": TOKEN}),
-        (422, path, {**reset, "participant": "S 06"}, {"token": TOKEN}),
-    ])
+    _refused(
+        served,
+        [
+            (409, path, reset, {"token": TOKEN}),  # still running
+            (401, path, reset, {}),
+            (404, path, {**reset, "participant": "S99"}, {"token": TOKEN}),
+            (404, path, {**reset, "session": "T02"}, {"token": TOKEN}),
+            (422, path, {**reset, "participant": "S 06"}, {"token": TOKEN}),
+        ],
+    )
     time.sleep(IDLE + 0.1)
-    assert call(served.url, path, {**reset, "participant": "s06"}, token=TOKEN) == (200, {
-        "participant": "S06", "session": "T01", "renamed": "T01-reset1", "presses": 1})
+    assert call(served.url, path, {**reset, "participant": "s06"}, token=TOKEN) == (
+        200,
+        {"participant": "S06", "session": "T01", "renamed": "T01-reset1", "presses": 1},
+    )
     assert _statuses(served, key)["T01"] == "new"
-    _refused(served, [  # the old trial's page cannot add to it any more
-        (409, "/api/presses", {**press, "id": "press-reset-2"}, {"key": key}),
-        (409, "/api/actions", _action("trial-reset-1", 3, steps[3]), {"key": key}),
-    ])
+    _refused(
+        served,
+        [  # the old trial's page cannot add to it any more
+            (409, "/api/presses", {**press, "id": "press-reset-2"}, {"key": key}),
+            (409, "/api/actions", _action("trial-reset-1", 3, steps[3]), {"key": key}),
+        ],
+    )
     assert call(served.url, "/api/presses", press, key=key) == (200, {"stored": False})
     _start(served, key, "trial-reset-2")  # done again
-    assert call(served.url, "/api/actions", _action("trial-reset-2", 0, steps[0]),
-                key=key)[0] == 200
+    assert (
+        call(served.url, "/api/actions", _action("trial-reset-2", 0, steps[0]), key=key)[0] == 200
+    )
     assert call(served.url, "/api/trials/trial-reset-2/finish", {}, key=key)[0] == 200
 
-    shown = {p["participant"]: p for p in call(served.url, "/api/researcher/overview",
-                                               token=TOKEN)[1]["participants"]}["S06"]
+    shown = {
+        p["participant"]: p
+        for p in call(served.url, "/api/researcher/overview", token=TOKEN)[1]["participants"]
+    }["S06"]
     assert (shown["resets"], shown["trials_started"], shown["trials_finished"]) == (1, 1, 1)
     assert shown["trials"] == [{"session": "T01", "status": "finished"}]
     plain = export.write(tmp_path, served.store, served.robot.task)
     trials = pd.read_csv(tmp_path / "trials.csv").set_index("session")
-    assert trials.loc["S06-T01-reset1", "reset"] and not trials.loc["S06-T01-reset1",
-                                                                     "exported"]
+    assert trials.loc["S06-T01-reset1", "reset"] and not trials.loc["S06-T01-reset1", "exported"]
     assert trials.loc["S06-T01", "complete"] and not trials.loc["S06-T01", "reset"]
     assert "S06-T01-reset1" not in set(plain.actions["session"])
     assert "S06-T01-reset1" not in set(plain.presses["session"])
@@ -212,8 +261,9 @@ def test_a_reset_trial_keeps_its_presses_apart_and_can_be_done_again(served, tmp
 def test_participant_ids_are_compared_whatever_the_case(served):
     key = participant(served, "CaseP01")
     before = served.store.dump()
-    status, answer = call(served.url, "/api/researcher/participants", {"participant": "casep01"},
-                          token=TOKEN)
+    status, answer = call(
+        served.url, "/api/researcher/participants", {"participant": "casep01"}, token=TOKEN
+    )
     assert (status, answer) == (200, {"participant": "CaseP01", "key": key})
     assert served.store.dump() == before
 
@@ -277,7 +327,9 @@ def test_a_database_of_an_earlier_app_keeps_its_self_report_as_history(tmp_path)
     assert store.self_report("E01")["frequency"] == 0.5
     assert store.save_self_report("E01", "report-new-1", {**PERFECT, "frequency": 0.6})
     saves = store.dump()["self_report_saves"]
-    assert [(r["id"], r["frequency"]) for r in saves] == [("report-old-1", 0.5),
-                                                          ("report-new-1", 0.6)]
+    assert [(r["id"], r["frequency"]) for r in saves] == [
+        ("report-old-1", 0.5),
+        ("report-new-1", 0.6),
+    ]
     assert store.self_report("E01")["frequency"] == 0.6
     assert store.add_participant("e01") == ("E01", "key-of-e01")

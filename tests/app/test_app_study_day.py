@@ -15,8 +15,9 @@ CHROMIUM = "/usr/bin/chromium"
 SCALE = 0.15  # a 1.2 s action lasts 0.18 s: a 40-action trial 8 s
 IDLE = 1.5  # a trial whose page is silent this long is interrupted (its page writes every 0.3 s)
 
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium "
-                                "(make test installs it)")
+pytestmark = pytest.mark.skipif(
+    not os.path.exists(CHROMIUM), reason="needs Debian's chromium (make test installs it)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +33,12 @@ def browser():
 def _errors(page) -> list[str]:
     """The console errors and uncaught exceptions of ``page`` (a list that grows)."""
     found = []
-    page.on("console", lambda msg: found.append(f"{msg.text} ({msg.location.get('url')})")
-            if msg.type == "error" else None)
+    page.on(
+        "console",
+        lambda msg: (
+            found.append(f"{msg.text} ({msg.location.get('url')})") if msg.type == "error" else None
+        ),
+    )
     page.on("pageerror", lambda exc: found.append(str(exc)))
     return found
 
@@ -42,12 +47,16 @@ def _run_trial(page, session):
     """Start ``session`` on a feedback page and wait until the page has sent all of it."""
     page.wait_for_function(f"window.study && window.study.ready === '{session}'")
     page.click("#start")
-    page.wait_for_function(f"window.study.session === '{session}' && window.study.trial === null"
-                           " && window.study.outbox.pending() === 0", timeout=60_000)
+    page.wait_for_function(
+        f"window.study.session === '{session}' && window.study.trial === null"
+        " && window.study.outbox.pending() === 0",
+        timeout=60_000,
+    )
 
 
-def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(browser, tmp_path,
-                                                                            capsys):
+def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(
+    browser, tmp_path, capsys
+):
     from teachermodel.cli import main
 
     with serve(tmp_path, trials=2, time_scale=SCALE, idle=IDLE) as served:
@@ -79,10 +88,10 @@ def test_an_interrupted_trial_is_reported_and_a_reset_lets_it_be_done_again(brow
         button = "button.reset[data-participant='I01'][data-session='T01']"
         researcher.wait_for_selector(button)
         researcher.click(button)
-        researcher.wait_for_function("document.getElementById('status').textContent"
-                                     ".includes('was reset')")
-        assert "2 presses stay in the database as T01-reset1" in researcher.text_content(
-            "#status")
+        researcher.wait_for_function(
+            "document.getElementById('status').textContent.includes('was reset')"
+        )
+        assert "2 presses stay in the database as T01-reset1" in researcher.text_content("#status")
         # the participant's waiting page now offers T01 again, without the notice
         again.wait_for_function("window.study.ready === 'T01'", timeout=10_000)
         assert again.is_hidden("#notice")
@@ -148,7 +157,10 @@ def test_the_slider_page_shows_the_saved_values_again(browser, tmp_path):
         html = page.request.get(f"{served.url}/oracle").text()
         assert 'type="range"' in html and "max=" not in html  # the ranges are the server's:
         assert page.eval_on_selector("#s-delay", "e => [e.min, e.max, e.step]") == [
-            "0", "0.45", "0.0075"]  # 3 s and 0.05 s at this time scale
+            "0",
+            "0.45",
+            "0.0075",
+        ]  # 3 s and 0.05 s at this time scale
         assert page.eval_on_selector("#s-frequency", "e => e.value") == "1"  # the oracle
         for name, value in (("frequency", "0.7"), ("delay", "0.3"), ("accuracy", "0.9")):
             page.fill(f"#s-{name}", value)
@@ -175,8 +187,7 @@ def test_the_slider_page_shows_the_saved_values_again(browser, tmp_path):
     assert [e for e in errors if "favicon" not in e] == []
 
 
-def test_a_restarted_server_keeps_its_token_and_a_second_one_is_refused(browser, tmp_path,
-                                                                         cli):
+def test_a_restarted_server_keeps_its_token_and_a_second_one_is_refused(browser, tmp_path, cli):
     port = free_port()
     options = ("--trials", "1", "--time-scale", str(SCALE))
     server, token = start(tmp_path, port, *options)
@@ -192,12 +203,14 @@ def test_a_restarted_server_keeps_its_token_and_a_second_one_is_refused(browser,
             assert page.eval_on_selector("#new-participant", "e => e.checkValidity()") is valid
         page.fill("#new-participant", "R01")
         page.click("#add")
-        page.wait_for_function("document.getElementById('status').textContent"
-                               ".includes('participant R01:')")
+        page.wait_for_function(
+            "document.getElementById('status').textContent.includes('participant R01:')"
+        )
         page.fill("#new-participant", "r01")
         page.click("#add")
-        page.wait_for_function("document.getElementById('status').textContent"
-                               ".includes('differs only in case')")
+        page.wait_for_function(
+            "document.getElementById('status').textContent.includes('differs only in case')"
+        )
         assert len(call(url, "/api/researcher/overview", token=token)[1]["participants"]) == 1
 
         code, out, err = cli("app", tmp_path, "--port", "0")
@@ -206,18 +219,21 @@ def test_a_restarted_server_keeps_its_token_and_a_second_one_is_refused(browser,
 
         server.terminate()
         server.wait(30)
-        page.wait_for_function("document.getElementById('status').textContent"
-                               ".startsWith('error:')", timeout=15_000)  # the tab noticed
+        page.wait_for_function(
+            "document.getElementById('status').textContent.startsWith('error:')", timeout=15_000
+        )  # the tab noticed
         server, again = start(tmp_path, port, *options)
         assert again == token
         page.evaluate("window.overview = null")  # the open tab's next refresh works
         page.wait_for_function("window.overview !== null", timeout=15_000)
         assert page.text_content("#status") == ""
-        assert [p["participant"] for p in page.evaluate("window.overview.participants")] == [
-            "R01"]
+        assert [p["participant"] for p in page.evaluate("window.overview.participants")] == ["R01"]
         page.close()
     finally:
         server.terminate()
         server.wait(30)
-    assert [e for e in errors if "favicon" not in e and "Failed to fetch" not in e
-            and "ERR_CONNECTION_REFUSED" not in e] == []
+    assert [
+        e
+        for e in errors
+        if "favicon" not in e and "Failed to fetch" not in e and "ERR_CONNECTION_REFUSED" not in e
+    ] == []

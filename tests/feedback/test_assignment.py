@@ -41,11 +41,11 @@ def _padded():
 @pytest.fixture(scope="module")
 def filtered():
     rank, t, tau, value, amask, pmask = _padded()
-    band = fb.attribution_band(t, tau, action_mask=amask, press_mask=pmask,
-                               max_delay=MAX_DELAY)
+    band = fb.attribution_band(t, tau, action_mask=amask, press_mask=pmask, max_delay=MAX_DELAY)
     assert band < N  # the aggregate state is exercised
-    data = fb.prepare_attribution(rank, t, tau, value, action_mask=amask, press_mask=pmask,
-                                  max_delay=MAX_DELAY, band=band)
+    data = fb.prepare_attribution(
+        rank, t, tau, value, action_mask=amask, press_mask=pmask, max_delay=MAX_DELAY, band=band
+    )
     weights = fb.attribution_weights(data, ATTRS, KAPPA, SIGMA, N_ACTIONS, stray_rate=STRAY)
     return data, weights, fb.forward_filter(data, weights, STRAY, keep_states=True)
 
@@ -53,17 +53,23 @@ def filtered():
 def _enumerated(session):
     rank, t, tau, value = session
     found = list(ref.fifo_assignments(t, tau, MAX_DELAY))
-    lw = np.array([ref.assignment_log_weight(a, ATTRS, KAPPA, SIGMA, rank, t, tau, value,
-                                             N_ACTIONS, STRAY, max_delay=MAX_DELAY)
-                   for a in found])
+    lw = np.array(
+        [
+            ref.assignment_log_weight(
+                a, ATTRS, KAPPA, SIGMA, rank, t, tau, value, N_ACTIONS, STRAY, max_delay=MAX_DELAY
+            )
+            for a in found
+        ]
+    )
     return found, lw
 
 
 def test_forward_filter_is_the_exact_marginal(filtered):
     _, _, recursion = filtered
     for b, (rank, t, tau, value) in enumerate(SESSIONS):
-        expected = ref.log_density_attribution(ATTRS, KAPPA, SIGMA, rank, t, tau, value,
-                                               N_ACTIONS, STRAY, max_delay=MAX_DELAY)
+        expected = ref.log_density_attribution(
+            ATTRS, KAPPA, SIGMA, rank, t, tau, value, N_ACTIONS, STRAY, max_delay=MAX_DELAY
+        )
         assert np.isclose(float(recursion.log_likelihood[b]), expected, rtol=1e-12)
 
 
@@ -77,7 +83,8 @@ def test_sampled_assignments_match_brute_force_enumeration(filtered):
         m = len(session[2])
         seen = collections.Counter(
             tuple(int(action[d, b, j]) if answered[d, b, j] else -1 for j in range(m))
-            for d in range(draws))
+            for d in range(draws)
+        )
         found, lw = _enumerated(session)
         assert set(seen) <= set(found)  # only FIFO assignments within max_delay
         p = np.exp(lw - np.logaddexp.reduce(lw))
@@ -105,11 +112,12 @@ def test_statistics_of_an_assignment_give_its_log_weight(filtered):
                     answered[b, j] = True
                     k[b, j] = int(np.flatnonzero(candidate[b, j] == i)[-1])
             action = np.take_along_axis(candidate, k[..., None], -1)[..., 0]
-            stats_ = fb.assignment_statistics(data, fb.Assignment(answered, action, k),
-                                              N_ACTIONS, participant, len(SESSIONS))
+            stats_ = fb.assignment_statistics(
+                data, fb.Assignment(answered, action, k), N_ACTIONS, participant, len(SESSIONS)
+            )
             got = fb.log_density_latest_from_statistics(
-                stats_, ATTRS, KAPPA, SIGMA, N_ACTIONS, stray_rate=STRAY,
-                max_delay=MAX_DELAY)[b]
+                stats_, ATTRS, KAPPA, SIGMA, N_ACTIONS, stray_rate=STRAY, max_delay=MAX_DELAY
+            )[b]
             span = ref.default_span(session[1], session[2])
             assert np.isclose(float(got), expected - STRAY * span, rtol=1e-10), (b, a)
 
@@ -118,7 +126,9 @@ def test_draws_are_reproducible_from_the_key(filtered):
     data, weights, recursion = filtered
     one = fb.sample_assignment(jax.random.key(7), data, weights, recursion)
     two = fb.sample_assignment(jax.random.key(7), data, weights, recursion)
-    other = [fb.sample_assignment(jax.random.key(s), data, weights, recursion).action
-             for s in range(8, 16)]
+    other = [
+        fb.sample_assignment(jax.random.key(s), data, weights, recursion).action
+        for s in range(8, 16)
+    ]
     assert all(np.array_equal(x, y) for x, y in zip(one, two, strict=True))
     assert any(not np.array_equal(one.action, o) for o in other)

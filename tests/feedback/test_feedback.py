@@ -37,16 +37,20 @@ def sessions(draw, max_actions, max_presses, grid=True):
     gaps = draw(st.lists(st.floats(0.2, 2.0), min_size=n, max_size=n))
     t = list(t0 + np.cumsum([0.0, *gaps[1:]])) if n else []
     if grid:
-        rank = [GRID[k] for k in draw(st.lists(st.integers(0, N_ACTIONS - 1), min_size=n,
-                                               max_size=n))]
+        rank = [
+            GRID[k] for k in draw(st.lists(st.integers(0, N_ACTIONS - 1), min_size=n, max_size=n))
+        ]
     else:
         rank = draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
     lo, hi = t0 - 1.0, (t[-1] if n else t0) + 4.0
-    tau = sorted(draw(st.lists(st.floats(lo, hi, allow_subnormal=False), min_size=m,
-                               max_size=m)))
+    tau = sorted(draw(st.lists(st.floats(lo, hi, allow_subnormal=False), min_size=m, max_size=m)))
     # no subnormal delays: XLA on CPU flushes them to zero
-    tau = [min(t, key=lambda u, x=x: abs(x - u)) if t and 0 < min(abs(x - u) for u in t) < 1e-300
-           else x for x in tau]
+    tau = [
+        min(t, key=lambda u, x=x: abs(x - u))
+        if t and 0 < min(abs(x - u) for u in t) < 1e-300
+        else x
+        for x in tau
+    ]
     if n and m and draw(st.booleans()):  # a press exactly at an action's start
         tau[draw(st.integers(0, m - 1))] = t[draw(st.integers(0, n - 1))]
         tau.sort()
@@ -66,14 +70,30 @@ def pad(session, n_max, m_max):
     pt[:m] = tau
     pv = np.zeros(m_max, dtype=int)
     pv[:m] = value
-    return dict(rank=r, t_start=tt, press_time=pt, press_value=pv,
-                action_mask=np.arange(n_max) < n, press_mask=np.arange(m_max) < m)
+    return dict(
+        rank=r,
+        t_start=tt,
+        press_time=pt,
+        press_value=pv,
+        action_mask=np.arange(n_max) < n,
+        press_mask=np.arange(m_max) < m,
+    )
 
 
 def call(fn, attrs, kappa, sigma, padded, **kw):
-    return fn(attrs, kappa, sigma, padded["rank"], padded["t_start"], padded["press_time"],
-              padded["press_value"], N_ACTIONS, action_mask=padded["action_mask"],
-              press_mask=padded["press_mask"], **kw)
+    return fn(
+        attrs,
+        kappa,
+        sigma,
+        padded["rank"],
+        padded["t_start"],
+        padded["press_time"],
+        padded["press_value"],
+        N_ACTIONS,
+        action_mask=padded["action_mask"],
+        press_mask=padded["press_mask"],
+        **kw,
+    )
 
 
 latest_jit = jax.jit(fb.log_density_latest, static_argnames=("n_actions",))
@@ -102,8 +122,9 @@ def test_outcome_probabilities_match_reference(attrs, rank, kappa):
 def test_approval_step_at_infinite_kappa():
     q = fb.approval_probability(GRID, 0.5, math.inf, N_ACTIONS)
     np.testing.assert_array_equal(q, [0.0, 0.0, 1.0, 1.0, 1.0])
-    np.testing.assert_array_equal(fb.approval_probability(GRID, 1.0, math.inf, N_ACTIONS, xp=np),
-                                  [0.0, 0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(
+        fb.approval_probability(GRID, 1.0, math.inf, N_ACTIONS, xp=np), [0.0, 0.0, 0.0, 0.0, 1.0]
+    )
 
 
 # ---------------------------------------------------------------- sampling
@@ -111,24 +132,31 @@ def test_approval_step_at_infinite_kappa():
 
 def test_perfect_oracle_gives_exactly_the_optimal_labels():
     rank = jnp.tile(jnp.asarray(GRID), 40)
-    sign, delay = fb.sample_feedback(jax.random.key(0), fb.PERFECT_ORACLE, rank, math.inf, 0.5,
-                                     N_ACTIONS)
+    sign, delay = fb.sample_feedback(
+        jax.random.key(0), fb.PERFECT_ORACLE, rank, math.inf, 0.5, N_ACTIONS
+    )
     np.testing.assert_array_equal(sign, np.where(rank == 1.0, 1, -1))
     np.testing.assert_array_equal(delay, 0.0)
-    sign_np, delay_np = fb.respond(fb.draw_noise(np.random.default_rng(1), rank.shape),
-                                   fb.PERFECT_ORACLE, np.asarray(rank), math.inf, 0.5,
-                                   N_ACTIONS, xp=np)
+    sign_np, delay_np = fb.respond(
+        fb.draw_noise(np.random.default_rng(1), rank.shape),
+        fb.PERFECT_ORACLE,
+        np.asarray(rank),
+        math.inf,
+        0.5,
+        N_ACTIONS,
+        xp=np,
+    )
     np.testing.assert_array_equal(sign_np, np.where(rank == 1.0, 1, -1))
     np.testing.assert_array_equal(delay_np, 0.0)
     t = jnp.arange(rank.size) * 1.2
-    presses = fb.sample_presses(jax.random.key(1), fb.PERFECT_ORACLE, math.inf, 0.5, rank, t,
-                                N_ACTIONS)
+    presses = fb.sample_presses(
+        jax.random.key(1), fb.PERFECT_ORACLE, math.inf, 0.5, rank, t, N_ACTIONS
+    )
     assert bool(presses.mask.all())
     np.testing.assert_array_equal(presses.time, t)
     np.testing.assert_array_equal(presses.action, np.arange(rank.size))
     np.testing.assert_array_equal(presses.value, np.where(rank == 1.0, 1, -1))
-    p_plus, p_minus, p_none = fb.outcome_probabilities(fb.PERFECT_ORACLE, GRID, math.inf,
-                                                       N_ACTIONS)
+    p_plus, p_minus, p_none = fb.outcome_probabilities(fb.PERFECT_ORACLE, GRID, math.inf, N_ACTIONS)
     np.testing.assert_array_equal(p_plus, GRID == 1.0)
     np.testing.assert_array_equal(p_minus, GRID < 1.0)
     np.testing.assert_array_equal(p_none, 0.0)
@@ -142,7 +170,8 @@ def test_respond_numpy_equals_jax(attrs, kappa, sigma, seed):
     sign_np, delay_np = fb.respond(noise, attrs, rank, kappa, sigma, N_ACTIONS, xp=np)
     noise_j = fb.Noise(*map(jnp.asarray, noise))
     sign_j, delay_j = jax.jit(fb.respond, static_argnames=("n_actions",))(
-        noise_j, attrs, rank, kappa, sigma, n_actions=N_ACTIONS)
+        noise_j, attrs, rank, kappa, sigma, n_actions=N_ACTIONS
+    )
     assert isinstance(sign_np, np.ndarray)
     np.testing.assert_array_equal(sign_np, sign_j)
     np.testing.assert_allclose(delay_np, delay_j, rtol=1e-12)
@@ -153,7 +182,8 @@ def test_sampler_frequencies_match_outcome_probabilities():
     kappa, sigma, n = 6.0, 0.4, 40_000
     rank = jnp.repeat(jnp.asarray(GRID), n)
     sign, delay = jax.jit(fb.sample_feedback, static_argnames="n_actions")(
-        jax.random.key(7), attrs, rank, kappa, sigma, n_actions=N_ACTIONS)
+        jax.random.key(7), attrs, rank, kappa, sigma, n_actions=N_ACTIONS
+    )
     sign = np.asarray(sign).reshape(N_ACTIONS, n)
     expected = np.stack(fb.outcome_probabilities(attrs, GRID, kappa, N_ACTIONS, xp=np), -1)
     observed = np.stack([(sign == 1).sum(1), (sign == -1).sum(1), (sign == 0).sum(1)], -1)
@@ -171,8 +201,18 @@ def test_sample_presses_batch_strays_and_order():
     rank = jnp.resize(jnp.asarray(GRID), (n_sessions, n))
     t = jnp.arange(n) * 1.2 + jnp.zeros((n_sessions, 1))
     mask = jnp.arange(n) < jnp.arange(n_sessions)[:, None] % n + 1
-    presses = fb.sample_presses(jax.random.key(3), attrs, 5.0, 0.3, rank, t, N_ACTIONS,
-                                stray_rate=0.05, mask=mask, duration=1.2)
+    presses = fb.sample_presses(
+        jax.random.key(3),
+        attrs,
+        5.0,
+        0.3,
+        rank,
+        t,
+        N_ACTIONS,
+        stray_rate=0.05,
+        mask=mask,
+        duration=1.2,
+    )
     time, value, valid, action = map(np.asarray, presses)
     assert time.shape[0] == n_sessions and time.shape[1] > n
     # valid first, sorted by time, padding marked
@@ -193,84 +233,129 @@ def test_sample_presses_batch_strays_and_order():
     assert np.all((time[stray] >= 0.0) & (time[stray] <= np.repeat(span, stray.sum(1))))
     with pytest.raises(ValueError, match="max_strays"):
         jax.jit(lambda k, rate: fb.sample_presses(k, attrs, 5.0, 0.3, rank, t, N_ACTIONS, rate))(
-            jax.random.key(0), 0.05)
+            jax.random.key(0), 0.05
+        )
 
 
 # ---------------------------------------------------------------- log-densities vs reference
 
 
 @FAST
-@given(attributes, finite_kappas, shapes, sessions(8, 10, grid=False),
-       st.sampled_from([1e-3, 0.3]))
+@given(attributes, finite_kappas, shapes, sessions(8, 10, grid=False), st.sampled_from([1e-3, 0.3]))
 def test_latest_matches_reference(attrs, kappa, sigma, session, stray_rate):
     rank, t, tau, value = session
-    expected = ref.log_density_latest(attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS,
-                                      stray_rate)
-    got = float(call(latest_jit, attrs, kappa, sigma, pad(session, 8, 10),
-                     stray_rate=stray_rate))
+    expected = ref.log_density_latest(
+        attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS, stray_rate
+    )
+    got = float(call(latest_jit, attrs, kappa, sigma, pad(session, 8, 10), stray_rate=stray_rate))
     assert close(got, expected), (got, expected)
 
 
 @FAST
-@given(attributes, finite_kappas, shapes, sessions(5, 4, grid=False),
-       st.sampled_from([1e-3, 0.5]))
+@given(attributes, finite_kappas, shapes, sessions(5, 4, grid=False), st.sampled_from([1e-3, 0.5]))
 def test_attribution_matches_brute_force(attrs, kappa, sigma, session, stray_rate):
     rank, t, tau, value = session
-    expected = ref.log_density_attribution(attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS,
-                                           stray_rate)
+    expected = ref.log_density_attribution(
+        attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS, stray_rate
+    )
     padded = pad(session, 5, 4)
-    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate,
-                     band=5))
+    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate, band=5))
     assert close(got, expected), (got, expected)
     latest = float(call(latest_jit, attrs, kappa, sigma, padded, stray_rate=stray_rate))
     assert got >= latest - 1e-9 * max(1.0, abs(latest))
 
 
 @FAST
-@given(attributes, finite_kappas, shapes, sessions(6, 5, grid=False),
-       st.sampled_from([0.7, 1.5, 3.0]))
-def test_banded_attribution_matches_brute_force_with_a_maximum_delay(attrs, kappa, sigma,
-                                                                      session, max_delay):
+@given(
+    attributes, finite_kappas, shapes, sessions(6, 5, grid=False), st.sampled_from([0.7, 1.5, 3.0])
+)
+def test_banded_attribution_matches_brute_force_with_a_maximum_delay(
+    attrs, kappa, sigma, session, max_delay
+):
     # a band narrower than the session: only actions up to max_delay before a press count
     rank, t, tau, value = session
-    expected = ref.log_density_attribution(attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS,
-                                           0.05, max_delay=max_delay)
+    expected = ref.log_density_attribution(
+        attrs, kappa, sigma, rank, t, tau, value, N_ACTIONS, 0.05, max_delay=max_delay
+    )
     padded = pad(session, 6, 5)
-    band = fb.attribution_band(padded["t_start"], padded["press_time"],
-                               action_mask=padded["action_mask"],
-                               press_mask=padded["press_mask"], max_delay=max_delay)
-    got = float(call(attribution_jit, attrs, kappa, sigma, padded, stray_rate=0.05,
-                     max_delay=max_delay, band=band))
+    band = fb.attribution_band(
+        padded["t_start"],
+        padded["press_time"],
+        action_mask=padded["action_mask"],
+        press_mask=padded["press_mask"],
+        max_delay=max_delay,
+    )
+    got = float(
+        call(
+            attribution_jit,
+            attrs,
+            kappa,
+            sigma,
+            padded,
+            stray_rate=0.05,
+            max_delay=max_delay,
+            band=band,
+        )
+    )
     assert close(got, expected), (got, expected)
-    assert close(got, float(call(fb.log_density_attribution, attrs, kappa, sigma, padded,
-                                 stray_rate=0.05, max_delay=max_delay)))
+    assert close(
+        got,
+        float(
+            call(
+                fb.log_density_attribution,
+                attrs,
+                kappa,
+                sigma,
+                padded,
+                stray_rate=0.05,
+                max_delay=max_delay,
+            )
+        ),
+    )
 
 
 def test_attribution_under_jit_needs_a_band():
     padded = pad(([0.5], [0.0], [0.3], [1]), 2, 2)
     with pytest.raises(ValueError, match="band"):
-        jax.jit(lambda t: call(fb.log_density_attribution, fb.Attributes(.5, .5, .5, .5, .5),
-                               3.0, 0.5, {**padded, "t_start": t}))(padded["t_start"])
+        jax.jit(
+            lambda t: call(
+                fb.log_density_attribution,
+                fb.Attributes(0.5, 0.5, 0.5, 0.5, 0.5),
+                3.0,
+                0.5,
+                {**padded, "t_start": t},
+            )
+        )(padded["t_start"])
 
 
 @settings(max_examples=10, deadline=None)
-@given(attributes, finite_kappas, shapes,
-       st.lists(sessions(6, 8), min_size=1, max_size=5), st.data())
+@given(
+    attributes, finite_kappas, shapes, st.lists(sessions(6, 8), min_size=1, max_size=5), st.data()
+)
 def test_latest_statistics_equal_per_press(attrs, kappa, sigma, batch, data):
-    participant = np.array(data.draw(st.lists(st.integers(0, 2), min_size=len(batch),
-                                              max_size=len(batch))))
+    participant = np.array(
+        data.draw(st.lists(st.integers(0, 2), min_size=len(batch), max_size=len(batch)))
+    )
     participant = np.concatenate([participant, np.zeros(5 - len(batch), dtype=int)])
     padded = [pad(s, 6, 8) for s in batch + [([], [], [], [])] * (5 - len(batch))]
     stacked = {k: np.stack([p[k] for p in padded]) for k in padded[0]}
     per_session = np.asarray(call(latest_jit, attrs, kappa, sigma, stacked))
-    stats = fb.latest_statistics(stacked["rank"], stacked["t_start"], stacked["press_time"],
-                                 stacked["press_value"], N_ACTIONS,
-                                 action_mask=stacked["action_mask"],
-                                 press_mask=stacked["press_mask"], participant=participant,
-                                 n_participants=3)
+    stats = fb.latest_statistics(
+        stacked["rank"],
+        stacked["t_start"],
+        stacked["press_time"],
+        stacked["press_value"],
+        N_ACTIONS,
+        action_mask=stacked["action_mask"],
+        press_mask=stacked["press_mask"],
+        participant=participant,
+        n_participants=3,
+    )
     assert stats.counts.shape == (3, N_ACTIONS, 3)
-    np.testing.assert_array_equal(stats.counts.sum((1, 2)), np.bincount(
-        participant, stacked["action_mask"].sum(1), minlength=3))
+    np.testing.assert_array_equal(
+        stats.counts.sum((1, 2)),
+        np.bincount(participant, stacked["action_mask"].sum(1), minlength=3),
+    )
     got = fb.log_density_latest_from_statistics(stats, attrs, kappa, sigma, N_ACTIONS)
     expected = np.bincount(participant, per_session, minlength=3)
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
@@ -284,17 +369,35 @@ def test_latest_statistics_reject_ranks_off_the_grid():
 def test_padding_and_batch_shape():
     rng = np.random.default_rng(0)
     attrs = fb.Attributes(0.7, 0.4, 0.5, 0.6, 0.8)
-    padded = [pad((list(rng.choice(GRID, n)), list(np.arange(n) * 1.1),
-                   sorted(rng.uniform(-1, n, m)), list(rng.choice([-1, 1], m))), 7, 9)
-              for n, m in [(3, 2), (7, 9), (0, 3), (4, 0)]]
+    padded = [
+        pad(
+            (
+                list(rng.choice(GRID, n)),
+                list(np.arange(n) * 1.1),
+                sorted(rng.uniform(-1, n, m)),
+                list(rng.choice([-1, 1], m)),
+            ),
+            7,
+            9,
+        )
+        for n, m in [(3, 2), (7, 9), (0, 3), (4, 0)]
+    ]
     stacked = {k: np.stack([p[k] for p in padded]) for k in padded[0]}
     for fn in (fb.log_density_latest, fb.log_density_attribution):
         batch = call(fn, attrs, 4.0, 0.5, stacked)
         assert batch.shape == (4,)
         for i, p in enumerate(padded[1:2], start=1):  # the full row
             n, m = p["action_mask"].sum(), p["press_mask"].sum()
-            alone = fn(attrs, 4.0, 0.5, p["rank"][:n], p["t_start"][:n], p["press_time"][:m],
-                       p["press_value"][:m], N_ACTIONS)
+            alone = fn(
+                attrs,
+                4.0,
+                0.5,
+                p["rank"][:n],
+                p["t_start"][:n],
+                p["press_time"][:m],
+                p["press_value"][:m],
+                N_ACTIONS,
+            )
             assert close(float(batch[i]), float(alone))
 
 
@@ -336,11 +439,14 @@ def test_attribution_close_to_latest_for_short_delays():
 def test_gradients_are_finite(fn):
     rng = np.random.default_rng(2)
     t = list(np.arange(6) * 1.2)
-    sessions = [(list(rng.choice(GRID, 6)), t, sorted(rng.uniform(-1, 9, m)),
-                 list(rng.choice([-1, 1], m))) for m in (0, 3, 8)]
+    sessions = [
+        (list(rng.choice(GRID, 6)), t, sorted(rng.uniform(-1, 9, m)), list(rng.choice([-1, 1], m)))
+        for m in (0, 3, 8)
+    ]
     # tied timestamps and tiny delays
-    sessions.append((list(GRID[[4, 0, 3, 4, 1, 2]]), t, [0.0, 1.2 + 1e-7, 2.4, 3.6 + 1e-7],
-                     [1, -1, 1, 1]))
+    sessions.append(
+        (list(GRID[[4, 0, 3, 4, 1, 2]]), t, [0.0, 1.2 + 1e-7, 2.4, 3.6 + 1e-7], [1, -1, 1, 1])
+    )
     padded = [pad(s, 6, 8) for s in sessions]
     data = {k: jnp.asarray(np.stack([p[k] for p in padded])) for k in padded[0]}
 
@@ -349,19 +455,28 @@ def test_gradients_are_finite(fn):
         return call(fn, attrs, kappa, sigma, data).sum()
 
     grad = jax.jit(jax.value_and_grad(loss))
-    for attrs in (fb.Attributes(0.7, 0.4, 0.5, 0.6, 0.8), fb.Attributes(0.5, 1.0, 0.5, 0.5, 0.5),
-                  fb.Attributes(0.999, 0.01, 0.01, 0.001, 0.999),
-                  fb.Attributes(0.9, 1e-6, 0.5, 0.5, 0.9)):
+    for attrs in (
+        fb.Attributes(0.7, 0.4, 0.5, 0.6, 0.8),
+        fb.Attributes(0.5, 1.0, 0.5, 0.5, 0.5),
+        fb.Attributes(0.999, 0.01, 0.01, 0.001, 0.999),
+        fb.Attributes(0.9, 1e-6, 0.5, 0.5, 0.9),
+    ):
         params = (fb.Attributes(*map(jnp.asarray, attrs)), jnp.asarray(1e3), jnp.asarray(0.4))
         value, g = grad(params)
         leaves = jax.tree.leaves(g)
         assert math.isfinite(float(value)) and all(bool(jnp.isfinite(x)) for x in leaves), leaves
-    stats = fb.latest_statistics(data["rank"], data["t_start"], data["press_time"],
-                                 data["press_value"], N_ACTIONS,
-                                 action_mask=data["action_mask"], press_mask=data["press_mask"])
-    g = jax.grad(lambda a: fb.log_density_latest_from_statistics(
-        stats, a, 5.0, 0.4, N_ACTIONS).sum())(fb.Attributes(*map(jnp.asarray,
-                                                                (0.7, 0.4, 0.5, 0.5, 0.8))))
+    stats = fb.latest_statistics(
+        data["rank"],
+        data["t_start"],
+        data["press_time"],
+        data["press_value"],
+        N_ACTIONS,
+        action_mask=data["action_mask"],
+        press_mask=data["press_mask"],
+    )
+    g = jax.grad(
+        lambda a: fb.log_density_latest_from_statistics(stats, a, 5.0, 0.4, N_ACTIONS).sum()
+    )(fb.Attributes(*map(jnp.asarray, (0.7, 0.4, 0.5, 0.5, 0.8))))
     assert all(bool(jnp.isfinite(x)) for x in g)
 
 
@@ -375,8 +490,25 @@ def test_attribution_finds_long_delays_that_latest_misses():
     grid = np.linspace(0.5, 3.5, 31)
 
     def best(fn, **kw):
-        ll = [float(jnp.sum(fn(attrs._replace(delay=d), kappa, sigma, rank, t, p.time, p.value,
-                                N_ACTIONS, press_mask=p.mask, **kw))) for d in grid]
+        ll = [
+            float(
+                jnp.sum(
+                    fn(
+                        attrs._replace(delay=d),
+                        kappa,
+                        sigma,
+                        rank,
+                        t,
+                        p.time,
+                        p.value,
+                        N_ACTIONS,
+                        press_mask=p.mask,
+                        **kw,
+                    )
+                )
+            )
+            for d in grid
+        ]
         return grid[int(np.argmax(ll))]
 
     band = fb.attribution_band(t, p.time, press_mask=p.mask, max_delay=8.0)
@@ -392,8 +524,7 @@ logits = st.floats(-6.0, 8.0)
 
 @FAST
 @given(attributes, logits, logits, finite_kappas, shapes, sessions(6, 6, grid=False))
-def test_rates_replace_frequency_and_bias_exactly(attrs, l_plus, l_minus, kappa, sigma,
-                                                  session):
+def test_rates_replace_frequency_and_bias_exactly(attrs, l_plus, l_minus, kappa, sigma, session):
     """With ``rates`` = (logit ρ₊, logit ρ₋) both likelihoods equal the slow reference at the
     teacher (F, B) = `frequency_bias`(ρ₊, ρ₋): the same §4b family, in smooth coordinates."""
     rho = 1 / (1 + np.exp(-np.array([l_plus, l_minus])))
@@ -403,14 +534,24 @@ def test_rates_replace_frequency_and_bias_exactly(attrs, l_plus, l_minus, kappa,
     rank, t, tau, value = session
     padded = pad(session, 6, 6)
     rates = (l_plus, l_minus)
-    expected = ref.log_density_latest(teacher, kappa, sigma, rank, t, tau, value, N_ACTIONS,
-                                      0.01)
+    expected = ref.log_density_latest(teacher, kappa, sigma, rank, t, tau, value, N_ACTIONS, 0.01)
     got = float(call(latest_jit, attrs, kappa, sigma, padded, stray_rate=0.01, rates=rates))
     assert close(got, expected, 1e-8), (got, expected)
-    expected = ref.log_density_attribution(teacher, kappa, sigma, rank, t, tau, value,
-                                           N_ACTIONS, 0.01, max_delay=3.0)
-    got = float(call(fb.log_density_attribution, attrs, kappa, sigma, padded, stray_rate=0.01,
-                     max_delay=3.0, rates=rates))
+    expected = ref.log_density_attribution(
+        teacher, kappa, sigma, rank, t, tau, value, N_ACTIONS, 0.01, max_delay=3.0
+    )
+    got = float(
+        call(
+            fb.log_density_attribution,
+            attrs,
+            kappa,
+            sigma,
+            padded,
+            stray_rate=0.01,
+            max_delay=3.0,
+            rates=rates,
+        )
+    )
     assert close(got, expected, 1e-8), (got, expected)
 
 
@@ -418,20 +559,29 @@ def test_rates_gradient_is_smooth_across_unbiased():
     """In (F, B) the likelihood has a corner at B = ½; in (η, Δ) its gradient is continuous
     there: the one-sided slopes in Δ agree at Δ = 0 for a person who answers every action."""
     counts = jnp.zeros((1, N_ACTIONS, 3)).at[0, :, 0].set(30.0).at[0, 0, 1].set(20.0)
-    stats = fb.LatestStatistics(counts, jnp.array([0.0]), jnp.array([0.0]), jnp.array([0.0]),
-                                jnp.array([0.0]), jnp.array([0.0]), jnp.array([0.0]))
+    stats = fb.LatestStatistics(
+        counts,
+        jnp.array([0.0]),
+        jnp.array([0.0]),
+        jnp.array([0.0]),
+        jnp.array([0.0]),
+        jnp.array([0.0]),
+        jnp.array([0.0]),
+    )
     attrs = fb.Attributes(0.9, 0.5, 0.5, 0.5, 0.9)
 
     def ll(delta, eta=4.0):
         return fb.log_density_latest_from_statistics(
-            stats, attrs, 10.0, 0.5, N_ACTIONS, rates=(eta + delta / 2, eta - delta / 2))[0]
+            stats, attrs, 10.0, 0.5, N_ACTIONS, rates=(eta + delta / 2, eta - delta / 2)
+        )[0]
 
     slope = jax.grad(ll)
     np.testing.assert_allclose(slope(1e-6), slope(-1e-6), rtol=1e-4)
 
     def ll_fb(bias):  # the same teacher in (F, B): the slopes either side of ½ differ
         return fb.log_density_latest_from_statistics(
-            stats, attrs._replace(frequency=0.98, bias=bias), 10.0, 0.5, N_ACTIONS)[0]
+            stats, attrs._replace(frequency=0.98, bias=bias), 10.0, 0.5, N_ACTIONS
+        )[0]
 
     left, right = jax.grad(ll_fb)(0.5 - 1e-6), jax.grad(ll_fb)(0.5 + 1e-6)
     assert abs(left - right) > 1.0

@@ -41,8 +41,7 @@ def tree(shared):
 @pytest.fixture(scope="module")
 def again(study):
     """The shared fit's study, settings and seed fitted again in this process, not saved."""
-    return fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED,
-                   progress_bar=False)
+    return fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED, progress_bar=False)
 
 
 def test_tree_layout(tree, study):
@@ -50,7 +49,12 @@ def test_tree_layout(tree, study):
     post = tree["posterior"]
     assert list(post.coords["participant"].values) == list(study.participants)
     assert list(post.coords["attribute"].values) == [
-        "frequency", "delay", "strictness", "bias", "accuracy"]
+        "frequency",
+        "delay",
+        "strictness",
+        "bias",
+        "accuracy",
+    ]
     assert post["attributes"].dims == ("chain", "draw", "participant", "attribute")
     assert post["mu"].dims == ("chain", "draw", "attribute")
     assert post["corr"].dims == ("chain", "draw", "attribute", "attribute2")
@@ -60,7 +64,8 @@ def test_tree_layout(tree, study):
     assert tree["log_likelihood"]["feedback"].dims == ("chain", "draw", "participant")
     assert tree["log_likelihood"]["feedback_session"].dims == ("chain", "draw", "session")
     assert {"diverging", "lp", "step_size", "n_steps", "energy"} <= set(
-        tree["sample_stats"].data_vars)
+        tree["sample_stats"].data_vars
+    )
     assert set(tree["prior"].data_vars) >= {"mu", "tau", "L", "attributes", "kappa"}
     for group in ("posterior_predictive", "prior_predictive"):
         ds = tree[group]
@@ -105,19 +110,21 @@ def test_draws_are_finite_and_in_range(tree):
     ll = tree["log_likelihood"]
     assert np.all(np.isfinite(ll["feedback"].values))
     sp = tree["constant_data"]["session_participant"].values
-    per_person = np.stack([ll["feedback_session"].values[..., sp == p].sum(-1)
-                           for p in post["participant"].values], -1)
+    per_person = np.stack(
+        [ll["feedback_session"].values[..., sp == p].sum(-1) for p in post["participant"].values],
+        -1,
+    )
     np.testing.assert_allclose(per_person, ll["feedback"].values, rtol=1e-9)
 
 
 def test_progress_bar_reports_every_iteration(study, again, capsys):
     """One bar (plain lines off a terminal) over all chains; the draws do not change."""
-    shown = fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED,
-                    progress_bar=True)
+    shown = fit_study(study, make_config(**fitted.SETTINGS), seed=fitted.SEED, progress_bar=True)
     err = capsys.readouterr().err
     assert "NUTS 2 chains" in err and "200/200" in err and "div" in err
-    np.testing.assert_array_equal(shown["posterior"]["theta"].values,
-                                  again["posterior"]["theta"].values)
+    np.testing.assert_array_equal(
+        shown["posterior"]["theta"].values, again["posterior"]["theta"].values
+    )
 
 
 def test_same_seed_same_draws(tree, again):
@@ -139,15 +146,17 @@ def test_save_load_round_trip(again, tmp_path):
         xr.testing.assert_allclose(back[group].to_dataset(), again[group].to_dataset())
     assert back.attrs["data_sha256"] == again.attrs["data_sha256"]
     assert list(back["posterior"].coords["participant"].values) == list(
-        again["posterior"].coords["participant"].values)
+        again["posterior"].coords["participant"].values
+    )
 
 
 @pytest.mark.parametrize("prior", ["self-report", "calibrated"])
 def test_report_modes_without_reports_are_study_errors(tmp_path, prior):
     bare = fitdata.study(tmp_path / "bare", n_participants=2, reports=False)
     with pytest.raises(StudyError, match="needs self-reports"):
-        fit_study(bare, make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0,
-                progress_bar=False)
+        fit_study(
+            bare, make_config(**{**fitted.SETTINGS, "prior": prior}), seed=0, progress_bar=False
+        )
 
 
 def test_make_config_rejects_bad_settings(tmp_path):
@@ -167,17 +176,37 @@ def fitdata_default() -> str:
     return spec.default_path().read_text()
 
 
-def test_cli_fit_calibrated_latest_writes_a_posterior_file(cli, study, tmp_path,
-                                                           monkeypatch):
+def test_cli_fit_calibrated_latest_writes_a_posterior_file(cli, study, tmp_path, monkeypatch):
     # the shared fit's predictive and prior draw counts (the CLI has no option for them): on
     # the same study its compiled prior sampler and simulator serve this fit too
-    monkeypatch.setattr(config, "make_config", partial(
-        make_config, predictive_draws=fitted.SETTINGS["predictive_draws"],
-        prior_draws=fitted.SETTINGS["prior_draws"]))
+    monkeypatch.setattr(
+        config,
+        "make_config",
+        partial(
+            make_config,
+            predictive_draws=fitted.SETTINGS["predictive_draws"],
+            prior_draws=fitted.SETTINGS["prior_draws"],
+        ),
+    )
     out = tmp_path / "fit.nc"
-    code, stdout, stderr = cli("fit", study.path, "--out", out, "--chains", 2, "--warmup", 30,
-                               "--draws", 20, "--seed", 1, "--prior", "calibrated",
-                               "--likelihood", "latest")
+    code, stdout, stderr = cli(
+        "fit",
+        study.path,
+        "--out",
+        out,
+        "--chains",
+        2,
+        "--warmup",
+        30,
+        "--draws",
+        20,
+        "--seed",
+        1,
+        "--prior",
+        "calibrated",
+        "--likelihood",
+        "latest",
+    )
     assert code == 0, stderr
     assert stdout.strip().endswith(str(out))
     assert [p.name for p in tmp_path.iterdir()] == ["fit.nc"]  # no temporary file left
@@ -224,8 +253,12 @@ def test_dispersed_chains_agree_on_a_simulated_study(tmp_path):
     import arviz_stats
 
     study = fitdata.study(tmp_path / "s", n_participants=5, n_sessions=4, n_steps=25, seed=11)
-    tree = fit_study(study, make_config(chains=4, warmup=300, draws=200, predictive_draws=8,
-                                          prior_draws=8), seed=0, progress_bar=False)
+    tree = fit_study(
+        study,
+        make_config(chains=4, warmup=300, draws=200, predictive_draws=8, prior_draws=8),
+        seed=0,
+        progress_bar=False,
+    )
     rhat = arviz_stats.rhat(tree, var_names=["mu", "tau", "attributes", "kappa"])
     worst = max(float(rhat[v].max()) for v in rhat.data_vars)
     assert worst < 1.05, worst

@@ -43,7 +43,8 @@ def data(tmp_path_factory):
 @pytest.fixture(scope="module")
 def data_no_reports(tmp_path_factory):
     return studydata.from_study(
-        fitdata.study(tmp_path_factory.mktemp("m") / "study", reports=False))
+        fitdata.study(tmp_path_factory.mktemp("m") / "study", reports=False)
+    )
 
 
 def _model(prior="population", likelihood="latest", config=CONFIG):
@@ -57,8 +58,12 @@ def prior_draws(data):
 
     def get(prior):
         if prior not in cache:
-            cache[prior] = {k: np.asarray(v) for k, v in Predictive(
-                _model(prior), num_samples=4000)(jax.random.key(0), data.design).items()}
+            cache[prior] = {
+                k: np.asarray(v)
+                for k, v in Predictive(_model(prior), num_samples=4000)(
+                    jax.random.key(0), data.design
+                ).items()
+            }
         return cache[prior]
 
     return get
@@ -115,14 +120,16 @@ def test_coordinates_are_the_per_sign_rates():
     np.testing.assert_allclose(a[:, 0] * k_p, rho_p, rtol=1e-10)  # the §4b teacher
     np.testing.assert_allclose(a[:, 0] * k_m, rho_m, rtol=1e-10)
     link = np.asarray(link_attributes(jnp.asarray(theta)))
-    np.testing.assert_allclose(link[:, [0, 2, 3, 4]], logit(a[:, [0, 2, 3, 4]]), rtol=1e-6,
-                               atol=1e-8)
+    np.testing.assert_allclose(
+        link[:, [0, 2, 3, 4]], logit(a[:, [0, 2, 3, 4]]), rtol=1e-6, atol=1e-8
+    )
     np.testing.assert_allclose(link[:, 1], theta[:, 1])
     # a report (F, B) maps back to the θ that gives it
     back = np.asarray(report_centre(jnp.asarray(np.clip(a, 0.02, 0.98)), CONFIG))
     inside = np.all((a > 0.02) & (a < 0.98), 1)
-    np.testing.assert_allclose(back[inside][:, [0, 3]], theta[inside][:, [0, 3]], rtol=1e-8,
-                               atol=1e-8)
+    np.testing.assert_allclose(
+        back[inside][:, [0, 3]], theta[inside][:, [0, 3]], rtol=1e-8, atol=1e-8
+    )
 
 
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
@@ -140,15 +147,25 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
     for i in range(3):
         a = np.asarray(draws["attributes"][i])
         attrs = feedback.Attributes(*(a[sp, k] for k in range(5)))
-        args = (attrs, draws["kappa"][i, sp], draws["delay_shape"][i, sp], d.rank, d.t_start,
-                presses.time, presses.value, d.n_actions)
-        kw = dict(action_mask=d.action_mask, press_mask=presses.mask,
-                  stray_rate=draws["stray_rate"][i])
+        args = (
+            attrs,
+            draws["kappa"][i, sp],
+            draws["delay_shape"][i, sp],
+            d.rank,
+            d.t_start,
+            presses.time,
+            presses.value,
+            d.n_actions,
+        )
+        kw = dict(
+            action_mask=d.action_mask, press_mask=presses.mask, stray_rate=draws["stray_rate"][i]
+        )
         if likelihood == "latest":
             per_session = feedback.log_density_latest(*args, **kw)
         else:
             per_session = feedback.log_density_attribution(
-                *args, max_delay=CONFIG.attribution.max_delay, **kw)
+                *args, max_delay=CONFIG.attribution.max_delay, **kw
+            )
         expected = np.bincount(sp, weights=np.asarray(per_session))
         np.testing.assert_allclose(ll["feedback"][i], expected, rtol=1e-8)
 
@@ -157,20 +174,33 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
 def test_session_log_likelihood_sums_to_the_participants(data, likelihood):
     draws = Predictive(_model(), num_samples=2)(jax.random.key(4), data.design)
     max_delay = CONFIG.attribution.max_delay
-    obs = (data.session_statistics() if likelihood == "latest"
-           else data.observations(likelihood, max_delay))
+    obs = (
+        data.session_statistics()
+        if likelihood == "latest"
+        else data.observations(likelihood, max_delay)
+    )
     for i in range(2):
-        args = (draws["theta"][i], draws["kappa"][i], draws["delay_shape"][i],
-                draws["stray_rate"][i])
+        args = (
+            draws["theta"][i],
+            draws["kappa"][i],
+            draws["delay_shape"][i],
+            draws["stray_rate"][i],
+        )
         kw = dict(likelihood=likelihood, config=CONFIG)
-        per_session = np.asarray(feedback_log_likelihood(data.design, obs, *args, **kw,
-                                                         per_session=True))
-        per_person = np.asarray(feedback_log_likelihood(
-            data.design, data.observations(likelihood, max_delay), *args, **kw))
+        per_session = np.asarray(
+            feedback_log_likelihood(data.design, obs, *args, **kw, per_session=True)
+        )
+        per_person = np.asarray(
+            feedback_log_likelihood(
+                data.design, data.observations(likelihood, max_delay), *args, **kw
+            )
+        )
         assert per_session.shape == (len(data.design.sessions),)
         np.testing.assert_allclose(
             np.bincount(np.asarray(data.design.session_participant), weights=per_session),
-            per_person, rtol=1e-9)
+            per_person,
+            rtol=1e-9,
+        )
 
 
 def test_self_report_mode_centres_reported_attributes(data, prior_draws):
@@ -200,8 +230,16 @@ def test_report_link_clips_away_from_bounds():
     value = jnp.array([[1.0, 0.0, 0.0, 1.0, 0.5]])
     link = np.asarray(report_link(value, CONFIG))[0]
     eps, floor = CONFIG.self_report.clip, CONFIG.self_report.delay_floor
-    np.testing.assert_allclose(link, [np.log((1 - eps) / eps), np.log(floor),
-                                      np.log(eps / (1 - eps)), np.log((1 - eps) / eps), 0.0])
+    np.testing.assert_allclose(
+        link,
+        [
+            np.log((1 - eps) / eps),
+            np.log(floor),
+            np.log(eps / (1 - eps)),
+            np.log((1 - eps) / eps),
+            0.0,
+        ],
+    )
 
 
 def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
@@ -247,12 +285,14 @@ def test_studydata_arrays(data, tmp_path):
 def test_section4a_statistics_match_extract(tmp_path):
     study = fitdata.study(tmp_path / "study", n_participants=3, seed=5)
     data = studydata.from_study(study)
-    got = studydata.section4a_statistics(data.design, data.presses.time, data.presses.value,
-                                         data.presses.mask)
+    got = studydata.section4a_statistics(
+        data.design, data.presses.time, data.presses.value, data.presses.mask
+    )
     table = extract.extract(study).set_index("participant")
     for name, values in got.items():
-        np.testing.assert_allclose(np.asarray(values), table[name].to_numpy(), rtol=1e-12,
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(values), table[name].to_numpy(), rtol=1e-12, err_msg=name
+        )
 
 
 def test_off_grid_ranks_are_a_study_error(tmp_path):
@@ -266,10 +306,10 @@ def test_off_grid_ranks_are_a_study_error(tmp_path):
 
 
 def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
-    centred = CONFIG.model_copy(
-        update={"hierarchy": priors.Hierarchy(centred=ATTRIBUTES)})
+    centred = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(centred=ATTRIBUTES)})
     draws = Predictive(partial(teacher_v2, config=centred), num_samples=4000)(
-        jax.random.key(1), data.design)
+        jax.random.key(1), data.design
+    )
     assert "z" not in draws and draws["theta"].shape == (4000, data.design.n_participants, 5)
     for name in ("theta", "kappa", "delay_shape"):
         a = np.asarray(draws[name])[:, 0].reshape(4000, -1)
@@ -278,9 +318,12 @@ def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
             assert stats.ks_2samp(a[:, k], b[:, k]).pvalue > 1e-3, (name, k)
     # the self-report mode samples θ non-centred whatever the spec says (`for_prior`)
     plain = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy()})
-    got, expected = (Predictive(partial(teacher_v2, config=c, prior="self-report"),
-                                num_samples=2)(jax.random.key(0), data.design)
-                     for c in (centred, plain))
+    got, expected = (
+        Predictive(partial(teacher_v2, config=c, prior="self-report"), num_samples=2)(
+            jax.random.key(0), data.design
+        )
+        for c in (centred, plain)
+    )
     assert "z" in got and "theta_centred" not in got
     np.testing.assert_array_equal(got["theta"], expected["theta"])
     assert for_prior(centred, "self-report").hierarchy.centred == ()
@@ -297,25 +340,33 @@ def test_partly_centred_hierarchy_samples_the_population_normal(data, centred):
     n = 20000
     fixed = {k: np.repeat(np.asarray(hyper[k]), n, 0) for k in ("mu", "tau", "L")}
     draws = Predictive(model, posterior_samples=fixed)(jax.random.key(9), data.design)
-    assert "z" not in draws and draws["theta_centred"].shape == (n, data.design.n_participants,
-                                                                 len(centred))
+    assert "z" not in draws and draws["theta_centred"].shape == (
+        n,
+        data.design.n_participants,
+        len(centred),
+    )
     scale = np.asarray(hyper["tau"][0])[:, None] * np.asarray(hyper["L"][0])
     cov = scale @ scale.T
     theta = np.asarray(draws["theta"])[:, 0]
     white = np.linalg.solve(np.linalg.cholesky(cov), (theta - hyper["mu"][0]).T).T
     np.testing.assert_allclose(white.mean(0), 0.0, atol=0.03)
     np.testing.assert_allclose(np.cov(white.T), np.eye(5), atol=0.04)
-    np.testing.assert_allclose(np.asarray(draws["theta_centred"])[:, 0], theta[:, [
-        ATTRIBUTES.index(a) for a in centred]])  # sampled as θ itself
+    np.testing.assert_allclose(
+        np.asarray(draws["theta_centred"])[:, 0], theta[:, [ATTRIBUTES.index(a) for a in centred]]
+    )  # sampled as θ itself
     with pytest.raises(ValueError, match="twice"):
         priors.Hierarchy(centred=("bias", "bias"))
 
 
 def test_delay_shape_parameterizations_sample_the_same_prior(data, prior_draws):
-    spec = CONFIG.model_copy(update={"delay_shape": CONFIG.delay_shape.model_copy(
-        update={"parameterization": "centred"})})
+    spec = CONFIG.model_copy(
+        update={
+            "delay_shape": CONFIG.delay_shape.model_copy(update={"parameterization": "centred"})
+        }
+    )
     draws = Predictive(partial(teacher_v2, config=spec), num_samples=4000)(
-        jax.random.key(6), data.design)
+        jax.random.key(6), data.design
+    )
     assert "delay_shape_eta" in draws and "delay_shape_z" not in draws
     assert "delay_shape_z" in prior_draws("population")  # the default: non-centred
     a, b = np.asarray(draws["delay_shape"])[:, 0], prior_draws("population")["delay_shape"][:, 0]

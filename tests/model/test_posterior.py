@@ -19,28 +19,46 @@ ATTRIBUTES = ["frequency", "delay", "strictness", "bias", "accuracy"]
 def make_tree(**attrs):
     """A small tree with the layout `fit.fit_study` writes (random numbers, no fit)."""
     rng = np.random.default_rng(0)
-    coords = {"chain": [0, 1], "draw": np.arange(4), "participant": PARTICIPANTS,
-              "attribute": ATTRIBUTES}
+    coords = {
+        "chain": [0, 1],
+        "draw": np.arange(4),
+        "participant": PARTICIPANTS,
+        "attribute": ATTRIBUTES,
+    }
     sample = ("chain", "draw")
     post = xr.Dataset(
-        {"attributes": (sample + ("participant", "attribute"), rng.uniform(size=(2, 4, 3, 5))),
-         "mu": (sample + ("attribute",), rng.normal(size=(2, 4, 5)))}, coords=coords)
+        {
+            "attributes": (sample + ("participant", "attribute"), rng.uniform(size=(2, 4, 3, 5))),
+            "mu": (sample + ("attribute",), rng.normal(size=(2, 4, 5))),
+        },
+        coords=coords,
+    )
     per_participant = xr.Dataset(
         {"feedback": (sample + ("participant",), rng.normal(size=(2, 4, 3)))},
-        coords={k: coords[k] for k in ("chain", "draw", "participant")})
+        coords={k: coords[k] for k in ("chain", "draw", "participant")},
+    )
     groups = {name: post for name in ("posterior", "prior")}
-    groups["sample_stats"] = xr.Dataset({"diverging": (sample, np.zeros((2, 4), bool))},
-                                        coords={k: coords[k] for k in sample})
+    groups["sample_stats"] = xr.Dataset(
+        {"diverging": (sample, np.zeros((2, 4), bool))}, coords={k: coords[k] for k in sample}
+    )
     for name in ("log_likelihood", "posterior_predictive", "prior_predictive"):
         groups[name] = per_participant
-    groups["observed_data"] = xr.Dataset({"frequency": ("participant", [0.5, 0.6, 0.7])},
-                                         coords={"participant": PARTICIPANTS})
+    groups["observed_data"] = xr.Dataset(
+        {"frequency": ("participant", [0.5, 0.6, 0.7])}, coords={"participant": PARTICIPANTS}
+    )
     groups["constant_data"] = xr.Dataset({"rank": (("session", "action"), np.ones((2, 3)))})
     tree = xr.DataTree.from_dict(groups)
     tree.attrs = {
-        "teachermodel_version": "0.2.0", "model_name": "teacher_v2", "model_version": 1,
-        "prior_mode": "population", "likelihood": "latest", "data_sha256": "ab" * 32,
-        "config": "{}", "seed": 0, "created_at": "2026-12-12T00:00:00+00:00", **attrs,
+        "teachermodel_version": "0.2.0",
+        "model_name": "teacher_v2",
+        "model_version": 1,
+        "prior_mode": "population",
+        "likelihood": "latest",
+        "data_sha256": "ab" * 32,
+        "config": "{}",
+        "seed": 0,
+        "created_at": "2026-12-12T00:00:00+00:00",
+        **attrs,
     }
     return tree
 
@@ -65,7 +83,8 @@ def test_load_keeps_no_file_open(tmp_path):
     tree = posterior.load(path)
     path.unlink()  # data were read into memory
     assert float(tree["posterior"]["mu"].sum()) == pytest.approx(
-        float(make_tree()["posterior"]["mu"].sum()))
+        float(make_tree()["posterior"]["mu"].sum())
+    )
 
 
 def _write_raw(tree, path):
@@ -157,5 +176,6 @@ def test_numeric_variables_are_compressed_losslessly(tmp_path):
         assert f["posterior/attributes"].compression_opts == posterior.COMPRESSION_LEVEL
         assert f["sample_stats/diverging"].compression == "gzip"
     back = posterior.load(path)
-    np.testing.assert_array_equal(back["posterior"]["attributes"].values,
-                                  tree["posterior"]["attributes"].values)
+    np.testing.assert_array_equal(
+        back["posterior"]["attributes"].values, tree["posterior"]["attributes"].values
+    )

@@ -13,12 +13,17 @@ def _tree(observed):
     draws = np.broadcast_to(np.linspace(0.0, 1.0, 101)[None, :, None], (2, 101, 3)).copy()
     draws[:, :, 2] = np.nan  # participant C: no defined predictive draw
     people = ["A", "B", "C"]
-    pp = xr.Dataset({"frequency": (("chain", "draw", "participant"), draws),
-                     "delay": (("chain", "draw", "participant"), draws)},
-                    coords={"participant": people})
-    obs = xr.Dataset({"frequency": ("participant", observed),
-                      "delay": ("participant", [0.5, np.nan, 0.5])},
-                     coords={"participant": people})
+    pp = xr.Dataset(
+        {
+            "frequency": (("chain", "draw", "participant"), draws),
+            "delay": (("chain", "draw", "participant"), draws),
+        },
+        coords={"participant": people},
+    )
+    obs = xr.Dataset(
+        {"frequency": ("participant", observed), "delay": ("participant", [0.5, np.nan, 0.5])},
+        coords={"participant": people},
+    )
     return xr.DataTree.from_dict({"posterior_predictive": pp, "observed_data": obs})
 
 

@@ -33,23 +33,32 @@ def _elements(draws) -> list:
 def _series(draws) -> dict:
     """``{(chain, attribute or None): that chain's draws}`` of a population variable."""
     draws = draws.transpose("chain", "draw", ...)
-    return {(int(c), a): draws.sel(chain=c, **({"attribute": a} if a else {})).values
-            for c in draws["chain"].values for a in _elements(draws)}
+    return {
+        (int(c), a): draws.sel(chain=c, **({"attribute": a} if a else {})).values
+        for c in draws["chain"].values
+        for a in _elements(draws)
+    }
 
 
 def _which(line, expected: dict, x=None):
     """The key of the one value of ``expected`` equal to ``line``'s y data (``x`` given: the
     values are functions, evaluated at ``x``)."""
-    keys = [k for k, v in expected.items()
-            if np.allclose(line.get_ydata(), v if x is None else v(x), equal_nan=True)]
+    keys = [
+        k
+        for k, v in expected.items()
+        if np.allclose(line.get_ydata(), v if x is None else v(x), equal_nan=True)
+    ]
     assert len(keys) == 1, keys
     return keys[0]
 
 
 def _legend(chains, attributes=(), divergent=0) -> list[str]:
     """The chain legend of `convergence._chain_legend`: attributes, chains, divergences."""
-    return ([*attributes] + [f"chain {c}" for c in chains]
-            + [f"divergent transition ({divergent})"] * (divergent > 0))
+    return (
+        [*attributes]
+        + [f"chain {c}" for c in chains]
+        + [f"divergent transition ({divergent})"] * (divergent > 0)
+    )
 
 
 def _assert_trace(fig, tree, variables):
@@ -80,7 +89,8 @@ def _assert_trace(fig, tree, variables):
     assert sorted(colors) == (sorted(ATTRIBUTES) if colors else [])
     divergent = int(tree["sample_stats"]["diverging"].sum())
     assert legend_texts(fig.legends[0]) == _legend(
-        sorted(styles), ATTRIBUTES if colors else (), divergent)
+        sorted(styles), ATTRIBUTES if colors else (), divergent
+    )
 
 
 def _delta_ecdf(draws) -> dict:
@@ -90,8 +100,10 @@ def _delta_ecdf(draws) -> dict:
     ranks = np.empty(values.size)
     ranks[np.argsort(values.ravel(), kind="stable")] = np.arange(1, values.size + 1)
     ranks = ranks.reshape(values.shape) / values.size
-    return {int(c): (lambda x, r=r: (r[None, :] <= np.asarray(x)[:, None]).mean(1) - x)
-            for c, r in zip(draws["chain"].values, ranks, strict=True)}
+    return {
+        int(c): (lambda x, r=r: (r[None, :] <= np.asarray(x)[:, None]).mean(1) - x)
+        for c, r in zip(draws["chain"].values, ranks, strict=True)
+    }
 
 
 def _assert_rank(fig, tree, variables):
@@ -100,14 +112,20 @@ def _assert_rank(fig, tree, variables):
     in the chain's legend colour."""
     post = tree["posterior"]
     panels = {ax.get_title(): ax for ax in fig.axes if ax.get_title()}
-    expected = {(v if a is None else f"{v}\n{a}"): (v, a)
-                for v in variables for a in _elements(post[v])}
+    expected = {
+        (v if a is None else f"{v}\n{a}"): (v, a) for v in variables for a in _elements(post[v])
+    }
     assert sorted(panels) == sorted(expected)
     chains = [int(c) for c in post["chain"].values]
     legend = fig.legends[0]
     assert legend_texts(legend) == _legend(chains)
-    colors = dict(zip(legend_texts(legend), (to_hex(h.get_color()) for h in
-                                             legend.legend_handles), strict=True))
+    colors = dict(
+        zip(
+            legend_texts(legend),
+            (to_hex(h.get_color()) for h in legend.legend_handles),
+            strict=True,
+        )
+    )
     for title, (v, a) in expected.items():
         curves = _delta_ecdf(post[v] if a is None else post[v].sel(attribute=a))
         lines = panels[title].lines
@@ -122,8 +140,15 @@ CHECKS = {"trace": _assert_trace, "rank": _assert_rank}
 
 def test_population_variables(tiny):
     names = convergence.population_variables(tiny.tree)
-    assert names[:7] == ["mu", "tau", "kappa_mean", "kappa_sd", "delay_shape_mean",
-                         "delay_shape_sd", "stray_rate"]
+    assert names[:7] == [
+        "mu",
+        "tau",
+        "kappa_mean",
+        "kappa_sd",
+        "delay_shape_mean",
+        "delay_shape_sd",
+        "stray_rate",
+    ]
     assert {"report_alpha", "report_beta", "report_omega"} <= set(names)  # calibrated fit
     post = tiny.tree["posterior"]
     assert all("participant" not in post[v].dims for v in names)

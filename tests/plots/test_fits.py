@@ -57,19 +57,25 @@ def test_ppc(group, tiny, tmp_path, figures):
     assert [ax.get_ylabel().split("\n")[0] for ax in fig.axes] == list(ATTRIBUTES)
     assert [t.get_text() for t in fig.axes[-1].get_xticklabels()] == people
     assert legend_texts(fig.axes[0].get_legend()) == [
-        "observed (§4a of the study's presses)", f"{kind} mean", f"{kind} 50% interval",
-        f"{kind} 90% interval"]
+        "observed (§4a of the study's presses)",
+        f"{kind} mean",
+        f"{kind} 50% interval",
+        f"{kind} 90% interval",
+    ]
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         dots = labelled(ax, "observed (§4a of the study's presses)")
         np.testing.assert_array_equal(dots.get_xdata(), np.arange(len(people)))
         np.testing.assert_allclose(dots.get_ydata(), observed[a].sel(participant=people))
         mean = labelled(ax, f"{kind} mean")
         np.testing.assert_allclose(mean.get_ydata(), draws[a].mean(SAMPLE_DIMS, skipna=True))
-        for label, probs in ((f"{kind} 50% interval", [0.25, 0.75]),
-                             (f"{kind} 90% interval", [0.05, 0.95])):
+        for label, probs in (
+            (f"{kind} 50% interval", [0.25, 0.75]),
+            (f"{kind} 90% interval", [0.05, 0.95]),
+        ):
             ends = segments(labelled(ax, label))
-            np.testing.assert_array_equal(ends[..., 0], np.repeat(np.arange(len(people)), 2)
-                                          .reshape(-1, 2))
+            np.testing.assert_array_equal(
+                ends[..., 0], np.repeat(np.arange(len(people)), 2).reshape(-1, 2)
+            )
             q = draws[a].quantile(probs, dim=SAMPLE_DIMS, skipna=True).values
             np.testing.assert_allclose(ends[..., 1], q.T)
 
@@ -97,13 +103,16 @@ def _assert_forest(fig, fits_, marks):
     at = _participant_at(fig)
     first = next(iter(fits_.values()))
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(first["participant"])
-    assert legend_texts(fig.legends[0]) == ["perfect oracle",
-                                            *[f"{n}: mean, 90% interval" for n in fits_],
-                                            *marks]
+    assert legend_texts(fig.legends[0]) == [
+        "perfect oracle",
+        *[f"{n}: mean, 90% interval" for n in fits_],
+        *marks,
+    ]
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         assert ax.get_title() == a
-        np.testing.assert_array_equal(labelled(ax, "perfect oracle").get_xdata(),
-                                      [fits.PERFECT_ORACLE[a]] * 2)
+        np.testing.assert_array_equal(
+            labelled(ax, "perfect oracle").get_xdata(), [fits.PERFECT_ORACLE[a]] * 2
+        )
         means = [line for line in ax.lines if line.get_marker() == "o"]
         assert len(means) == len(fits_)
         for (name, table), dots in zip(fits_.items(), means, strict=True):
@@ -130,12 +139,22 @@ def test_forest_one_fit_and_several(tiny, tables, tmp_path, figures):
     numbers = other.columns.drop(["participant", "answers_all"])
     other[numbers] = other[numbers] * 0.5
     assert_png(fits.forest(summary, tmp_path / "one.png"))
-    assert_png(fits.forest({"a": summary, "b": other}, tmp_path / "two.png",
-                           extracted=extracted, truth=truth, title="two fits"))
+    assert_png(
+        fits.forest(
+            {"a": summary, "b": other},
+            tmp_path / "two.png",
+            extracted=extracted,
+            truth=truth,
+            title="two fits",
+        )
+    )
     one, two = figures
     _assert_forest(one, {"posterior": summary}, {})
-    _assert_forest(two, {"a": summary, "b": other},
-                   {"§4a extracted": extracted, "true value (simulation)": truth})
+    _assert_forest(
+        two,
+        {"a": summary, "b": other},
+        {"§4a extracted": extracted, "true value (simulation)": truth},
+    )
     assert two._suptitle.get_text() == "two fits"
 
 
@@ -172,8 +191,14 @@ def test_figure5(tiny, tables, tmp_path, figures):
     assert_png(fits.figure5(extracted, summary, reports, tmp_path / "f5.png"))
     assert_png(fits.figure5(extracted, path=tmp_path / "extracted_only.png"))
     three, one = figures
-    _assert_blobs(three, {"extracted (§4a)": extracted, "fitted (posterior mean)": summary,
-                          "self-reported": reports})
+    _assert_blobs(
+        three,
+        {
+            "extracted (§4a)": extracted,
+            "fitted (posterior mean)": summary,
+            "self-reported": reports,
+        },
+    )
     _assert_blobs(one, {"extracted (§4a)": extracted})
     assert f"({len(extracted)} participants;" in three._suptitle.get_text()
 
@@ -189,9 +214,11 @@ def test_calibration(tiny, tables, tmp_path, figures):
     people = list(reports.index)
     beta = tiny.tree["posterior"]["report_beta"]
     assert legend_texts(fig.legends[0]) == [
-        "participant (posterior mean, 90% interval)", "report at a slider bound (censored)",
+        "participant (posterior mean, 90% interval)",
+        "report at a slider bound (censored)",
         "calibrated model: median report link⁻¹(α+β·θ), 90% band",
-        "report = fitted (perfect self-knowledge)"]
+        "report = fitted (perfect self-knowledge)",
+    ]
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         b = beta.sel(attribute=a)
         lo, hi = b.quantile([0.05, 0.95], dim=SAMPLE_DIMS).values
@@ -200,11 +227,14 @@ def test_calibration(tiny, tables, tmp_path, figures):
         bound = labelled(ax, "report at a slider bound (censored)")
         # fitdata: every accuracy report is at the slider bound (1), no other report is
         assert len(bound.get_xdata()) == (len(people) if a == "accuracy" else 0)
-        shown = np.r_[np.c_[inside.get_xdata(), inside.get_ydata()],
-                      np.c_[bound.get_xdata(), bound.get_ydata()]]
+        shown = np.r_[
+            np.c_[inside.get_xdata(), inside.get_ydata()],
+            np.c_[bound.get_xdata(), bound.get_ydata()],
+        ]
         mean, report = fitted_.loc[people, a].to_numpy(), reports.loc[people, a].to_numpy()
-        np.testing.assert_allclose(shown[np.argsort(shown[:, 0])],
-                                   np.c_[mean, report][np.argsort(mean)])
+        np.testing.assert_allclose(
+            shown[np.argsort(shown[:, 0])], np.c_[mean, report][np.argsort(mean)]
+        )
         ends = segments(ax.collections[0])  # the 90% intervals, at the report's height
         given = np.isfinite(report)  # a missing report: no interval drawn
         assert np.isnan(ends[~given]).all()
@@ -218,7 +248,8 @@ def test_calibration(tiny, tables, tmp_path, figures):
 def test_calibration_needs_a_calibrated_fit(tiny, tmp_path):
     post = tiny.tree["posterior"].to_dataset()
     population = fitted.replace_groups(
-        tiny.tree, posterior=post.drop_vars(["report_alpha", "report_beta", "report_omega"]))
+        tiny.tree, posterior=post.drop_vars(["report_alpha", "report_beta", "report_omega"])
+    )
     population.attrs["prior_mode"] = "population"
     with pytest.raises(StudyError, match="calibrated"):
         fits.calibration(population, tmp_path / "cal.png")

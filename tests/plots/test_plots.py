@@ -49,33 +49,52 @@ def _curves(episodes=30, seeds=(0, 1, 2)):
     returns: the references, a condition ``slow`` without attribute and three attribute
     conditions; the perfect oracle's first episodes far below −300."""
     rng = np.random.default_rng(0)
-    runs = [("perfect", None, np.nan), ("none", None, np.nan), ("slow", None, np.nan),
-            ("delay=0.5", "delay", 0.5), ("delay=1", "delay", 1.0), ("bias=1", "bias", 1.0)]
+    runs = [
+        ("perfect", None, np.nan),
+        ("none", None, np.nan),
+        ("slow", None, np.nan),
+        ("delay=0.5", "delay", 0.5),
+        ("delay=1", "delay", 1.0),
+        ("bias=1", "bias", 1.0),
+    ]
     frames = []
     for condition, attribute, value in runs:
         for seed in seeds:
             ret = rng.normal(-50.0, 30.0, episodes)
             if condition == "perfect":
                 ret[:3] = -5000.0
-            frames.append(pd.DataFrame({
-                "condition": condition, "attribute": attribute, "value": value, "seed": seed,
-                "episode": np.arange(episodes), "return": ret, "steps": 1, "presses": 1,
-                "teacher": None}))
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "condition": condition,
+                        "attribute": attribute,
+                        "value": value,
+                        "seed": seed,
+                        "episode": np.arange(episodes),
+                        "return": ret,
+                        "steps": 1,
+                        "presses": 1,
+                        "teacher": None,
+                    }
+                )
+            )
     return pd.concat(frames, ignore_index=True)
 
 
 def _assert_band(ax, label, runs, window):
     """The line ``label`` of ``ax`` is the mean over seeds of the ``window``-episode moving
     average of ``runs``' returns, its band ± one sd over seeds; returns the line."""
-    average = runs.sort_values("episode").groupby("seed")["return"].transform(
-        lambda r: r.rolling(window, min_periods=1).mean())
+    average = (
+        runs.sort_values("episode")
+        .groupby("seed")["return"]
+        .transform(lambda r: r.rolling(window, min_periods=1).mean())
+    )
     per_episode = average.groupby(runs["episode"])
     mean, sd = per_episode.mean(), per_episode.std(ddof=1)
     line = labelled(ax, label)
     np.testing.assert_array_equal(line.get_xdata(), mean.index + 1)
     np.testing.assert_allclose(line.get_ydata(), mean)
-    (band,) = [c for c in ax.collections if same_color(c.get_facecolor()[0][:3],
-                                                        line.get_color())]
+    (band,) = [c for c in ax.collections if same_color(c.get_facecolor()[0][:3], line.get_color())]
     vertices = pd.DataFrame(band.get_paths()[0].vertices, columns=["x", "y"])
     edges = vertices.groupby("x")["y"].agg(["min", "max"]).loc[mean.index + 1]
     np.testing.assert_allclose(edges["min"], mean - sd)
@@ -84,8 +103,7 @@ def _assert_band(ax, label, runs, window):
 
 
 def _assert_references(ax, curves, window):
-    perfect = _assert_band(ax, "perfect oracle", curves[curves["condition"] == "perfect"],
-                           window)
+    perfect = _assert_band(ax, "perfect oracle", curves[curves["condition"] == "perfect"], window)
     none = _assert_band(ax, "no teacher", curves[curves["condition"] == "none"], window)
     assert same_color(perfect.get_color(), style.PERFECT_COLOR)
     assert none.get_linestyle() == "--"
@@ -116,8 +134,7 @@ def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
     shown = {"delay (s)": {"0.5": "delay=0.5", "1": "delay=1"}, "bias": {"1": "bias=1"}}
     for ax in visible:
         labels = shown[ax.get_title()]
-        assert legend_texts(ax.get_legend()) == [*labels, "perfect oracle", "no teacher",
-                                                 "slow"]
+        assert legend_texts(ax.get_legend()) == [*labels, "perfect oracle", "no teacher", "slow"]
         for label, condition in labels.items():
             _assert_band(ax, label, curves[curves["condition"] == condition], 4)
         _assert_references(ax, curves, 4)

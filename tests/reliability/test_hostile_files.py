@@ -27,12 +27,14 @@ def _rewrite(good: Path, path: Path, change) -> None:
 def _drop_group(name):
     def change(tree):
         del tree[name]
+
     return change
 
 
 def _set_attr(**attrs):
     def change(tree):
         tree.attrs.update(attrs)
+
     return change
 
 
@@ -40,7 +42,8 @@ def _foreign_netcdf(good: Path, path: Path) -> None:
     import xarray as xr
 
     xr.Dataset({"t": ("x", np.arange(3.0))}, attrs={"source": "another tool"}).to_netcdf(
-        path, engine="h5netcdf")
+        path, engine="h5netcdf"
+    )
 
 
 def _plain_hdf5(good: Path, path: Path) -> None:
@@ -74,12 +77,49 @@ def _commands(bad: Path, good: Path, out: Path) -> dict:
         "summary": ["summary", bad, "--out", out / "summary.csv"],
         "diagnose": ["diagnose", bad],
         "compare": ["compare", good, bad, "--out-dir", out],
-        "train": ["train", "--env", CATCH, "--teacher", bad, "--episodes", 1, "--seeds", 1,
-                  "--out", out / "train"],
-        "train participant": ["train", "--env", CATCH, "--teacher", f"{bad}:P1",
-                              "--episodes", 1, "--seeds", 1, "--out", out / "train"],
-        "sweep": ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1",
-                  "--teacher", bad, "--episodes", 1, "--seeds", 1, "--out", out / "sweep"],
+        "train": [
+            "train",
+            "--env",
+            CATCH,
+            "--teacher",
+            bad,
+            "--episodes",
+            1,
+            "--seeds",
+            1,
+            "--out",
+            out / "train",
+        ],
+        "train participant": [
+            "train",
+            "--env",
+            CATCH,
+            "--teacher",
+            f"{bad}:P1",
+            "--episodes",
+            1,
+            "--seeds",
+            1,
+            "--out",
+            out / "train",
+        ],
+        "sweep": [
+            "sweep",
+            "--env",
+            CATCH,
+            "--attribute",
+            "delay",
+            "--values",
+            "1",
+            "--teacher",
+            bad,
+            "--episodes",
+            1,
+            "--seeds",
+            1,
+            "--out",
+            out / "sweep",
+        ],
     }
 
 
@@ -104,9 +144,13 @@ EVERY_COMMAND = ("zero-byte", "truncated", "model version 99")
 XFAIL: dict[str, str] = {}  # kinds known to fail, with the reason (none now)
 
 
-@pytest.mark.parametrize("kind", [
-    pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=XFAIL[k])) if k in XFAIL
-    else k for k in sorted(CORRUPT)])
+@pytest.mark.parametrize(
+    "kind",
+    [
+        pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=XFAIL[k])) if k in XFAIL else k
+        for k in sorted(CORRUPT)
+    ],
+)
 def test_corrupt_posterior_files_are_refused(kind, good, tmp_path):
     bad = tmp_path / "bad.nc"
     CORRUPT[kind](good, bad)
@@ -121,8 +165,19 @@ def _chunk(out: Path) -> Path:
     return sorted((out / "runs").glob("*.parquet"))[0]
 
 
-SWEEP = ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1", "--episodes", 2,
-         "--seeds", 2]
+SWEEP = [
+    "sweep",
+    "--env",
+    CATCH,
+    "--attribute",
+    "delay",
+    "--values",
+    "1",
+    "--episodes",
+    2,
+    "--seeds",
+    2,
+]
 
 FOREIGN_RUNS = {
     "truncated": lambda p, other: p.write_bytes(p.read_bytes()[:100]),
@@ -169,10 +224,31 @@ BAD_OPTIONS = [
     ["train", "--env", CATCH, "--teacher", "nobody", "--episodes", 1, "--out", "{out}/t"],
     ["train", "--env", CATCH, "--episodes", 0, "--out", "{out}/t"],
     ["train", "--env", CATCH, "--episodes", 1, "--seeds", 1, "--out", "{file}"],
-    ["sweep", "--env", "CartPole-v1", "--figure3", "--episodes", 1, "--seeds", 1,
-     "--out", "{out}/s"],
-    ["sweep", "--env", CATCH, "--attribute", "colour", "--values", "1", "--episodes", 1,
-     "--out", "{out}/s"],
+    [
+        "sweep",
+        "--env",
+        "CartPole-v1",
+        "--figure3",
+        "--episodes",
+        1,
+        "--seeds",
+        1,
+        "--out",
+        "{out}/s",
+    ],
+    [
+        "sweep",
+        "--env",
+        CATCH,
+        "--attribute",
+        "colour",
+        "--values",
+        "1",
+        "--episodes",
+        1,
+        "--out",
+        "{out}/s",
+    ],
     ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "1,x", "--out", "{out}/s"],
     ["sweep", "--env", CATCH, "--attribute", "frequency", "--values", "2", "--out", "{out}/s"],
     ["sweep", "--env", CATCH, "--figure3", "--episodes", 1, "--seeds", 1, "--out", "{file}"],
@@ -196,8 +272,14 @@ def test_bad_options_exit_2_with_one_line_and_write_nothing(args, tmp_path):
     (out / "file").write_text("a file")
     (out / "bad.toml").write_text("[[[")
     (out / "unknown.toml").write_text('colour = "red"\n')
-    names = dict(out=out, file=out / "file", full=out / "full", bad_toml=out / "bad.toml",
-                 unknown_key=out / "unknown.toml", study=bundled_study_path().parent / "tiny_study")
+    names = dict(
+        out=out,
+        file=out / "file",
+        full=out / "full",
+        bad_toml=out / "bad.toml",
+        unknown_key=out / "unknown.toml",
+        study=bundled_study_path().parent / "tiny_study",
+    )
     filled = [str(a).format(**names) for a in args]
     assert_refused(filled, tmp_path, "")
 
@@ -207,7 +289,8 @@ def test_a_200_mb_file_is_refused_in_one_short_line(tmp_path):
     import hostile
 
     study = hostile.Case("big", hostile._study("actions", b""), "actions.csv").write(
-        tmp_path / "study")
+        tmp_path / "study"
+    )
     header = b",".join(x.encode() for x in hostile.ROWS["actions"][0])
     with open(study / "actions.csv", "wb") as f:  # a 200 MB word in column 'state'
         f.write(header + b"\np01,1,0,")
@@ -218,16 +301,16 @@ def test_a_200_mb_file_is_refused_in_one_short_line(tmp_path):
     assert "'state'" in message and len(message) < 300, message
 
 
-@pytest.mark.parametrize("name", ["actions.csv", "presses.csv", "self_reports.csv",
-                                  "study.toml"])
+@pytest.mark.parametrize("name", ["actions.csv", "presses.csv", "self_reports.csv", "study.toml"])
 def test_unreadable_files_are_refused(name, tmp_path, monkeypatch):
     import builtins
     import io
 
     import hostile
 
-    study = hostile.Case("copy", hostile._study("actions", hostile._csv(
-        hostile.ROWS["actions"])), name).write(tmp_path / "study")
+    study = hostile.Case(
+        "copy", hostile._study("actions", hostile._csv(hostile.ROWS["actions"])), name
+    ).write(tmp_path / "study")
     real_open = builtins.open
 
     def deny(file, *args, **kwargs):  # as chmod 000 would for anyone but root

@@ -26,14 +26,20 @@ N_LIBRARY = 1000
 #: generated cases through the CLI in-process, per command
 N_CLI = 40
 
-SETTINGS = dict(deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+SETTINGS = dict(
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 def snapshot(root: Path) -> dict:
     """Every path under ``root`` with a digest of its bytes (None for a directory)."""
-    return {str(p.relative_to(root)): None if p.is_dir() else _digest(p)
-            for p in sorted(root.rglob("*"))}
+    return {
+        str(p.relative_to(root)): None if p.is_dir() else _digest(p)
+        for p in sorted(root.rglob("*"))
+    }
 
 
 def _digest(path: Path):
@@ -52,8 +58,12 @@ def check_line(message: str, case: hostile.Case) -> None:
     if case.column is not None:
         assert f"'{case.column}" in message, (case, message)
     if case.row is not None:
-        assert f"row {case.row}" in message or f" {case.row}," in message or \
-            f", {case.row}" in message or f"rows {case.row}" in message, (case, message)
+        assert (
+            f"row {case.row}" in message
+            or f" {case.row}," in message
+            or f", {case.row}" in message
+            or f"rows {case.row}" in message
+        ), (case, message)
 
 
 def test_generated_studies_are_refused_by_the_library():
@@ -105,8 +115,18 @@ def run_cli(args) -> tuple[int, str, str]:
 
 COMMANDS = {
     "extract": lambda study, out: ["extract", study, "--out", out / "attributes.csv"],
-    "fit": lambda study, out: ["fit", study, "--out", out / "fit.nc", "--chains", "1",
-                               "--warmup", "5", "--draws", "5"],
+    "fit": lambda study, out: [
+        "fit",
+        study,
+        "--out",
+        out / "fit.nc",
+        "--chains",
+        "1",
+        "--warmup",
+        "5",
+        "--draws",
+        "5",
+    ],
 }
 
 
@@ -135,11 +155,22 @@ def test_generated_studies_are_refused_by_the_cli(command):
 
 
 SUBPROCESS = [
-    ("extract", hostile.Case("delimiter", hostile._study(
-        "presses", hostile._csv(hostile.ROWS["presses"]).replace(b",", b";")),
-        "presses.csv")),
-    ("fit", hostile.Case("toml", hostile._study(
-        "actions", hostile._csv(hostile.ROWS["actions"]), toml=b"\xff\xfe"), "study.toml")),
+    (
+        "extract",
+        hostile.Case(
+            "delimiter",
+            hostile._study("presses", hostile._csv(hostile.ROWS["presses"]).replace(b",", b";")),
+            "presses.csv",
+        ),
+    ),
+    (
+        "fit",
+        hostile.Case(
+            "toml",
+            hostile._study("actions", hostile._csv(hostile.ROWS["actions"]), toml=b"\xff\xfe"),
+            "study.toml",
+        ),
+    ),
 ]
 
 
@@ -150,9 +181,13 @@ def test_a_real_process_prints_one_line_and_exits_2(command, case, tmp_path):
     (tmp_path / "out").mkdir()
     before = snapshot(tmp_path)
     args = COMMANDS[command](study, tmp_path / "out")
-    done = subprocess.run([sys.executable, "-m", "teachermodel", *map(str, args)],
-                          capture_output=True, text=True, timeout=120,
-                          env=os.environ | {"COLUMNS": "80"})
+    done = subprocess.run(
+        [sys.executable, "-m", "teachermodel", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=os.environ | {"COLUMNS": "80"},
+    )
     assert done.returncode == 2, done.stderr
     assert done.stdout == ""
     assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr

@@ -33,8 +33,12 @@ RNG = np.random.default_rng(17)
 
 
 def start(args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "teachermodel", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "teachermodel", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def finish(args, timeout: float = 1200) -> tuple[str, float]:
@@ -60,8 +64,11 @@ def kill_after(args, seconds: float, until=None) -> None:
 
 def visible(root: Path) -> list[str]:
     """Files under ``root`` but the hidden temporary ones of atomic writes."""
-    return sorted(str(p.relative_to(root)) for p in root.rglob("*")
-                  if not any(part.startswith(".") for part in p.relative_to(root).parts))
+    return sorted(
+        str(p.relative_to(root))
+        for p in root.rglob("*")
+        if not any(part.startswith(".") for part in p.relative_to(root).parts)
+    )
 
 
 def blanked(path: Path, out: Path, drop=("created_at", "sampling_time")) -> bytes:
@@ -116,13 +123,27 @@ def test_fit_killed_at_random_moments_leaves_no_file(fits, tmp_path):
         print(f"fit killed: {visible(out) or 'no file'}")
 
 
-SWEEP = ["sweep", "--env", CATCH, "--attribute", "delay", "--values", "0.6,1.8", "--seeds", 4,
-         "--episodes", 60]
+SWEEP = [
+    "sweep",
+    "--env",
+    CATCH,
+    "--attribute",
+    "delay",
+    "--values",
+    "0.6,1.8",
+    "--seeds",
+    4,
+    "--episodes",
+    60,
+]
 
 
 def _runs(out: Path) -> dict[str, tuple[int, int]]:
-    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns)
-            for p in (out / "runs").glob("*.parquet")} if (out / "runs").is_dir() else {}
+    return (
+        {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (out / "runs").glob("*.parquet")}
+        if (out / "runs").is_dir()
+        else {}
+    )
 
 
 @pytest.mark.slow
@@ -134,8 +155,11 @@ def test_sweep_killed_then_resumed_equals_an_uninterrupted_sweep(tmp_path):
     for k in range(KILLS["sweep"]):
         out = tmp_path / f"killed{k}"
         # the first kill lands as soon as a run is stored, the others at random moments
-        kill_after([*SWEEP, "--out", out], 0.0 if k == 0 else RNG.uniform(1.0, seconds),
-                   until=(lambda out=out: bool(_runs(out))) if k == 0 else None)
+        kill_after(
+            [*SWEEP, "--out", out],
+            0.0 if k == 0 else RNG.uniform(1.0, seconds),
+            until=(lambda out=out: bool(_runs(out))) if k == 0 else None,
+        )
         if (out / "curves.parquet").exists():  # finished before the kill: complete
             pd.testing.assert_frame_equal(pd.read_parquet(out / "curves.parquet"), expected)
         done = _runs(out)

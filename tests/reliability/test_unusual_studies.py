@@ -37,10 +37,12 @@ def _variants():
     return {
         # p03 gives no presses, and everybody has one session only
         "no presses for one participant, one session": (
-            a[a["session"] == "1"], p[(p["participant"] != "p03") & (p["session"] == "1")], r),
+            a[a["session"] == "1"],
+            p[(p["participant"] != "p03") & (p["session"] == "1")],
+            r,
+        ),
         # every action optimal and every press +1
-        "one rank level, all presses +1": (a.assign(rank=1.0, optimal=True),
-                                           p.assign(value=1), r),
+        "one rank level, all presses +1": (a.assign(rank=1.0, optimal=True), p.assign(value=1), r),
         "no presses at all": (a, p.iloc[:0], None),
     }
 
@@ -49,12 +51,14 @@ def _variants():
 @pytest.mark.parametrize("name", list(_variants()))
 def test_unusual_study_fits_without_nan_draws(name, tmp_path):
     actions, presses, reports = _variants()[name]
-    study = logs.load(logs.write(tmp_path / "study", actions, presses, reports,
-                                 logs.load(BASE).config))
+    study = logs.load(
+        logs.write(tmp_path / "study", actions, presses, reports, logs.load(BASE).config)
+    )
     # 500 prior draws, the CLI's default: two of these studies have the shapes of the bundled
     # tiny study, so one compiled prior sampler serves them and test_killed's fits of it
-    config = make_config(chains=1, warmup=30, draws=30, predictive_draws=5,
-                             prior_draws=500, max_tree_depth=6)
+    config = make_config(
+        chains=1, warmup=30, draws=30, predictive_draws=5, prior_draws=500, max_tree_depth=6
+    )
     path = posterior.save(fit_study(study, config, 0, progress_bar=False), tmp_path / "fit.nc")
     tree = posterior.load(path)
     for group in tree.children:

@@ -19,8 +19,16 @@ COLUMNS = ["participant", "frequency", "delay", "strictness", "bias", "accuracy"
 def study(tmp_path, actions, presses):
     """A loaded study from action rows (participant, session, t_start, rank[, duration])
     and press rows (participant, session, t, value); steps follow the row order."""
-    rows = [dict(zip(["participant", "session", "t_start", "rank", "duration"],
-                     (*row, 1.2)[:5], strict=True)) for row in actions]
+    rows = [
+        dict(
+            zip(
+                ["participant", "session", "t_start", "rank", "duration"],
+                (*row, 1.2)[:5],
+                strict=True,
+            )
+        )
+        for row in actions
+    ]
     frame = pd.DataFrame(rows)
     frame["step"] = frame.groupby(["participant", "session"]).cumcount()
     frame["state"] = 0
@@ -67,15 +75,21 @@ def test_overlapping_windows_count_a_press_for_each(tmp_path):
 
 
 def test_window_is_closed_at_both_ends(tmp_path):
-    s = study(tmp_path, [("p", "s", 0.0, 1.0), ("p", "s", 10.0, 0.0, 2.0)],
-              [("p", "s", 0.0, 1), ("p", "s", 13.0, -1)])
+    s = study(
+        tmp_path,
+        [("p", "s", 0.0, 1.0), ("p", "s", 10.0, 0.0, 2.0)],
+        [("p", "s", 0.0, 1), ("p", "s", 13.0, -1)],
+    )
     net, _ = net_feedback(s)
     assert net.tolist() == [1, -1]  # at t_0 exactly, and at t_1 + d_1 + 1 exactly
 
 
 def test_ties_give_zero(tmp_path):
-    s = study(tmp_path, [("p", "s", 0.0, 1.0), ("p", "s", 5.0, 0.0)],
-              [("p", "s", 0.3, 1), ("p", "s", 0.6, -1), ("p", "s", 5.5, -1)])
+    s = study(
+        tmp_path,
+        [("p", "s", 0.0, 1.0), ("p", "s", 5.0, 0.0)],
+        [("p", "s", 0.3, 1), ("p", "s", 0.6, -1), ("p", "s", 5.5, -1)],
+    )
     net, _ = net_feedback(s)
     assert net.tolist() == [0, -1]
     with pytest.warns(ExtractionWarning, match=r"'p'.*\+1; strictness"):
@@ -88,8 +102,11 @@ def test_ties_give_zero(tmp_path):
 
 def test_duplicate_presses_count_twice(tmp_path):
     # +1 twice at the same time beats one -1
-    s = study(tmp_path, [("p", "s", 0.0, 0.25), ("p", "s", 5.0, 0.0)],
-              [("p", "s", 0.4, 1), ("p", "s", 0.4, 1), ("p", "s", 0.8, -1), ("p", "s", 5.2, -1)])
+    s = study(
+        tmp_path,
+        [("p", "s", 0.0, 0.25), ("p", "s", 5.0, 0.0)],
+        [("p", "s", 0.4, 1), ("p", "s", 0.4, 1), ("p", "s", 0.8, -1), ("p", "s", 5.2, -1)],
+    )
     net, delay = net_feedback(s)
     assert net.tolist() == [1, -1]
     assert delay.tolist() == pytest.approx([0.4, 0.4, 0.8, 0.2])
@@ -101,8 +118,11 @@ def test_duplicate_presses_count_twice(tmp_path):
 
 def test_presses_before_the_first_action_leave_the_delay_mean(tmp_path):
     # 3.0 is before every action; 5.0 is exactly at t_0 (in its window, but no t_i < 5.0)
-    s = study(tmp_path, [("p", "s", 5.0, 1.0), ("p", "s", 8.0, 0.0)],
-              [("p", "s", 3.0, -1), ("p", "s", 5.0, 1), ("p", "s", 8.5, -1)])
+    s = study(
+        tmp_path,
+        [("p", "s", 5.0, 1.0), ("p", "s", 8.0, 0.0)],
+        [("p", "s", 3.0, -1), ("p", "s", 5.0, 1), ("p", "s", 8.5, -1)],
+    )
     net, delay = net_feedback(s)
     assert net.tolist() == [1, -1]
     assert np.isnan(delay[:2]).all() and delay[2] == 0.5
@@ -122,8 +142,12 @@ def test_only_early_presses_make_delay_undefined(tmp_path):
 
 def test_several_sessions_per_participant(tmp_path):
     # both sessions start at t = 0: presses only count in their own session; N = 4
-    actions = [("p", "1", 0.0, 1.0), ("p", "1", 3.0, 0.5), ("p", "2", 0.0, 0.0),
-               ("p", "2", 3.0, 1.0)]
+    actions = [
+        ("p", "1", 0.0, 1.0),
+        ("p", "1", 3.0, 0.5),
+        ("p", "2", 0.0, 0.0),
+        ("p", "2", 3.0, 1.0),
+    ]
     presses = [("p", "1", 0.2, 1), ("p", "2", 0.7, -1), ("p", "2", 3.1, 1)]
     s = study(tmp_path, actions, presses)
     net, delay = net_feedback(s)
@@ -138,8 +162,11 @@ def test_several_sessions_per_participant(tmp_path):
 
 
 def test_participants_are_separate_and_silent_ones_warn(tmp_path):
-    s = study(tmp_path, [("a", "s", 0.0, 1.0), ("b", "s", 0.0, 1.0), ("b", "s", 3.0, 0.0)],
-              [("a", "s", 0.1, 1)])
+    s = study(
+        tmp_path,
+        [("a", "s", 0.0, 1.0), ("b", "s", 0.0, 1.0), ("b", "s", 3.0, 0.0)],
+        [("a", "s", 0.1, 1)],
+    )
     with pytest.warns(ExtractionWarning) as caught:
         table = extract(s)
     messages = [str(w.message) for w in caught]
@@ -174,29 +201,39 @@ def reference(actions: pd.DataFrame, presses: pd.DataFrame) -> pd.DataFrame:
         prs = presses[presses["participant"] == who].to_dict("records")
         f = []
         for a in acts:
-            votes = sum(p["value"] for p in prs if p["session"] == a["session"]
-                        and a["t_start"] <= p["t"] <= a["t_start"] + a["duration"] + 1.0)
+            votes = sum(
+                p["value"]
+                for p in prs
+                if p["session"] == a["session"]
+                and a["t_start"] <= p["t"] <= a["t_start"] + a["duration"] + 1.0
+            )
             f.append((votes > 0) - (votes < 0))
         delays = []
         for p in prs:
-            before = [a["t_start"] for a in acts
-                      if a["session"] == p["session"] and a["t_start"] < p["t"]]
+            before = [
+                a["t_start"] for a in acts if a["session"] == p["session"] and a["t_start"] < p["t"]
+            ]
             if before:
                 delays.append(p["t"] - max(before))
         n = len(acts)
         pos = [a["rank"] for a, fi in zip(acts, f, strict=True) if fi == 1]
         neg = [1 - a["rank"] for a, fi in zip(acts, f, strict=True) if fi == -1]
-        correct = sum((a["optimal"] and fi == 1) or (not a["optimal"] and fi == -1)
-                      for a, fi in zip(acts, f, strict=True))
-        out.append({
-            "participant": who,
-            "frequency": sum(fi != 0 for fi in f) / n,
-            "delay": sum(delays) / len(delays) if delays else math.nan,
-            "strictness": 0.5 * (sum(pos) / len(pos) + sum(neg) / len(neg))
-            if pos and neg else math.nan,
-            "bias": 0.5 + 0.5 * (f.count(1) / n - sum(a["optimal"] for a in acts) / n),
-            "accuracy": correct / n,
-        })
+        correct = sum(
+            (a["optimal"] and fi == 1) or (not a["optimal"] and fi == -1)
+            for a, fi in zip(acts, f, strict=True)
+        )
+        out.append(
+            {
+                "participant": who,
+                "frequency": sum(fi != 0 for fi in f) / n,
+                "delay": sum(delays) / len(delays) if delays else math.nan,
+                "strictness": 0.5 * (sum(pos) / len(pos) + sum(neg) / len(neg))
+                if pos and neg
+                else math.nan,
+                "bias": 0.5 + 0.5 * (f.count(1) / n - sum(a["optimal"] for a in acts) / n),
+                "accuracy": correct / n,
+            }
+        )
     return pd.DataFrame(out)
 
 
@@ -209,8 +246,9 @@ def test_matches_slow_reference_on_a_random_study(tmp_path, rng):
                 r = float(rng.integers(0, 5)) / 4
                 actions.append((who, session, round(t, 3), r, 1.2))
                 for _ in range(int(rng.poisson(1.0))):
-                    presses.append((who, session, round(t + rng.uniform(-1, 3), 3),
-                                    int(rng.choice([-1, 1]))))
+                    presses.append(
+                        (who, session, round(t + rng.uniform(-1, 3), 3), int(rng.choice([-1, 1])))
+                    )
                 t += rng.uniform(1.3, 3.0)
     s = study(tmp_path, actions, presses)
     with pytest.warns(ExtractionWarning):  # some presses precede their session's first action

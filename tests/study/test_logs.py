@@ -36,7 +36,8 @@ def test_load_good_study():
     assert study.path == GOOD
     assert study.participants == ("007", "12")
     assert study.config == logs.StudyConfig(
-        env_id="teachermodel/CatchSphero-v0", n_actions=5, action_duration=1.2)
+        env_id="teachermodel/CatchSphero-v0", n_actions=5, action_duration=1.2
+    )
     assert study.n_actions == 5
     assert len(study.actions) == 7 and len(study.presses) == 6 and len(study.self_reports) == 2
     keys = study.actions[["participant", "session", "step"]]
@@ -93,8 +94,9 @@ def test_optimal_is_derived_from_rank_when_absent(good):
 def test_parquet_loads_like_csv_and_integer_ids_become_text(good):
     expected = logs.load(good)
     for table in ["actions", "presses", "self_reports"]:
-        pd.read_csv(good / f"{table}.csv", dtype={"participant": str, "session": str}) \
-            .to_parquet(good / f"{table}.parquet")
+        pd.read_csv(good / f"{table}.csv", dtype={"participant": str, "session": str}).to_parquet(
+            good / f"{table}.parquet"
+        )
         (good / f"{table}.csv").unlink()
     assert_same(logs.load(good), expected)
     frame = pd.read_parquet(good / "presses.parquet")
@@ -134,11 +136,18 @@ def test_study_toml_errors(good):
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
 def test_write_then_load_round_trips(tmp_path, fmt):
     study = logs.load(GOOD)
-    out = logs.write(tmp_path / "copy", study.actions, study.presses, study.self_reports,
-                     study.config, format=fmt)
+    out = logs.write(
+        tmp_path / "copy",
+        study.actions,
+        study.presses,
+        study.self_reports,
+        study.config,
+        format=fmt,
+    )
     assert out == tmp_path / "copy"
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [f"actions.{fmt}", f"presses.{fmt}", f"self_reports.{fmt}", "study.toml"])
+        [f"actions.{fmt}", f"presses.{fmt}", f"self_reports.{fmt}", "study.toml"]
+    )
     assert_same(logs.load(out), study)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy"]  # no temporary left
 
@@ -158,8 +167,7 @@ def test_write_refuses_a_non_empty_directory_unless_told(tmp_path):
     logs.write(tmp_path / "empty", study.actions, study.presses)  # an empty one is replaced
     with pytest.raises(StudyError, match="not empty"):
         logs.write(tmp_path / "empty", study.actions, study.presses)
-    logs.write(tmp_path / "empty", study.actions.iloc[:3], study.presses.iloc[:3],
-               overwrite=True)
+    logs.write(tmp_path / "empty", study.actions.iloc[:3], study.presses.iloc[:3], overwrite=True)
     assert len(logs.load(tmp_path / "empty").actions) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
     (tmp_path / "file").write_text("x")

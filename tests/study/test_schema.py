@@ -97,8 +97,9 @@ def test_nan_is_reported_before_range_and_columns_in_schema_order():
 def test_many_offending_rows_are_listed_briefly():
     rows = "".join(f"p,s,{k}.0,{v}\n" for k, v in enumerate([2, 1, 0, 0, 3, 0, 0, 5, 1]))
     message = error("participant,session,t,value\n" + rows, "presses")
-    assert message == ("presses.csv, column 'value', rows 1, 3, 4, 5, 6 (and 2 more): "
-                       "must be -1 or +1 (found 2)")
+    assert message == (
+        "presses.csv, column 'value', rows 1, 3, 4, 5, 6 (and 2 more): must be -1 or +1 (found 2)"
+    )
 
 
 def test_delay_report_must_be_non_negative():

@@ -56,8 +56,9 @@ def with_design(population, **changes):
 
 
 def as_study(sim, config=None) -> logs.Study:
-    return logs.Study(sim.actions, sim.presses, sim.self_reports, config or logs.StudyConfig(),
-                      None, "")
+    return logs.Study(
+        sim.actions, sim.presses, sim.self_reports, config or logs.StudyConfig(), None, ""
+    )
 
 
 def assert_same(a, b):
@@ -110,8 +111,17 @@ def test_bad_explicit_attributes_are_refused(population):
 
 def test_design_follows_section_5(small, population):
     design, actions = population.design, small.actions
-    assert list(actions.columns) == ["participant", "session", "step", "state", "action",
-                                     "t_start", "duration", "rank", "optimal"]
+    assert list(actions.columns) == [
+        "participant",
+        "session",
+        "step",
+        "state",
+        "action",
+        "t_start",
+        "duration",
+        "rank",
+        "optimal",
+    ]
     sessions = actions.groupby("participant")["session"].unique()
     assert list(sessions.index) == ["P01", "P02", "P03", "P04"]
     assert list(sessions["P03"]) == [f"P03-T{k:02d}" for k in range(1, 11)]
@@ -163,16 +173,27 @@ def test_truth_and_self_reports_have_one_row_per_participant(small):
 def test_written_study_loads_and_validates(small, population, tmp_path):
     out = simulate.write_study(tmp_path / "study", small, seed=11, population=population)
     assert sorted(p.name for p in out.iterdir()) == [
-        "actions.csv", "presses.csv", "self_reports.csv", "simulation.toml", "study.toml",
-        "truth.csv"]
+        "actions.csv",
+        "presses.csv",
+        "self_reports.csv",
+        "simulation.toml",
+        "study.toml",
+        "truth.csv",
+    ]
     study = logs.load(out)  # truth.csv and simulation.toml are not study files: ignored
-    assert study.config == logs.StudyConfig(env_id="teachermodel/CatchSphero-v0", n_actions=5,
-                                            action_duration=1.2)
+    assert study.config == logs.StudyConfig(
+        env_id="teachermodel/CatchSphero-v0", n_actions=5, action_duration=1.2
+    )
     for name in ("actions", "presses", "self_reports"):
-        pd.testing.assert_frame_equal(getattr(study, name), getattr(small, name),
-                                      check_exact=False, rtol=1e-15)
-    pd.testing.assert_frame_equal(pd.read_csv(out / "truth.csv", dtype={"participant": str}),
-                                  small.truth, check_exact=False, rtol=1e-15)
+        pd.testing.assert_frame_equal(
+            getattr(study, name), getattr(small, name), check_exact=False, rtol=1e-15
+        )
+    pd.testing.assert_frame_equal(
+        pd.read_csv(out / "truth.csv", dtype={"participant": str}),
+        small.truth,
+        check_exact=False,
+        rtol=1e-15,
+    )
     recorded = tomllib.loads((out / "simulation.toml").read_text())
     assert recorded["seed"] == 11 and recorded["participants"] == 4
     assert Population.model_validate(recorded["population"]) == population
@@ -202,7 +223,9 @@ def test_perfect_oracle_gives_the_oracle_values_when_windows_do_not_overlap(popu
     assert len(sim.presses) == len(actions)  # one press per action, at its start exactly
     pd.testing.assert_series_equal(
         sim.presses.sort_values(["participant", "session", "t"])["t"].reset_index(drop=True),
-        actions["t_start"].reset_index(drop=True), check_names=False)
+        actions["t_start"].reset_index(drop=True),
+        check_names=False,
+    )
     with pytest.warns(ExtractionWarning, match="at or before the first action"):
         table = extract(as_study(sim))
     np.testing.assert_array_equal(table["frequency"], 1.0)
@@ -245,8 +268,9 @@ def test_bundled_study_equals_a_fresh_simulation(bundled):
     fresh = simulate.simulate_study(22, 0)
     path = simulate.bundled_study_path()
     for name in ("actions", "presses", "self_reports"):
-        pd.testing.assert_frame_equal(getattr(bundled, name), getattr(fresh, name),
-                                      check_exact=False, rtol=1e-12)
+        pd.testing.assert_frame_equal(
+            getattr(bundled, name), getattr(fresh, name), check_exact=False, rtol=1e-12
+        )
     truth = pd.read_csv(path / "truth.csv", dtype={"participant": str})
     pd.testing.assert_frame_equal(truth, fresh.truth, check_exact=False, rtol=1e-12)
     recorded = tomllib.loads((path / "simulation.toml").read_text())
@@ -321,8 +345,9 @@ def test_cli_writes_the_study_and_prints_its_path(cli, tmp_path, small):
 
 
 def test_cli_bad_input_exits_2(cli, tmp_path):
-    code, _, stderr = cli("simulate-study", tmp_path / "a", "--seed", 0, "--population",
-                          tmp_path / "none.toml")
+    code, _, stderr = cli(
+        "simulate-study", tmp_path / "a", "--seed", 0, "--population", tmp_path / "none.toml"
+    )
     assert code == 2 and "no such population file" in stderr
     code, _, stderr = cli("simulate-study", tmp_path / "b", "--participants", 0, "--seed", 0)
     assert code == 2 and stderr.startswith("error: ")

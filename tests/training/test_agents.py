@@ -111,13 +111,24 @@ def perfect(n_actions, **changes):
 
 def test_qtamer_config_defaults_and_validation():
     config = QTamerConfig()
-    assert (config.rule, config.beta, config.h_alpha, config.credit) == ("shaping", 10.0, 1.0,
-                                                                         "delay")
+    assert (config.rule, config.beta, config.h_alpha, config.credit) == (
+        "shaping",
+        10.0,
+        1.0,
+        "delay",
+    )
     assert config.coefficients == (10.0, 0.0, 0.0)
     assert QTamerConfig(rule="biasing", beta=2.0).coefficients == (0.0, 2.0, 0.0)
     assert QTamerConfig(rule="sharing", share=0.3).coefficients == (0.0, 0.0, 0.3)
-    for bad in ({"rule": "mixing"}, {"credit": "gamma"}, {"epsilon": 1.5}, {"window": -1},
-                {"window": 1.5}, {"beta": float("inf")}, {"h_alpha": -0.1}):
+    for bad in (
+        {"rule": "mixing"},
+        {"credit": "gamma"},
+        {"epsilon": 1.5},
+        {"window": -1},
+        {"window": 1.5},
+        {"beta": float("inf")},
+        {"h_alpha": -0.1},
+    ):
         with pytest.raises(ValueError):
             QTamerConfig(**bad)
 
@@ -165,8 +176,7 @@ def test_rules_biasing_and_sharing_change_what_the_policy_maximises():
 
 
 def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
-    config = QTamerConfig(credit="window", window=1, h_alpha=0.5, beta=2.0, alpha=1.0,
-                          gamma=0.5)
+    config = QTamerConfig(credit="window", window=1, h_alpha=0.5, beta=2.0, alpha=1.0, gamma=0.5)
     agent = QTamer(4, 2, np.random.default_rng(0), config)
     agent.begin_episode()
     agent.observe(0, 1, -1.0, 1, False, feedback=[])  # no press yet: H unchanged
@@ -175,7 +185,8 @@ def test_feedback_credits_the_window_with_the_mean_then_shapes_the_q_update():
     agent.observe(1, 0, -1.0, 2, False, feedback=[1, -1, 1])
     c = 0.5 * 0.5  # h_alpha * c[d], c = (1/2, 1/2)
     assert agent.h[1, 0] == pytest.approx(c * (1 / 3)) and agent.h[0, 1] == pytest.approx(
-        c * (1 / 3))
+        c * (1 / 3)
+    )
     # Shaping: the target is r + beta * H(s, a) (+ gamma max Q(s')), with H already updated.
     assert agent.q[1, 0] == pytest.approx(-1.0 + 2.0 * agent.h[1, 0])
     agent.begin_episode()  # feedback never credits the previous episode's steps
@@ -246,15 +257,31 @@ def aware_agent(teacher, credit, n_states=3):
     return QTamer(n_states, teacher.n_actions, np.random.default_rng(0), config, credit, table)
 
 
-@pytest.mark.parametrize("teacher", [
-    SimulatedTeacher(feedback.Attributes(0.9, 1.5, 0.55, 0.7, 0.8), n_actions=4, kappa=8.0,
-                     delay_shape=0.5),
-    SimulatedTeacher(feedback.Attributes(0.6, 0.9, 0.3, 0.35, 0.65), n_actions=5, kappa=25.0),
-])
+@pytest.mark.parametrize(
+    "teacher",
+    [
+        SimulatedTeacher(
+            feedback.Attributes(0.9, 1.5, 0.55, 0.7, 0.8), n_actions=4, kappa=8.0, delay_shape=0.5
+        ),
+        SimulatedTeacher(feedback.Attributes(0.6, 0.9, 0.3, 0.35, 0.65), n_actions=5, kappa=25.0),
+    ],
+)
 def test_aware_rule_matches_the_slow_numpy_version_on_hand_made_feedback(teacher):
     credit = np.array([0.2, 0.5, 0.3])
-    steps = [(0, 1, []), (1, 2, [1]), (2, 0, []), (0, 1, [-1, 1]), (1, 3, []), (1, 2, []),
-             "end", (2, 1, [1]), (2, 1, [-1]), (0, 0, [1, 1, -1]), "end", (1, 0, [])]
+    steps = [
+        (0, 1, []),
+        (1, 2, [1]),
+        (2, 0, []),
+        (0, 1, [-1, 1]),
+        (1, 3, []),
+        (1, 2, []),
+        "end",
+        (2, 1, [1]),
+        (2, 1, [-1]),
+        (0, 0, [1, 1, -1]),
+        "end",
+        (1, 0, []),
+    ]
     agent = aware_agent(teacher, credit)
     agent.begin_episode()
     for step in steps:
@@ -283,8 +310,7 @@ def one_press_h(teacher, sign):
 
 
 def test_aware_rule_reads_presses_and_silence_by_the_teacher_model():
-    base = SimulatedTeacher(feedback.Attributes(0.9, 0.0, 0.6, 0.5, 0.9), n_actions=5,
-                            kappa=10.0)
+    base = SimulatedTeacher(feedback.Attributes(0.9, 0.0, 0.6, 0.5, 0.9), n_actions=5, kappa=10.0)
     lenient, strict = base.replace(strictness=0.2), base.replace(strictness=0.95)
     assert one_press_h(strict, 1) > one_press_h(base, 1) > one_press_h(lenient, 1) > 0
     assert one_press_h(SimulatedTeacher.perfect(5), 1) == pytest.approx(0.8, abs=1e-2)  # ≈ 1
@@ -301,8 +327,10 @@ def test_aware_rule_reads_presses_and_silence_by_the_teacher_model():
         return agent.h[0, 0]
 
     assert abs(after_silence(base)) < 1e-12  # unbiased: silence says nothing
-    frequent, rare = after_silence(biased.replace(frequency=0.95)), after_silence(
-        biased.replace(frequency=0.2))
+    frequent, rare = (
+        after_silence(biased.replace(frequency=0.95)),
+        after_silence(biased.replace(frequency=0.2)),
+    )
     assert frequent < rare < 0 and frequent < -0.05
 
 

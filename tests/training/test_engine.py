@@ -38,10 +38,10 @@ def reference_noise(seed: int, steps: np.ndarray, agent_noise=None) -> engine.St
     env_seed, rng = qlearning.episode_seeds(seed)
     n, n_episodes = int(np.sum(steps)), len(steps)
     agent = rng.random((n, 4)) if agent_noise is None else agent_noise
-    draws = [feedback.draw_noise(t_rng, ()) for t_rng in [teacher_rng(env_seed)] for _ in
-             range(n)]
-    teacher = feedback.Noise(*(np.array([getattr(d, f) for d in draws])
-                               for f in feedback.Noise._fields))
+    draws = [feedback.draw_noise(t_rng, ()) for t_rng in [teacher_rng(env_seed)] for _ in range(n)]
+    teacher = feedback.Noise(
+        *(np.array([getattr(d, f) for d in draws]) for f in feedback.Noise._fields)
+    )
     stream = seeding.np_random(env_seed)[0].random(n + n_episodes + 1)
     episode = np.repeat(np.arange(n_episodes), steps)
     g = np.arange(n)
@@ -49,12 +49,18 @@ def reference_noise(seed: int, steps: np.ndarray, agent_noise=None) -> engine.St
     return engine.StepNoise(agent, env, teacher, float(stream[0]))
 
 
-@pytest.mark.parametrize("counter, key, expected", [  # Random123's tests/kat_vectors
-    ([0, 0, 0, 0], [0, 0], [0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8]),
-    ([0xFFFFFFFF] * 4, [0xFFFFFFFF] * 2, [0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD]),
-    ([0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344], [0xA4093822, 0x299F31D0],
-     [0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1]),
-])
+@pytest.mark.parametrize(
+    "counter, key, expected",
+    [  # Random123's tests/kat_vectors
+        ([0, 0, 0, 0], [0, 0], [0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8]),
+        ([0xFFFFFFFF] * 4, [0xFFFFFFFF] * 2, [0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD]),
+        (
+            [0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344],
+            [0xA4093822, 0x299F31D0],
+            [0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1],
+        ),
+    ],
+)
 def test_philox_gives_the_published_known_answers(counter, key, expected):
     out = philox.philox4x32([np.uint32(c) for c in counter], [np.uint32(k) for k in key])
     assert [int(w) for w in out] == expected
@@ -96,8 +102,16 @@ CASES = [
     (CATCH, "slow", QTamerConfig()),
     (CATCH, "typical", QTamerConfig(rule="aware")),  # delayed, several presses a step
     # a wrong belief; its wide window often holds one state-action twice
-    (CATCH, "slow", QTamerConfig(rule="aware", belief=SimulatedTeacher.from_preset(
-        "typical", n_actions=5).replace(delay=2.4, delay_shape=0.5))),
+    (
+        CATCH,
+        "slow",
+        QTamerConfig(
+            rule="aware",
+            belief=SimulatedTeacher.from_preset("typical", n_actions=5).replace(
+                delay=2.4, delay_shape=0.5
+            ),
+        ),
+    ),
     (envs.taxi_id(), "lenient", QTamerConfig(rule="aware", belief="oracle", aware_beta=3.0)),
 ]
 
@@ -130,9 +144,9 @@ def test_delayed_presses_arrive_later_and_pending_ones_at_the_episode_end(tasks)
     ends = np.cumsum(run.steps) - 1
     starts = ends - run.steps + 1
     for start, end in zip(starts, ends, strict=True):
-        assert (sign[start:end + 1] != 0).all()  # the perfect teacher answers every action
+        assert (sign[start : end + 1] != 0).all()  # the perfect teacher answers every action
         if end - start >= 2:
-            assert (arrivals[start:start + 2] == 0).all()  # nothing yet in steps 0 and 1
+            assert (arrivals[start : start + 2] == 0).all()  # nothing yet in steps 0 and 1
         assert arrivals[end] == min(3, end - start + 1)  # its own, and 2 pending, at the end
     assert arrivals.sum() == sign.size
 
@@ -147,8 +161,9 @@ def test_return_distributions_of_both_engines_agree(name, changes, tasks):
     task = tasks[CATCH]
     who = preset(name, task.n_actions, **changes)
     n_seeds, n_episodes = 24, 30
-    ref = np.array([reference.train(CATCH, who, n_episodes, seed=s).returns.mean()
-                    for s in range(n_seeds)])
+    ref = np.array(
+        [reference.train(CATCH, who, n_episodes, seed=s).returns.mean() for s in range(n_seeds)]
+    )
     jx = engine.train(task, [who] * n_seeds, range(1000, 1000 + n_seeds), n_episodes)
     fast = jx.returns.mean(axis=1)
     assert stats.ks_2samp(ref, fast).pvalue > 0.001
@@ -172,8 +187,13 @@ def test_results_depend_only_on_teacher_config_and_seed(tasks):
 
 def test_a_run_with_the_callback_reports_every_run_once(tasks):
     seen = []
-    runs = engine.train(tasks[CATCH], [None] * 6, range(6), 30,
-                        callback=lambda members, r: seen.append((members, r.returns.shape)))
+    runs = engine.train(
+        tasks[CATCH],
+        [None] * 6,
+        range(6),
+        30,
+        callback=lambda members, r: seen.append((members, r.returns.shape)),
+    )
     assert sorted(m for members, _ in seen for m in members) == list(range(6))
     assert all(shape == (len(members), 30) for members, shape in seen)
     assert runs.returns.shape == (6, 30) and (runs.steps <= 40).all()
@@ -188,8 +208,7 @@ def test_task_needs_a_step_limit_and_matching_teachers(tasks):
         engine.train(tasks[CATCH], [None], [0, 1], 1)
 
 
-def test_aware_runs_do_not_depend_on_the_compiled_window_and_learn_from_the_perfect_teacher(
-        tasks):
+def test_aware_runs_do_not_depend_on_the_compiled_window_and_learn_from_the_perfect_teacher(tasks):
     """The aware kernel padded to a wider window gives the same runs; with a (slightly late)
     perfect teacher the agent learns within 40 episodes."""
     task = tasks[CATCH]

@@ -20,12 +20,31 @@ HERE = Path(__file__).parent
 
 @pytest.mark.slow
 def test_replay_is_exact_at_the_default_optimisation_level():
-    flags = [f for f in os.environ.get("XLA_FLAGS", "").split()
-             if not f.startswith("--xla_backend_optimization_level")]
+    flags = [
+        f
+        for f in os.environ.get("XLA_FLAGS", "").split()
+        if not f.startswith("--xla_backend_optimization_level")
+    ]
     env = dict(os.environ, TEACHERMODEL_TEST_XLA_DEFAULTS="1", XLA_FLAGS=" ".join(flags))
     run = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
-         "-k", "replay_reproduces", str(HERE / "test_engine.py")],
-        cwd=HERE.parent.parent, env=env, capture_output=True, text=True, timeout=900)
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:xdist",
+            "-p",
+            "no:cacheprovider",
+            "-k",
+            "replay_reproduces",
+            str(HERE / "test_engine.py"),
+        ],
+        cwd=HERE.parent.parent,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
     assert "9 passed" in run.stdout, run.stdout[-2000:]

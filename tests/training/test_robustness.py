@@ -18,8 +18,16 @@ from teachermodel.plots import report
 from teachermodel.training import outcomes, robustness
 
 CATCH = envs.CATCH_SPHERO_ID
-PLAN = dict(env_id=CATCH, teachers=10, episodes=16, rules=("shaping", "biasing"), seed=3,
-            batch=4, baselines=3, curves=2)
+PLAN = dict(
+    env_id=CATCH,
+    teachers=10,
+    episodes=16,
+    rules=("shaping", "biasing"),
+    seed=3,
+    batch=4,
+    baselines=3,
+    curves=2,
+)
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +60,8 @@ def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tin
     refs = pd.read_parquet(paths["references"])
     assert tuple(refs.columns) == robustness.BASELINE_COLUMNS
     assert sorted(zip(refs["condition"], refs["rule"], strict=True)) == sorted(
-        [("none", "shaping")] * 3 + [("perfect", "shaping")] * 3 + [("perfect", "biasing")] * 3)
+        [("none", "shaping")] * 3 + [("perfect", "shaping")] * 3 + [("perfect", "biasing")] * 3
+    )
     level = outcomes.failure_level(refs)
     assert (table["failed"] == (table["final"] < level)).all()
     reached = table["episodes_to_level"].dropna()
@@ -80,15 +89,20 @@ def test_the_aware_rule_believes_in_the_population_mean_when_asked(tiny, tmp_pat
     from teachermodel.training import aware, engine
     from teachermodel.training.qtamer import QTamerConfig
 
-    plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, baselines=2, curves=0,
-                           belief="mean")
+    plan = robustness.Plan(CATCH, 3, 8, ("aware",), seed=2, baselines=2, curves=0, belief="mean")
     table = robustness.train_population(tiny.tree, plan, tmp_path, progress=False).teachers
-    mean = aware.population_mean(robustness.draw_teachers(tiny.tree, robustness.BLOCK, 2,
-                                                          n_actions=5))
+    mean = aware.population_mean(
+        robustness.draw_teachers(tiny.tree, robustness.BLOCK, 2, n_actions=5)
+    )
     assert mean.name == "population-mean" and 0 < mean.attributes.frequency < 1
     teachers = robustness.draw_teachers(tiny.tree, 3, 2, n_actions=5)
-    runs = engine.train(engine.task(CATCH), teachers, table["seed"].tolist(), 8,
-                        QTamerConfig(rule="aware", belief=mean))
+    runs = engine.train(
+        engine.task(CATCH),
+        teachers,
+        table["seed"].tolist(),
+        8,
+        QTamerConfig(rule="aware", belief=mean),
+    )
     np.testing.assert_array_equal(table["auc"].to_numpy(), runs.returns.mean(axis=1))
     with pytest.raises(StudyError, match="belief"):
         robustness.Plan(CATCH, 3, 8, ("aware",), belief="posterior")
@@ -117,11 +131,15 @@ def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, 
         trained.append((batch.condition, batch.rule, batch.start))
         return robustness.train_batch(task, batch)
 
-    again = robustness.train_population(tiny.tree, plan, copy, resume=True, progress=False,
-                                        batch_fn=counting)
+    again = robustness.train_population(
+        tiny.tree, plan, copy, resume=True, progress=False, batch_fn=counting
+    )
     assert trained == [("teacher", "biasing", 4)]
-    for field, name in (("teachers", "teachers"), ("baselines", "references"),
-                        ("curves", "curves")):  # the baselines' file keeps its old name
+    for field, name in (
+        ("teachers", "teachers"),
+        ("baselines", "references"),
+        ("curves", "curves"),
+    ):  # the baselines' file keeps its old name
         pd.testing.assert_frame_equal(getattr(again, field), pd.read_parquet(paths[name]))
 
 
@@ -157,23 +175,46 @@ def test_cli_resumes_prints_the_share_that_fails_and_the_paths(cli, done, tiny, 
     out, paths, plan = done
     copy = tmp_path / "cli"
     shutil.copytree(out, copy)
-    code, stdout, err = cli("robustness", tiny.path,
-                            "--teachers", 10, "--episodes", 16, "--env", CATCH, "--rule",
-                            "shaping,biasing", "--seed", 3, "--batch", 4, "--references", 3,
-                            "--curves", 2, "--out", copy, "--resume", "--no-cache")
+    code, stdout, err = cli(
+        "robustness",
+        tiny.path,
+        "--teachers",
+        10,
+        "--episodes",
+        16,
+        "--env",
+        CATCH,
+        "--rule",
+        "shaping,biasing",
+        "--seed",
+        3,
+        "--batch",
+        4,
+        "--references",
+        3,
+        "--curves",
+        2,
+        "--out",
+        copy,
+        "--resume",
+        "--no-cache",
+    )
     assert code == 0, err
     assert "shaping: " in stdout and "teachers fail" in stdout
     assert str(copy / "report.md") in stdout
-    pd.testing.assert_frame_equal(pd.read_parquet(copy / "teachers.parquet"),
-                                  pd.read_parquet(paths["teachers"]))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(copy / "teachers.parquet"), pd.read_parquet(paths["teachers"])
+    )
 
 
 @pytest.mark.parametrize("case", ["rule", "file", "env", "episodes"])
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(cli, tiny, tmp_path, case):
-    args = {"rule": [tiny.path, "--rule", "shaping,nope"],
-            "file": [tiny.study.path / "actions.csv"],
-            "env": [tiny.path, "--env", "NoSuchEnv-v9"],
-            "episodes": [tiny.path, "--episodes", 0]}[case]
+    args = {
+        "rule": [tiny.path, "--rule", "shaping,nope"],
+        "file": [tiny.study.path / "actions.csv"],
+        "env": [tiny.path, "--env", "NoSuchEnv-v9"],
+        "episodes": [tiny.path, "--episodes", 0],
+    }[case]
     out = tmp_path / "out"
     code, stdout, err = cli("robustness", *args, "--teachers", 2, "--out", out)
     assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1

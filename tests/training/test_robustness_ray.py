@@ -15,8 +15,16 @@ from teachermodel.training import robustness
 
 ray = pytest.importorskip("ray")
 
-PLAN = robustness.Plan(envs.CATCH_SPHERO_ID, teachers=6, episodes=12, rules=("shaping",),
-                       seed=5, batch=3, baselines=2, curves=2)
+PLAN = robustness.Plan(
+    envs.CATCH_SPHERO_ID,
+    teachers=6,
+    episodes=12,
+    rules=("shaping",),
+    seed=5,
+    batch=3,
+    baselines=2,
+    curves=2,
+)
 
 
 @pytest.fixture(scope="module")
@@ -59,8 +67,9 @@ def test_ray_gives_the_local_tables_and_retries_a_lost_worker(cluster, tiny, loc
         return robustness.train_batch(task, batch)
 
     out = tmp_path / "ray"
-    paths = robustness.train_population(tiny.tree, PLAN, out, ray="local", progress=False,
-                                        batch_fn=dies_once)
+    paths = robustness.train_population(
+        tiny.tree, PLAN, out, ray="local", progress=False, batch_fn=dies_once
+    )
     _same(local[1], paths)
     assert (marks / "teachershaping3").exists()  # the first try died; the retry finished
     assert len(list(marks.glob("trained-teachershaping3-*"))) == 1
@@ -80,7 +89,8 @@ def test_resume_across_local_and_ray(cluster, tiny, local, tmp_path):
         (marks / f"{batch.condition}-{batch.start}").touch()
         return robustness.train_batch(task, batch)
 
-    paths = robustness.train_population(tiny.tree, PLAN, out, ray="local", resume=True,
-                                        progress=False, batch_fn=counting)
+    paths = robustness.train_population(
+        tiny.tree, PLAN, out, ray="local", resume=True, progress=False, batch_fn=counting
+    )
     assert sorted(p.name for p in marks.iterdir()) == ["teacher-0"]
     _same(local[1], paths)

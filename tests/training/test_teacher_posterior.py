@@ -27,11 +27,13 @@ def test_fitted_participant_is_one_posterior_draw(fit):
     chain, draw = map(int, at.split("."))
     assert name == who
     here = {"chain": chain, "draw": draw}
-    np.testing.assert_allclose(teacher.attributes,
-                               post["attributes"].isel(here).sel(participant=who).values)
+    np.testing.assert_allclose(
+        teacher.attributes, post["attributes"].isel(here).sel(participant=who).values
+    )
     assert teacher.kappa == pytest.approx(float(post["kappa"].isel(here).sel(participant=who)))
     assert teacher.delay_shape == pytest.approx(
-        float(post["delay_shape"].isel(here).sel(participant=who)))
+        float(post["delay_shape"].isel(here).sel(participant=who))
+    )
     assert teacher.n_actions == 5  # from the file's constant_data
 
 

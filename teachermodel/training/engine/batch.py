@@ -45,8 +45,11 @@ def _sharded(mesh, static: tuple):
     body = partial(loop.group, **dict(static))
     runs = PartitionSpec("runs")
     whole = PartitionSpec()
-    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(whole, runs, runs, whole),
-                                 out_specs=runs, check_vma=False))
+    return jax.jit(
+        jax.shard_map(
+            body, mesh=mesh, in_specs=(whole, runs, runs, whole), out_specs=runs, check_vma=False
+        )
+    )
 
 
 def capacity(episodes: int) -> int:
@@ -106,8 +109,9 @@ def train(
         raise ValueError(f"{n_runs} runs but {len(configs)} configs")
     for teacher in teachers:
         if teacher is not None and teacher.n_actions != t.n_actions:
-            raise ValueError(f"a teacher for {teacher.n_actions} actions, the task has "
-                             f"{t.n_actions}")
+            raise ValueError(
+                f"a teacher for {teacher.n_actions} actions, the task has {t.n_actions}"
+            )
     pairs = list(zip(teachers, configs, strict=True))
     # one kernel per (delayed teacher, aware rule): runs of one kernel share a program
     kinds = [(tc is not None and tc.attributes.delay > 0.0, uses_aware(tc, c)) for tc, c in pairs]
@@ -115,13 +119,20 @@ def train(
     for (tc, c), k in zip(pairs, kinds, strict=True):
         n = credit(tc, c, step_seconds).size
         widths[k] = max(widths.get(k, 1), n, int(width or 1))
-    built = [run_parameters(tc, c, widths[k], step_seconds, t.n_actions)[0] for (tc, c), k in
-             zip(pairs, kinds, strict=True)]
+    built = [
+        run_parameters(tc, c, widths[k], step_seconds, t.n_actions)[0]
+        for (tc, c), k in zip(pairs, kinds, strict=True)
+    ]
     if t.limit >= 4095 and any(d for d, _ in kinds):
         raise ValueError("delayed teachers need an episode step limit below 4095")
-    static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit,
-                  capacity=capacity(episodes), step_seconds=float(step_seconds),
-                  chunk=int(chunk))
+    static = dict(
+        n_states=t.n_states,
+        n_actions=t.n_actions,
+        limit=t.limit,
+        capacity=capacity(episodes),
+        step_seconds=float(step_seconds),
+        chunk=int(chunk),
+    )
     n_episodes = jnp.asarray(int(episodes), dtype=jnp.int64)
     out = np.zeros((n_runs, episodes, 3))
     q = np.zeros((n_runs, t.n_states * t.n_actions))
@@ -137,14 +148,13 @@ def train(
         idx = [r for r in range(n_runs) if kinds[r] == (k_delayed, k_aware)]
         if not idx:
             continue
-        kind = dict(static, delayed=k_delayed, aware=k_aware,
-                    width=widths[k_delayed, k_aware])
+        kind = dict(static, delayed=k_delayed, aware=k_aware, width=widths[k_delayed, k_aware])
         fn = _sharded(mesh, tuple(sorted(kind.items())))
         per_dev = [idx[d::n_dev] for d in range(n_dev)]  # interleaved, for balance
         for k in range(-(-max(map(len, per_dev)) // group)):
             slots, padded = [], []
             for d in range(n_dev):
-                mine = per_dev[d][k * group:(k + 1) * group]
+                mine = per_dev[d][k * group : (k + 1) * group]
                 slots += [(d * group + j, r) for j, r in enumerate(mine)]
                 padded += mine + [(mine or idx)[-1]] * (group - len(mine))  # pad: repeat
             params = _stack([built[r] for r in padded])
@@ -160,8 +170,15 @@ def train(
     return _runs(out, q, h, t)
 
 
-def train_by_width(t: Task, teachers, seeds, episodes: int, config: QTamerConfig, *,
-                   step_seconds: float = STEP_SECONDS) -> Runs:
+def train_by_width(
+    t: Task,
+    teachers,
+    seeds,
+    episodes: int,
+    config: QTamerConfig,
+    *,
+    step_seconds: float = STEP_SECONDS,
+) -> Runs:
     """:func:`train` on groups of teachers whose credit kernels round up to the same power of
     two (its ``width``), so that a few compiled programs serve batches of varying teachers;
     the results are those of one call (without the final tables: ``q`` and ``h`` are
@@ -170,18 +187,33 @@ def train_by_width(t: Task, teachers, seeds, episodes: int, config: QTamerConfig
     for r, teacher in enumerate(teachers):
         n = 1 if teacher is None else credit_weights(config, teacher, step_seconds).size
         buckets.setdefault(1 << max(n - 1, 1).bit_length(), []).append(r)
-    parts = {w: train(t, [teachers[r] for r in rs], [seeds[r] for r in rs], episodes, config,
-                      step_seconds=step_seconds, width=w)
-             for w, rs in buckets.items()}
+    parts = {
+        w: train(
+            t,
+            [teachers[r] for r in rs],
+            [seeds[r] for r in rs],
+            episodes,
+            config,
+            step_seconds=step_seconds,
+            width=w,
+        )
+        for w, rs in buckets.items()
+    }
     out = {f: np.zeros((len(teachers), episodes)) for f in ("returns", "steps", "presses")}
     for w, rs in buckets.items():
         for f in out:
             out[f][rs] = getattr(parts[w], f)
-    return Runs(out["returns"], out["steps"].astype(np.int64), out["presses"].astype(np.int64),
-                None, None)
+    return Runs(
+        out["returns"], out["steps"].astype(np.int64), out["presses"].astype(np.int64), None, None
+    )
 
 
 def _runs(out, q, h, t: Task) -> Runs:
     shape = (len(out), t.n_states, t.n_actions)
-    return Runs(out[..., 0], out[..., 1].astype(np.int64), out[..., 2].astype(np.int64),
-                q.reshape(shape), h.reshape(shape))
+    return Runs(
+        out[..., 0],
+        out[..., 1].astype(np.int64),
+        out[..., 2].astype(np.int64),
+        q.reshape(shape),
+        h.reshape(shape),
+    )

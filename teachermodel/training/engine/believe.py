@@ -47,8 +47,10 @@ def silence(post, h, j, answered, table, update, zero, rounded):
     ``update``."""
     row, hj, applies = _silenced(post[j], answered, table, zero, rounded)
     update = update & applies
-    return (post.at[j].set(jnp.where(update, row, post[j])),
-            h.at[j].set(jnp.where(update, hj, h[j])))
+    return (
+        post.at[j].set(jnp.where(update, row, post[j])),
+        h.at[j].set(jnp.where(update, hj, h[j])),
+    )
 
 
 def _put(rows, hs, same, row, hj, update):
@@ -69,8 +71,13 @@ def _press_one_by_one(state, like, same, credit, valid, table, zero, rounded):
     several slots: each update is copied to all of them, as the reference's table)."""
     rows, hs, got, touched = state
     width = rows.shape[0]
-    share = jnp.where(valid, rounded(credit * _sum(rounded(rows[:, k] * like[k], zero)
-                                                   for k in range(rows.shape[1])), zero), 0.0)
+    share = jnp.where(
+        valid,
+        rounded(
+            credit * _sum(rounded(rows[:, k] * like[k], zero) for k in range(rows.shape[1])), zero
+        ),
+        0.0,
+    )
     z = _sum(share[d] for d in range(width))
     safe = jnp.where(z > 0.0, z, 1.0)
 
@@ -101,8 +108,7 @@ def _press_at_once(state, like, credit, valid, table, zero, rounded):
     row = new / jnp.where(update, total, 1.0)[:, None]
     hj = _sum(rounded(row[:, k] * table[3][k], zero) for k in range(n_ranks))
     got = jnp.where(update, got + share / jnp.where(z > 0.0, z, 1.0), got)
-    return (jnp.where(update[:, None], row, rows), jnp.where(update, hj, hs), got,
-            touched | update)
+    return (jnp.where(update[:, None], row, rows), jnp.where(update, hj, hs), got, touched | update)
 
 
 def window(post, h, got, hist, credit, valid, count, n_plus, end, n, table, zero, rounded):
@@ -125,15 +131,17 @@ def window(post, h, got, hist, credit, valid, count, n_plus, end, n, table, zero
     def presses(step):
         def body(k, state):
             return step(state, jnp.where(k < n_plus, table[0], table[1]))
+
         return lambda state: lax.fori_loop(0, count, body, state)
 
     state = lax.cond(
         repeated,
-        presses(lambda st, like: _press_one_by_one(st, like, same, credit, valid, table, zero,
-                                                   rounded)),
-        presses(lambda st, like: _press_at_once(st, like, credit, valid, table, zero,
-                                                rounded)),
-        state)
+        presses(
+            lambda st, like: _press_one_by_one(st, like, same, credit, valid, table, zero, rounded)
+        ),
+        presses(lambda st, like: _press_at_once(st, like, credit, valid, table, zero, rounded)),
+        state,
+    )
 
     def silence_slot(d, state):
         rows, hs, got, touched = state
@@ -143,7 +151,7 @@ def window(post, h, got, hist, credit, valid, count, n_plus, end, n, table, zero
         return rows, hs, got, touched.at[d].set(touched[d] | update)
 
     rows, hs, got, touched = lax.cond(
-        end, lambda state: lax.fori_loop(0, width, silence_slot, state), lambda state: state,
-        state)
+        end, lambda state: lax.fori_loop(0, width, silence_slot, state), lambda state: state, state
+    )
     at = jnp.where(touched, hist, post.shape[0])  # untouched slots: out of range, dropped
     return (post.at[at].set(rows, mode="drop"), h.at[at].set(hs, mode="drop"), got)

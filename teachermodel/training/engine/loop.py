@@ -17,8 +17,18 @@ from jax import lax
 from teachermodel import feedback
 from teachermodel.training.engine import believe, philox
 
-__all__ = ["Params", "draw", "drawn_signs", "first_above", "group", "initial_carry",
-           "initial_uniform", "make_step", "prepare", "responded_signs"]
+__all__ = [
+    "Params",
+    "draw",
+    "drawn_signs",
+    "first_above",
+    "group",
+    "initial_carry",
+    "initial_uniform",
+    "make_step",
+    "prepare",
+    "responded_signs",
+]
 
 
 class Params(NamedTuple):
@@ -112,8 +122,9 @@ def drawn_signs(u, params: Params, n_actions):
     law is that of :func:`teachermodel.feedback.respond` (the ranks of one step are coupled
     otherwise, which no step sees)."""
     grid = jnp.arange(n_actions) / (n_actions - 1)
-    p_plus, p_minus, _ = feedback.outcome_probabilities(params.attributes, grid, params.kappa,
-                                                        n_actions)
+    p_plus, p_minus, _ = feedback.outcome_probabilities(
+        params.attributes, grid, params.kappa, n_actions
+    )
     plus = u[:, None] < p_plus
     minus = ~plus & (u[:, None] < p_plus + p_minus)
     return _pack(1 + plus.astype(jnp.int64) - minus)
@@ -124,13 +135,15 @@ def responded_signs(noise, params: Params, n_actions):
     every rank, packed as :func:`drawn_signs` (the replay of the reference's numbers)."""
     grid = jnp.arange(n_actions) / (n_actions - 1)
     wide = feedback.Noise(*(x[:, None] for x in noise))
-    sign, _ = feedback.respond(wide, params.attributes, grid[None, :], params.kappa,
-                               params.delay_shape, n_actions)
+    sign, _ = feedback.respond(
+        wide, params.attributes, grid[None, :], params.kappa, params.delay_shape, n_actions
+    )
     return _pack(sign + 1)
 
 
-def prepare(tables, params: Params, agent, env, signs, z, *, n_actions, limit, step_seconds,
-            delayed):
+def prepare(
+    tables, params: Params, agent, env, signs, z, *, n_actions, limit, step_seconds, delayed
+):
     """The scan inputs of ``n`` steps, computed in bulk: everything that does not depend on
     what the agent does, one row ``[7]`` (float64, integers exact) a step.
 
@@ -149,20 +162,30 @@ def prepare(tables, params: Params, agent, env, signs, z, *, n_actions, limit, s
         always = params.attributes._replace(frequency=1.0, bias=0.5)
         silent = jnp.zeros_like(z)
         noise = feedback.Noise(silent, silent, silent, silent, z)
-        _, delay = feedback.respond(noise, always, 1.0, params.kappa, params.delay_shape,
-                                    n_actions)
+        _, delay = feedback.respond(noise, always, 1.0, params.kappa, params.delay_shape, n_actions)
         lag = jnp.floor(jnp.minimum(delay / step_seconds, limit))
     reset = first_above(tables[4], env[1])
-    return jnp.stack([explore, agent[2], agent[3], env[0], reset.astype(jnp.float64),
-                      signs.astype(jnp.float64), lag], axis=1)
+    return jnp.stack(
+        [
+            explore,
+            agent[2],
+            agent[3],
+            env[0],
+            reset.astype(jnp.float64),
+            signs.astype(jnp.float64),
+            lag,
+        ],
+        axis=1,
+    )
 
 
 _PLUS, _COUNT, _KEY = 0, 12, 24  # bit fields of a ring-buffer slot (see `make_step`)
 _EPISODE, _HIST = 2, 6  # in a run's integer vector (see `initial_carry`)
 
 
-def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace,
-              aware=False):
+def make_step(
+    tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace, aware=False
+):
     """The scan body of one run (closes over the env tables and the run's parameters); its
     inputs per step are those of :func:`prepare`. ``aware``: the teacher-aware rule
     (:mod:`teachermodel.training.engine.believe`) in place of the mean-of-arrivals update of
@@ -187,8 +210,9 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
         qs = lax.dynamic_slice(q, (row,), (a_n,))
         hs = lax.dynamic_slice(h, (row,), (a_n,))
         share = u_share < p.sharing
-        values = [jnp.where(share, hs[j], qs[j] + rounded(p.biasing * hs[j], zero))
-                  for j in range(a_n)]
+        values = [
+            jnp.where(share, hs[j], qs[j] + rounded(p.biasing * hs[j], zero)) for j in range(a_n)
+        ]
         a = jnp.where(explore >= 0, explore.astype(jnp.int64), tie_pick(values, u_tie))
         # one value, computed once: unrolled, XLA would copy its ops into every user (some
         # after Q's in-place update, which then copies the table first)
@@ -229,14 +253,26 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
         if aware:
             post, got = c["post"], c["got"]
             n = p.n_credit
-            post, h = believe.silence(post, h, previous[n - 1], got[n - 1], p.outcome,
-                                      active & (t >= n), zero, rounded)  # leaves the window
+            post, h = believe.silence(
+                post, h, previous[n - 1], got[n - 1], p.outcome, active & (t >= n), zero, rounded
+            )  # leaves the window
             got = jnp.concatenate([jnp.zeros(1), got[:-1]]) if width > 1 else jnp.zeros(1)
             valid = jnp.arange(width) <= t
-            post, h, got = believe.window(post, h, got, hist, p.step_size, valid,
-                                          jnp.where(active, arr_cnt, 0),
-                                          (arr_sum + arr_cnt) // 2, active & done, n,
-                                          p.outcome, zero, rounded)
+            post, h, got = believe.window(
+                post,
+                h,
+                got,
+                hist,
+                p.step_size,
+                valid,
+                jnp.where(active, arr_cnt, 0),
+                (arr_sum + arr_cnt) // 2,
+                active & done,
+                n,
+                p.outcome,
+                zero,
+                rounded,
+            )
             c.update(post=post, got=got)
         else:
             net = arr_sum / jnp.maximum(arr_cnt, 1)
@@ -255,21 +291,31 @@ def make_step(tables, params: Params, *, n_actions, limit, width, delayed, episo
         q = q.at[i].set(jnp.where(active, qi + rounded(p.alpha * (target - qi), zero), qi))
         ret = c["ret"] + r
         presses = presses + arr_cnt
-        c["out"] = c["out"].at[e].set(jnp.stack([ret, (t + 1).astype(ret.dtype),
-                                                 presses.astype(ret.dtype)]))
-        scalars = jnp.stack([jnp.where(done, s_reset, s2), jnp.where(done, 0, t + 1),
-                             jnp.where(done & active, e + 1, e), jnp.where(done, 0, presses),
-                             pend_cnt, pend_plus])
-        c.update(q=q, h=h, ints=jnp.concatenate([scalars, hist]),
-                 ret=jnp.where(done, 0.0, ret))
+        c["out"] = (
+            c["out"]
+            .at[e]
+            .set(jnp.stack([ret, (t + 1).astype(ret.dtype), presses.astype(ret.dtype)]))
+        )
+        scalars = jnp.stack(
+            [
+                jnp.where(done, s_reset, s2),
+                jnp.where(done, 0, t + 1),
+                jnp.where(done & active, e + 1, e),
+                jnp.where(done, 0, presses),
+                pend_cnt,
+                pend_plus,
+            ]
+        )
+        c.update(q=q, h=h, ints=jnp.concatenate([scalars, hist]), ret=jnp.where(done, 0.0, ret))
         y = (s, a, r, sign, arr_cnt) if trace else None
         return c, y
 
     return step
 
 
-def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, delayed, capacity,
-                  aware=False):
+def initial_carry(
+    tables, params, s0, *, n_states, n_actions, limit, width, delayed, capacity, aware=False
+):
     """A run's state before its first step: the tables, the episode results so far, the
     current episode's return, and one integer vector (state, step, episode, presses, pending
     presses and their +1s, then the ``width`` most recent table indices: one loop value, not
@@ -292,33 +338,72 @@ def initial_carry(tables, params, s0, *, n_states, n_actions, limit, width, dela
     return carry
 
 
-def group(tables, params, keys, episodes, *, n_states, n_actions, limit, width, delayed, capacity,
-          step_seconds, chunk, aware=False):
+def group(
+    tables,
+    params,
+    keys,
+    episodes,
+    *,
+    n_states,
+    n_actions,
+    limit,
+    width,
+    delayed,
+    capacity,
+    step_seconds,
+    chunk,
+    aware=False,
+):
     """Train a group of runs one after the other (``lax.map``); per run a ``while_loop`` over
     chunks of ``chunk`` steps, each a ``scan`` over bulk-drawn noise, until ``episodes``
     (a traced number, at most the static ``capacity``: one compile serves many lengths).
     Returns per run ``out [capacity + 1, 3]`` (return, steps, presses per episode), Q, H."""
-    static = dict(n_states=n_states, n_actions=n_actions, limit=limit, width=width,
-                  delayed=delayed, capacity=capacity, aware=aware)
+    static = dict(
+        n_states=n_states,
+        n_actions=n_actions,
+        limit=limit,
+        width=width,
+        delayed=delayed,
+        capacity=capacity,
+        aware=aware,
+    )
 
     def one(args):
         run_params, key = args
         s0 = first_above(tables[4], initial_uniform(key))
         carry = initial_carry(tables, run_params, s0, **static)
-        step = make_step(tables, run_params, trace=False, n_actions=n_actions, limit=limit,
-                         width=width, delayed=delayed, episodes=episodes, aware=aware)
+        step = make_step(
+            tables,
+            run_params,
+            trace=False,
+            n_actions=n_actions,
+            limit=limit,
+            width=width,
+            delayed=delayed,
+            episodes=episodes,
+            aware=aware,
+        )
 
         def body(state):
             carry, n = state
             u, z = draw(key, chunk, n * chunk)
             signs = drawn_signs(u[6], run_params, n_actions)
-            xs = prepare(tables, run_params, u[:4], u[4:6], signs, z, n_actions=n_actions,
-                         limit=limit, step_seconds=step_seconds, delayed=delayed)
+            xs = prepare(
+                tables,
+                run_params,
+                u[:4],
+                u[4:6],
+                signs,
+                z,
+                n_actions=n_actions,
+                limit=limit,
+                step_seconds=step_seconds,
+                delayed=delayed,
+            )
             carry, _ = lax.scan(step, carry, xs)
             return carry, n + 1
 
-        carry, _ = lax.while_loop(lambda st: st[0]["ints"][_EPISODE] < episodes, body,
-                                 (carry, 0))
+        carry, _ = lax.while_loop(lambda st: st[0]["ints"][_EPISODE] < episodes, body, (carry, 0))
         out = carry["out"]
         return out, carry["q"], carry["h"]
 

@@ -33,7 +33,10 @@ def uses_aware(teacher, config: QTamerConfig) -> bool:
 
 
 def run_parameters(
-    teacher: SimulatedTeacher | None, config: QTamerConfig, width: int, step_seconds: float,
+    teacher: SimulatedTeacher | None,
+    config: QTamerConfig,
+    width: int,
+    step_seconds: float,
     n_actions: int,
 ) -> tuple[loop.Params, bool]:
     """``(params, delayed)``: the run's :class:`~teachermodel.training.engine.loop.Params`
@@ -50,8 +53,19 @@ def run_parameters(
         delayed = attrs.delay > 0.0
     shaping, biasing, sharing = config.coefficients if teacher is not None else (0.0,) * 3
     params = loop.Params(
-        feedback.Attributes(*(float(v) for v in attrs)), float(kappa), float(shape),
-        shaping, biasing, sharing, config.alpha, config.gamma, config.epsilon, config.q0,
-        step_size, np.int64(0), table, np.int64(kernel.size),
+        feedback.Attributes(*(float(v) for v in attrs)),
+        float(kappa),
+        float(shape),
+        shaping,
+        biasing,
+        sharing,
+        config.alpha,
+        config.gamma,
+        config.epsilon,
+        config.q0,
+        step_size,
+        np.int64(0),
+        table,
+        np.int64(kernel.size),
     )
     return params, delayed

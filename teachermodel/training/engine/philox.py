@@ -36,8 +36,12 @@ def philox4x32(counter, key, rounds: int = 10):
             k0, k1 = k0 + u32(_W0), k1 + u32(_W1)
         p0 = c0.astype(u64) * u64(_M0)
         p1 = c2.astype(u64) * u64(_M1)
-        c0, c1, c2, c3 = ((p1 >> 32).astype(u32) ^ c1 ^ k0, p1.astype(u32),
-                          (p0 >> 32).astype(u32) ^ c3 ^ k1, p0.astype(u32))
+        c0, c1, c2, c3 = (
+            (p1 >> 32).astype(u32) ^ c1 ^ k0,
+            p1.astype(u32),
+            (p0 >> 32).astype(u32) ^ c3 ^ k1,
+            p0.astype(u32),
+        )
     return c0, c1, c2, c3
 
 

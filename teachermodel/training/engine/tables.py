@@ -74,5 +74,11 @@ def device_tables(t: Task):
     rank_index = np.rint(t.rank * (t.n_actions - 1)).astype(np.int64)
     if not np.array_equal(t.rank, np.arange(t.n_actions)[rank_index] / (t.n_actions - 1)):
         raise ValueError("task ranks must lie on the grid k / (n_actions - 1)")
-    return (jnp.asarray(t.cum_prob), jnp.asarray(t.next_state), jnp.asarray(t.reward),
-            jnp.asarray(t.terminated), jnp.asarray(t.init_cum), jnp.asarray(rank_index))
+    return (
+        jnp.asarray(t.cum_prob),
+        jnp.asarray(t.next_state),
+        jnp.asarray(t.reward),
+        jnp.asarray(t.terminated),
+        jnp.asarray(t.init_cum),
+        jnp.asarray(rank_index),
+    )

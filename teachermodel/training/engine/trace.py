@@ -64,28 +64,60 @@ def replay(
     params = jax.tree.map(jnp.asarray, params)
     tables = device_tables(t)
     aware = uses_aware(teacher, config)
-    static = dict(n_states=t.n_states, n_actions=t.n_actions, limit=t.limit, width=width,
-                  delayed=delayed, capacity=int(episodes), aware=aware)
-    xs = (jnp.asarray(noise.agent).T, jnp.asarray(noise.env).T,
-          feedback.Noise(*(jnp.asarray(x) for x in noise.teacher)))
+    static = dict(
+        n_states=t.n_states,
+        n_actions=t.n_actions,
+        limit=t.limit,
+        width=width,
+        delayed=delayed,
+        capacity=int(episodes),
+        aware=aware,
+    )
+    xs = (
+        jnp.asarray(noise.agent).T,
+        jnp.asarray(noise.env).T,
+        feedback.Noise(*(jnp.asarray(x) for x in noise.teacher)),
+    )
 
     @jax.jit  # the tables and parameters are arguments: constants would be folded
     def run(tables, params, initial, xs):
         s0 = loop.first_above(tables[4], initial)
         carry = loop.initial_carry(tables, params, s0, **static)
-        step = loop.make_step(tables, params, trace=True, n_actions=t.n_actions,
-                              limit=t.limit, width=width, delayed=delayed,
-                              episodes=int(episodes), aware=aware)
+        step = loop.make_step(
+            tables,
+            params,
+            trace=True,
+            n_actions=t.n_actions,
+            limit=t.limit,
+            width=width,
+            delayed=delayed,
+            episodes=int(episodes),
+            aware=aware,
+        )
         agent, env, teacher = xs
         signs = loop.responded_signs(teacher, params, t.n_actions)
-        xs = loop.prepare(tables, params, agent, env, signs, teacher.delay_z,
-                            n_actions=t.n_actions, limit=t.limit,
-                            step_seconds=float(step_seconds), delayed=delayed)
+        xs = loop.prepare(
+            tables,
+            params,
+            agent,
+            env,
+            signs,
+            teacher.delay_z,
+            n_actions=t.n_actions,
+            limit=t.limit,
+            step_seconds=float(step_seconds),
+            delayed=delayed,
+        )
         return lax.scan(step, carry, xs)
 
     carry, trace = run(tables, params, jnp.asarray(noise.initial), xs)
     out = np.asarray(carry["out"])[None, :episodes]
     shape = (1, t.n_states, t.n_actions)
-    runs = Runs(out[..., 0], out[..., 1].astype(np.int64), out[..., 2].astype(np.int64),
-                np.asarray(carry["q"]).reshape(shape), np.asarray(carry["h"]).reshape(shape))
+    runs = Runs(
+        out[..., 0],
+        out[..., 1].astype(np.int64),
+        out[..., 2].astype(np.int64),
+        np.asarray(carry["q"]).reshape(shape),
+        np.asarray(carry["h"]).reshape(shape),
+    )
     return runs, tuple(np.asarray(x) for x in trace)
