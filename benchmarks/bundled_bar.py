@@ -10,10 +10,7 @@ exact attribution on this study; ``--chains`` × (``--warmup`` + ``--draws``), t
 - ``defaults``: the fit spec as it is;
 - ``delay centred``: ``hierarchy.centred = ["delay"]``;
 - ``frequency, delay centred``: ``hierarchy.centred = ["frequency", "delay"]``;
-- ``kappa max 100``: ``kappa.max = 100`` (teacher_v1's cap);
-- ``bias centred``: ``hierarchy.centred = ["bias"]`` (for the calibrated prior, whose precise
-  bias reports pin each person's bias slot: a data-dominated slot, where a centred
-  parameterisation avoids the funnel between the report scatter ω and the standard normals).
+- ``kappa max 100``: ``kappa.max = 100`` (teacher_v1's cap).
 
 Each fit is checked by `teachermodel.analysis.diagnostics.check`, the rules of ``teachermodel
 diagnose``: R-hat ≤ 1.01, bulk and tail ESS ≥ 100 per chain, no divergences, E-BFMI ≥ 0.3,
@@ -45,7 +42,6 @@ VARIANTS = {
     "delay centred": {"hierarchy": {"centred": ("delay",)}},
     "frequency, delay centred": {"hierarchy": {"centred": ("frequency", "delay")}},
     "kappa max 100": {"kappa": {"max": 100.0}},
-    "bias centred": {"hierarchy": {"centred": ("bias",)}},
 }
 
 
