@@ -92,16 +92,28 @@ def main(argv=None) -> str:
     tree = posterior.load(a.fit)
     post = tree["posterior"]
     sizes = [int(n) for n in a.teachers.split(",")]
-    load_start = os.getloadavg()[0]
+    load_start, wall = os.getloadavg()[0], time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="aware-bench-"))
-    lines = [f"Posterior `{Path(a.fit).name}` ({tree.attrs['prior_mode']} prior, "
+    from teachermodel.training.qtamer import QTamerConfig
+
+    attrs = tree.attrs
+    likelihood = f"{attrs.get('likelihood', 'latest')} likelihood"  # older files: latest
+    if "sampler" in attrs:
+        likelihood += f" ({attrs['sampler']} sampler)"
+    beta = QTamerConfig(rule="aware").aware_beta
+    lines = [f"Posterior `{Path(a.fit).name}` ({attrs['prior_mode']} prior, {likelihood}, "
              f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
-             f"{post.sizes['participant']} participants); new people from the population, "
+             f"{post.sizes['participant']} participants, fitted {attrs.get('created_at', '?')} "
+             f"with seed {attrs.get('seed', '?')}); new people from the population, "
              f"{a.episodes} episodes each; a run fails when its final return (mean of the last "
              f"{min(100, a.episodes // 8)} episodes) is below the no-teacher mean less twice its "
              "sd over 10 seeds. `aware` believes in each run's own teacher; `aware (mean)` in "
              "the population's mean teacher and `aware (oracle)` in the perfect oracle, "
-             "against the same teachers and seeds (mis-specified beliefs).", ""]
+             "against the same teachers and seeds (mis-specified beliefs).", "",
+             f"`aware` runs with β (`aware_beta`) = {beta:g}, a value tuned on this same "
+             "bundled study's population (development runs on CatchSphero, 32 teachers × 400 "
+             "episodes, 2026-12-18, from the earlier `latest`-likelihood fit: β = 1 failed 12%, "
+             "β = 3 34%, β = 10 84%): the aware rows are not an out-of-sample test of β.", ""]
     for env_id in a.envs.split(","):
         name = env_id.split("/")[-1]
         lines += [f"### {name}", "",
@@ -150,7 +162,8 @@ def main(argv=None) -> str:
         lines += [f"- {note}" for note in notes] + [""]
     loads = (load_start, os.getloadavg()[0])
     lines += [f"Host load average {loads[0]:.1f} at the start, {loads[1]:.1f} at the end "
-              f"({os.cpu_count()} cores, shared): the times are upper bounds."]
+              f"({os.cpu_count()} cores, shared): the times are upper bounds; the whole "
+              f"benchmark took {(time.perf_counter() - wall) / 60:.0f} min of wall time."]
     text = "\n".join(lines) + "\n"
     print(text)
     if not a.no_write:
