@@ -67,10 +67,12 @@ def oracle_rows(outcome, window: int) -> list[str]:
         returns = runs.pivot(index="seed", columns="episode", values="return").to_numpy()
         _, _, first = outcomes.measure(returns, target, window)
         reached = first[~np.isnan(first)]
-        rows.append(f"| {rule} | {part['auc'].mean():.2f} ± {part['auc'].std(ddof=1):.2f} | "
-                    f"{part['final'].mean():.2f} | {reached.mean():.0f} ± "
-                    f"{reached.std(ddof=1) if reached.size > 1 else 0.0:.0f} "
-                    f"({reached.size} of {len(returns)} seeds) |")
+        rows.append(
+            f"| {rule} | {part['auc'].mean():.2f} ± {part['auc'].std(ddof=1):.2f} | "
+            f"{part['final'].mean():.2f} | {reached.mean():.0f} ± "
+            f"{reached.std(ddof=1) if reached.size > 1 else 0.0:.0f} "
+            f"({reached.size} of {len(returns)} seeds) |"
+        )
     return rows
 
 
@@ -101,48 +103,72 @@ def main(argv=None) -> str:
     if "sampler" in attrs:
         likelihood += f" ({attrs['sampler']} sampler)"
     beta = QTamerConfig(rule="aware").aware_beta
-    lines = [f"Posterior `{Path(a.fit).name}` ({attrs['prior_mode']} prior, {likelihood}, "
-             f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
-             f"{post.sizes['participant']} participants, fitted {attrs.get('created_at', '?')} "
-             f"with seed {attrs.get('seed', '?')}); new people from the population, "
-             f"{a.episodes} episodes each; a run fails when its final return (mean of the last "
-             f"{min(100, a.episodes // 8)} episodes) is below the no-teacher mean less twice its "
-             "sd over 10 seeds. `aware` believes in each run's own teacher; `aware (mean)` in "
-             "the population's mean teacher and `aware (oracle)` in the perfect oracle, "
-             "against the same teachers and seeds (mis-specified beliefs).", "",
-             f"`aware` runs with β (`aware_beta`) = {beta:g}, a value tuned on this same "
-             "bundled study's population (development runs on CatchSphero, 32 teachers × 400 "
-             "episodes, 2026-12-18, from the earlier `latest`-likelihood fit: β = 1 failed 12%, "
-             "β = 3 34%, β = 10 84%): the aware rows are not an out-of-sample test of β.", ""]
+    lines = [
+        f"Posterior `{Path(a.fit).name}` ({attrs['prior_mode']} prior, {likelihood}, "
+        f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
+        f"{post.sizes['participant']} participants, fitted {attrs.get('created_at', '?')} "
+        f"with seed {attrs.get('seed', '?')}); new people from the population, "
+        f"{a.episodes} episodes each; a run fails when its final return (mean of the last "
+        f"{min(100, a.episodes // 8)} episodes) is below the no-teacher mean less twice its "
+        "sd over 10 seeds. `aware` believes in each run's own teacher; `aware (mean)` in "
+        "the population's mean teacher and `aware (oracle)` in the perfect oracle, "
+        "against the same teachers and seeds (mis-specified beliefs).",
+        "",
+        f"`aware` runs with β (`aware_beta`) = {beta:g}, a value tuned on this same "
+        "bundled study's population (development runs on CatchSphero, 32 teachers × 400 "
+        "episodes, 2026-12-18, from the earlier `latest`-likelihood fit: β = 1 failed 12%, "
+        "β = 3 34%, β = 10 84%): the aware rows are not an out-of-sample test of β.",
+        "",
+    ]
     for env_id in a.envs.split(","):
         name = env_id.split("/")[-1]
-        lines += [f"### {name}", "",
-                  "| teachers | rule | fail (95%) | final median [5%, 95%] | AUC median | "
-                  "train s |", "|---|---|---|---|---|---|"]
+        lines += [
+            f"### {name}",
+            "",
+            "| teachers | rule | fail (95%) | final median [5%, 95%] | AUC median | train s |",
+            "|---|---|---|---|---|---|",
+        ]
         for n in sizes:
             out = tmp / f"{name}-{n}"
             outcome, paths, seconds = run(tree, env_id, n, a.episodes, RULES, "teacher", out)
-            rows = [(r.rule, r) for r in robustnessreport.summarize(
-                outcome.teachers, outcome.baselines).itertuples()]
+            rows = [
+                (r.rule, r)
+                for r in robustnessreport.summarize(
+                    outcome.teachers, outcome.baselines
+                ).itertuples()
+            ]
             for belief in ("mean", "oracle"):
-                wrong, _, s = run(tree, env_id, n, a.episodes, ("aware",), belief,
-                                  tmp / f"{name}-{n}-{belief}")
+                wrong, _, s = run(
+                    tree, env_id, n, a.episodes, ("aware",), belief, tmp / f"{name}-{n}-{belief}"
+                )
                 seconds += s
-                rows += [(f"aware ({belief})", r) for r in robustnessreport.summarize(
-                    wrong.teachers, wrong.baselines).itertuples()]
+                rows += [
+                    (f"aware ({belief})", r)
+                    for r in robustnessreport.summarize(
+                        wrong.teachers, wrong.baselines
+                    ).itertuples()
+                ]
             for label, r in rows:
-                lines.append(f"| {n} | {label} | {r.failed:.1%} [{r.failed_lo:.1%}, "
-                             f"{r.failed_hi:.1%}] | {r.final_median:.1f} [{r.final_p05:.1f}, "
-                             f"{r.final_p95:.1f}] | {r.auc_median:.1f} | {seconds:.0f} |")
+                lines.append(
+                    f"| {n} | {label} | {r.failed:.1%} [{r.failed_lo:.1%}, "
+                    f"{r.failed_hi:.1%}] | {r.final_median:.1f} [{r.final_p05:.1f}, "
+                    f"{r.final_p95:.1f}] | {r.auc_median:.1f} | {seconds:.0f} |"
+                )
         window = min(100, a.episodes // 8)
         none = outcome.baselines[outcome.baselines["condition"] == "none"]
-        lines += ["", f"No teacher: final {none['final'].mean():.1f}, AUC "
-                  f"{none['auc'].mean():.1f} (10 seeds); the failure level "
-                  f"{outcome.level:.1f}. The perfect oracle, 10 seeds (mean ± sd; to none: the "
-                  f"first episode whose {window}-episode average reaches the no-teacher final "
-                  "return):", "",
-                  "| rule | AUC (mean return per episode) | final | to none |",
-                  "|---|---|---|---|", *oracle_rows(outcome, window), ""]
+        lines += [
+            "",
+            f"No teacher: final {none['final'].mean():.1f}, AUC "
+            f"{none['auc'].mean():.1f} (10 seeds); the failure level "
+            f"{outcome.level:.1f}. The perfect oracle, 10 seeds (mean ± sd; to none: the "
+            f"first episode whose {window}-episode average reaches the no-teacher final "
+            "return):",
+            "",
+            "| rule | AUC (mean return per episode) | final | to none |",
+            "|---|---|---|---|",
+            *oracle_rows(outcome, window),
+            "",
+        ]
         figures = Path(a.figures)
         figures.mkdir(parents=True, exist_ok=True)
         for figure in ("outcomes", "curves"):
@@ -150,20 +176,29 @@ def main(argv=None) -> str:
             shutil.copyfile(paths[f"{figure}.png"], target)
             rel = target.relative_to(HERE) if target.is_relative_to(HERE) else target
             lines += [f"![{name} {figure}]({rel})", ""]
-        lines += [f"Which attributes explain failure ({n} teachers; logistic regression, odds "
-                  "ratio per sd):", ""]
+        lines += [
+            f"Which attributes explain failure ({n} teachers; logistic regression, odds "
+            "ratio per sd):",
+            "",
+        ]
         from teachermodel.training import outcomes
 
         coefficients, notes = outcomes.explain(outcome.teachers)
         for rule, part in coefficients.groupby("rule", sort=False):
             top = part.reindex(part["coef"].abs().sort_values(ascending=False).index)[:2]
-            lines.append(f"- {rule}: " + ", ".join(
-                f"{t.attribute} ({t.odds_ratio:.2f}, p {t.p:.2g})" for t in top.itertuples()))
+            lines.append(
+                f"- {rule}: "
+                + ", ".join(
+                    f"{t.attribute} ({t.odds_ratio:.2f}, p {t.p:.2g})" for t in top.itertuples()
+                )
+            )
         lines += [f"- {note}" for note in notes] + [""]
     loads = (load_start, os.getloadavg()[0])
-    lines += [f"Host load average {loads[0]:.1f} at the start, {loads[1]:.1f} at the end "
-              f"({os.cpu_count()} cores, shared): the times are upper bounds; the whole "
-              f"benchmark took {(time.perf_counter() - wall) / 60:.0f} min of wall time."]
+    lines += [
+        f"Host load average {loads[0]:.1f} at the start, {loads[1]:.1f} at the end "
+        f"({os.cpu_count()} cores, shared): the times are upper bounds; the whole "
+        f"benchmark took {(time.perf_counter() - wall) / 60:.0f} min of wall time."
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if not a.no_write:
