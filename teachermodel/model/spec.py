@@ -137,7 +137,7 @@ class Hierarchy(_Strict):
     """Which θ slots are sampled centred (the others non-centred)."""
 
     centred: tuple[Literal["frequency", "delay", "strictness", "bias", "accuracy"], ...] = Field(
-        (),
+        ("delay",),
         description="attributes (θ slots) sampled directly from their population normal "
         "given the others, for everyone; the others non-centred (mu + tau·L·z_p)",
     )

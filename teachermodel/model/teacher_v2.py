@@ -28,7 +28,7 @@ Per participant p (plate ``participant``; plate ``attribute`` over the five slot
     stray_rate λ [1/s] ~ LogNormal                                (shared by everyone)
 
 θ_p is sampled non-centred (θ_p = mu + diag(tau) L z_p, z_p ~ N(0, I)) except for the
-attributes in ``hierarchy.centred`` (by default none), which are sampled directly from
+attributes in ``hierarchy.centred`` (by default delay), which are sampled directly from
 their normal given the others (site ``theta_centred``, the others from
 ``z_rest``; all five: ``theta`` itself).  The self-report mode samples all five non-centred
 (`for_prior`).  κ's hierarchy is non-centred (``kappa_z``), and so is σ_δ's by default
