@@ -2,8 +2,9 @@
 `teachermodel.configure`).
 
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
-samplers; `likelihood` the shared log-density pieces and `latest` (from presses or from
-sufficient statistics); `attribution` the banded sum over press → action assignments;
+samplers; `likelihood` the shared log-density pieces and `latest` from presses;
+`statistics` the `latest` sufficient statistics and the likelihood of any assignment's
+statistics; `attribution` the banded sum over press → action assignments;
 `assignment` exact draws of that assignment and their sufficient statistics.
 Modelling choices (details in each docstring):
 
@@ -33,10 +34,7 @@ from teachermodel.feedback.attribution import (
 )
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
-    LatestStatistics,
-    latest_statistics,
     log_density_latest,
-    log_density_latest_from_statistics,
     outcome_log_probabilities,
 )
 from teachermodel.feedback.process import (
@@ -52,6 +50,11 @@ from teachermodel.feedback.process import (
     sample_feedback,
     sample_presses,
     sign_rates,
+)
+from teachermodel.feedback.statistics import (
+    LatestStatistics,
+    latest_statistics,
+    log_density_latest_from_statistics,
 )
 
 __all__ = [

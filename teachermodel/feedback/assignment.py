@@ -28,7 +28,7 @@ from teachermodel.feedback.attribution import (
     AttributionWeights,
     Recursion,
 )
-from teachermodel.feedback.likelihood import LatestStatistics
+from teachermodel.feedback.statistics import LatestStatistics
 
 __all__ = ["Assignment", "assignment_statistics", "sample_assignment"]
 

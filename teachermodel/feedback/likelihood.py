@@ -27,7 +27,7 @@ defaults to the observed window ``max(last t_start, last press) - min(first t_st
 press)``. The exposure term is what keeps a fitted λ (`teachermodel.model.teacher_v2` fits one rate
 for everyone) from growing to explain presses: it is Poisson, λ·span expected strays per session.
 
-**latest** (`log_density_latest`, `latest_statistics`, `log_density_latest_from_statistics`):
+**latest** (`log_density_latest`; from sufficient statistics: `teachermodel.feedback.statistics`):
 each press answers the latest action with ``t_i < tau``; the first press assigned to an action
 gives its outcome (+1/-1) and its delay; later presses assigned to the same action, and presses
 before (or at) the first action's start, are strays; actions with no press have outcome "none".
@@ -39,25 +39,21 @@ from __future__ import annotations
 
 import math
 from functools import partial
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from teachermodel.feedback.process import Attributes
 
 __all__ = [
     "DEFAULT_STRAY_RATE",
     "STRAY_LOG_FLOOR",
-    "LatestStatistics",
     "outcome_log_probabilities",
     "delay_log_cdf",
     "delay_log_density",
     "delay_log_density_of_log",
     "log_density_latest",
-    "latest_statistics",
-    "log_density_latest_from_statistics",
     "prepare_batch",
 ]
 
@@ -222,6 +218,13 @@ _ASSIGN = jnp.vectorize(_latest_assign, signature="(n),(n),(m),(m),(m)->(n),(m),
 _SPAN = jnp.vectorize(_session_span, signature="(n),(n),(m),(m)->()")
 
 
+def assign_latest(t, amask, tau, phi, pmask):
+    """The `latest` assignment of a batch of prepared sessions (`prepare_batch`): per action
+    [..., N] the outcome index (0: +1, 1: -1, 2: none), per press [..., M] whether it is
+    its action's first, whether it is a stray, and its delay."""
+    return _ASSIGN(t, amask, tau, phi, pmask)
+
+
 def prepare_presses(rank, t_start, press_time, press_value, action_mask, press_mask, span):
     """Masked, padded session arrays as both likelihoods read them (padding made harmless)."""
     amask, pmask = _masks(rank, press_time, action_mask, press_mask)
@@ -293,157 +296,3 @@ def log_density_latest(
     log_stray = stray_log_probability(phi, per_session(stray_rate), per_session(stray_plus))
     ll += jnp.sum(jnp.where(stray, log_stray, 0.0), -1)
     return ll - jnp.asarray(stray_rate, dtype=float) * span
-
-
-class LatestStatistics(NamedTuple):
-    """Sufficient statistics of the `latest` likelihood, per participant (P) — a JAX pytree.
-
-    counts: [P, L, 3] actions per rank level ``k/(L-1)`` (L = n_actions) by outcome
-        (0: +1, 1: -1, 2: none).
-    n_delay: [P] answered actions (each has one delay δ > 0, from its first press);
-        sum_log_delay, sum_sq_log_delay: [P] their Σ log δ and Σ (log δ)².
-    n_stray_plus, n_stray_minus: [P] stray presses by sign.
-    exposure: [P] Σ over the participant's sessions of the span (seconds).
-    """
-
-    counts: Array
-    n_delay: Array
-    sum_log_delay: Array
-    sum_sq_log_delay: Array
-    n_stray_plus: Array
-    n_stray_minus: Array
-    exposure: Array
-
-
-def latest_statistics(
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    n_actions,
-    *,
-    action_mask=None,
-    press_mask=None,
-    participant=None,
-    n_participants=None,
-    span=None,
-) -> LatestStatistics:
-    """Sufficient statistics of the `latest` likelihood from sessions [S, N] / [S, M].
-
-    ``participant`` [S] (int, default ``arange(S)``) maps sessions to participants 0..P-1,
-    ``n_participants`` P (default ``max + 1``; must be given under ``jit``). Ranks must lie on
-    the grid k/(n_actions - 1) (checked when the ranks are concrete; ValueError otherwise).
-    A 1-D session is treated as [1, N].
-    """
-    arrays = [rank, t_start, press_time, press_value, action_mask, press_mask]
-    if any(isinstance(x, jax.core.Tracer) for x in [*arrays, participant]):
-        if n_participants is None:
-            raise ValueError("latest_statistics under jit needs n_participants")
-    else:  # validate on the host
-        arrays = [None if x is None else np.atleast_2d(np.asarray(x)) for x in arrays]
-        rank_np, amask_np = arrays[0].astype(float), arrays[4]
-        amask_np = np.ones(rank_np.shape, bool) if amask_np is None else amask_np.astype(bool)
-        level = rank_np * (n_actions - 1)
-        off = amask_np & ~(np.abs(level - np.round(level)) <= 1e-6)
-        if off.any() or (amask_np & ((rank_np < 0) | (rank_np > 1))).any():
-            raise ValueError(f"ranks must lie on the grid k/{n_actions - 1} for latest_statistics")
-        if participant is None:
-            participant = np.arange(rank_np.shape[0])
-        participant = np.asarray(participant, dtype=int)
-        if n_participants is None:
-            n_participants = int(participant.max()) + 1 if participant.size else 0
-    if span is not None:
-        span = jnp.atleast_1d(span)
-    return _latest_statistics(*arrays, span, participant, n_actions, n_participants)
-
-
-@partial(jax.jit, static_argnames=("n_actions", "n_participants"))
-def _latest_statistics(
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    action_mask,
-    press_mask,
-    span,
-    participant,
-    n_actions,
-    n_participants,
-):
-    rank, t, amask, tau, phi, pmask, span = prepare_batch(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span
-    )
-    if participant is None:
-        participant = jnp.arange(rank.shape[0])
-    participant = jnp.asarray(participant, dtype=int)
-    level = jnp.clip(jnp.round(rank * (n_actions - 1)).astype(int), 0, n_actions - 1)
-    outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
-    p_actions = jnp.broadcast_to(participant[:, None], rank.shape)
-    counts = (
-        jnp.zeros((n_participants, n_actions, 3))
-        .at[p_actions, level, outcome]
-        .add(amask.astype(float))
-    )
-    pos = first  # delays are > 0 by the t_i < tau rule
-    log_delay = jnp.log(jnp.where(pos, delay, 1.0))
-
-    def per_participant(x):
-        return jax.ops.segment_sum(jnp.sum(x, -1), participant, n_participants)
-
-    return LatestStatistics(
-        counts=counts,
-        n_delay=per_participant(pos.astype(float)),
-        sum_log_delay=per_participant(jnp.where(pos, log_delay, 0.0)),
-        sum_sq_log_delay=per_participant(jnp.where(pos, log_delay**2, 0.0)),
-        n_stray_plus=per_participant((stray & (phi > 0)).astype(float)),
-        n_stray_minus=per_participant((stray & (phi < 0)).astype(float)),
-        exposure=jax.ops.segment_sum(span, participant, n_participants),
-    )
-
-
-@partial(jax.jit, static_argnames=("n_actions",))
-def log_density_latest_from_statistics(
-    stats: LatestStatistics,
-    attributes,
-    kappa,
-    delay_shape,
-    n_actions,
-    *,
-    stray_rate=DEFAULT_STRAY_RATE,
-    stray_plus=0.5,
-    rates=None,
-    max_delay=math.inf,
-):
-    """The log-likelihood per participant [P] of presses under the assignment that
-    `LatestStatistics` summarise; attributes, ``kappa``, ``delay_shape`` (and ``rates``, as
-    in `log_density_latest`) broadcast against [P].
-
-    With the statistics of `latest_statistics` and the default ``max_delay`` this equals
-    summing `log_density_latest` over each participant's sessions. With those of a sampled
-    FIFO assignment (`teachermodel.feedback.assignment_statistics`) and the `attribution`
-    likelihood's ``max_delay``, every delay density is truncated to (0, max_delay] as there,
-    and the value is log p(presses, assignment | teacher)."""
-    levels = jnp.arange(n_actions) / (n_actions - 1)
-    attrs = Attributes(*map(per_session, attributes))
-    lp = jnp.stack(
-        outcome_log_probabilities(
-            attrs, levels, per_session(kappa), n_actions, rates=per_session_rates(rates)
-        ),
-        -1,
-    )
-    ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
-    mean = jnp.asarray(attrs.delay[..., 0])
-    sigma = jnp.asarray(delay_shape, dtype=float)
-    pos_m = mean > 0
-    mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * sigma**2
-    n, s1, s2 = stats.n_delay, stats.sum_log_delay, stats.sum_sq_log_delay
-    lognormal = (
-        -s1
-        - n * (jnp.log(sigma) + _HALF_LOG_2PI)
-        - (s2 - 2.0 * mu * s1 + n * mu**2) / (2.0 * sigma**2)
-    )
-    atom = jnp.where(n > 0, -jnp.inf, 0.0)
-    ll += jnp.where(pos_m, lognormal, atom) - n * delay_log_cdf(max_delay, mean, sigma)
-    ll += stats.n_stray_plus * stray_log_probability(1, stray_rate, stray_plus)
-    ll += stats.n_stray_minus * stray_log_probability(-1, stray_rate, stray_plus)
-    return ll - jnp.asarray(stray_rate, dtype=float) * stats.exposure
