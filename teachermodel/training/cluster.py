@@ -2,7 +2,7 @@
 
 Needs the optional extra (``pip install teachermodel[ray]``).  :func:`connect` joins or starts
 a cluster for the length of a ``with`` block; :func:`map_batches` runs one Ray task per batch
-(the same function as a local run, `teachermodel.training.robustness.train_batch`, in the same JAX
+(the same function as a local run, `teachermodel.training.batches.train_batch`, in the same JAX
 engine) and yields the results as they finish.  A task whose worker dies is run again by Ray
 (``max_retries`` = :data:`MAX_RETRIES`); a batch's result depends only on the batch, so a
 retried batch gives what the first try would have.

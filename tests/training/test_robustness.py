@@ -15,7 +15,7 @@ from teachermodel import envs
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
 from teachermodel.plots import report
-from teachermodel.training import outcomes, robustness
+from teachermodel.training import batches, outcomes, robustness
 
 CATCH = envs.CATCH_SPHERO_ID
 PLAN = dict(
@@ -47,7 +47,7 @@ def done(tiny, tmp_path_factory):
 def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tiny):
     out, paths, plan = done
     table = pd.read_parquet(paths["teachers"])
-    assert tuple(table.columns) == robustness.OUTCOME_COLUMNS
+    assert tuple(table.columns) == batches.OUTCOME_COLUMNS
     assert len(table) == 20 and list(table["rule"].unique()) == ["shaping", "biasing"]
     seeds = robustness.run_seeds(3, 0, 10)
     for _, part in table.groupby("rule"):
@@ -58,7 +58,7 @@ def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tin
     assert np.allclose(table["delay"].to_numpy()[:10], [t.attributes.delay for t in drawn])
     assert (table["participant"] == "new").all()
     refs = pd.read_parquet(paths["references"])
-    assert tuple(refs.columns) == robustness.BASELINE_COLUMNS
+    assert tuple(refs.columns) == batches.BASELINE_COLUMNS
     assert sorted(zip(refs["condition"], refs["rule"], strict=True)) == sorted(
         [("none", "shaping")] * 3 + [("perfect", "shaping")] * 3 + [("perfect", "biasing")] * 3
     )
@@ -67,7 +67,7 @@ def test_tables_have_one_row_per_teacher_and_rule_and_record_the_seeds(done, tin
     reached = table["episodes_to_level"].dropna()
     assert ((reached >= plan.window) & (reached <= plan.episodes)).all()
     curves = pd.read_parquet(paths["curves"])
-    assert tuple(curves.columns) == robustness.POPULATION_CURVE_COLUMNS
+    assert tuple(curves.columns) == batches.POPULATION_CURVE_COLUMNS
     kept = curves[curves["condition"] == "teacher"]
     assert sorted(kept["teacher"].unique()) == [0, 1] and len(kept) == 2 * 2 * 16
     first = kept[(kept["rule"] == "shaping") & (kept["teacher"] == 0)]["return"].to_numpy()
@@ -129,7 +129,7 @@ def test_resume_trains_only_the_missing_batches_and_gives_the_same_tables(done, 
 
     def counting(task, batch):
         trained.append((batch.condition, batch.rule, batch.start))
-        return robustness.train_batch(task, batch)
+        return batches.train_batch(task, batch)
 
     again = robustness.train_population(
         tiny.tree, plan, copy, resume=True, progress=False, batch_fn=counting

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from teachermodel import envs
-from teachermodel.training import robustness
+from teachermodel.training import batches, robustness
 
 ray = pytest.importorskip("ray")
 
@@ -64,7 +64,7 @@ def test_ray_gives_the_local_tables_and_retries_a_lost_worker(cluster, tiny, loc
             mark.touch()
             os._exit(1)  # the worker process is lost mid-batch
         (marks / f"trained-{mark.name}-{os.getpid()}").touch()
-        return robustness.train_batch(task, batch)
+        return batches.train_batch(task, batch)
 
     out = tmp_path / "ray"
     paths = robustness.train_population(
@@ -87,7 +87,7 @@ def test_resume_across_local_and_ray(cluster, tiny, local, tmp_path):
 
     def counting(task, batch):
         (marks / f"{batch.condition}-{batch.start}").touch()
-        return robustness.train_batch(task, batch)
+        return batches.train_batch(task, batch)
 
     paths = robustness.train_population(
         tiny.tree, PLAN, out, ray="local", resume=True, progress=False, batch_fn=counting
