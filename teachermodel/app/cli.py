@@ -45,11 +45,23 @@ app = typer.Typer(
 )
 
 
+def _setting(name: str, help: str, **limits):
+    """The option of setting ``name``: unset by default, so that `settings` keeps the study's
+    value (or `DEFAULTS`' in a new study)."""
+    return typer.Option(
+        None,
+        f"--{name.replace('_', '-')}",
+        show_default=f"{DEFAULTS[name]:g}, or the study's",
+        help=f"{help}; fixed by the study's first run.",
+        **limits,
+    )
+
+
 def settings(study_dir: str, **given) -> dict:
     """The study's settings: fixed by its first server run; a different value is an error."""
-    from teachermodel.app.store import Store
+    from teachermodel.app.database import Database
 
-    store = Store(study_dir)
+    store = Database(study_dir)
     chosen = {k: (DEFAULTS[k] if v is None else v) for k, v in given.items()}
     stored = store.settings(chosen)
     for name, value in given.items():
@@ -101,28 +113,13 @@ def serve_command(
     ),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind."),
     port: int = typer.Option(8000, "--port", min=0, max=65535, help="Port (0: any free one)."),
-    trials: int = typer.Option(
-        None,
-        "--trials",
-        min=1,
-        show_default="10, or the study's",
-        help="Trials per participant after the practice (fixed by the study's first run).",
-    ),
-    seed: int = typer.Option(
-        None,
-        "--seed",
-        min=0,
-        show_default="0, or the study's",
-        help="Seed of the robot's recordings (fixed by the first run).",
-    ),
-    time_scale: float = typer.Option(
-        None,
-        "--time-scale",
+    trials: int = _setting("trials", "Trials per participant after the practice", min=1),
+    seed: int = _setting("seed", "Seed of the robot's recordings", min=0),
+    time_scale: float = _setting(
+        "time_scale",
+        "Factor on the 1.2 s action time (tests and demos; a study uses 1)",
         min=0.001,
         max=1.0,
-        show_default="1, or the study's",
-        help="Factor on the 1.2 s action time (tests and demos; a study uses 1; fixed by the "
-        "first run).",
     ),
     token: str = typer.Option(
         None,
@@ -224,13 +221,14 @@ def export_command(
     from pathlib import Path
 
     from teachermodel.app import export
-    from teachermodel.app.store import DB_NAME, Store
+    from teachermodel.app.database import DB_NAME, Database
     from teachermodel.app.trials import load_task
 
     if not (Path(study_dir) / DB_NAME).is_file():
         raise StudyError(f"no {DB_NAME} here: not a study app directory", file=study_dir)
-    stored = Store(study_dir).settings(DEFAULTS)
-    result = export.write(study_dir, Store(study_dir), load_task(stored["time_scale"]), with_reset)
+    database = Database(study_dir)
+    task = load_task(database.settings(DEFAULTS)["time_scale"])
+    result = export.write(study_dir, database, task, with_reset)
     incomplete = int((~result.trials["complete"]).sum())
     reset = int(result.trials["reset"].sum())
     print(

@@ -14,7 +14,7 @@ Self-reports of participants with no exported action wait in the database.
 `write` validates the tables with `teachermodel.study.logs.write` in a hidden staging directory,
 then moves each file into the study directory with `os.replace` (each file is replaced
 atomically, after all of them were written and validated).  Besides the §3 files it writes
-``trials.csv`` and ``slider_events.csv`` (every slider move, with its time on the oracle
+``trials.csv`` and ``slider_events.csv`` (every slider move, with its time on the slider
 page's clock) and ``self_report_saves.csv`` (every save of the slider page, in order: the
 last one of each participant is their self-report), which `teachermodel.study.logs.load`
 ignores.
@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import pandas as pd
 
-from teachermodel.app.store import Store
+from teachermodel.app.database import Database
 from teachermodel.app.trials import PRACTICE, Task
 from teachermodel.attributes import ATTRIBUTES
 
@@ -60,7 +60,7 @@ class ExportTables(NamedTuple):
     self_report_saves: pd.DataFrame
 
 
-def tables(store: Store, env_id: str, with_reset: bool = False) -> ExportTables:
+def tables(store: Database, env_id: str, with_reset: bool = False) -> ExportTables:
     """The study tables of the database ``store`` of a study run on task ``env_id``, sorted
     as `teachermodel.study.logs.load` returns them; reset trials are in the §3 tables only
     ``with_reset``."""
@@ -154,7 +154,7 @@ def tables(store: Store, env_id: str, with_reset: bool = False) -> ExportTables:
     )
 
 
-def write(study_dir, store: Store, task: Task, with_reset: bool = False) -> ExportTables:
+def write(study_dir, store: Database, task: Task, with_reset: bool = False) -> ExportTables:
     """Export the database into ``study_dir`` (see the module docstring); return the tables.
 
     Raises

@@ -1,18 +1,18 @@
 """The study app's HTTP server (FastAPI): static pages, the participant API, the researcher API.
 
-Participant pages (``/feedback``, ``/oracle``) authenticate with the participant's page key
-(header ``X-Participant-Key``), which the researcher page hands out; a key reaches only its own
-participant's plan, saved self-report and writes, never anybody else's data.  The researcher
-API needs the study's token (`teachermodel.app.store.Store.token`; header ``Authorization:
-Bearer TOKEN``).  Every write is one `teachermodel.app.store.Store` transaction, answered
-after its commit.
+Participant pages (``/feedback``, and ``/oracle``: the slider page) authenticate with the
+participant's page key (header ``X-Participant-Key``), which the researcher page hands out; a
+key reaches only its own participant's plan, saved self-report and writes, never anybody
+else's data.  The researcher API needs the study's token
+(`teachermodel.app.database.Database.token`; header ``Authorization: Bearer TOKEN``).  Every
+write is one `teachermodel.app.store.Store` transaction, answered after its commit.
 
 Bodies are strict JSON: a number must be a JSON number (``"1.5"`` and ``true`` are refused),
 an integer an integer.  A press, and an action's end, must lie within its trial's span: from
 0 to the end of the trial's last action plus the model's ``attribution.max_delay``
 (`teachermodel.model.spec`), the longest delay a press may answer an action with.  Slider
 values and self-reports must lie within the sliders' ranges (`slider_ranges`, which the
-oracle page reads from ``/api/oracle``).
+slider page reads from ``/api/oracle``).
 
 Bad requests get a 4xx and ``{"error": "<one line>"}`` and change nothing: an unknown key
 (404), malformed JSON or a missing, extra, mistyped or out-of-range field (422), a press in a
@@ -40,7 +40,7 @@ from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
 from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
 
-__all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "oracle_labels", "slider_ranges"]
+__all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "replay_labels", "slider_ranges"]
 
 MAX_BODY_BYTES = 16_384
 """Largest request body accepted (a press is under 200 bytes)."""
@@ -53,7 +53,7 @@ SLIDERS = {
     "accuracy": (0.0, 1.0, 0.01),
 }
 """Each slider's ``(min, max, step)`` at time scale 1: the one definition of the ranges the
-oracle page shows and the server accepts (the delay in seconds, scaled by `slider_ranges`)."""
+slider page shows and the server accepts (the delay in seconds, scaled by `slider_ranges`)."""
 
 IDLE_S = 5.0
 """Seconds of silence, beyond the longest action, after which an unfinished trial counts as
@@ -115,7 +115,7 @@ class SelfReport(_Body):
 
 
 class SliderEvent(_Body):
-    """One slider move at ``t`` seconds on the oracle page's clock."""
+    """One slider move at ``t`` seconds on the slider page's clock."""
 
     id: ClientId
     t: Annotated[float, Field(ge=0.0, le=86_400.0, allow_inf_nan=False)]
@@ -130,7 +130,7 @@ class SavedReport(SelfReport):
 
 
 class Replay(_Body):
-    """A replay request of the oracle page: the slider values and the replay's number."""
+    """A replay request of the slider page: the slider values and the replay's number."""
 
     attributes: SelfReport
     replay: Annotated[int, Field(ge=0, le=1_000_000)]
@@ -147,8 +147,8 @@ def slider_ranges(time_scale: float) -> dict[str, dict[str, float]]:
     return out
 
 
-def oracle_labels(robot: Robot, attributes: SelfReport, participant: str, replay: int) -> dict:
-    """The simulated teacher's labels on one replayed trajectory (the oracle page's robot).
+def replay_labels(robot: Robot, attributes: SelfReport, participant: str, replay: int) -> dict:
+    """The simulated teacher's labels on one replayed trajectory (the slider page's robot).
 
     The teacher is `teachermodel.training.teacher.SimulatedTeacher` with the slider values, the
     paper's hard threshold (κ = ∞) and a fixed delay (σ_δ = 0); the trajectory is number
@@ -333,7 +333,7 @@ def create_app(
 
     @app.get("/api/oracle")
     def get_oracle(who: Who) -> dict:
-        """The oracle page's sliders: their ranges, the perfect oracle they start at, and the
+        """The slider page's sliders: their ranges, the perfect teacher they start at, and the
         participant's saved self-report (None before the first save)."""
         start = dict(zip(ATTRIBUTES, PERFECT_ORACLE, strict=True))
         return {
@@ -347,7 +347,7 @@ def create_app(
     def replay(body: Replay, who: Who) -> dict:
         """One trajectory with the simulated teacher's labels for the slider values."""
         _within(body.attributes.model_dump(), ranges)
-        return oracle_labels(robot, body.attributes, who, body.replay)
+        return replay_labels(robot, body.attributes, who, body.replay)
 
     @app.post("/api/slider-events")
     def slider_event(body: SliderEvent, who: Who) -> dict:

@@ -1,72 +1,31 @@
-"""The study app's storage: one SQLite file in the study directory, WAL mode.
+"""The study app's records and the rules of every write, kept in the study's database
+(`teachermodel.app.database`).
 
-Every write is one transaction (``BEGIN IMMEDIATE`` … ``COMMIT``, ``synchronous=FULL``), done
-before the server answers, so whatever was acknowledged survives a closed tab, a crashed
-browser or a killed server.  Rows that a client creates carry a client-generated id (presses,
-trials, slider events, self-reports) or a natural key (an action is its trial and step); a
-retried request with the same id and the same content is acknowledged again and stored once,
-the same id with other content is a conflict.  A problem with a request raises `Rejected`
-(an HTTP status and a one-line reason) and changes nothing.
+Every write is one transaction, done before the server answers, so whatever was acknowledged
+survives a closed tab, a crashed browser or a killed server.  Rows that a client creates
+carry a client-generated id (presses, trials, slider events, self-reports) or a natural key
+(an action is its trial and step); a retried request with the same id and the same content
+is acknowledged again and stored once, the same id with other content is a conflict.  A
+problem with a request raises `Rejected` (an HTTP status and a one-line reason) and changes
+nothing.
 
 Participant ids are compared case-insensitively (``p01`` finds ``P01``, stored as first
 typed).  A trial is *finished* once its page says so, *running* while its page keeps
 writing (`Store.sessions`), else *interrupted*; a reset trial keeps its rows, is renamed
 ``<session>-reset<k>`` and listed in the ``resets`` table, and its session can start again.
 Every self-report save is kept (``self_report_saves``); the latest is the self-report.
-The researcher token is a stored setting (`Store.token`).
 """
 
 from __future__ import annotations
 
-import json
 import secrets
 import sqlite3
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
 
+from teachermodel.app.database import Database
 from teachermodel.attributes import ATTRIBUTES
-from teachermodel.errors import StudyError
 
-__all__ = ["DB_NAME", "Rejected", "Store"]
-
-DB_NAME = "study.sqlite"
-"""The database's file name inside the study directory."""
-
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS settings (name TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS participants (
-    participant TEXT PRIMARY KEY, key TEXT UNIQUE NOT NULL, created REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS trials (
-    id TEXT PRIMARY KEY, participant TEXT NOT NULL REFERENCES participants,
-    session TEXT NOT NULL, trajectory INTEGER NOT NULL, started REAL NOT NULL,
-    finished REAL, UNIQUE (participant, session));
-CREATE TABLE IF NOT EXISTS actions (
-    trial TEXT NOT NULL REFERENCES trials, step INTEGER NOT NULL, state INTEGER NOT NULL,
-    action INTEGER NOT NULL, t_start REAL NOT NULL, duration REAL NOT NULL,
-    received REAL NOT NULL, PRIMARY KEY (trial, step));
-CREATE TABLE IF NOT EXISTS presses (
-    id TEXT PRIMARY KEY, trial TEXT NOT NULL REFERENCES trials, t REAL NOT NULL,
-    value INTEGER NOT NULL, received REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS slider_events (
-    id TEXT PRIMARY KEY, participant TEXT NOT NULL REFERENCES participants, t REAL NOT NULL,
-    attribute TEXT NOT NULL, value REAL NOT NULL, received REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS self_reports (
-    participant TEXT PRIMARY KEY REFERENCES participants, id TEXT UNIQUE NOT NULL,
-    frequency REAL NOT NULL, delay REAL NOT NULL, strictness REAL NOT NULL, bias REAL NOT NULL,
-    accuracy REAL NOT NULL, saved REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS self_report_saves (
-    id TEXT PRIMARY KEY, participant TEXT NOT NULL REFERENCES participants,
-    frequency REAL NOT NULL, delay REAL NOT NULL, strictness REAL NOT NULL, bias REAL NOT NULL,
-    accuracy REAL NOT NULL, saved REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS resets (
-    trial TEXT PRIMARY KEY REFERENCES trials, session TEXT NOT NULL, reset REAL NOT NULL);
-CREATE INDEX IF NOT EXISTS presses_by_trial ON presses (trial);
--- a database from before self_report_saves existed: its history so far is its self-reports
-INSERT OR IGNORE INTO self_report_saves SELECT id, participant, frequency, delay, strictness,
-    bias, accuracy, saved FROM self_reports;
-"""
+__all__ = ["Rejected", "Store"]
 
 _SEEN = """SELECT t.id, t.session, max(t.started,
     coalesce((SELECT max(received) FROM actions WHERE trial = t.id), 0),
@@ -85,8 +44,10 @@ class Rejected(Exception):
         self.reason = reason
 
 
-class Store:
-    """The study database ``STUDY_DIR/study.sqlite`` (created on first use).
+class Store(Database):
+    """The study's records in its database (`teachermodel.app.database.Database`): who takes
+    part, their trials, actions, presses, slider moves and self-reports, and the rules every
+    write keeps (see the module docstring).
 
     Parameters
     ----------
@@ -98,68 +59,6 @@ class Store:
     StudyError
         ``study.sqlite`` exists but is not a readable SQLite database.
     """
-
-    def __init__(self, study_dir):
-        self.path = Path(study_dir) / DB_NAME
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            with sqlite3.connect(self.path) as conn:
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.executescript(_SCHEMA)
-            conn.close()
-        except sqlite3.DatabaseError as exc:
-            raise StudyError(f"not a study app database ({exc})", file=self.path) from None
-
-    @contextmanager
-    def transaction(self, write: bool = True) -> Iterator[sqlite3.Connection]:
-        """One transaction on a fresh connection: committed on success, rolled back on error.
-
-        A write transaction takes the write lock at once (``BEGIN IMMEDIATE``); a read-only
-        one (``write=False``) reads one consistent snapshot without blocking writers.
-        """
-        conn = sqlite3.connect(self.path, timeout=30, isolation_level=None)
-        conn.row_factory = sqlite3.Row
-        try:
-            conn.execute("PRAGMA synchronous=FULL")
-            conn.execute("PRAGMA foreign_keys=ON")
-            conn.execute("BEGIN IMMEDIATE" if write else "BEGIN")
-            try:
-                yield conn
-            except BaseException:
-                conn.execute("ROLLBACK")
-                raise
-            conn.execute("COMMIT")
-        finally:
-            conn.close()
-
-    def settings(self, defaults: dict) -> dict:
-        """The study's settings (JSON values) named in ``defaults``: those stored, else the
-        default, now stored.
-
-        The first server run of a study fixes its settings (task, seed, trials, time scale),
-        so that every participant gets the same design and ``app export`` knows it.
-        """
-        with self.transaction() as conn:
-            stored = {
-                r["name"]: json.loads(r["value"])
-                for r in conn.execute("SELECT name, value FROM settings")
-            }
-            for name, value in defaults.items():
-                if name not in stored:
-                    conn.execute("INSERT INTO settings VALUES (?, ?)", (name, json.dumps(value)))
-                    stored[name] = value
-            return {name: stored[name] for name in defaults}
-
-    def token(self, given: str | None = None) -> str:
-        """The researcher token: ``given`` (now stored), else the stored one, else a new one
-        (stored), so that a restarted server keeps its researcher pages working."""
-        with self.transaction() as conn:
-            row = conn.execute("SELECT value FROM settings WHERE name = 'token'").fetchone()
-            token = given or (json.loads(row["value"]) if row else secrets.token_urlsafe(24))
-            conn.execute(
-                "INSERT OR REPLACE INTO settings VALUES ('token', ?)", (json.dumps(token),)
-            )
-            return token
 
     # ---- participants -------------------------------------------------------------------
 
@@ -372,7 +271,7 @@ class Store:
             )
             return True
 
-    # ---- oracle modification (self-report) ----------------------------------------------
+    # ---- the slider page (self-report) --------------------------------------------------
 
     def add_slider_event(
         self, participant: str, event: str, t: float, attribute: str, value: float
@@ -419,25 +318,6 @@ class Store:
                 "SELECT * FROM self_reports WHERE participant = ?", (participant,)
             ).fetchone()
         return None if row is None else {a: row[a] for a in ATTRIBUTES}
-
-    # ---- reading everything (researcher, export) ----------------------------------------
-
-    def dump(self) -> dict[str, list[dict]]:
-        """Every table as a list of row dicts (one consistent snapshot)."""
-        with self.transaction(write=False) as conn:
-            return {
-                table: [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
-                for table in (
-                    "participants",
-                    "trials",
-                    "actions",
-                    "presses",
-                    "slider_events",
-                    "self_reports",
-                    "self_report_saves",
-                    "resets",
-                )
-            }
 
 
 def _trial(

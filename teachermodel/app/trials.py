@@ -44,7 +44,7 @@ class Step:
     """One recorded action: state, action, nominal start and duration (s), where things are.
 
     ``arm``/``sphero`` are the cells before the action, ``arm_after`` the arm's cell after it;
-    ``rank`` is the action's rank under ``q_star`` (the oracle page's simulated teacher needs
+    ``rank`` is the action's rank under ``q_star`` (the slider page's simulated teacher needs
     it; the feedback page is never sent it).
     """
 

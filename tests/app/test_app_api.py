@@ -235,7 +235,7 @@ def test_the_oracle_page_reproduces_the_simulated_teachers_statistics(served, ke
         a, b = ours[attribute].to_numpy(), theirs[attribute].to_numpy()
         se = math.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
         assert abs(a.mean() - b.mean()) <= 4 * se + 1e-12, attribute
-    # and the page did run these attributes, not the perfect oracle it starts from
+    # and the page did run these attributes, not the perfect teacher it starts from
     assert ours["frequency"].mean() < 0.9 and ours["accuracy"].mean() < 0.9
 
 

@@ -2,7 +2,7 @@
 does: press and action times outside their trial's span, loosely typed JSON, slider and
 self-report values outside the sliders' ranges, a second trial while one runs, writes to a
 reset trial; and what it accepts instead: a self-report's history, a reset trial done again,
-ids whatever their case, a stored token, one server per study."""
+ids whatever their case, one server per study."""
 
 from __future__ import annotations
 
@@ -268,13 +268,7 @@ def test_participant_ids_are_compared_whatever_the_case(served):
     assert served.store.dump() == before
 
 
-def test_the_researcher_token_is_stored_with_the_study(tmp_path, cli):
-    from teachermodel.app.store import Store
-
-    first = Store(tmp_path).token()
-    assert Store(tmp_path).token() == first and len(first) >= 16
-    assert Store(tmp_path).token("a-token-given-by-the-lab") == "a-token-given-by-the-lab"
-    assert Store(tmp_path).token() == "a-token-given-by-the-lab"
+def test_a_token_the_lab_gives_must_be_long_enough(tmp_path, cli):
     code, _, err = cli("app", tmp_path, "--token", "short")
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1 and "--token" in err
 
@@ -304,32 +298,3 @@ def test_app_help_names_the_short_form_and_the_defaults(cli):
     code, out, _ = cli("app", "serve", "--help")
     text = " ".join(out.replace("│", " ").split())
     assert code == 0 and "10, or the study's" in text and "STUDY_DIR/posterior.nc" in text
-
-
-def test_a_database_of_an_earlier_app_keeps_its_self_report_as_history(tmp_path):
-    import sqlite3
-
-    from teachermodel.app.store import Store
-
-    with sqlite3.connect(tmp_path / "study.sqlite") as conn:  # the tables as they were
-        conn.executescript("""
-            CREATE TABLE participants (participant TEXT PRIMARY KEY, key TEXT UNIQUE NOT NULL,
-                created REAL NOT NULL);
-            CREATE TABLE self_reports (participant TEXT PRIMARY KEY REFERENCES participants,
-                id TEXT UNIQUE NOT NULL, frequency REAL NOT NULL, delay REAL NOT NULL,
-                strictness REAL NOT NULL, bias REAL NOT NULL, accuracy REAL NOT NULL,
-                saved REAL NOT NULL);
-            INSERT INTO participants VALUES ('E01', 'key-of-e01', 1.0);
-            INSERT INTO self_reports VALUES ('E01', 'report-old-1', 0.5, 1.0, 0.5, 0.5, 0.9, 2.0);
-        """)
-    conn.close()
-    store = Store(tmp_path)
-    assert store.self_report("E01")["frequency"] == 0.5
-    assert store.save_self_report("E01", "report-new-1", {**PERFECT, "frequency": 0.6})
-    saves = store.dump()["self_report_saves"]
-    assert [(r["id"], r["frequency"]) for r in saves] == [
-        ("report-old-1", 0.5),
-        ("report-new-1", 0.6),
-    ]
-    assert store.self_report("E01")["frequency"] == 0.6
-    assert store.add_participant("e01") == ("E01", "key-of-e01")

@@ -2,7 +2,7 @@
 // runs the §4b simulated teacher on a replayed trajectory and returns its labels; the page
 // only draws them at their times.  Every slider change is logged with its time.  The
 // sliders' ranges, and the values they start at (the saved self-report, else the perfect
-// oracle), come from the server (/api/oracle).
+// teacher), come from the server (/api/oracle).
 "use strict";
 
 const NAMES = ["frequency", "delay", "strictness", "bias", "accuracy"];
