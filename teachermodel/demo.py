@@ -12,7 +12,7 @@ A thin sequence of library calls, nothing else; every step is what a user would 
    (`teachermodel.analysis.summary.participants`) and compare them
    (`teachermodel.analysis.compare.fits`: LOO, prior → posterior shift, the §6.2.3 Spearman table,
    self-knowledge);
-4. draw the figures (`teachermodel.plots.convergence`, `teachermodel.plots.fits`): trace
+4. draw the figures (`teachermodel.plots`): trace
    and rank plots, the forest plot of the attributes, the paper's Figure 5, posterior
    predictive checks, self-report calibration;
 5. train Q-TAMER on the study's task (`teachermodel.training.sweep.train_conditions`, the JAX
@@ -166,7 +166,6 @@ def run_pipeline(
     from teachermodel.model import fit_study, make_config, posterior, predictive
     from teachermodel.outputs import write_table
     from teachermodel.plots import convergence
-    from teachermodel.plots import fits as fit_figures
     from teachermodel.study import extract, logs, simulate
     from teachermodel.training import curves, sweep
     from teachermodel.training.qtamer import QTamerConfig
@@ -253,17 +252,13 @@ def run_pipeline(
     for prior, tree in trees.items():
         made.append(convergence.trace(tree, figs / f"trace_{prior}.png"))
         made.append(convergence.rank(tree, figs / f"rank_{prior}.png"))
-        made.append(fit_figures.ppc(tree, figs / f"ppc_{prior}.png"))
+        made.append(plots.ppc(tree, figs / f"ppc_{prior}.png"))
+    made.append(plots.forest(summaries, figs / "forest.png", extracted=extracted, truth=truth))
     made.append(
-        fit_figures.forest(summaries, figs / "forest.png", extracted=extracted, truth=truth)
+        plots.figure5(extracted, summaries["population"], study.self_reports, figs / "figure5.png")
     )
     made.append(
-        fit_figures.figure5(
-            extracted, summaries["population"], study.self_reports, figs / "figure5.png"
-        )
-    )
-    made.append(
-        fit_figures.calibration(
+        plots.calibration(
             trees["calibrated"], figs / "calibration.png", summary=summaries["calibrated"]
         )
     )

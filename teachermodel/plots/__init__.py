@@ -2,9 +2,10 @@
 one PNG atomically; none computes anything a notebook could not get from the library.
 
 `style` (`pyplot`, the atomic `save_figure`, colours) is shared by `learning` (learning
-curves, the paper's Figure 3), `convergence` (trace and rank plots), `fits` (forest, Figure 5,
-predictive checks, self-knowledge) and `robustness` (a robustness run's figures, which
-`report` writes with its tables and ``report.md``).
+curves, the paper's Figure 3), `convergence` (trace and rank plots), `fits` (the fitted
+attributes: forest, Figure 5), `predictive` (predictive checks), `selfreports` (self-report
+against fitted value) and `robustness` (a robustness run's figures, which `report` writes
+with its tables and ``report.md``).
 
 The names below load their modules on first use, so importing this package is instant.
 """
@@ -31,8 +32,8 @@ _HOME = {
     "rank": "convergence",
     "forest": "fits",
     "figure5": "fits",
-    "ppc": "fits",
-    "calibration": "fits",
+    "ppc": "predictive",
+    "calibration": "selfreports",
 }
 
 

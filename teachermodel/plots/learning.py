@@ -32,7 +32,7 @@ def learning_curves(
     mean over seeds with a ± 1 sd band.
 
     With an ``attribute`` column (a sweep): one panel per attribute varied, a colour per
-    value, and in every panel the conditions that vary no attribute: the perfect oracle
+    value, and in every panel the conditions that vary no attribute: the perfect teacher
     (condition ``"perfect"``) in red, the no-teacher baseline (``"none"``) dashed grey, any
     other (an attribute sweep's ``"base"`` teacher) dotted black. Without attributes: one
     panel, one line per condition. Returns ``path``.
@@ -95,7 +95,7 @@ def _references(ax, avg: pd.DataFrame, refs: list[str]) -> None:
     for name in refs:
         frame = avg[avg["condition"] == name]
         if name == "perfect":
-            _band(ax, frame, "perfect oracle", PERFECT_COLOR)
+            _band(ax, frame, "perfect teacher", PERFECT_COLOR)
         elif name == "none":
             _band(ax, frame, "no teacher", NONE_COLOR, ls="--")
         else:

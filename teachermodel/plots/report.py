@@ -23,7 +23,7 @@ __all__ = ["summarize", "write"]
 def summarize(table: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
     """Per rule: teachers, share failed (95% Wilson interval), median and 5–95% range of the
     final return, median AUC, the share that reaches the level, and the references' mean
-    final return (perfect oracle under that rule; no teacher)."""
+    final return (perfect teacher under that rule; no teacher)."""
     none = references.loc[references["condition"] == "none", "final"].mean()
     rows = []
     for rule, part in table.groupby("rule", sort=False):
@@ -100,7 +100,7 @@ def markdown(
         f"{plan.teachers} teachers ({who}, seed {plan.seed}) × {plan.episodes} episodes, "
         f"rules {', '.join(plan.rules)}"
         + (f" (the aware rule believes in: {plan.belief})" if "aware" in plan.rules else "")
-        + f"; references: the perfect oracle and no teacher on {plan.references} seeds.",
+        + f"; references: the perfect teacher and no teacher on {plan.references} seeds.",
         "",
         f"**Failed**: final return (mean of the last {plan.window} episodes) below "
         f"{level:.2f} = the no-teacher mean final return less twice its sd over the "
@@ -108,7 +108,7 @@ def markdown(
         f"{plan.window}-episode average reaches {level:.2f}.",
         "",
         "| rule | teachers | failed (95% interval) | final median [5%, 95%] | AUC median | "
-        "reach the level | perfect oracle final | no teacher final |",
+        "reach the level | perfect teacher final | no teacher final |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in summary.itertuples():

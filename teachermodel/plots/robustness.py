@@ -17,13 +17,10 @@ __all__ = ["attributes", "curves", "distribution", "failure"]
 def distribution(
     table: pd.DataFrame, references: pd.DataFrame, level: float, path, *, title: str | None = None
 ) -> Path:
-    """Histogram of the teachers' final return per rule, with the perfect oracle's and no
+    """Histogram of the teachers' final return per rule, with the perfect teacher's and no
     teacher's mean final return and the failure level as vertical lines."""
-    plt = style.pyplot()
     rules = list(dict.fromkeys(table["rule"]))
-    fig, axes = plt.subplots(
-        1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False, sharey=True
-    )
+    fig, axes = _per_rule(rules)
     lo = min(table["final"].min(), references["final"].min())
     hi = max(table["final"].max(), references["final"].max())
     edges = np.linspace(lo, hi if hi > lo else lo + 1, 31)
@@ -34,36 +31,30 @@ def distribution(
         perfect = references.loc[
             (references["condition"] == "perfect") & (references["rule"] == rule), "final"
         ].mean()
-        ax.axvline(perfect, color="tab:green", label="perfect oracle")
-        ax.axvline(none, color="black", label="no teacher")
-        ax.axvline(level, color="tab:red", ls="--", label="failure level")
+        ax.axvline(perfect, color=style.PERFECT_COLOR, label="perfect teacher")
+        ax.axvline(none, color=style.NONE_COLOR, ls="--", label="no teacher")
+        ax.axvline(level, color="tab:orange", ls=":", label="failure level")
         ax.set_title(f"{rule}: {part['failed'].mean():.0%} fail")
         ax.set_xlabel("final return")
     axes[0][0].set_ylabel("teachers")
     # a fixed place: loc="best" searches the bars, which can take seconds (and warns)
     axes[0][-1].legend(fontsize=7, loc="upper left")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return style.save_figure(fig, path)
+    return _save(fig, path, title)
 
 
 def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = None) -> Path:
     """Learning curves per rule (one panel each): the kept teachers' mean moving-average
-    return with its 10–90% range over teachers, the perfect oracle under that rule and no
+    return with its 10–90% range over teachers, the perfect teacher under that rule and no
     teacher (``curves.parquet`` of a robustness run)."""
     from teachermodel.training.curves import moving_average
 
-    plt = style.pyplot()
     # per rule: the rules' runs share their seeds (common random numbers)
     avg = pd.concat(
         [moving_average(part, window) for _, part in table.groupby("rule", sort=False)],
         ignore_index=True,
     )
     rules = list(dict.fromkeys(avg["rule"]))
-    fig, axes = plt.subplots(
-        1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False, sharey=True
-    )
+    fig, axes = _per_rule(rules)
     none = avg[avg["condition"] == "none"].groupby("episode")["average"].mean()
     for ax, rule in zip(axes[0], rules, strict=True):
         part = avg[(avg["rule"] == rule) & (avg["condition"] == "teacher")]
@@ -83,7 +74,7 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
         ax.plot(
             perfect.groupby("episode")["average"].mean(),
             color=style.PERFECT_COLOR,
-            label="perfect oracle",
+            label="perfect teacher",
         )
         ax.plot(none, color=style.NONE_COLOR, ls="--", label="no teacher")
         ax.set_title(rule)
@@ -92,10 +83,7 @@ def curves(table: pd.DataFrame, path, *, window: int = 50, title: str | None = N
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"return, mean of last {window} episodes")
     axes[0][-1].legend(fontsize=7, loc="lower right")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return style.save_figure(fig, path)
+    return _save(fig, path, title)
 
 
 def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
@@ -121,17 +109,13 @@ def attributes(bins: pd.DataFrame, path, *, title: str | None = None) -> Path:
     axes[0][0].set_ylabel("final return")
     axes[1][0].set_ylabel("share failed")
     axes[0][-1].legend(fontsize=7, loc="upper right")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    return style.save_figure(fig, path)
+    return _save(fig, path, title)
 
 
 def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Path:
     """Logistic-regression coefficients of failure per standardised attribute with 95%
     intervals (`teachermodel.training.outcomes.explain`), one marker per rule; an empty table
-    (nothing
-    to explain) gives a figure that says so."""
+    (nothing to explain) gives a figure that says so."""
     plt = style.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     if coefficients.empty:
@@ -164,5 +148,19 @@ def failure(coefficients: pd.DataFrame, path, *, title: str | None = None) -> Pa
         ax.legend(fontsize=7, loc="lower right")
     if title:
         ax.set_title(title, fontsize=9)
+    return _save(fig, path, None)
+
+
+def _per_rule(rules: list[str]):
+    """A figure of one panel per rule, side by side, sharing the y axis."""
+    return style.pyplot().subplots(
+        1, len(rules), figsize=(4.2 * len(rules), 3.4), squeeze=False, sharey=True
+    )
+
+
+def _save(fig, path, title: str | None) -> Path:
+    """``title`` above the panels (if any), a tight layout, the PNG written atomically."""
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return style.save_figure(fig, path)

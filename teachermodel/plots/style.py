@@ -11,7 +11,8 @@ from teachermodel.outputs import atomic_file
 __all__ = ["BASE_COLOR", "NONE_COLOR", "PERFECT_COLOR", "fit_label", "pyplot", "save_figure"]
 
 PERFECT_COLOR = "tab:red"
-"""The perfect oracle's colour, in every figure that shows it."""
+"""The perfect teacher's colour in the figures of training runs (learning curves,
+robustness); the attribute panels of `teachermodel.plots.fits` mark its values in black."""
 NONE_COLOR = "0.35"
 """The no-teacher baseline's colour (dashed)."""
 BASE_COLOR = "black"

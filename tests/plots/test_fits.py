@@ -11,9 +11,7 @@ import numpy as np
 import pytest
 from pngs import assert_png, capture_figures, labelled, legend_texts, segments
 
-from teachermodel.attributes import ATTRIBUTES
-from teachermodel.errors import StudyError
-from teachermodel.model.posterior import SAMPLE_DIMS
+from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
 from teachermodel.plots import fits
 
 POPULATION = ["population", "new_participant"]
@@ -41,48 +39,6 @@ def figures(monkeypatch):
     return capture_figures(monkeypatch, fits)
 
 
-# ---- posterior predictive checks --------------------------------------------------------
-
-
-@pytest.mark.parametrize("group", ["posterior_predictive", "prior_predictive"])
-def test_ppc(group, tiny, tmp_path, figures):
-    assert_png(fits.ppc(tiny.tree, tmp_path / "ppc.png", group=group))
-    (fig,) = figures
-    kind = group.replace("_", " ")
-    draws, observed = tiny.tree[group].to_dataset(), tiny.tree["observed_data"]
-    people = [str(p) for p in draws["participant"].values]
-    n = draws.sizes["chain"] * draws.sizes["draw"]
-    assert fig._suptitle.get_text().startswith(f"{kind.capitalize()} check")
-    assert f"({n} simulated studies)" in fig._suptitle.get_text()
-    assert [ax.get_ylabel().split("\n")[0] for ax in fig.axes] == list(ATTRIBUTES)
-    assert [t.get_text() for t in fig.axes[-1].get_xticklabels()] == people
-    assert legend_texts(fig.axes[0].get_legend()) == [
-        "observed (§4a of the study's presses)",
-        f"{kind} mean",
-        f"{kind} 50% interval",
-        f"{kind} 90% interval",
-    ]
-    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
-        dots = labelled(ax, "observed (§4a of the study's presses)")
-        np.testing.assert_array_equal(dots.get_xdata(), np.arange(len(people)))
-        np.testing.assert_allclose(dots.get_ydata(), observed[a].sel(participant=people))
-        mean = labelled(ax, f"{kind} mean")
-        np.testing.assert_allclose(mean.get_ydata(), draws[a].mean(SAMPLE_DIMS, skipna=True))
-        for label, probs in (
-            (f"{kind} 50% interval", [0.25, 0.75]),
-            (f"{kind} 90% interval", [0.05, 0.95]),
-        ):
-            ends = segments(labelled(ax, label))
-            np.testing.assert_array_equal(
-                ends[..., 0], np.repeat(np.arange(len(people)), 2).reshape(-1, 2)
-            )
-            q = draws[a].quantile(probs, dim=SAMPLE_DIMS, skipna=True).values
-            np.testing.assert_allclose(ends[..., 1], q.T)
-
-
-# ---- forest -----------------------------------------------------------------------------
-
-
 def _participant_at(fig):
     """``y -> participant`` of a forest plot: the participant tick nearest ``y``."""
     ticks = fig.axes[0].get_yticks()
@@ -104,14 +60,14 @@ def _assert_forest(fig, fits_, marks):
     first = next(iter(fits_.values()))
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == list(first["participant"])
     assert legend_texts(fig.legends[0]) == [
-        "perfect oracle",
+        "perfect teacher",
         *[f"{n}: mean, 90% interval" for n in fits_],
         *marks,
     ]
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         assert ax.get_title() == a
         np.testing.assert_array_equal(
-            labelled(ax, "perfect oracle").get_xdata(), [fits.PERFECT_ORACLE[a]] * 2
+            labelled(ax, "perfect teacher").get_xdata(), [getattr(PERFECT_ORACLE, a)] * 2
         )
         means = [line for line in ax.lines if line.get_marker() == "o"]
         assert len(means) == len(fits_)
@@ -201,56 +157,3 @@ def test_figure5(tiny, tables, tmp_path, figures):
     )
     _assert_blobs(one, {"extracted (§4a)": extracted})
     assert f"({len(extracted)} participants;" in three._suptitle.get_text()
-
-
-# ---- self-reports -----------------------------------------------------------------------
-
-
-def test_calibration(tiny, tables, tmp_path, figures):
-    assert_png(fits.calibration(tiny.tree, tmp_path / "cal.png", summary=tables[1]))
-    (fig,) = figures
-    fitted_ = tables[1].set_index("participant")
-    reports = tiny.study.self_reports.set_index("participant")
-    people = list(reports.index)
-    beta = tiny.tree["posterior"]["report_beta"]
-    assert legend_texts(fig.legends[0]) == [
-        "participant (posterior mean, 90% interval)",
-        "report at a slider bound (censored)",
-        "calibrated model: median report link⁻¹(α+β·θ), 90% band",
-        "report = fitted (perfect self-knowledge)",
-    ]
-    for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
-        b = beta.sel(attribute=a)
-        lo, hi = b.quantile([0.05, 0.95], dim=SAMPLE_DIMS).values
-        assert ax.get_title() == f"{a}: β = {float(b.mean()):.2f} [{lo:.2f}, {hi:.2f}]"
-        inside = labelled(ax, "participant (posterior mean, 90% interval)")
-        bound = labelled(ax, "report at a slider bound (censored)")
-        # fitdata: every accuracy report is at the slider bound (1), no other report is
-        assert len(bound.get_xdata()) == (len(people) if a == "accuracy" else 0)
-        shown = np.r_[
-            np.c_[inside.get_xdata(), inside.get_ydata()],
-            np.c_[bound.get_xdata(), bound.get_ydata()],
-        ]
-        mean, report = fitted_.loc[people, a].to_numpy(), reports.loc[people, a].to_numpy()
-        np.testing.assert_allclose(
-            shown[np.argsort(shown[:, 0])], np.c_[mean, report][np.argsort(mean)]
-        )
-        ends = segments(ax.collections[0])  # the 90% intervals, at the report's height
-        given = np.isfinite(report)  # a missing report: no interval drawn
-        assert np.isnan(ends[~given]).all()
-        np.testing.assert_allclose(ends[given, 0, 1], report[given])
-        np.testing.assert_allclose(ends[given, 0, 0], fitted_.loc[people, f"{a}_lo"][given])
-        np.testing.assert_allclose(ends[given, 1, 0], fitted_.loc[people, f"{a}_hi"][given])
-        identity = labelled(ax, "report = fitted (perfect self-knowledge)")
-        np.testing.assert_array_equal(identity.get_xdata(), identity.get_ydata())
-
-
-def test_calibration_needs_a_calibrated_fit(tiny, tmp_path):
-    post = tiny.tree["posterior"].to_dataset()
-    population = fitted.replace_groups(
-        tiny.tree, posterior=post.drop_vars(["report_alpha", "report_beta", "report_omega"])
-    )
-    population.attrs["prior_mode"] = "population"
-    with pytest.raises(StudyError, match="calibrated"):
-        fits.calibration(population, tmp_path / "cal.png")
-    assert not (tmp_path / "cal.png").exists()

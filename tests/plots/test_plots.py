@@ -47,7 +47,7 @@ def test_failed_save_keeps_the_old_file_and_leaves_nothing_else(tmp_path):
 def _curves(episodes=30, seeds=(0, 1, 2)):
     """Tidy curves (columns of `teachermodel.training.sweep.CURVE_COLUMNS`) with random
     returns: the references, a condition ``slow`` without attribute and three attribute
-    conditions; the perfect oracle's first episodes far below −300."""
+    conditions; the perfect teacher's first episodes far below −300."""
     rng = np.random.default_rng(0)
     runs = [
         ("perfect", None, np.nan),
@@ -103,11 +103,11 @@ def _assert_band(ax, label, runs, window):
 
 
 def _assert_references(ax, curves, window):
-    perfect = _assert_band(ax, "perfect oracle", curves[curves["condition"] == "perfect"], window)
+    perfect = _assert_band(ax, "perfect teacher", curves[curves["condition"] == "perfect"], window)
     none = _assert_band(ax, "no teacher", curves[curves["condition"] == "none"], window)
     assert same_color(perfect.get_color(), style.PERFECT_COLOR)
     assert none.get_linestyle() == "--"
-    assert ax.get_ylim()[0] == -300.0  # the perfect oracle's first episodes are cut off
+    assert ax.get_ylim()[0] == -300.0  # the perfect teacher's first episodes are cut off
 
 
 def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
@@ -117,7 +117,7 @@ def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
     assert_png(plots.learning_curves(curves, tmp_path / "one.png", window=5, title="t"))
     (fig,) = figures
     (ax,) = fig.axes
-    assert legend_texts(ax.get_legend()) == ["slow", "perfect oracle", "no teacher"]
+    assert legend_texts(ax.get_legend()) == ["slow", "perfect teacher", "no teacher"]
     _assert_band(ax, "slow", curves[curves["condition"] == "slow"], 5)
     _assert_references(ax, curves, 5)
     assert ax.get_ylabel() == "return, mean of last 5 episodes"
@@ -134,7 +134,7 @@ def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
     shown = {"delay (s)": {"0.5": "delay=0.5", "1": "delay=1"}, "bias": {"1": "bias=1"}}
     for ax in visible:
         labels = shown[ax.get_title()]
-        assert legend_texts(ax.get_legend()) == [*labels, "perfect oracle", "no teacher", "slow"]
+        assert legend_texts(ax.get_legend()) == [*labels, "perfect teacher", "no teacher", "slow"]
         for label, condition in labels.items():
             _assert_band(ax, label, curves[curves["condition"] == condition], 4)
         _assert_references(ax, curves, 4)
