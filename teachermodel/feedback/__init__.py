@@ -4,8 +4,9 @@
 `process` holds the attributes, outcome probabilities, the noise/respond split and the
 samplers; `likelihood` the shared log-density pieces and `latest` from presses;
 `statistics` the `latest` sufficient statistics and the likelihood of any assignment's
-statistics; `attribution` the banded sum over press → action assignments;
-`assignment` exact draws of that assignment and their sufficient statistics.
+statistics; `candidates` the actions each press can answer and `attribution` the banded
+sum over press → action assignments; `assignment` exact draws of that assignment and their
+sufficient statistics.
 Modelling choices (details in each docstring):
 
 - a press answers only an action that started strictly before it (t_i < tau, delay > 0);
@@ -23,13 +24,15 @@ from teachermodel.feedback.assignment import (
     sample_assignment,
 )
 from teachermodel.feedback.attribution import (
-    AttributionData,
     AttributionWeights,
     Recursion,
-    attribution_band,
     attribution_weights,
     forward_filter,
     log_density_attribution,
+)
+from teachermodel.feedback.candidates import (
+    AttributionData,
+    attribution_band,
     prepare_attribution,
 )
 from teachermodel.feedback.likelihood import (

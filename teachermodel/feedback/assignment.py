@@ -22,12 +22,8 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from teachermodel.feedback.attribution import (
-    NEG,
-    AttributionData,
-    AttributionWeights,
-    Recursion,
-)
+from teachermodel.feedback.attribution import NEG, AttributionWeights, Recursion
+from teachermodel.feedback.candidates import AttributionData
 from teachermodel.feedback.statistics import LatestStatistics
 
 __all__ = ["Assignment", "assignment_statistics", "sample_assignment"]

@@ -10,12 +10,12 @@ recursion over presses (``scan``, the batch of sessions vectorised) whose state 
 answered action: one of the ``band`` latest actions that started before the press, or an
 aggregate of all earlier ones (with the silent actions up to the band folded in), so the sum
 is exact for the given ``max_delay`` (``inf``: no limit, the band grows to the session).
-`attribution_band` computes the band from the data. Cost O(M · band²) per session, memory
-O(M · band).
+Cost O(M · band²) per session, memory O(M · band).
 
 The recursion is split in three so that a fit pays for each part only as often as it
-changes: `prepare_attribution` (what depends only on the data: which actions each press can
-answer, their delays, the recursion's indices; once per fit), `attribution_weights` (the
+changes: `teachermodel.feedback.candidates.prepare_attribution` (what depends only on the
+data: which actions each press can answer, their delays, the recursion's indices; once per
+fit; with `attribution_band`, the band the data need), `attribution_weights` (the
 log-weights of every answer, silent action and stray under one teacher) and
 `forward_filter` (the recursion; with ``keep_states`` it also returns the state after every
 press, from which `teachermodel.feedback.assignment` samples an assignment backwards).
@@ -33,16 +33,18 @@ leaves those orders out, which is negligible in the same regime.)
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
 from functools import partial
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from teachermodel.feedback.candidates import (
+    AttributionData,
+    attribution_band,
+    prepare_attribution,
+)
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     delay_log_cdf,
@@ -50,93 +52,22 @@ from teachermodel.feedback.likelihood import (
     outcome_log_probabilities,
     per_session,
     per_session_rates,
-    prepare_batch,
     prepare_presses,
     stray_log_probability,
 )
 from teachermodel.feedback.process import Attributes
 
 __all__ = [
-    "AttributionData",
     "AttributionWeights",
     "Recursion",
-    "attribution_band",
     "attribution_weights",
     "forward_filter",
     "log_density_attribution",
-    "prepare_attribution",
 ]
 
 Array = Any
 _TINY = 1e-300  # floor of linear-space sums (log ≈ -690)
 NEG = -1e30  # "impossible" inside the recursion (finite: no NaN gradients)
-
-
-def attribution_band(
-    t_start, press_time, *, action_mask=None, press_mask=None, max_delay=math.inf
-) -> int:
-    """The band the `attribution` recursion needs for these (concrete) sessions: the largest
-    number of actions any valid press can answer (started before it, at most ``max_delay``
-    seconds before it); at least 1. Pass it as ``band`` when calling under ``jit``."""
-    t = np.atleast_2d(np.asarray(t_start, dtype=float))
-    tau = np.atleast_2d(np.asarray(press_time, dtype=float))
-    amask = np.ones(t.shape, bool) if action_mask is None else np.atleast_2d(action_mask)
-    pmask = np.ones(tau.shape, bool) if press_mask is None else np.atleast_2d(press_mask)
-    delta = tau[..., None, :] - t[..., :, None]
-    ok = amask[..., :, None] & pmask[..., None, :] & (delta > 0) & (delta <= max_delay)
-    return max(1, int(ok.sum(-2).max(initial=0)))
-
-
-@dataclass(frozen=True)
-class AttributionData:
-    """What the recursion needs from a batch of B sessions (N actions, M presses), computed
-    once from the data by `prepare_attribution`; a JAX pytree (``band`` is static).
-
-    Attributes
-    ----------
-    rank, action_mask : [B, N]
-        Action ranks (padding 1) and valid actions.
-    value, press_mask : [B, M]
-        Press signs (padding +1) and valid presses.
-    span : [B]
-        Each session's exposure for strays (seconds).
-    candidate : [B, M, K] int
-        The 0-based actions press j can answer, ``h_j - K + k`` for k = 0..K-1, where h_j
-        is the number of actions started before it (clipped into the row).
-    allowed : [B, M, K] bool
-        Whether press j may answer candidate k (a valid action, ``0 < delay <= max_delay``).
-    log_delay : [B, M, K]
-        log of the delay of press j after candidate k (0 where not allowed).
-    state_index : [B, M, K + 1] int
-        Index into the cumulative silent log-weights of the states after press j
-        (``b_j + o``, ``b_j = h_j - K``, clipped to [0, N]).
-    shift : [B, M] int
-        ``b_j - b_{j-1}``: how far the band moves at press j.
-    max_delay : float
-        The longest delay an answer may have (seconds).
-    band : int (static)
-        K, the candidates per press.
-    """
-
-    rank: Array
-    action_mask: Array
-    value: Array
-    press_mask: Array
-    span: Array
-    candidate: Array
-    allowed: Array
-    log_delay: Array
-    state_index: Array
-    shift: Array
-    max_delay: Array
-    band: int
-
-
-jax.tree_util.register_dataclass(
-    AttributionData,
-    meta_fields=["band"],
-    data_fields=[f.name for f in dataclasses.fields(AttributionData) if f.name != "band"],
-)
 
 
 class AttributionWeights(NamedTuple):
@@ -148,50 +79,6 @@ class AttributionWeights(NamedTuple):
     answer: Array
     silent: Array
     stray: Array
-
-
-@partial(jax.jit, static_argnames=("band",))
-def prepare_attribution(
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    *,
-    action_mask=None,
-    press_mask=None,
-    span=None,
-    max_delay=math.inf,
-    band: int,
-) -> AttributionData:
-    """`AttributionData` of padded sessions [B, N] / [B, M] (1-D: one session), for a
-    recursion of ``band`` candidates per press (at least `attribution_band` of the data)."""
-    rank, t, amask, tau, phi, pmask, span = prepare_batch(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span
-    )
-    n = t.shape[-1]
-    t_key = jnp.where(amask, t, jnp.inf)
-    h = jax.vmap(partial(jnp.searchsorted, side="left"))(t_key, jnp.where(pmask, tau, -jnp.inf))
-    h = jax.lax.cummax(jnp.where(pmask, h, 0), axis=1)  # padding repeats the last
-    c = h[..., None] - band + jnp.arange(band)  # 0-based candidate actions [B, M, K]
-    ci = jnp.clip(c, 0, max(n - 1, 0))
-    delta = tau[..., None] - jnp.take_along_axis(t[:, None, :], ci, -1)
-    allowed = pmask[..., None] & (c >= 0) & (c < h[..., None]) & (delta <= max_delay)
-    b = h - band
-    b_prev = jnp.concatenate([jnp.full((b.shape[0], 1), -band), b[:, :-1]], -1)
-    return AttributionData(
-        rank=rank,
-        action_mask=amask,
-        value=phi,
-        press_mask=pmask,
-        span=span,
-        candidate=ci,
-        allowed=allowed,
-        log_delay=jnp.log(jnp.where(allowed, delta, 1.0)),
-        state_index=jnp.clip(b[..., None] + jnp.arange(band + 1), 0, n),
-        shift=b - b_prev,
-        max_delay=jnp.asarray(max_delay, dtype=float),
-        band=band,
-    )
 
 
 def attribution_weights(
@@ -343,49 +230,18 @@ def log_density_attribution(
         band = attribution_band(
             t_start, press_time, action_mask=action_mask, press_mask=press_mask, max_delay=max_delay
         )
-    return _log_density_attribution(
-        attributes,
-        kappa,
-        delay_shape,
-        rank,
-        t_start,
-        press_time,
-        press_value,
-        action_mask,
-        press_mask,
-        stray_rate,
-        stray_plus,
-        span,
-        max_delay,
-        rates,
-        n_actions=n_actions,
-        band=band,
-    )
+    teacher = (attributes, kappa, delay_shape, stray_rate, stray_plus, rates)
+    sessions = (rank, t_start, press_time, press_value, action_mask, press_mask, span)
+    return _log_density_attribution(teacher, sessions, max_delay, n_actions=n_actions, band=band)
 
 
 @partial(jax.jit, static_argnames=("n_actions", "band"))
-def _log_density_attribution(
-    attributes,
-    kappa,
-    delay_shape,
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    action_mask,
-    press_mask,
-    stray_rate,
-    stray_plus,
-    span,
-    max_delay,
-    rates,
-    *,
-    n_actions,
-    band,
-):
-    rank, t, amask, tau, phi, pmask, span = prepare_presses(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span
-    )
+def _log_density_attribution(teacher, sessions, max_delay, *, n_actions, band):
+    """`log_density_attribution` under ``jit``: ``teacher`` is ``(attributes, kappa,
+    delay_shape, stray_rate, stray_plus, rates)``, ``sessions`` what `prepare_presses`
+    takes."""
+    attributes, kappa, delay_shape, stray_rate, stray_plus, rates = teacher
+    rank, t, amask, tau, phi, pmask, span = prepare_presses(*sessions)
     params = [
         Attributes(*map(jnp.asarray, attributes)),
         kappa,
