@@ -45,20 +45,9 @@ class Rejected(Exception):
 
 
 class Store(Database):
-    """The study's records in its database (`teachermodel.app.database.Database`): who takes
-    part, their trials, actions, presses, slider moves and self-reports, and the rules every
-    write keeps (see the module docstring).
-
-    Parameters
-    ----------
-    study_dir
-        The study directory (created if missing).
-
-    Raises
-    ------
-    StudyError
-        ``study.sqlite`` exists but is not a readable SQLite database.
-    """
+    """The study's records in its database: who takes part, their trials, actions, presses,
+    slider moves and self-reports, and the rules every write keeps (see the module
+    docstring).  Opened as `teachermodel.app.database.Database` is: ``Store(study_dir)``."""
 
     # ---- participants -------------------------------------------------------------------
 

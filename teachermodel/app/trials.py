@@ -1,8 +1,8 @@
 """The recorded robot trajectories the study app replays, and each participant's trial plan.
 
-The robot is the one of `teachermodel.study.simulate` (a partly trained Q-learner on
+The robot is the simulated study's (`teachermodel.study.robot`: a partly trained Q-learner on
 ``teachermodel/CatchSphero-v0``, its epsilon-greedy episodes recorded with
-`teachermodel.study.simulate.record_trajectories`), so the app replays the same trajectories as
+`teachermodel.study.robot.record_trajectories`), so the app replays the same trajectories as
 ``teachermodel simulate-study --seed S`` with the same seed.  Timing follows the design of the
 population file: each move lasts ``action_duration`` seconds (1.2 s), the catch
 ``catch_duration``, then a pause of ``gap``; ``time_scale`` multiplies all three (1 for a
@@ -157,7 +157,7 @@ def load_robot(seed: int = 0, time_scale: float = 1.0, population=None) -> Robot
     from teachermodel.envs import action_ranks, decode, q_star
     from teachermodel.envs.catch_sphero import CATCH, MOVES
     from teachermodel.study.population import load_population
-    from teachermodel.study.simulate import record_trajectories
+    from teachermodel.study.robot import record_trajectories
 
     if not time_scale > 0:
         raise ValueError(f"time_scale must be > 0, got {time_scale}")

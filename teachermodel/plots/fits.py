@@ -1,21 +1,13 @@
 """Figures of the fitted attributes per participant (PNG), against the §4a extraction, the
-truth of a simulated study and the self-reports.  Each function draws one figure from library
-objects (the tables of `teachermodel.analysis.summary` and `teachermodel.study.extract`),
-writes it atomically to ``path`` (`plots.save_figure`) and returns the path; intervals come
-from `teachermodel.analysis.summary` (ArviZ equal-tailed intervals).  Every attribute panel
-marks the perfect teacher's value (`teachermodel.attributes.PERFECT_ORACLE`) with a black
-line.  A fit's predictive check is `teachermodel.plots.predictive`, its self-reports against
-the fitted values `teachermodel.plots.selfreports`.
-
-==========================  ===================================================================
-function                    what it shows
-==========================  ===================================================================
-`forest`                    posterior mean and 90% interval of the five attributes per
-                            participant, one panel per attribute
-`figure5`                   the paper's Figure 5: extracted (§4a), fitted and self-reported
-                            values per attribute, blob area ∝ participants within 0.01
-==========================  ===================================================================
-"""
+truth of a simulated study and the self-reports: `forest` (posterior mean and 90% interval of
+the five attributes per participant, one panel per attribute) and `figure5` (the paper's
+Figure 5: extracted, fitted and self-reported values per attribute, blob area ∝ participants
+within 0.01).  Each draws one figure from library tables (`teachermodel.analysis.summary`,
+ArviZ equal-tailed intervals, and `teachermodel.study.extract`), writes it atomically to
+``path`` (`plots.save_figure`) and returns the path.  Every attribute panel marks the perfect
+teacher's value (`teachermodel.attributes.PERFECT_ORACLE`) with a black line.  A fit's
+predictive check is `teachermodel.plots.predictive`, its self-reports against the fitted
+values `teachermodel.plots.selfreports`."""
 
 from __future__ import annotations
 

@@ -2,8 +2,9 @@
 
 `schema` (pandera schemas) → `logs` (load and write a study directory) → `arrays` (the
 padded JAX arrays a fit reads) and `extract` (the paper's §4.2 statistics:
-`teachermodel.study.extract.extract`); `population` and `simulate` make synthetic studies,
-the bundled one among them.
+`teachermodel.study.extract.extract`); `population` (the simulated people), `robot` (the
+recorded trajectories they watch) and `simulate` make synthetic studies, the bundled one
+among them.
 
 The names below load their modules on first use, so importing this package is instant.
 """

@@ -5,10 +5,8 @@ A simulated study has the shape of the real one (§5.1–5.2): a robot arm on
 Q-learner, and each simulated participant watches ``trials`` of them and presses +1/−1.
 
 Design
-    The robot: a `teachermodel.envs.qlearning.QLearner` trained for a few episodes (so it is neither
-    random nor optimal), then ``trajectories`` epsilon-greedy episodes of it are recorded
-    (episodes shorter than ``min_steps`` actions are skipped, as an experimenter would skip a
-    Sphero placed under the cup).  Each participant sees ``trials`` sessions; trial ``k``
+    The robot (`teachermodel.study.robot`): a partly trained Q-learner whose ``trajectories``
+    epsilon-greedy episodes are recorded.  Each participant sees ``trials`` sessions; trial ``k``
     replays one of the recorded trajectories, every trajectory equally often, in a random
     order.  Each action lasts ``action_duration`` seconds (the catch ``catch_duration``),
     followed by a pause of ``gap`` seconds, so ``t_i + d_i < t_{i+1}``; a session's clock
@@ -38,7 +36,6 @@ The population and design live in a versioned TOML file (`teachermodel.study.pop
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
@@ -54,7 +51,6 @@ from teachermodel.errors import StudyError
 from teachermodel.outputs import atomic_directory, write_table
 from teachermodel.study.population import (
     POPULATION_FILE,
-    Design,
     Population,
     build_truth,
     draw_self_reports,
@@ -62,17 +58,9 @@ from teachermodel.study.population import (
     format_population,
     load_population,
 )
+from teachermodel.study.robot import TIME_DECIMALS, actions_table, robot, seed_sequence
 
-__all__ = [
-    "SimulatedStudy",
-    "bundled_study_path",
-    "record_trajectories",
-    "create_study",
-    "simulate_study",
-    "write_study",
-]
-
-_TIME_DECIMALS = 6  # action and press times are logged to the microsecond
+__all__ = ["SimulatedStudy", "bundled_study_path", "create_study", "simulate_study", "write_study"]
 
 
 # ---- simulation -------------------------------------------------------------------------
@@ -89,58 +77,6 @@ class SimulatedStudy(NamedTuple):
     presses: pd.DataFrame
     self_reports: pd.DataFrame
     truth: pd.DataFrame
-
-
-def record_trajectories(design: Design, seed) -> list[pd.DataFrame]:
-    """The robot's recorded trajectories: ``design.trajectories`` frames of ``state, action``.
-
-    ``seed`` is an int or a `numpy.random.SeedSequence`.  A `QLearner` is trained for
-    ``design.train_episodes`` episodes with `teachermodel.envs.qlearning.train_q_learning`, then
-    epsilon-greedy episodes (``record_epsilon``; ties broken at random) are rolled out on the
-    registered env (its time limit applies) and kept when they have at least ``min_steps``
-    actions.
-    """
-    import gymnasium as gym
-
-    import teachermodel.envs  # noqa: F401  (registers teachermodel/CatchSphero-v0)
-    from teachermodel.envs.qlearning import train_q_learning
-
-    train_seq, env_seq, agent_seq = _seq(seed).spawn(3)
-    env = gym.make(design.env_id)
-    try:
-        q = train_q_learning(
-            env,
-            design.train_episodes,
-            int(train_seq.generate_state(1)[0]),
-            alpha=design.train_alpha,
-            epsilon=design.train_epsilon,
-        ).q
-        rng = np.random.default_rng(agent_seq)
-        n_actions = q.shape[1]
-        kept: list[pd.DataFrame] = []
-        env_seed: int | None = int(env_seq.generate_state(1)[0])
-        for _ in range(1000 * design.trajectories):
-            state, _ = env.reset(seed=env_seed)
-            env_seed, done, rows = None, False, []
-            while not done:
-                if rng.random() < design.record_epsilon:
-                    action = int(rng.integers(n_actions))
-                else:
-                    best = np.flatnonzero(q[state] == q[state].max())
-                    action = int(best[rng.integers(best.size)])
-                rows.append((state, action))
-                state, _, terminated, truncated, _ = env.step(action)
-                done = terminated or truncated
-            if len(rows) >= design.min_steps:
-                kept.append(pd.DataFrame(rows, columns=["state", "action"]))
-                if len(kept) == design.trajectories:
-                    return kept
-    finally:
-        env.close()
-    raise RuntimeError(
-        f"fewer than {design.trajectories} episodes of at least "
-        f"{design.min_steps} steps in {1000 * design.trajectories} tries"
-    )
 
 
 def simulate_study(
@@ -182,19 +118,19 @@ def simulate_study(
     if not isinstance(population, Population):
         population = load_population(population)
     design = population.design
-    robot_seq, order_seq, trait_seq, press_seq, report_seq = _seq(seed).spawn(5)
+    robot_seq, order_seq, trait_seq, press_seq, report_seq = seed_sequence(seed).spawn(5)
     ids = _participant_ids(n_participants)
     truth = (
         draw_truth(population.attributes, trait_seq, ids)
         if attributes is None
         else build_truth(attributes, ids)
     )
-    trajectories, q = _robot(design, robot_seq.entropy, tuple(robot_seq.spawn_key))
+    trajectories, q = robot(design, robot_seq.entropy, tuple(robot_seq.spawn_key))
     orders = [
         np.random.default_rng(s).permutation(np.resize(np.arange(len(trajectories)), design.trials))
         for s in order_seq.spawn(len(ids))
     ]
-    actions = _actions(ids, orders, trajectories, design)
+    actions = actions_table(ids, orders, trajectories, design)
     actions = annotate(actions, q)
 
     n_actions = int(q.shape[1])
@@ -232,7 +168,7 @@ def simulate_study(
                 {
                     "participant": who,
                     "session": np.asarray(sessions, dtype=object)[k_index],
-                    "t": np.round(np.asarray(presses.time)[valid].astype(float), _TIME_DECIMALS),
+                    "t": np.round(np.asarray(presses.time)[valid].astype(float), TIME_DECIMALS),
                     "value": np.asarray(presses.value)[valid].astype(np.int64),
                 }
             )
@@ -339,28 +275,6 @@ def _check_out_dir(out: Path, overwrite: bool) -> None:
         )
 
 
-@functools.lru_cache(maxsize=4)
-def _robot(
-    design: Design, entropy, spawn_key: tuple
-) -> tuple[tuple[pd.DataFrame, ...], np.ndarray]:
-    """The recorded trajectories and ``q_star`` (cached: both depend on the design and seed only;
-    callers only read them)."""
-    from teachermodel.envs import q_star
-
-    seq = np.random.SeedSequence(entropy, spawn_key=spawn_key)
-    q = q_star(design.env_id)
-    q.flags.writeable = False
-    return tuple(record_trajectories(design, seq)), q
-
-
-def _seq(seed) -> np.random.SeedSequence:
-    if isinstance(seed, np.random.SeedSequence):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
-    return np.random.SeedSequence(int(seed))
-
-
 def _n_actions(env_id: str) -> int:
     import gymnasium as gym
 
@@ -376,41 +290,6 @@ def _n_actions(env_id: str) -> int:
 def _participant_ids(n: int) -> list[str]:
     width = max(2, len(str(n)))
     return [f"P{p + 1:0{width}d}" for p in range(n)]
-
-
-def _actions(ids, orders, trajectories, design: Design) -> pd.DataFrame:
-    from teachermodel.envs.catch_sphero import CATCH
-
-    timing = []
-    for traj in trajectories:
-        duration = np.where(
-            traj["action"].to_numpy() == CATCH, design.catch_duration, design.action_duration
-        ).astype(float)
-        t_start = np.round(
-            np.concatenate([[0.0], np.cumsum(duration + design.gap)[:-1]]), _TIME_DECIMALS
-        )
-        timing.append(
-            (traj["state"].to_numpy(np.int64), traj["action"].to_numpy(np.int64), t_start, duration)
-        )
-    width = max(2, len(str(design.trials)))
-    columns = {
-        c: [] for c in ("participant", "session", "step", "state", "action", "t_start", "duration")
-    }
-    for who, order in zip(ids, orders, strict=True):
-        for k, j in enumerate(order):
-            state, action, t_start, duration = timing[int(j)]
-            n = len(state)
-            columns["participant"].append(np.full(n, who, dtype=object))
-            columns["session"].append(np.full(n, f"{who}-T{k + 1:0{width}d}", dtype=object))
-            columns["step"].append(np.arange(n, dtype=np.int64))
-            for name, values in zip(
-                ("state", "action", "t_start", "duration"),
-                (state, action, t_start, duration),
-                strict=True,
-            ):
-                columns[name].append(values)
-    frame = pd.DataFrame({name: np.concatenate(parts) for name, parts in columns.items()})
-    return frame.astype({"participant": str, "session": str})
 
 
 def _toml_value(value) -> str:

@@ -354,11 +354,3 @@ def test_cli_bad_input_exits_2(cli, tmp_path):
     code, _, stderr = cli("simulate-study", tmp_path / "c")
     assert code == 2 and "--seed" in stderr
     assert not any(tmp_path.iterdir())
-
-
-def test_recorded_trajectories_depend_on_the_seed_only(population):
-    first = simulate.record_trajectories(population.design, 3)
-    again = simulate.record_trajectories(population.design, 3)
-    assert len(first) == population.design.trajectories
-    for a, b in zip(first, again, strict=True):
-        pd.testing.assert_frame_equal(a, b)
