@@ -49,10 +49,9 @@ from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     delay_log_cdf,
     delay_log_density_of_log,
-    outcome_log_probabilities,
     per_session,
-    per_session_rates,
     prepare_presses,
+    session_outcome_log_probabilities,
     stray_log_probability,
 )
 from teachermodel.feedback.process import Attributes
@@ -96,16 +95,16 @@ def attribution_weights(
     ``delay_shape``, ``rates`` broadcast against [B]; ``stray_rate`` and ``stray_plus`` are
     scalars or [B]). The delay density of an answer is the LogNormal truncated to
     ``data.max_delay``."""
-    attrs = Attributes(*map(per_session, attributes))
-    lp_plus, lp_minus, lp_none = outcome_log_probabilities(
-        attrs, data.rank, per_session(kappa), n_actions, rates=per_session_rates(rates)
+    lp_plus, lp_minus, lp_none = session_outcome_log_probabilities(
+        attributes, data.rank, kappa, n_actions, rates
     )
 
     def gather(x):  # per action [B, N] -> per candidate [B, M, K]
         x = jnp.broadcast_to(x, data.rank.shape)
         return jnp.take_along_axis(x[:, None, :], data.candidate, -1)
 
-    mean, shape = attrs.delay[..., None], per_session(delay_shape)[..., None]  # [B, 1, 1]
+    mean = per_session(Attributes(*attributes).delay)[..., None]  # [B, 1, 1]
+    shape = per_session(delay_shape)[..., None]
     log_delay = delay_log_density_of_log(data.log_delay, mean, shape) - delay_log_cdf(
         data.max_delay, mean, shape
     )

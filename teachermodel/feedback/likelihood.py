@@ -13,9 +13,9 @@ D > 0), including B = 1/2 exactly.
 **Which action a press can answer.** Only one that started strictly before it, ``t_i < tau``
 (the paper's delay definition), so every delay is ``delta = tau - t_i > 0`` and its density is
 the lognormal with mean D and shape σ_δ. The likelihoods need D > 0 (the fit's log D); tiny D
-is fine numerically. D = 0 (the sampler's exact oracle) is a point mass at delta = 0, which no
-press satisfies: every answer then has density 0. A press exactly at an action's start (tied
-timestamps) thus answers an earlier action or is a stray, never -inf on its own.
+is fine numerically. D = 0 (the sampler's perfect teacher) is a point mass at delta = 0, which
+no press satisfies: every answer then has density 0. A press exactly at an action's start
+(tied timestamps) thus answers an earlier action or is a stray, never -inf on its own.
 
 **Stray presses** (a lapse process, so several presses per action or presses before the first
 action have non-zero likelihood): presses that answer no action form a Poisson process of
@@ -258,6 +258,18 @@ def per_session_rates(rates):
     return None if rates is None else tuple(map(per_session, rates))
 
 
+def session_outcome_log_probabilities(attributes, rank, kappa, n_actions, rates=None):
+    """`outcome_log_probabilities` of one teacher per session: ``attributes``, ``kappa``
+    and ``rates`` [...] (`per_session`) against ``rank`` [..., N] (or the rank levels)."""
+    return outcome_log_probabilities(
+        Attributes(*map(per_session, attributes)),
+        rank,
+        per_session(kappa),
+        n_actions,
+        rates=per_session_rates(rates),
+    )
+
+
 @partial(jax.jit, static_argnames=("n_actions",))
 def log_density_latest(
     attributes,
@@ -282,16 +294,12 @@ def log_density_latest(
         rank, t_start, press_time, press_value, action_mask, press_mask, span
     )
     outcome, first, stray, delay = _ASSIGN(t, amask, tau, phi, pmask)
-    attrs = Attributes(*map(per_session, attributes))
-    lp = jnp.stack(
-        outcome_log_probabilities(
-            attrs, rank, per_session(kappa), n_actions, rates=per_session_rates(rates)
-        ),
-        -1,
-    )
+    lp = jnp.stack(session_outcome_log_probabilities(attributes, rank, kappa, n_actions, rates), -1)
     lp_actions = jnp.take_along_axis(lp, outcome[..., None], -1)[..., 0]
     ll = jnp.sum(jnp.where(amask, lp_actions, 0.0), -1)
-    log_delay = delay_log_density(delay, attrs.delay, per_session(delay_shape))
+    log_delay = delay_log_density(
+        delay, per_session(Attributes(*attributes).delay), per_session(delay_shape)
+    )
     ll += jnp.sum(jnp.where(first, log_delay, 0.0), -1)
     log_stray = stray_log_probability(phi, per_session(stray_rate), per_session(stray_plus))
     ll += jnp.sum(jnp.where(stray, log_stray, 0.0), -1)

@@ -210,25 +210,14 @@ def sample_presses(
     ``stray_plus``; at most ``max_strays`` per session are kept (static; default: 0 when
     ``stray_rate`` is 0, else about the 1e-9 upper quantile of the count; must be given under
     ``jit`` when ``stray_rate > 0``). Returns ``Presses`` of width ``N + max_strays``, sorted by
-    time. With ``delay = 0`` presses fall exactly on their action's start (the perfect oracle);
+    time. With ``delay = 0`` presses fall exactly on their action's start (the perfect teacher);
     the likelihoods, where a press answers only an earlier-started action, need ``delay > 0``.
     """
+    teacher = (attributes, kappa, delay_shape, stray_rate, stray_plus)
+    sessions = (rank, t_start, mask, duration)
     if max_strays is None:
-        max_strays = _default_max_strays(stray_rate, rank, t_start, mask, duration)
-    return _sample_presses(
-        key,
-        attributes,
-        kappa,
-        delay_shape,
-        rank,
-        t_start,
-        mask,
-        duration,
-        stray_rate,
-        stray_plus,
-        n_actions,
-        max_strays,
-    )
+        max_strays = _default_max_strays(stray_rate, sessions)
+    return _sample_presses(key, teacher, sessions, n_actions=n_actions, max_strays=max_strays)
 
 
 def _span(t_start, duration, mask, xp):
@@ -250,21 +239,11 @@ def _session_arrays(rank, t_start, mask, duration, xp):
 
 
 @partial(jax.jit, static_argnames=("n_actions", "max_strays"))
-def _sample_presses(
-    key,
-    attributes,
-    kappa,
-    delay_shape,
-    rank,
-    t_start,
-    mask,
-    duration,
-    stray_rate,
-    stray_plus,
-    n_actions,
-    max_strays,
-):
-    rank, t_start, mask, span = _session_arrays(rank, t_start, mask, duration, jnp)
+def _sample_presses(key, teacher, sessions, *, n_actions, max_strays):
+    """`sample_presses` under ``jit``: ``teacher`` is ``(attributes, kappa, delay_shape,
+    stray_rate, stray_plus)``, ``sessions`` ``(rank, t_start, mask, duration)``."""
+    attributes, kappa, delay_shape, stray_rate, stray_plus = teacher
+    rank, t_start, mask, span = _session_arrays(*sessions, jnp)
     n = rank.shape[-1]
     attributes = Attributes(*map(_expand, attributes))
     k_answer, k_count, k_time, k_sign = jax.random.split(key, 4)
@@ -297,19 +276,13 @@ def _sample_presses(
     return Presses(pick(time), pick(value), pick(valid), pick(source))
 
 
-def _default_max_strays(stray_rate, rank, t_start, mask, duration) -> int:
+def _default_max_strays(stray_rate, sessions) -> int:
     """About the 1 - 1e-9 quantile of the stray count of the longest session (host NumPy)."""
     try:
         rate = float(stray_rate)
         if rate <= 0.0:
             return 0
-        span = _session_arrays(
-            np.asarray(rank),
-            np.asarray(t_start),
-            None if mask is None else np.asarray(mask),
-            np.asarray(duration),
-            np,
-        )[3]
+        span = _session_arrays(*(None if x is None else np.asarray(x) for x in sessions), np)[3]
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError) as err:
         raise ValueError("sample_presses under jit needs an explicit max_strays") from err
     mean = rate * (float(span.max()) if span.size else 0.0)

@@ -22,10 +22,8 @@ from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     assign_latest,
     delay_log_cdf,
-    outcome_log_probabilities,
-    per_session,
-    per_session_rates,
     prepare_batch,
+    session_outcome_log_probabilities,
     stray_log_probability,
 )
 from teachermodel.feedback.process import Attributes
@@ -94,27 +92,16 @@ def latest_statistics(
         participant = np.asarray(participant, dtype=int)
         if n_participants is None:
             n_participants = int(participant.max()) + 1 if participant.size else 0
-    if span is not None:
-        span = jnp.atleast_1d(span)
-    return _latest_statistics(*arrays, span, participant, n_actions, n_participants)
+    sessions = (*arrays, None if span is None else jnp.atleast_1d(span))
+    return _latest_statistics(
+        sessions, participant, n_actions=n_actions, n_participants=n_participants
+    )
 
 
 @partial(jax.jit, static_argnames=("n_actions", "n_participants"))
-def _latest_statistics(
-    rank,
-    t_start,
-    press_time,
-    press_value,
-    action_mask,
-    press_mask,
-    span,
-    participant,
-    n_actions,
-    n_participants,
-):
-    rank, t, amask, tau, phi, pmask, span = prepare_batch(
-        rank, t_start, press_time, press_value, action_mask, press_mask, span
-    )
+def _latest_statistics(sessions, participant, *, n_actions, n_participants):
+    """`latest_statistics` under ``jit``: ``sessions`` is what `prepare_batch` takes."""
+    rank, t, amask, tau, phi, pmask, span = prepare_batch(*sessions)
     if participant is None:
         participant = jnp.arange(rank.shape[0])
     participant = jnp.asarray(participant, dtype=int)
@@ -166,15 +153,11 @@ def log_density_latest_from_statistics(
     likelihood's ``max_delay``, every delay density is truncated to (0, max_delay] as there,
     and the value is log p(presses, assignment | teacher)."""
     levels = jnp.arange(n_actions) / (n_actions - 1)
-    attrs = Attributes(*map(per_session, attributes))
     lp = jnp.stack(
-        outcome_log_probabilities(
-            attrs, levels, per_session(kappa), n_actions, rates=per_session_rates(rates)
-        ),
-        -1,
+        session_outcome_log_probabilities(attributes, levels, kappa, n_actions, rates), -1
     )
     ll = jnp.sum(jnp.where(stats.counts > 0, stats.counts * lp, 0.0), (-2, -1))
-    mean = jnp.asarray(attrs.delay[..., 0])
+    mean = jnp.asarray(Attributes(*attributes).delay, dtype=float)
     sigma = jnp.asarray(delay_shape, dtype=float)
     pos_m = mean > 0
     mu = jnp.log(jnp.where(pos_m, mean, 1.0)) - 0.5 * sigma**2
