@@ -13,6 +13,7 @@ import sys
 import typer
 
 from teachermodel.app.cli import app as study_app
+from teachermodel.cli.options import NoCache
 from teachermodel.cli.robustness import robustness_command
 from teachermodel.cli.training import sweep_command, train_command
 from teachermodel.errors import StudyError
@@ -151,7 +152,7 @@ def fit_command(
     model: str | None = typer.Option(
         None, "--model", metavar="FILE.toml", help="Fit spec replacing models/fit/teacher_v2.toml."
     ),
-    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
+    no_cache: NoCache = False,
 ) -> None:
     """Fit the hierarchical teacher model (MCMC) and write one posterior file."""
     from pathlib import Path
@@ -350,7 +351,7 @@ def demo_command(
     fits: str = typer.Option("fits", "--fits", metavar="DIR", help="Posterior files go here."),
     quick: bool = typer.Option(False, "--quick", help="Tiny settings (a smoke test)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
+    no_cache: NoCache = False,
 ) -> None:
     """Extract, fit (population and calibrated priors), diagnose, summarise, compare, plot
     and train Q-TAMER with fitted teachers on the bundled study; prints what it made."""

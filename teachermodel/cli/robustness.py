@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from teachermodel.cli.options import Env, Episodes, NoCache
+
 __all__ = ["robustness_command"]
 
 
@@ -12,8 +14,8 @@ def robustness_command(
     teachers: int = typer.Option(
         ..., "--teachers", min=1, metavar="N", help="Teachers to draw (one run each per rule)."
     ),
-    episodes: int = typer.Option(2000, "--episodes", min=1, metavar="E"),
-    env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
+    episodes: Episodes = 2000,
+    env: Env = None,
     rule: str = typer.Option(
         "shaping",
         "--rule",
@@ -51,9 +53,7 @@ def robustness_command(
         help="Seeds of each baseline (perfect, none); --references is its old name.",
     ),
     curves: int = typer.Option(20, "--curves", min=0, help="Teachers whose curves are kept."),
-    no_cache: bool = typer.Option(
-        False, "--no-cache", help="Do not use JAX's persistent compilation cache."
-    ),
+    no_cache: NoCache = False,
 ) -> None:
     """Train Q-TAMER against N teachers drawn from a fitted population (one run each) next
     to the baselines, the perfect teacher and no teacher; writes OUT/teachers.parquet (one

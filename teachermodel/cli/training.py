@@ -8,9 +8,24 @@ from typing import Annotated
 
 import typer
 
+from teachermodel.cli.options import Env, Episodes, NoCache
 from teachermodel.errors import StudyError
 
 __all__ = ["sweep_command", "train_command"]
+
+# the options that train and sweep share (and the whole CLI's: teachermodel.cli.options)
+Rule = Annotated[
+    str, typer.Option("--rule", help="shaping, biasing, sharing or aware (teacher-aware).")
+]
+Belief = Annotated[
+    str,
+    typer.Option(
+        "--belief",
+        metavar="teacher|oracle",
+        help="The aware rule's teacher model: the run's own, or (oracle) the perfect teacher.",
+    ),
+]
+Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Runs with seeds 0..N-1.")]
 
 
 def _sweep_and_plot(sw, out: str, resume: bool, engine: str, png: str, use_cache: bool) -> None:
@@ -40,7 +55,7 @@ def _qtamer(rule: str, belief: str):
 
 
 def train_command(
-    env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
+    env: Env = None,
     teacher: str = typer.Option(
         "perfect",
         "--teacher",
@@ -56,20 +71,13 @@ def train_command(
             "--set", metavar="NAME=VALUE", help="Change a teacher attribute or field; repeatable."
         ),
     ] = None,
-    rule: str = typer.Option(
-        "shaping", "--rule", help="shaping, biasing, sharing or aware (teacher-aware)."
-    ),
-    belief: str = typer.Option(
-        "teacher",
-        "--belief",
-        metavar="teacher|oracle",
-        help="The aware rule's teacher model: the run's own, or (oracle) the perfect teacher.",
-    ),
-    episodes: int = typer.Option(2000, "--episodes", min=1),
-    seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
+    rule: Rule = "shaping",
+    belief: Belief = "teacher",
+    episodes: Episodes = 2000,
+    seeds: Seeds = 5,
     out: str = typer.Option("train", "--out", metavar="DIR"),
     engine: str = typer.Option("jax", "--engine", help="jax, or reference (slow)."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
+    no_cache: NoCache = False,
 ) -> None:
     """Train Q-TAMER with one teacher: OUT/curves.parquet and OUT/curves.png."""
     from teachermodel.training import conditions, sweep
@@ -98,21 +106,14 @@ def sweep_command(
     teacher: str = typer.Option(
         "perfect", "--teacher", help="Base of --attribute: a preset or FILE.nc[:PARTICIPANT]."
     ),
-    env: str | None = typer.Option(None, "--env", metavar="ID", help="Env id (default Taxi)."),
-    rule: str = typer.Option(
-        "shaping", "--rule", help="shaping, biasing, sharing or aware (teacher-aware)."
-    ),
-    belief: str = typer.Option(
-        "teacher",
-        "--belief",
-        metavar="teacher|oracle",
-        help="The aware rule's teacher model: the run's own, or (oracle) the perfect teacher.",
-    ),
-    episodes: int = typer.Option(2000, "--episodes", min=1),
-    seeds: int = typer.Option(5, "--seeds", min=1, help="Runs with seeds 0..N-1."),
+    env: Env = None,
+    rule: Rule = "shaping",
+    belief: Belief = "teacher",
+    episodes: Episodes = 2000,
+    seeds: Seeds = 5,
     out: str = typer.Option("figure3", "--out", metavar="DIR"),
     resume: bool = typer.Option(False, "--resume", help="Skip the runs already in OUT."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="No JAX compilation cache."),
+    no_cache: NoCache = False,
 ) -> None:
     """Attribute sweep of Q-TAMER teachers: OUT/curves.parquet and OUT/figure3.png."""
     from teachermodel.training import conditions, sweep
