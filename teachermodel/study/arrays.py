@@ -112,11 +112,18 @@ _pytree(SessionPresses)
 
 @dataclass(frozen=True)
 class StudyData:
-    """Everything the fit reads from one study (see the module docstring)."""
+    """Everything the fit reads from one study (see the module docstring): ``actions``
+    (`SessionActions`), ``presses`` (`SessionPresses`) and the ``latest`` statistics."""
 
-    design: SessionActions
+    actions: SessionActions
     presses: SessionPresses
     latest: feedback.LatestStatistics
+
+    @property
+    def design(self) -> SessionActions:
+        """The old name of `actions` (``design`` now means only `population.Design`); kept
+        while `teachermodel.model` still reads it."""
+        return self.actions
 
     def observations(self, likelihood: str, max_delay: float = math.inf):
         """The observed data the model's ``feedback`` argument takes for ``likelihood``:
@@ -131,46 +138,36 @@ class StudyData:
     def attribution(self, max_delay: float) -> feedback.AttributionData:
         """The sessions prepared once for the `attribution` recursion
         (`teachermodel.feedback.prepare_attribution`), its band from the data."""
-        d, p = self.design, self.presses
+        sessions, masks = _feedback_arguments(self.actions, self.presses)
         return feedback.prepare_attribution(
-            d.rank,
-            d.t_start,
-            p.time,
-            p.value,
-            action_mask=d.action_mask,
-            press_mask=p.mask,
-            max_delay=max_delay,
-            band=self.attribution_band(max_delay),
+            *sessions, **masks, max_delay=max_delay, band=self.attribution_band(max_delay)
         )
 
     def session_statistics(self) -> feedback.LatestStatistics:
         """The `latest` sufficient statistics per session (P = the sessions), for a
         leave-one-session-out log-likelihood."""
-        d, p = self.design, self.presses
+        sessions, masks = _feedback_arguments(self.actions, self.presses)
         return feedback.latest_statistics(
-            d.rank,
-            d.t_start,
-            p.time,
-            p.value,
-            d.n_actions,
-            action_mask=d.action_mask,
-            press_mask=p.mask,
-            n_participants=len(d.sessions),
+            *sessions, self.actions.n_actions, **masks, n_participants=len(self.actions.sessions)
         )
 
     def attribution_band(self, max_delay: float) -> int:
         """The `attribution` recursion's band for these presses
         (`teachermodel.feedback.attribution_band`)."""
+        _, masks = _feedback_arguments(self.actions, self.presses)
         return feedback.attribution_band(
-            self.design.t_start,
-            self.presses.time,
-            action_mask=self.design.action_mask,
-            press_mask=self.presses.mask,
-            max_delay=max_delay,
+            self.actions.t_start, self.presses.time, **masks, max_delay=max_delay
         )
 
 
 _pytree(StudyData)
+
+
+def _feedback_arguments(actions: SessionActions, presses: SessionPresses):
+    """The sessions as `teachermodel.feedback`'s functions take them: ``(rank, t_start,
+    press_time, press_value)`` and the masks ``{action_mask, press_mask}``."""
+    sessions = (actions.rank, actions.t_start, presses.time, presses.value)
+    return sessions, {"action_mask": actions.action_mask, "press_mask": presses.mask}
 
 
 def _pad(groups: list[np.ndarray], fill, dtype) -> np.ndarray:
@@ -241,7 +238,7 @@ def from_study(study) -> StudyData:
             report_observed[k] = ~np.isnan(values)
             report_value[k] = np.where(report_observed[k], values, 0.5)
 
-    design = SessionActions(
+    session_actions = SessionActions(
         rank=jnp.asarray(_pad(cols["rank"], 1.0, float)),
         t_start=jnp.asarray(_pad(cols["t_start"], 0.0, float)),
         duration=jnp.asarray(_pad(cols["duration"], 0.0, float)),
@@ -260,21 +257,18 @@ def from_study(study) -> StudyData:
         value=jnp.asarray(_pad(cols["value"], 0, np.int64)),
         mask=jnp.asarray(press_mask),
     )
+    sessions, masks = _feedback_arguments(session_actions, observed)
     latest = feedback.latest_statistics(
-        design.rank,
-        design.t_start,
-        observed.time,
-        observed.value,
+        *sessions,
         n_actions,
-        action_mask=design.action_mask,
-        press_mask=observed.mask,
-        participant=design.session_participant,
+        **masks,
+        participant=session_actions.session_participant,
         n_participants=len(participants),
     )
-    return StudyData(design=design, presses=observed, latest=latest)
+    return StudyData(actions=session_actions, presses=observed, latest=latest)
 
 
-def section4a_statistics(design: SessionActions, press_time, press_value, press_mask) -> dict:
+def section4a_statistics(actions: SessionActions, press_time, press_value, press_mask) -> dict:
     """The §4a statistics per participant from padded presses [S, M] (sorted by time).
 
     The same formulas as `teachermodel.study.extract.extract` (net feedback in the window
@@ -286,9 +280,9 @@ def section4a_statistics(design: SessionActions, press_time, press_value, press_
     dict of str to [P] arrays
         ``frequency``, ``delay``, ``strictness``, ``bias``, ``accuracy``.
     """
-    amask = design.action_mask
-    t = design.t_start
-    end = t + design.duration + 1.0
+    amask = actions.action_mask
+    t = actions.t_start
+    end = t + actions.duration + 1.0
     tau = jnp.where(press_mask, press_time, jnp.inf)
     phi = jnp.where(press_mask, press_value, 0)
     total = jnp.concatenate([jnp.zeros(tau.shape[:-1] + (1,), phi.dtype), jnp.cumsum(phi, -1)], -1)
@@ -304,18 +298,18 @@ def section4a_statistics(design: SessionActions, press_time, press_value, press_
     follows = press_mask & (latest >= 0)
     delay = jnp.where(follows, tau - jnp.take_along_axis(t, jnp.maximum(latest, 0), -1), 0.0)
 
-    p, n_p = design.session_participant, design.n_participants
+    p, n_p = actions.session_participant, actions.n_participants
 
     def total_per_participant(x):
         return jax.ops.segment_sum(jnp.sum(jnp.asarray(x, float), -1), p, n_p)
 
     positive, negative = amask & (net == 1), amask & (net == -1)
-    optimal = amask & design.optimal
+    optimal = amask & actions.optimal
     n = total_per_participant(amask)
     n_pos, n_neg = total_per_participant(positive), total_per_participant(negative)
-    correct = (optimal & positive) | (amask & ~design.optimal & negative)
-    r_pos = total_per_participant(jnp.where(positive, design.rank, 0.0))
-    r_neg = total_per_participant(jnp.where(negative, 1.0 - design.rank, 0.0))
+    correct = (optimal & positive) | (amask & ~actions.optimal & negative)
+    r_pos = total_per_participant(jnp.where(positive, actions.rank, 0.0))
+    r_neg = total_per_participant(jnp.where(negative, 1.0 - actions.rank, 0.0))
     n_delay = total_per_participant(follows)
     nan = jnp.nan
     strictness = 0.5 * (r_pos / jnp.maximum(n_pos, 1) + r_neg / jnp.maximum(n_neg, 1))
