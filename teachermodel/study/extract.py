@@ -18,7 +18,7 @@ not) over all their sessions, ``N`` actions in all, and presses ``j`` (time ``τ
 
 Where a formula is undefined (strictness without any +1 or any −1 net feedback, delay without
 a press that follows an action) the value is NaN and an `ExtractionWarning` names the
-participant and the reason.  Note that the perfect oracle's strictness by this formula is 1
+participant and the reason.  Note that the perfect teacher's strictness by this formula is 1
 only when its non-optimal actions all have rank 0: it is ½ (1 + mean (1 − r_i)) over them.
 """
 
@@ -41,21 +41,11 @@ class ExtractionWarning(UserWarning):
 
 
 def net_feedback(study) -> tuple[np.ndarray, np.ndarray]:
-    """Net feedback of each action and delay of each press (§4.2).
-
-    Parameters
-    ----------
-    study
-        A `teachermodel.study.logs.Study`.
-
-    Returns
-    -------
-    net : numpy.ndarray of int, shape (len(study.actions),)
-        ``f_i ∈ {−1, 0, +1}``, aligned with ``study.actions``.
-    delay : numpy.ndarray of float, shape (len(study.presses),)
-        ``τ_j − max{t_i : t_i < τ_j}`` in seconds, aligned with ``study.presses``; NaN for a
-        press that no action of its session started strictly before.
-    """
+    """``(net, delay)`` of a `teachermodel.study.logs.Study` (§4.2): the net feedback
+    ``f_i ∈ {−1, 0, +1}`` of each action (int, aligned with ``study.actions``) and the delay
+    ``τ_j − max{t_i : t_i < τ_j}`` in seconds of each press (float, aligned with
+    ``study.presses``; NaN for a press that no action of its session started strictly
+    before)."""
     actions, presses = study.actions, study.presses
     start = actions["t_start"].to_numpy(float)
     end = start + actions["duration"].to_numpy(float) + 1.0

@@ -308,37 +308,44 @@ def _rows(mask) -> list[int]:
     return [int(i) + 1 for i in np.flatnonzero(np.asarray(mask))]
 
 
+def _refuse(mask, frame: pd.DataFrame, message, *, file, column: str) -> None:
+    """Raise a `StudyError` naming ``column`` and the rows of ``frame`` where ``mask``
+    holds, if any; ``message`` is the text, or a function of the first such row."""
+    mask = np.asarray(mask, dtype=bool)
+    if mask.any():
+        text = message(frame.loc[mask].iloc[0]) if callable(message) else message
+        raise StudyError(text, file=file, column=column, rows=_rows(mask))
+
+
 def _check_actions(actions: pd.DataFrame, file, config: StudyConfig) -> None:
     keys = _SORT["actions"]
-    duplicated = actions.duplicated(keys, keep=False)
-    if duplicated.any():
-        who, session, step = actions.loc[duplicated].iloc[0][keys]
-        raise StudyError(
-            f"duplicate (participant, session, step) = ({who!r}, {session!r}, {int(step)})",
-            file=file,
-            column="step",
-            rows=_rows(duplicated),
-        )
+    _refuse(
+        actions.duplicated(keys, keep=False),
+        actions,
+        lambda row: (
+            "duplicate (participant, session, step) = "
+            f"({row['participant']!r}, {row['session']!r}, {int(row['step'])})"
+        ),
+        file=file,
+        column="step",
+    )
     ordered = actions.sort_values(keys, kind="stable")
     gaps = ordered.groupby(_IDS, sort=False)["t_start"].diff()
-    later = (gaps <= 0).reindex(actions.index)
-    if later.any():
-        where = tuple(actions.loc[later].iloc[0][_IDS])
-        raise StudyError(
-            f"t_start does not increase with step in session {where}",
-            file=file,
-            column="t_start",
-            rows=_rows(later),
-        )
+    _refuse(
+        (gaps <= 0).reindex(actions.index),
+        actions,
+        lambda row: f"t_start does not increase with step in session {tuple(row[_IDS])}",
+        file=file,
+        column="t_start",
+    )
     if config.n_actions is not None:
-        outside = actions["action"] >= config.n_actions
-        if outside.any():
-            raise StudyError(
-                f"action index not below n_actions = {config.n_actions} of study.toml",
-                file=file,
-                column="action",
-                rows=_rows(outside),
-            )
+        _refuse(
+            actions["action"] >= config.n_actions,
+            actions,
+            f"action index not below n_actions = {config.n_actions} of study.toml",
+            file=file,
+            column="action",
+        )
 
 
 def _check_presses(presses: pd.DataFrame, actions: pd.DataFrame, file) -> None:
@@ -351,31 +358,31 @@ def _check_presses(presses: pd.DataFrame, actions: pd.DataFrame, file) -> None:
         bool,
         len(presses),
     )
-    if unknown.any():
-        where = tuple(presses.loc[unknown].iloc[0][_IDS])
-        raise StudyError(
-            f"press in no known session: (participant, session) {where} has no actions",
-            file=file,
-            column="session",
-            rows=_rows(unknown),
-        )
+    _refuse(
+        unknown,
+        presses,
+        lambda row: (
+            f"press in no known session: (participant, session) {tuple(row[_IDS])} has no actions"
+        ),
+        file=file,
+        column="session",
+    )
 
 
 def _check_self_reports(reports: pd.DataFrame, actions: pd.DataFrame, file) -> None:
-    duplicated = reports.duplicated("participant", keep=False)
-    if duplicated.any():
-        raise StudyError(
-            "duplicate participant (one self-report per participant)",
-            file=file,
-            column="participant",
-            rows=_rows(duplicated),
-        )
-    unknown = ~reports["participant"].isin(actions["participant"].unique())
-    if unknown.any():
-        who = reports.loc[unknown, "participant"].iloc[0]
-        raise StudyError(
-            f"self-report of unknown participant {who!r} (not in the actions)",
-            file=file,
-            column="participant",
-            rows=_rows(unknown),
-        )
+    _refuse(
+        reports.duplicated("participant", keep=False),
+        reports,
+        "duplicate participant (one self-report per participant)",
+        file=file,
+        column="participant",
+    )
+    _refuse(
+        ~reports["participant"].isin(actions["participant"].unique()),
+        reports,
+        lambda row: (
+            f"self-report of unknown participant {row['participant']!r} (not in the actions)"
+        ),
+        file=file,
+        column="participant",
+    )
