@@ -22,22 +22,10 @@ import numpy as np
 
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.posterior import SAMPLE_DIMS
-from teachermodel.plots.style import fit_label, pyplot, save_figure
+from teachermodel.plots.style import UNITS, fit_label, pyplot, save_figure
 
 __all__ = ["population_variables", "rank", "trace"]
 
-_VARIABLE_UNITS = {
-    "mu": "population mean of θ (link scale)",
-    "tau": "population sd of θ (link scale)",
-    "kappa_mean": "mean of log κ",
-    "kappa_sd": "sd of log κ",
-    "delay_shape_mean": "mean of log σ_δ",
-    "delay_shape_sd": "sd of log σ_δ",
-    "stray_rate": "stray presses per s",
-    "report_alpha": "report intercept α (link)",
-    "report_beta": "report slope β",
-    "report_omega": "report scatter ω (link)",
-}
 _LINK_NOTE = (
     "θ: frequency = η (responsiveness), bias = Δ (sign preference), logit of "
     "strictness and accuracy, log of delay [s]"
@@ -51,7 +39,7 @@ def population_variables(tree) -> list[str]:
     ``report_alpha, report_beta, report_omega`` (not the correlation matrix ``L``/``corr``,
     whose 25 elements drown the rest)."""
     post = tree["posterior"]
-    return [name for name in _VARIABLE_UNITS if name in post.data_vars]
+    return [v for v in UNITS if v not in ATTRIBUTES and v in post.data_vars]
 
 
 def _figure(pc):
@@ -118,7 +106,7 @@ def trace(tree, path, *, var_names=None) -> Path:
             if ax.get_ylabel() == v:
                 ax.set_ylabel(v, fontsize=9)
         dist_ax = np.ravel(pc.viz["plot"][v].values)[0]
-        dist_ax.set_title(f"{v}: {_VARIABLE_UNITS.get(v, '')}", fontsize=9, loc="left")
+        dist_ax.set_title(f"{v}: {UNITS.get(v, '')}", fontsize=9, loc="left")
     for ax in fig.axes:
         if ax.get_xlabel() == "Draw":
             ax.set_xlabel("draw (after warm-up)")

@@ -17,18 +17,9 @@ import numpy as np
 import pandas as pd
 
 from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
-from teachermodel.plots.style import pyplot, save_figure
+from teachermodel.plots.style import UNITS, pyplot, save_figure
 
-__all__ = ["UNITS", "figure5", "forest"]
-
-UNITS = {
-    "frequency": "responses per action",
-    "delay": "mean delay (s)",
-    "strictness": "rank threshold (1 = optimal only)",
-    "bias": "0 negative … 0.5 none … 1 positive",
-    "accuracy": "P(intended sign)",
-}
-"""Axis units of the five attributes (natural scale)."""
+__all__ = ["figure5", "forest"]
 
 _PERFECT_STYLE = dict(color="black", lw=1.2, zorder=1)
 

@@ -46,9 +46,11 @@ def learning_curves(
     avg = moving_average(curves, window)
     # (`unique` first: iterating a column of Arrow strings is slow, ≈ 2.5 µs a row)
     attributes = [a for a in ATTRIBUTES if a in set(avg["attribute"].dropna().unique())]
-    refs = [c for c in ("perfect", "none") if c in set(avg["condition"].unique())]
+    baselines = [c for c in ("perfect", "none") if c in set(avg["condition"].unique())]
     if attributes:
-        refs += [c for c in avg.loc[avg["attribute"].isna(), "condition"].unique() if c not in refs]
+        baselines += [
+            c for c in avg.loc[avg["attribute"].isna(), "condition"].unique() if c not in baselines
+        ]
         n = len(attributes)
         cols = min(n, 3)
         rows = int(np.ceil(n / cols))
@@ -63,7 +65,7 @@ def learning_curves(
             colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, len(values)))
             for value, color in zip(values, colors, strict=True):
                 _band(ax, part[part["value"] == value], f"{value:g}", color)
-            _references(ax, avg, refs)
+            _baselines(ax, avg, baselines)
             ax.set_title(f"{attribute} (s)" if attribute == "delay" else attribute)
             ax.legend(fontsize=7, loc="lower right", ncol=2)
         for ax in axes[:, 0]:
@@ -73,11 +75,11 @@ def learning_curves(
             ax.grid(alpha=0.3)
     else:
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        others = [c for c in avg["condition"].unique() if c not in refs]
+        others = [c for c in avg["condition"].unique() if c not in baselines]
         colors = matplotlib.colormaps["tab10"](np.arange(len(others)) % 10)
         for condition, color in zip(others, colors, strict=True):
             _band(ax, avg[avg["condition"] == condition], condition, color)
-        _references(ax, avg, refs)
+        _baselines(ax, avg, baselines)
         ax.set_xlabel("episode")
         ax.set_ylabel(f"return, mean of last {window} episodes")
         ax.grid(alpha=0.3)
@@ -91,8 +93,8 @@ def learning_curves(
     return save_figure(fig, path, dpi=120)
 
 
-def _references(ax, avg: pd.DataFrame, refs: list[str]) -> None:
-    for name in refs:
+def _baselines(ax, avg: pd.DataFrame, baselines: list[str]) -> None:
+    for name in baselines:
         frame = avg[avg["condition"] == name]
         if name == "perfect":
             _band(ax, frame, "perfect teacher", PERFECT_COLOR)

@@ -20,16 +20,16 @@ from teachermodel.training import outcomes
 __all__ = ["summarize", "write"]
 
 
-def summarize(table: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
+def summarize(table: pd.DataFrame, baselines: pd.DataFrame) -> pd.DataFrame:
     """Per rule: teachers, share failed (95% Wilson interval), median and 5–95% range of the
-    final return, median AUC, the share that reaches the level, and the references' mean
+    final return, median AUC, the share that reaches the level, and the baselines' mean
     final return (perfect teacher under that rule; no teacher)."""
-    none = references.loc[references["condition"] == "none", "final"].mean()
+    none = baselines.loc[baselines["condition"] == "none", "final"].mean()
     rows = []
     for rule, part in table.groupby("rule", sort=False):
         fail, lo, hi = outcomes.share(part["failed"])
-        perfect = references.loc[
-            (references["condition"] == "perfect") & (references["rule"] == rule), "final"
+        perfect = baselines.loc[
+            (baselines["condition"] == "perfect") & (baselines["rule"] == rule), "final"
         ].mean()
         final = part["final"].to_numpy(dtype=float)
         rows.append(
@@ -52,21 +52,21 @@ def summarize(table: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame:
 
 
 def write(out: Path, plan, outcome) -> dict[str, Path]:
-    """Write the tables (``teachers.parquet``, ``references.parquet``, ``curves.parquet``,
-    ``summary.csv``, ``failure.csv``, ``attributes.csv``), figures and ``report.md`` of one
-    robustness run (`teachermodel.training.robustness.Outcome`) into ``out``; returns the
-    paths by name."""
+    """Write the tables (``teachers.parquet``, ``references.parquet``: the baselines, the
+    file and its key keep their old name; ``curves.parquet``, ``summary.csv``,
+    ``failure.csv``, ``attributes.csv``), figures and ``report.md`` of one robustness run
+    (`teachermodel.training.robustness.Outcome`) into ``out``; returns the paths by name."""
     from teachermodel.plots import robustness
 
     out = Path(out)
-    table, references, curves, level = outcome
+    table, baselines, curves, level = outcome
 
     paths = {
         "teachers": write_table(table, out / "teachers.parquet"),
-        "references": write_table(references, out / "references.parquet"),
+        "references": write_table(baselines, out / "references.parquet"),
         "curves": write_table(curves, out / "curves.parquet"),
     }
-    summary = summarize(table, references)
+    summary = summarize(table, baselines)
     paths["summary"] = write_table(summary, out / "summary.csv")
     coefficients, notes = outcomes.explain(table)
     paths["failure"] = write_table(coefficients, out / "failure.csv")
@@ -74,7 +74,7 @@ def write(out: Path, plan, outcome) -> dict[str, Path]:
     paths["bins"] = write_table(bins, out / "attributes.csv")
     title = f"{plan.env_id}, {plan.teachers} teachers, {plan.episodes} episodes"
     paths["outcomes.png"] = robustness.distribution(
-        table, references, level, out / "outcomes.png", title=title
+        table, baselines, level, out / "outcomes.png", title=title
     )
     paths["curves.png"] = robustness.curves(curves, out / "curves.png", title=title)
     paths["attributes.png"] = robustness.attributes(bins, out / "attributes.png", title=title)
@@ -100,11 +100,11 @@ def markdown(
         f"{plan.teachers} teachers ({who}, seed {plan.seed}) × {plan.episodes} episodes, "
         f"rules {', '.join(plan.rules)}"
         + (f" (the aware rule believes in: {plan.belief})" if "aware" in plan.rules else "")
-        + f"; references: the perfect teacher and no teacher on {plan.references} seeds.",
+        + f"; baselines: the perfect teacher and no teacher on {plan.baselines} seeds.",
         "",
         f"**Failed**: final return (mean of the last {plan.window} episodes) below "
         f"{level:.2f} = the no-teacher mean final return less twice its sd over the "
-        "reference seeds. **Episodes to level**: the first episode whose "
+        "baseline seeds. **Episodes to level**: the first episode whose "
         f"{plan.window}-episode average reaches {level:.2f}.",
         "",
         "| rule | teachers | failed (95% interval) | final median [5%, 95%] | AUC median | "
@@ -157,8 +157,8 @@ def markdown(
         "",
         "Figures: `outcomes.png`, `curves.png` (learning curves per rule), "
         "`attributes.png`, `failure.png`. Tables: "
-        "`teachers.parquet` (one row per teacher and rule), `references.parquet`, "
-        f"`curves.parquet` (the references and the first {plan.curves} teachers), "
+        "`teachers.parquet` (one row per teacher and rule), `references.parquet` (the baselines), "
+        f"`curves.parquet` (the baselines and the first {plan.curves} teachers), "
         "`summary.csv`, `failure.csv`, `attributes.csv`.",
     ]
     return "\n".join(lines) + "\n"

@@ -15,21 +15,21 @@ __all__ = ["attributes", "curves", "distribution", "failure"]
 
 
 def distribution(
-    table: pd.DataFrame, references: pd.DataFrame, level: float, path, *, title: str | None = None
+    table: pd.DataFrame, baselines: pd.DataFrame, level: float, path, *, title: str | None = None
 ) -> Path:
     """Histogram of the teachers' final return per rule, with the perfect teacher's and no
     teacher's mean final return and the failure level as vertical lines."""
     rules = list(dict.fromkeys(table["rule"]))
     fig, axes = _per_rule(rules)
-    lo = min(table["final"].min(), references["final"].min())
-    hi = max(table["final"].max(), references["final"].max())
+    lo = min(table["final"].min(), baselines["final"].min())
+    hi = max(table["final"].max(), baselines["final"].max())
     edges = np.linspace(lo, hi if hi > lo else lo + 1, 31)
-    none = references.loc[references["condition"] == "none", "final"].mean()
+    none = baselines.loc[baselines["condition"] == "none", "final"].mean()
     for ax, rule in zip(axes[0], rules, strict=True):
         part = table[table["rule"] == rule]
         ax.hist(part["final"], bins=edges, color="tab:blue", alpha=0.8)
-        perfect = references.loc[
-            (references["condition"] == "perfect") & (references["rule"] == rule), "final"
+        perfect = baselines.loc[
+            (baselines["condition"] == "perfect") & (baselines["rule"] == rule), "final"
         ].mean()
         ax.axvline(perfect, color=style.PERFECT_COLOR, label="perfect teacher")
         ax.axvline(none, color=style.NONE_COLOR, ls="--", label="no teacher")

@@ -1,6 +1,6 @@
 """What every figure of the package shares: matplotlib on the Agg backend (`pyplot`), the
 atomic PNG write (`save_figure`), a posterior file's settings for titles (`fit_label`) and
-the colours of the reference teachers."""
+the colours of the baseline teachers and the units of what the figures show (`UNITS`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,15 @@ from pathlib import Path
 
 from teachermodel.outputs import atomic_file
 
-__all__ = ["BASE_COLOR", "NONE_COLOR", "PERFECT_COLOR", "fit_label", "pyplot", "save_figure"]
+__all__ = [
+    "BASE_COLOR",
+    "NONE_COLOR",
+    "PERFECT_COLOR",
+    "UNITS",
+    "fit_label",
+    "pyplot",
+    "save_figure",
+]
 
 PERFECT_COLOR = "tab:red"
 """The perfect teacher's colour in the figures of training runs (learning curves,
@@ -16,7 +24,26 @@ robustness); the attribute panels of `teachermodel.plots.fits` mark its values i
 NONE_COLOR = "0.35"
 """The no-teacher baseline's colour (dashed)."""
 BASE_COLOR = "black"
-"""Any other reference teacher's colour (dotted), e.g. an attribute sweep's ``"base"``."""
+"""Any other baseline teacher's colour (dotted), e.g. an attribute sweep's ``"base"``."""
+
+UNITS = {
+    "frequency": "responses per action",
+    "delay": "mean delay (s)",
+    "strictness": "rank threshold (1 = optimal only)",
+    "bias": "0 negative … 0.5 none … 1 positive",
+    "accuracy": "P(intended sign)",
+    "mu": "population mean of θ (link scale)",
+    "tau": "population sd of θ (link scale)",
+    "kappa_mean": "mean of log κ",
+    "kappa_sd": "sd of log κ",
+    "delay_shape_mean": "mean of log σ_δ",
+    "delay_shape_sd": "sd of log σ_δ",
+    "stray_rate": "stray presses per s",
+    "report_alpha": "report intercept α (link)",
+    "report_beta": "report slope β",
+    "report_omega": "report scatter ω (link)",
+}
+"""The axis units of the five attributes (natural scale) and of the population variables."""
 
 
 def pyplot():

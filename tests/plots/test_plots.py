@@ -46,7 +46,7 @@ def test_failed_save_keeps_the_old_file_and_leaves_nothing_else(tmp_path):
 
 def _curves(episodes=30, seeds=(0, 1, 2)):
     """Tidy curves (columns of `teachermodel.training.sweep.CURVE_COLUMNS`) with random
-    returns: the references, a condition ``slow`` without attribute and three attribute
+    returns: the baselines, a condition ``slow`` without attribute and three attribute
     conditions; the perfect teacher's first episodes far below −300."""
     rng = np.random.default_rng(0)
     runs = [
@@ -102,7 +102,7 @@ def _assert_band(ax, label, runs, window):
     return line
 
 
-def _assert_references(ax, curves, window):
+def _assert_baselines(ax, curves, window):
     perfect = _assert_band(ax, "perfect teacher", curves[curves["condition"] == "perfect"], window)
     none = _assert_band(ax, "no teacher", curves[curves["condition"] == "none"], window)
     assert same_color(perfect.get_color(), style.PERFECT_COLOR)
@@ -119,14 +119,14 @@ def test_learning_curves_one_panel_per_condition(tmp_path, monkeypatch):
     (ax,) = fig.axes
     assert legend_texts(ax.get_legend()) == ["slow", "perfect teacher", "no teacher"]
     _assert_band(ax, "slow", curves[curves["condition"] == "slow"], 5)
-    _assert_references(ax, curves, 5)
+    _assert_baselines(ax, curves, 5)
     assert ax.get_ylabel() == "return, mean of last 5 episodes"
     assert fig._suptitle.get_text() == "t"
 
 
 def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
     figures = capture_figures(monkeypatch, learning)
-    curves = _curves()  # an attribute sweep: its base teacher ("slow") is a reference too
+    curves = _curves()  # an attribute sweep: its base teacher ("slow") is a baseline too
     assert_png(plots.learning_curves(curves, tmp_path / "panels.png", window=4))
     (fig,) = figures
     visible = [ax for ax in fig.axes if ax.get_visible()]
@@ -137,7 +137,7 @@ def test_learning_curves_one_panel_per_attribute(tmp_path, monkeypatch):
         assert legend_texts(ax.get_legend()) == [*labels, "perfect teacher", "no teacher", "slow"]
         for label, condition in labels.items():
             _assert_band(ax, label, curves[curves["condition"] == condition], 4)
-        _assert_references(ax, curves, 4)
+        _assert_baselines(ax, curves, 4)
         base = _assert_band(ax, "slow", curves[curves["condition"] == "slow"], 4)
         assert same_color(base.get_color(), style.BASE_COLOR) and base.get_linestyle() == ":"
     assert visible[0].get_ylabel() == "return, mean of last 4 episodes"

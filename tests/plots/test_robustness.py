@@ -19,7 +19,7 @@ def figures(monkeypatch):
     return capture_figures(monkeypatch, style)
 
 
-def _references():
+def _baselines():
     rows = [("perfect", rule, 9.0 + k) for k, rule in enumerate(RULES)]
     rows += [("none", None, 1.0), ("none", None, 3.0)]
     return pd.DataFrame(rows, columns=["condition", "rule", "final"])
@@ -34,7 +34,7 @@ def test_the_distribution_marks_the_baselines_and_the_level(tmp_path, figures):
             "failed": rng.random(40) < 0.3,
         }
     )
-    assert_png(robustness.distribution(table, _references(), 1.5, tmp_path / "d.png", title="t"))
+    assert_png(robustness.distribution(table, _baselines(), 1.5, tmp_path / "d.png", title="t"))
     (fig,) = figures
     assert fig._suptitle.get_text() == "t"
     for k, (ax, rule) in enumerate(zip(fig.axes, RULES, strict=True)):
