@@ -1,6 +1,6 @@
 """Q-TAMER engine speed: the JAX engine against the reference loop over ``env.step``.
 
-Same work for both: Taxi, four teachers (perfect oracle, a delayed one, the ``typical``
+Same work for both: Taxi, four teachers (the perfect teacher, a delayed one, the ``typical``
 preset, none) × seeds, the same episodes, the default Q-TAMER. Agent-steps per second of
 each engine (the JAX one warm, its compile timed apart), their ratio (goal >= 200x); the
 JAX engine again on a batch large enough to keep both cores busy; both again under the
@@ -105,7 +105,7 @@ def baseline_engine(rev: str):
 
 def teachers(n_actions: int):
     perfect = SimulatedTeacher(
-        attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect"
+        attributes=feedback.PERFECT_TEACHER, n_actions=n_actions, name="perfect"
     )
     return [
         perfect,

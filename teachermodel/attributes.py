@@ -1,4 +1,4 @@
-"""The five teacher attributes: their names and order, the perfect oracle, their link scales.
+"""The five teacher attributes: their names and order, the perfect teacher, their link scales.
 
 The one home of this vocabulary; it imports nothing heavy, so the schemas and the CLI's
 input checks use it without starting JAX.
@@ -8,7 +8,15 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-__all__ = ["ATTRIBUTES", "Attributes", "IS_LOGIT", "LINKS", "LOGIT", "PERFECT_ORACLE"]
+__all__ = [
+    "ATTRIBUTES",
+    "Attributes",
+    "IS_LOGIT",
+    "LINKS",
+    "LOGIT",
+    "PERFECT_ORACLE",
+    "PERFECT_TEACHER",
+]
 
 
 class Attributes(NamedTuple):
@@ -31,8 +39,11 @@ class Attributes(NamedTuple):
 ATTRIBUTES: tuple[str, ...] = Attributes._fields
 """The attribute order of every column, of θ and of the ``attribute`` coordinate."""
 
-PERFECT_ORACLE = Attributes(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
-"""The optimal-policy teacher (use with ``kappa = inf``): +1 for rank-1 actions, -1 otherwise."""
+PERFECT_TEACHER = Attributes(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
+"""The perfect teacher (use with ``kappa = inf``): +1 at once for rank-1 actions, -1 otherwise."""
+
+PERFECT_ORACLE = PERFECT_TEACHER
+"""The old name of `PERFECT_TEACHER`, kept while `teachermodel.training` still reads it."""
 
 LINKS = {
     "frequency": "logit",

@@ -17,7 +17,7 @@ A thin sequence of library calls, nothing else; every step is what a user would 
    predictive checks, self-report calibration;
 5. train Q-TAMER on the study's task (`teachermodel.training.sweep.train_conditions`, the JAX
    engine) with four
-   teachers — the perfect oracle, no teacher, one fitted participant and new people from
+   teachers — the perfect teacher, no teacher, one fitted participant and new people from
    the population, the last two drawn anew for every seed
    (`teachermodel.training.conditions.PosteriorTeacher`) — and plot the learning curves
    (`teachermodel.plots.learning_curves`, Figure-3 style; numbers by
@@ -109,7 +109,7 @@ def _notes(step: str, notes) -> None:
 def training_conditions(tree, participant: str | None = None, *, n_actions: int | None = None):
     """The demo's four teachers as `teachermodel.training.conditions.Condition` s.
 
-    The perfect oracle (``"perfect"``), no teacher (``"none"``), a fitted participant of
+    The perfect teacher (``"perfect"``), no teacher (``"none"``), a fitted participant of
     ``tree`` (default the first) and new people from its population; the last two are
     `teachermodel.training.conditions.PosteriorTeacher` s, one posterior draw per run.
     ``n_actions``: the task's action count (default the fitted study's).
@@ -122,7 +122,7 @@ def training_conditions(tree, participant: str | None = None, *, n_actions: int 
     n_actions = summary.n_actions(tree) if n_actions is None else n_actions
     if participant is None:
         participant = str(tree["posterior"]["participant"].values[0])
-    perfect = SimulatedTeacher(feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+    perfect = SimulatedTeacher(feedback.PERFECT_TEACHER, n_actions=n_actions, name="perfect")
     return [
         Condition("perfect", perfect),
         Condition("none", None),

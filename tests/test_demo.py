@@ -99,7 +99,7 @@ def test_training_conditions_from_a_fit(tiny):
     first = str(tiny.tree["posterior"]["participant"].values[0])
     assert names == ["perfect", "none", f"fitted {first}", "new person (population)"]
     perfect, none, person, new = (c.teacher for c in conditions)
-    assert none is None and perfect.attributes == feedback.PERFECT_ORACLE
+    assert none is None and perfect.attributes == feedback.PERFECT_TEACHER
     assert person.participant == first and new.participant is None  # one draw per run
     assert person.draw(3).name.startswith(f"{first}@") and new.draw(3).name.startswith("new@")
     assert person.draw(3) == demo.training_conditions(tiny.tree, first)[2].teacher_for(3)

@@ -315,7 +315,7 @@ import jax
 from teachermodel import feedback
 from teachermodel.training.teacher import SimulatedTeacher
 before = jax.config.jax_enable_x64
-SimulatedTeacher(attributes=feedback.PERFECT_ORACLE, n_actions=5)
+SimulatedTeacher(attributes=feedback.PERFECT_TEACHER, n_actions=5)
 print(before, jax.config.jax_enable_x64)
 """
     out = subprocess.run(

@@ -38,7 +38,7 @@ from starlette.exceptions import HTTPException
 from teachermodel.app import researcher
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
-from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
+from teachermodel.attributes import ATTRIBUTES, PERFECT_TEACHER
 
 __all__ = ["IDLE_S", "MAX_BODY_BYTES", "SLIDERS", "create_app", "replay_labels", "slider_ranges"]
 
@@ -335,7 +335,7 @@ def create_app(
     def get_oracle(who: Who) -> dict:
         """The slider page's sliders: their ranges, the perfect teacher they start at, and the
         participant's saved self-report (None before the first save)."""
-        start = dict(zip(ATTRIBUTES, PERFECT_ORACLE, strict=True))
+        start = dict(zip(ATTRIBUTES, PERFECT_TEACHER, strict=True))
         return {
             "participant": who,
             "ranges": ranges,

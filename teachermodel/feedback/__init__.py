@@ -42,6 +42,7 @@ from teachermodel.feedback.likelihood import (
 )
 from teachermodel.feedback.process import (
     PERFECT_ORACLE,
+    PERFECT_TEACHER,
     Attributes,
     Noise,
     Presses,
@@ -62,6 +63,7 @@ from teachermodel.feedback.statistics import (
 
 __all__ = [
     "Attributes",
+    "PERFECT_TEACHER",
     "PERFECT_ORACLE",
     "Noise",
     "Presses",

@@ -29,10 +29,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from teachermodel.attributes import PERFECT_ORACLE, Attributes
+from teachermodel.attributes import PERFECT_ORACLE, PERFECT_TEACHER, Attributes
 
 __all__ = [
     "Attributes",
+    "PERFECT_TEACHER",
     "PERFECT_ORACLE",
     "Noise",
     "Presses",

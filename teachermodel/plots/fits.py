@@ -5,7 +5,7 @@ Figure 5: extracted, fitted and self-reported values per attribute, blob area âˆ
 within 0.01).  Each draws one figure from library tables (`teachermodel.analysis.summary`,
 ArviZ equal-tailed intervals, and `teachermodel.study.extract`), writes it atomically to
 ``path`` (`plots.save_figure`) and returns the path.  Every attribute panel marks the perfect
-teacher's value (`teachermodel.attributes.PERFECT_ORACLE`) with a black line.  A fit's
+teacher's value (`teachermodel.attributes.PERFECT_TEACHER`) with a black line.  A fit's
 predictive check is `teachermodel.plots.predictive`, its self-reports against the fitted
 values `teachermodel.plots.selfreports`."""
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
+from teachermodel.attributes import ATTRIBUTES, PERFECT_TEACHER
 from teachermodel.plots.style import UNITS, pyplot, save_figure
 
 __all__ = ["figure5", "forest"]
@@ -66,7 +66,7 @@ def forest(
         1, len(ATTRIBUTES), figsize=(15, 0.26 * len(labels) + 2.4), sharey=True
     )
     for ax, a in zip(axes, ATTRIBUTES, strict=True):
-        ax.axvline(getattr(PERFECT_ORACLE, a), **_PERFECT_STYLE, label="perfect teacher")
+        ax.axvline(getattr(PERFECT_TEACHER, a), **_PERFECT_STYLE, label="perfect teacher")
         for (name, table), color, dy in zip(summaries.items(), colors, offsets, strict=True):
             rows = [p for p in labels if p in table.index]
             ys = np.array([y[p] for p in rows]) + dy
@@ -165,7 +165,7 @@ def figure5(
     ]
     fig, axes = plt.subplots(len(ATTRIBUTES), 1, figsize=(9, 2.0 * len(ATTRIBUTES) + 1.2))
     for ax, a in zip(axes, ATTRIBUTES, strict=True):
-        ax.axvline(getattr(PERFECT_ORACLE, a), **_PERFECT_STYLE)
+        ax.axvline(getattr(PERFECT_TEACHER, a), **_PERFECT_STYLE)
         for k, (name, frame, color) in enumerate(groups):
             _blobs(ax, frame[a], len(groups) - 1 - k, color, name)
         ax.set_yticks(range(len(groups)), [n for n, _, _ in groups][::-1], fontsize=8)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
+from teachermodel.attributes import ATTRIBUTES, PERFECT_TEACHER
 from teachermodel.model.posterior import SAMPLE_DIMS
 from teachermodel.plots.style import fit_label, pyplot, save_figure
 
@@ -89,7 +89,7 @@ def calibration(tree, path, *, summary: pd.DataFrame | None = None) -> Path:
         lo, hi = max(lo - pad, 1e-3), hi + pad if a == "delay" else min(hi + pad, 1.0)
         grid = np.linspace(lo, hi, 120)
         # the other attributes at the perfect teacher's values (its delay 0 at 0.5 s)
-        natural = np.tile(np.asarray([v or 0.5 for v in PERFECT_ORACLE]), (120, 1))
+        natural = np.tile(np.asarray([v or 0.5 for v in PERFECT_TEACHER]), (120, 1))
         natural[:, k] = np.clip(grid, 1e-4, 1 - 1e-4) if a != "delay" else grid
         theta = np.asarray(report_link(jnp.asarray(natural), config))[:, k]
         link = flat["report_alpha"][:, k, None] + flat["report_beta"][:, k, None] * theta

@@ -10,10 +10,10 @@ import pytest
 
 from teachermodel.app.database import DB_NAME, TABLES, Database
 from teachermodel.app.store import Store
-from teachermodel.attributes import PERFECT_ORACLE
+from teachermodel.attributes import PERFECT_TEACHER
 from teachermodel.errors import StudyError
 
-PERFECT = PERFECT_ORACLE._asdict()
+PERFECT = PERFECT_TEACHER._asdict()
 
 
 def test_a_new_database_is_sqlite_in_wal_mode_with_every_table_empty(tmp_path):

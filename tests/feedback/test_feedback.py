@@ -130,16 +130,16 @@ def test_approval_step_at_infinite_kappa():
 # ---------------------------------------------------------------- sampling
 
 
-def test_perfect_oracle_gives_exactly_the_optimal_labels():
+def test_perfect_teacher_gives_exactly_the_optimal_labels():
     rank = jnp.tile(jnp.asarray(GRID), 40)
     sign, delay = fb.sample_feedback(
-        jax.random.key(0), fb.PERFECT_ORACLE, rank, math.inf, 0.5, N_ACTIONS
+        jax.random.key(0), fb.PERFECT_TEACHER, rank, math.inf, 0.5, N_ACTIONS
     )
     np.testing.assert_array_equal(sign, np.where(rank == 1.0, 1, -1))
     np.testing.assert_array_equal(delay, 0.0)
     sign_np, delay_np = fb.respond(
         fb.draw_noise(np.random.default_rng(1), rank.shape),
-        fb.PERFECT_ORACLE,
+        fb.PERFECT_TEACHER,
         np.asarray(rank),
         math.inf,
         0.5,
@@ -150,13 +150,15 @@ def test_perfect_oracle_gives_exactly_the_optimal_labels():
     np.testing.assert_array_equal(delay_np, 0.0)
     t = jnp.arange(rank.size) * 1.2
     presses = fb.sample_presses(
-        jax.random.key(1), fb.PERFECT_ORACLE, math.inf, 0.5, rank, t, N_ACTIONS
+        jax.random.key(1), fb.PERFECT_TEACHER, math.inf, 0.5, rank, t, N_ACTIONS
     )
     assert bool(presses.mask.all())
     np.testing.assert_array_equal(presses.time, t)
     np.testing.assert_array_equal(presses.action, np.arange(rank.size))
     np.testing.assert_array_equal(presses.value, np.where(rank == 1.0, 1, -1))
-    p_plus, p_minus, p_none = fb.outcome_probabilities(fb.PERFECT_ORACLE, GRID, math.inf, N_ACTIONS)
+    p_plus, p_minus, p_none = fb.outcome_probabilities(
+        fb.PERFECT_TEACHER, GRID, math.inf, N_ACTIONS
+    )
     np.testing.assert_array_equal(p_plus, GRID == 1.0)
     np.testing.assert_array_equal(p_minus, GRID < 1.0)
     np.testing.assert_array_equal(p_none, 0.0)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pngs import assert_png, capture_figures, labelled, legend_texts, segments
 
-from teachermodel.attributes import ATTRIBUTES, PERFECT_ORACLE
+from teachermodel.attributes import ATTRIBUTES, PERFECT_TEACHER
 from teachermodel.plots import fits
 
 POPULATION = ["population", "new_participant"]
@@ -67,7 +67,7 @@ def _assert_forest(fig, fits_, marks):
     for ax, a in zip(fig.axes, ATTRIBUTES, strict=True):
         assert ax.get_title() == a
         np.testing.assert_array_equal(
-            labelled(ax, "perfect teacher").get_xdata(), [getattr(PERFECT_ORACLE, a)] * 2
+            labelled(ax, "perfect teacher").get_xdata(), [getattr(PERFECT_TEACHER, a)] * 2
         )
         means = [line for line in ax.lines if line.get_marker() == "o"]
         assert len(means) == len(fits_)

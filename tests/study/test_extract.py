@@ -178,7 +178,7 @@ def test_participants_are_separate_and_silent_ones_warn(tmp_path):
 
 
 @pytest.mark.parametrize(("worst", "strictness"), [(0.0, 1.0), (0.5, 0.75)])
-def test_perfect_oracle(tmp_path, worst, strictness):
+def test_perfect_teacher(tmp_path, worst, strictness):
     # one press per action just after its start (a press exactly at t_i would take its delay
     # from the previous action); actions 3 s apart so windows do not overlap the next press
     eps = 1e-6

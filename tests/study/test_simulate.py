@@ -13,7 +13,7 @@ import pytest
 from scipy.stats import spearmanr
 
 from teachermodel.errors import StudyError
-from teachermodel.feedback import PERFECT_ORACLE
+from teachermodel.feedback import PERFECT_TEACHER
 from teachermodel.study import logs, simulate
 from teachermodel.study.extract import ExtractionWarning, extract
 from teachermodel.study.population import (
@@ -46,8 +46,8 @@ def bundled_extract(bundled):
     return extract(bundled)  # no warning: every participant has +1s, −1s and delays
 
 
-def oracle_attributes(n: int) -> pd.DataFrame:
-    row = {**PERFECT_ORACLE._asdict(), "kappa": math.inf, "delay_shape": 0.4}
+def perfect_attributes(n: int) -> pd.DataFrame:
+    row = {**PERFECT_TEACHER._asdict(), "kappa": math.inf, "delay_shape": 0.4}
     return pd.DataFrame([row] * n)
 
 
@@ -99,11 +99,11 @@ def test_bad_seed_is_refused(seed, population):
 
 
 def test_bad_explicit_attributes_are_refused(population):
-    bad = oracle_attributes(2).assign(frequency=[1.0, 1.5])
+    bad = perfect_attributes(2).assign(frequency=[1.0, 1.5])
     with pytest.raises(ValueError, match="ranges"):
         simulate.simulate_study(2, 0, population, attributes=bad)
     with pytest.raises(ValueError, match="rows"):
-        simulate.simulate_study(3, 0, population, attributes=oracle_attributes(2))
+        simulate.simulate_study(3, 0, population, attributes=perfect_attributes(2))
 
 
 # ---- the study's shape (§5) -------------------------------------------------------------
@@ -211,14 +211,14 @@ def test_write_refuses_a_non_empty_directory_unless_overwrite(small, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["study"]  # no staging left behind
 
 
-# ---- the perfect oracle (DESIGN §4b boundary values) ------------------------------------
+# ---- the perfect teacher (§4b boundary values) ------------------------------------------
 
 
-def test_perfect_oracle_gives_the_oracle_values_when_windows_do_not_overlap(population):
+def test_perfect_teacher_gives_its_values_when_windows_do_not_overlap(population):
     # A pause over 1 s keeps every §4.2 window [t_i, t_i + d_i + 1 s] free of the next
-    # action's start, so each window holds exactly the oracle's own press.
+    # action's start, so each window holds exactly the perfect teacher's own press.
     design = with_design(population, gap=1.05)
-    sim = simulate.simulate_study(3, 5, design, attributes=oracle_attributes(3))
+    sim = simulate.simulate_study(3, 5, design, attributes=perfect_attributes(3))
     actions = sim.actions
     assert len(sim.presses) == len(actions)  # one press per action, at its start exactly
     pd.testing.assert_series_equal(
@@ -231,7 +231,7 @@ def test_perfect_oracle_gives_the_oracle_values_when_windows_do_not_overlap(popu
     np.testing.assert_array_equal(table["frequency"], 1.0)
     np.testing.assert_array_equal(table["accuracy"], 1.0)
     np.testing.assert_array_equal(table["bias"], 0.5)
-    # §4.2 strictness of the oracle: 1/2 (1 + mean(1 − r) over the non-optimal actions)
+    # §4.2 strictness of the perfect teacher: 1/2 (1 + mean(1 − r) over the non-optimal actions)
     for who, mine in actions.groupby("participant"):
         worse = mine.loc[~mine["optimal"], "rank"]
         strictness = table.set_index("participant").loc[who, "strictness"]
@@ -241,11 +241,11 @@ def test_perfect_oracle_gives_the_oracle_values_when_windows_do_not_overlap(popu
         assert table.set_index("participant").loc[who, "delay"] == pytest.approx(onset.mean())
 
 
-def test_perfect_oracle_under_the_study_timing_ties_where_labels_change(population):
+def test_perfect_teacher_under_the_study_timing_ties_where_labels_change(population):
     # With the study's 0.1 s pause the window of action i also holds the press of action
     # i + 1 (at t_{i+1} ≤ t_i + d_i + 1 s < t_{i+2}), so the majority vote ties to 0 where
-    # the oracle's labels of i and i + 1 differ: §4.2 frequency and accuracy fall below 1.
-    sim = simulate.simulate_study(2, 5, population, attributes=oracle_attributes(2))
+    # the perfect teacher's labels of i and i + 1 differ: §4.2 frequency and accuracy fall below 1.
+    sim = simulate.simulate_study(2, 5, population, attributes=perfect_attributes(2))
     actions = sim.actions
     t, d = actions["t_start"], actions["duration"]
     by = actions.groupby("session")["t_start"]
@@ -286,7 +286,7 @@ def test_bundled_study_extracts_like_section_6_2_1(bundled, bundled_extract):
     # "51% of participants did not give feedback to every action": true F < 1 for about
     # half.  §4.2's majority vote over overlapping windows ties whenever the next action's
     # press has the other sign, so the *extracted* frequency is below 1 for everyone with at
-    # most one press per action (see the oracle test above); it stays well above 0.5.
+    # most one press per action (see the perfect teacher's test above); it stays well above 0.5.
     assert 0.3 <= (truth["frequency"] < 1).mean() <= 0.7
     assert table["frequency"].between(0.55, 0.95).all()
     # "None of the participants had zero delay"
@@ -296,7 +296,7 @@ def test_bundled_study_extracts_like_section_6_2_1(bundled, bundled_extract):
     # "90% of participants displayed a slight positive bias"
     assert (table["bias"] > 0.5).mean() >= 0.85
     assert table["bias"].between(0.4, 0.7).all()
-    # accuracy below the oracle's
+    # accuracy below the perfect teacher's
     assert (table["accuracy"] < 0.9).all()
 
 
