@@ -23,19 +23,19 @@ is described at ``/openapi.json``.
 
 import math
 import zlib
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import Depends, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException
 
 from teachermodel.app import researcher
+from teachermodel.app.pages import PAGES, STATIC, render
 from teachermodel.app.store import Rejected, Store
 from teachermodel.app.trials import Robot
 from teachermodel.attributes import ATTRIBUTES, PERFECT_TEACHER
@@ -58,8 +58,6 @@ slider page shows and the server accepts (the delay in seconds, scaled by `slide
 IDLE_S = 5.0
 """Seconds of silence, beyond the longest action, after which an unfinished trial counts as
 interrupted rather than running (its page writes at every action)."""
-
-STATIC = Path(str(resources.files("teachermodel.app").joinpath("static")))
 
 ClientId = Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{8,64}$")]
 Seconds = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -264,7 +262,7 @@ def create_app(
         steps = dict(robot.plan(who, trials))[row["session"]].steps
         return steps[-1].t_start + steps[-1].duration + late, len(steps)
 
-    for page in ("feedback", "oracle", "researcher"):
+    for page in PAGES:
         app.add_api_route(f"/{page}", _page(page), include_in_schema=False)
     app.add_api_route("/", _page("index"), include_in_schema=False)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
@@ -368,12 +366,11 @@ def create_app(
 
 
 def _page(name: str):
-    path = STATIC / f"{name}.html"
-
-    def page() -> FileResponse:
-        return FileResponse(path)
-
-    return page
+    if name not in PAGES:  # a page of its own (the index)
+        path = STATIC / f"{name}.html"
+        return lambda: FileResponse(path)
+    html = render(name)
+    return lambda: HTMLResponse(html)
 
 
 def _within(values: dict, ranges: dict) -> None:
