@@ -18,6 +18,7 @@ Modelling choices (details in each docstring):
   ``max_delay`` (attribution >= latest when the latest delays are within it).
 """
 
+from teachermodel.attributes import PERFECT_ORACLE, PERFECT_TEACHER, Attributes
 from teachermodel.feedback.assignment import (
     Assignment,
     assignment_statistics,
@@ -41,9 +42,6 @@ from teachermodel.feedback.likelihood import (
     outcome_log_probabilities,
 )
 from teachermodel.feedback.process import (
-    PERFECT_ORACLE,
-    PERFECT_TEACHER,
-    Attributes,
     Noise,
     Presses,
     approval_probability,

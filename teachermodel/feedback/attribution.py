@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from teachermodel.attributes import Attributes
 from teachermodel.feedback.candidates import (
     AttributionData,
     attribution_band,
@@ -54,7 +55,6 @@ from teachermodel.feedback.likelihood import (
     session_outcome_log_probabilities,
     stray_log_probability,
 )
-from teachermodel.feedback.process import Attributes
 
 __all__ = [
     "AttributionWeights",

@@ -44,7 +44,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from teachermodel.feedback.process import Attributes
+from teachermodel.attributes import Attributes
 
 __all__ = [
     "DEFAULT_STRAY_RATE",

@@ -29,12 +29,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from teachermodel.attributes import PERFECT_ORACLE, PERFECT_TEACHER, Attributes
+from teachermodel.attributes import Attributes
 
 __all__ = [
-    "Attributes",
-    "PERFECT_TEACHER",
-    "PERFECT_ORACLE",
     "Noise",
     "Presses",
     "approval_probability",

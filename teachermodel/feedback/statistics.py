@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from teachermodel.attributes import Attributes
 from teachermodel.feedback.likelihood import (
     DEFAULT_STRAY_RATE,
     assign_latest,
@@ -26,7 +27,6 @@ from teachermodel.feedback.likelihood import (
     session_outcome_log_probabilities,
     stray_log_probability,
 )
-from teachermodel.feedback.process import Attributes
 
 __all__ = ["LatestStatistics", "latest_statistics", "log_density_latest_from_statistics"]
 
