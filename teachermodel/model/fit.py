@@ -49,7 +49,7 @@ from teachermodel import runtime
 from teachermodel.errors import StudyError
 from teachermodel.model import posterior, predictive, sampling
 from teachermodel.model.config import FitConfig
-from teachermodel.model.teacher_v2 import for_prior, teacher_v2
+from teachermodel.model.teacher_v2 import for_drawing, for_prior, teacher_v2
 from teachermodel.study import arrays
 
 __all__ = ["fit_study"]
@@ -94,7 +94,8 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     )
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
 
-    draw_prior = predictive.prior_sampler(model, k_prior, design, config.prior_draws)
+    forward = partial(model, config=for_drawing(config.model))
+    draw_prior = predictive.prior_sampler(forward, k_prior, design, config.prior_draws)
 
     def prior_and_its_check():  # runs no NumPyro handler (their stack is global)
         prior = draw_prior()

@@ -49,7 +49,7 @@ __all__ = ["AssignmentGibbs", "AssignmentGibbsState"]
 
 Array = Any
 #: the per-person sites that determine θ (in this order) and σ_δ, whichever the model has
-THETA_SITES = ("z", "z_rest", "theta_centred", "theta")
+THETA_SITES = ("z", "z_rest", "bias_xi", "theta_centred", "theta")
 SHAPE_SITES = ("delay_shape_eta", "delay_shape_z")
 _DELAY = 1  # θ's delay slot (log D)
 JITTER = 0.25  # the shift's size is the spacing times U(1 - JITTER, 1 + JITTER)
@@ -322,8 +322,9 @@ def _person_block(z):
     """Each person's sampled values of θ and σ_δ as one [P, 6] array, and its inverse
     (which puts them back into a copy of ``z``)."""
     names = [n for n in THETA_SITES if n in z] + [n for n in SHAPE_SITES if n in z]
-    widths = [1 if n in SHAPE_SITES else z[n].shape[-1] for n in names]
-    v = jnp.concatenate([z[n][:, None] if n in SHAPE_SITES else z[n] for n in names], -1)
+    scalar = [n for n in names if z[n].ndim == 1]  # σ_δ's site, ``bias_xi``
+    widths = [1 if n in scalar else z[n].shape[-1] for n in names]
+    v = jnp.concatenate([z[n][:, None] if n in scalar else z[n] for n in names], -1)
     if v.shape[-1] != 6:
         raise ValueError(f"the shift move needs θ and σ_δ per person; found {names}")
     bounds = np.cumsum([0, *widths])
@@ -331,7 +332,7 @@ def _person_block(z):
     def unflatten(v_):
         out = dict(z)
         for n, lo, hi in zip(names, bounds[:-1], bounds[1:], strict=True):
-            out[n] = v_[:, lo] if n in SHAPE_SITES else v_[:, lo:hi]
+            out[n] = v_[:, lo] if n in scalar else v_[:, lo:hi]
         return out
 
     return v, unflatten

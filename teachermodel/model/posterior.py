@@ -84,7 +84,15 @@ COMPRESSION_LEVEL = 4
 _ENGINE = "h5netcdf"
 #: sites left out of the file: the standard normals (and their centred versions), which
 #: ``theta``, ``kappa`` and ``delay_shape`` determine given the population draws
-_NOT_SAVED = ("z", "z_rest", "theta_centred", "kappa_z", "delay_shape_z", "delay_shape_eta")
+_NOT_SAVED = (
+    "z",
+    "z_rest",
+    "theta_centred",
+    "bias_xi",
+    "kappa_z",
+    "delay_shape_z",
+    "delay_shape_eta",
+)
 
 
 def assemble(

@@ -21,7 +21,7 @@ from numpyro.infer import Predictive
 from teachermodel import feedback
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.model.config import FitConfig
-from teachermodel.model.teacher_v2 import STRAY_PLUS, teacher_v2
+from teachermodel.model.teacher_v2 import STRAY_PLUS, for_drawing, teacher_v2
 from teachermodel.study import arrays
 
 __all__ = ["coverage", "max_strays", "prior", "prior_draws", "prior_sampler", "statistics"]
@@ -160,7 +160,7 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
     config = FitConfig() if config is None else config
     design = arrays.from_study(study).design
     k_prior, k_sim = jax.random.split(jax.random.key(seed))
-    model = partial(teacher_v2, config=config.model, prior=config.prior)
+    model = partial(teacher_v2, config=for_drawing(config.model), prior=config.prior)
     out = prior_draws(
         model, k_prior, design, draws, ("attributes", "kappa", "delay_shape", "stray_rate")
     )

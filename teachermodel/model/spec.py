@@ -131,6 +131,12 @@ class Calibration(_Strict):
     beta_scale: PositiveFloat
     omega_shape: PositiveFloat
     omega_rate: PositiveFloat
+    bias: Literal["report-informed", "plain"] = Field(
+        "report-informed",
+        description="how each person's bias slot Δ is sampled: through its report "
+        "(logit B = m + s·ξ from the report's normal posterior; no funnel at small ω[bias]) "
+        "or plainly in the hierarchy (models/fit/teacher_v2.toml)",
+    )
 
 
 class Hierarchy(_Strict):

@@ -80,8 +80,8 @@ import numpyro.distributions as dist
 from teachermodel import feedback as fb
 from teachermodel.attributes import ATTRIBUTES
 from teachermodel.errors import StudyError
-from teachermodel.model import selfreport
-from teachermodel.model.selfreport import report_link
+from teachermodel.model import hierarchy, selfreport
+from teachermodel.model.selfreport import report_centre, report_link
 from teachermodel.model.spec import MODEL_NAME, MODEL_VERSION, ModelConfig
 
 __all__ = [
@@ -91,8 +91,10 @@ __all__ = [
     "PRIOR_MODES",
     "DIMS",
     "feedback_log_likelihood",
+    "for_drawing",
     "link_attributes",
     "report_centre",
+    "report_link",
     "session_teachers",
     "teacher_v2",
     "to_natural",
@@ -102,7 +104,6 @@ PRIOR_MODES = ("population", "self-report", "calibrated")
 LIKELIHOODS = ("latest", "attribution")
 STRAY_PLUS = 0.5  # stray presses are +1 or −1 with equal probability (not fitted)
 _F, _B = ATTRIBUTES.index("frequency"), ATTRIBUTES.index("bias")
-_LOG2 = float(np.log(2.0))
 
 #: dims of every site beyond (chain, draw), for `arviz_base.from_numpyro`
 DIMS = {
@@ -123,6 +124,8 @@ DIMS = {
     "report_alpha": ["attribute"],
     "report_beta": ["attribute"],
     "report_omega": ["attribute"],
+    "bias_xi": ["participant"],
+    "bias_jacobian": ["participant"],
     "feedback": ["participant"],
     "feedback_session": ["session"],  # the fit's leave-one-session-out log-likelihood
     "self_report": ["participant"],
@@ -154,22 +157,8 @@ def link_attributes(theta):
     """θ [..., 5] → the derived attributes on their link scale (logit F, log D, logit S,
     logit B, logit A), computed in log space (finite while θ is)."""
     plus, minus = _rates(theta)
-    high, low = jnp.maximum(plus, minus), jnp.minimum(plus, minus)
-    # 1 − B (B > ½) = ½ ρ_low / ρ_high: logit B = ±(log(1 − ½ r) − log(½ r)), r = ρ_low/ρ_high
-    log_r = jax.nn.log_sigmoid(low) - jax.nn.log_sigmoid(high)
-    size = jnp.log1p(-0.5 * jnp.exp(log_r)) - (log_r - _LOG2)
-    return theta.at[..., _F].set(high).at[..., _B].set(jnp.sign(plus - minus) * size)
-
-
-def report_centre(value, config: ModelConfig):
-    """Self-reports [..., 5] (natural scale) → θ's coordinates (η and Δ from the reported F
-    and B via the per-sign rates), clipped away from 0 and 1 like `report_link`."""
-    link = report_link(value, config)
-    eps = config.self_report.clip
-    f = jnp.clip(value[..., _F], eps, 1.0 - eps)
-    b = jnp.clip(value[..., _B], eps, 1.0 - eps)
-    plus, minus = (jax.scipy.special.logit(r) for r in fb.sign_rates(f, b))
-    return link.at[..., _F].set(0.5 * (plus + minus)).at[..., _B].set(plus - minus)
+    bias = selfreport.bias_link(theta[..., _F], theta[..., _B])
+    return theta.at[..., _F].set(jnp.maximum(plus, minus)).at[..., _B].set(bias)
 
 
 def _vector(values):
@@ -186,6 +175,17 @@ def for_prior(config: ModelConfig, prior: str) -> ModelConfig:
             update={"hierarchy": config.hierarchy.model_copy(update={"centred": ()})}
         )
     return config
+
+
+def for_drawing(config: ModelConfig) -> ModelConfig:
+    """``config`` for drawing from the prior (`numpyro.infer.Predictive`, which ignores
+    factors): the report-informed bias slot, whose ξ a factor reweights, drawn plainly from
+    the same prior (``calibration.bias = "plain"``)."""
+    if config.calibration.bias == "plain":
+        return config
+    return config.model_copy(
+        update={"calibration": config.calibration.model_copy(update={"bias": "plain"})}
+    )
 
 
 def teacher_v2(
@@ -242,7 +242,22 @@ def teacher_v2(
         "stray_rate", dist.LogNormal(config.stray.rate_loc, config.stray.rate_scale)
     )
 
-    theta = _theta(design, mu, tau[:, None] * chol, config, prior)
+    bias = None
+    if prior == "calibrated":
+        c_cfg = config.calibration
+        with numpyro.plate("attribute", n_k):
+            alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
+            beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
+            omega = numpyro.sample("report_omega", dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
+        if c_cfg.bias == "report-informed":
+
+            def bias(eta, loc, sd, xi):
+                k = _B
+                return selfreport.report_informed_bias(
+                    eta, loc, sd, xi, design, alpha[k], beta[k], omega[k], config
+                )
+
+    theta = hierarchy.theta(design, mu, tau[:, None] * chol, config, prior, bias)
     with numpyro.plate("participant", n_p):
         kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
         if d_cfg.parameterization == "centred":
@@ -258,11 +273,6 @@ def teacher_v2(
     numpyro.deterministic("attributes", to_natural(theta))
 
     if prior == "calibrated":
-        c_cfg = config.calibration
-        with numpyro.plate("attribute", n_k):
-            alpha = numpyro.sample("report_alpha", dist.Normal(0.0, c_cfg.alpha_scale))
-            beta = numpyro.sample("report_beta", dist.Normal(c_cfg.beta_loc, c_cfg.beta_scale))
-            omega = numpyro.sample("report_omega", dist.Gamma(c_cfg.omega_shape, c_cfg.omega_rate))
         with numpyro.plate("participant", n_p):
             numpyro.factor(
                 "self_report",
@@ -284,48 +294,6 @@ def teacher_v2(
     )
     with numpyro.plate("participant", n_p):
         numpyro.factor("feedback", ll)
-
-
-def _theta(design, mu, scale, config, prior):
-    """θ [P, 5] under the hierarchy's parameterization (see the module docstring)."""
-    n_p, n_k = design.n_participants, len(ATTRIBUTES)
-    centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # () under self-report
-    if len(centred) == n_k:
-        with numpyro.plate("participant", n_p):
-            return numpyro.sample("theta", dist.MultivariateNormal(mu, scale_tril=scale))
-    if centred:
-        return numpyro.deterministic("theta", _partly_centred_theta(mu, scale, centred, n_p))
-    with numpyro.plate("participant", n_p):
-        z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
-    theta = mu + z @ scale.T
-    if prior == "self-report":
-        observed = design.report_observed
-        # η and Δ both come from the reported frequency and bias
-        both = observed[:, _F] & observed[:, _B]
-        observed = observed.at[:, _F].set(both).at[:, _B].set(both)
-        centre = report_centre(design.report_value, config)
-        width = _vector(config.attributes.column("report_width"))
-        theta = jnp.where(observed, centre + width * z, theta)
-    return numpyro.deterministic("theta", theta)
-
-
-def _partly_centred_theta(mu, scale, centred: list[int], n_p: int):
-    """θ_p ~ MultivariateNormal(mu, scale·scaleᵀ) [P, 5] with the attributes ``centred``
-    sampled directly from their normal given the rest (site ``theta_centred``) and the rest
-    non-centred (site ``z_rest``)."""
-    c = np.array(centred)
-    r = np.array([k for k in range(len(ATTRIBUTES)) if k not in centred])
-    cov = scale @ scale.T
-    chol_r = jnp.linalg.cholesky(cov[np.ix_(r, r)])
-    with numpyro.plate("participant", n_p):
-        z = numpyro.sample("z_rest", dist.Normal(0.0, 1.0).expand([len(r)]).to_event(1))
-    theta_r = mu[r] + z @ chol_r.T
-    gain = jax.scipy.linalg.cho_solve((chol_r, True), cov[np.ix_(r, c)])
-    loc = mu[c] + (theta_r - mu[r]) @ gain
-    chol_c = jnp.linalg.cholesky(cov[np.ix_(c, c)] - cov[np.ix_(c, r)] @ gain)
-    with numpyro.plate("participant", n_p):
-        theta_c = numpyro.sample("theta_centred", dist.MultivariateNormal(loc, scale_tril=chol_c))
-    return jnp.zeros((n_p, len(ATTRIBUTES))).at[:, r].set(theta_r).at[:, c].set(theta_c)
 
 
 def session_teachers(design, theta, kappa, delay_shape):
