@@ -106,7 +106,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
             progress_bar=False,
         )
         start = time.perf_counter()
-        mcmc.run(jax.random.key(0), data.design, obs, extra_fields=("num_steps", "diverging"))
+        mcmc.run(jax.random.key(0), data.actions, obs, extra_fields=("num_steps", "diverging"))
         jax.block_until_ready(mcmc.get_samples())
         return mcmc, time.perf_counter() - start
 
@@ -116,7 +116,7 @@ def _child(path: str, chains: int, warmup: int, draws: int, hierarchy: str) -> N
     info = initialize_model(
         jax.random.key(1),
         model,
-        model_args=(data.design, obs),
+        model_args=(data.actions, obs),
         init_strategy=init_to_uniform(radius=2.0),
     )
     grad = jax.jit(jax.value_and_grad(info.potential_fn))

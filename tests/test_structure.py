@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "teachermodel"
 #: lowest first: a module may import its own layer and the layers below it
 LAYERS = ("base", "envs", "feedback", "study", "model", "analysis", "training", "plots", "top")
-BASE = {"attributes", "errors", "faces", "outputs", "runtime", "zoo"}
+BASE = {"attributes", "errors", "faces", "outputs", "runtime", "terminal", "zoo"}
 TOP = {"app", "cli", "demo", "__main__"}
 
 

@@ -88,23 +88,23 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     if config.likelihood == "auto":
         likelihood = "attribution" if band > 1 else "latest"
         config = config.model_copy(update={"likelihood": likelihood})
-    design = data.design
+    actions = data.actions
     model = partial(
         teacher_v2, config=config.model, prior=config.prior, likelihood=config.likelihood
     )
     k_mcmc, k_prior, k_prior_pc, k_post_pc = jax.random.split(jax.random.key(seed), 4)
 
     forward = partial(model, config=for_drawing(config.model))
-    draw_prior = predictive.prior_sampler(forward, k_prior, design, config.prior_draws)
+    draw_prior = predictive.prior_sampler(forward, k_prior, actions, config.prior_draws)
 
     def prior_and_its_check():  # runs no NumPyro handler (their stack is global)
         prior = draw_prior()
         prior = {k: prior[k] for k in posterior.saved_sites(prior)}
-        room = predictive.max_strays(design, prior["stray_rate"])
+        room = predictive.max_strays(actions, prior["stray_rate"])
         return (
             prior,
             room,
-            predictive.statistics(k_prior_pc, design, prior, np.arange(config.prior_draws), room),
+            predictive.statistics(k_prior_pc, actions, prior, np.arange(config.prior_draws), room),
         )
 
     # the prior and its predictive check do not depend on the posterior: a second thread
@@ -119,7 +119,7 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
     picks = np.unique(np.linspace(0, config.draws - 1, per_chain).round().astype(int))
     posterior_picks = {k: v[:, picks] for k, v in samples.items()}
     # the same room as the prior's (one compiled simulator) unless the posterior needs more
-    room = max(room, predictive.max_strays(design, posterior_picks["stray_rate"]))
+    room = max(room, predictive.max_strays(actions, posterior_picks["stray_rate"]))
     return posterior.assemble(
         study=study,
         data=data,
@@ -127,7 +127,9 @@ def fit_study(study, config: FitConfig | None = None, seed: int = 0, *, progress
         sampled=sampled,
         prior={k: v for k, v in prior.items() if k in samples},
         prior_predictive=prior_pc,
-        posterior_predictive=predictive.statistics(k_post_pc, design, posterior_picks, picks, room),
+        posterior_predictive=predictive.statistics(
+            k_post_pc, actions, posterior_picks, picks, room
+        ),
         seed=seed,
         band=band,
     )

@@ -30,7 +30,7 @@ __all__ = ["theta"]
 _F, _B = ATTRIBUTES.index("frequency"), ATTRIBUTES.index("bias")
 
 
-def theta(design, mu, scale, config, prior, bias=None):
+def theta(actions, mu, scale, config, prior, bias=None):
     """θ [P, 5] under the hierarchy's parameterization (the module docstring).
 
     ``bias``, where given, is ``bias(eta, loc, sd, xi) -> (delta, log_correction)``: the
@@ -38,7 +38,7 @@ def theta(design, mu, scale, config, prior, bias=None):
     non-centred slots (`teachermodel.model.selfreport.report_informed_bias` with the
     calibration's α, β, ω); ``hierarchy.centred`` must then hold delay but not frequency.
     """
-    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+    n_p, n_k = actions.n_participants, len(ATTRIBUTES)
     centred = [ATTRIBUTES.index(a) for a in config.hierarchy.centred]  # () under self-report
     if bias is not None:
         return numpyro.deterministic("theta", _partly_centred(mu, scale, centred, n_p, bias))
@@ -51,11 +51,11 @@ def theta(design, mu, scale, config, prior, bias=None):
         z = numpyro.sample("z", dist.Normal(0.0, 1.0).expand([n_k]).to_event(1))
     values = mu + z @ scale.T
     if prior == "self-report":
-        observed = design.report_observed
+        observed = actions.report_observed
         # η and Δ both come from the reported frequency and bias
         both = observed[:, _F] & observed[:, _B]
         observed = observed.at[:, _F].set(both).at[:, _B].set(both)
-        centre = report_centre(design.report_value, config)
+        centre = report_centre(actions.report_value, config)
         width = jnp.asarray(config.attributes.column("report_width"), dtype=float)
         values = jnp.where(observed, centre + width * z, values)
     return numpyro.deterministic("theta", values)

@@ -128,7 +128,7 @@ class AssignmentGibbsState(NamedTuple):
 class AssignmentGibbs(MCMCKernel):
     """HMC within Gibbs over the press → action assignment (see the module docstring).
 
-    `MCMC.run` takes ``(design, statistics, data)``: the
+    `MCMC.run` takes ``(actions, statistics, data)``: the
     `teachermodel.study.arrays.SessionActions`, the statistics of any assignment to start
     from (e.g. `latest`'s), and the sessions prepared for the recursion
     (`teachermodel.study.arrays.StudyData.attribution`); the model sees the first two.  As
@@ -189,15 +189,15 @@ class AssignmentGibbs(MCMCKernel):
         key, k_inner = jax.random.split(rng_key)
         self._num_warmup = num_warmup
         hmc_state = self.inner.init(k_inner, num_warmup, init_params, model_args[:2], model_kwargs)
-        design, statistics, data = model_args
-        weights, recursion = self._filter_at(hmc_state.z, design, data)
+        actions, statistics, data = model_args
+        weights, recursion = self._filter_at(hmc_state.z, actions, data)
         return AssignmentGibbsState(
-            hmc_state, statistics, jnp.zeros(()), median_spacing(design), weights, recursion, key
+            hmc_state, statistics, jnp.zeros(()), median_spacing(actions), weights, recursion, key
         )
 
     def sample(self, state, model_args, model_kwargs):
         """One iteration: shift, assignment, NUTS (see the module docstring)."""
-        design, _, data = model_args
+        actions, _, data = model_args
         key, k_shift, k_draw = jax.random.split(state.rng_key, 3)
         i = state.hmc_state.i
         current = (state.hmc_state.z, state.weights, state.recursion, jnp.zeros(()))
@@ -205,7 +205,7 @@ class AssignmentGibbs(MCMCKernel):
             due = (i < self._num_warmup) | (i % self._shift_every == 0)
             z, weights, recursion, accepted = jax.lax.cond(
                 due,
-                partial(self._shift_move, spacing=state.spacing, design=design, data=data),
+                partial(self._shift_move, spacing=state.spacing, actions=actions, data=data),
                 lambda key, *current: current,
                 k_shift,
                 *current,
@@ -214,12 +214,12 @@ class AssignmentGibbs(MCMCKernel):
             z, weights, recursion, accepted = current
         assignment = fb.sample_assignment(k_draw, data, weights, recursion)
         statistics = fb.assignment_statistics(
-            data, assignment, design.n_actions, design.session_participant, design.n_participants
+            data, assignment, actions.n_actions, actions.session_participant, actions.n_participants
         )
-        args = (design, statistics)
+        args = (actions, statistics)
         hmc_state = self.inner.refresh(state.hmc_state._replace(z=z), args, model_kwargs)
         hmc_state = self.inner.sample(hmc_state, args, model_kwargs)
-        weights, recursion = self._filter_at(hmc_state.z, design, data)
+        weights, recursion = self._filter_at(hmc_state.z, actions, data)
         return state._replace(
             hmc_state=hmc_state,
             statistics=statistics,
@@ -231,12 +231,12 @@ class AssignmentGibbs(MCMCKernel):
 
     # -- the pieces -------------------------------------------------------------------------
 
-    def _local(self, z, design):
+    def _local(self, z, actions):
         """θ [P, 5], log σ_δ [P], κ [P], λ and each person's log prior density [P] (every
         site in the participant plate) at the unconstrained values ``z``."""
         values = self.inner.get_constrain_fn()(z)
-        sites = trace(substitute(self.model, data=values)).get_trace(design, None)
-        local = jnp.zeros(design.n_participants)
+        sites = trace(substitute(self.model, data=values)).get_trace(actions, None)
+        local = jnp.zeros(actions.n_participants)
         for site in sites.values():
             if site["type"] == "sample" and any(
                 f.name == "participant" for f in site["cond_indep_stack"]
@@ -250,35 +250,35 @@ class AssignmentGibbs(MCMCKernel):
             local,
         )
 
-    def _filter(self, design, data, theta, log_shape, kappa, stray_rate):
+    def _filter(self, actions, data, theta, log_shape, kappa, stray_rate):
         """Weights and forward recursion (states kept) of every session at θ."""
-        attrs, k, shape, rates = session_teachers(design, theta, kappa, jnp.exp(log_shape))
+        attrs, k, shape, rates = session_teachers(actions, theta, kappa, jnp.exp(log_shape))
         weights = fb.attribution_weights(
             data,
             attrs,
             k,
             shape,
-            design.n_actions,
+            actions.n_actions,
             stray_rate=stray_rate,
             stray_plus=STRAY_PLUS,
             rates=rates,
         )
         return weights, fb.forward_filter(data, weights, stray_rate, keep_states=True)
 
-    def _filter_at(self, z, design, data):
+    def _filter_at(self, z, actions, data):
         """Weights and forward recursion (states kept) of every session at ``z``."""
-        theta, log_shape, kappa, stray_rate, _ = self._local(z, design)
-        return self._filter(design, data, theta, log_shape, kappa, stray_rate)
+        theta, log_shape, kappa, stray_rate, _ = self._local(z, actions)
+        return self._filter(actions, data, theta, log_shape, kappa, stray_rate)
 
-    def _shift_move(self, key, z, weights, recursion, accepted, *, spacing, design, data):
+    def _shift_move(self, key, z, weights, recursion, accepted, *, spacing, actions, data):
         """The shift move from ``z`` (whose weights and recursion are given), and the
         weights and recursion at the state it leaves."""
-        theta, log_shape, kappa, stray_rate, local = self._local(z, design)
+        theta, log_shape, kappa, stray_rate, local = self._local(z, actions)
         k_sign, k_size, k_accept = jax.random.split(key, 3)
-        n_p = design.n_participants
-        participant = design.session_participant
+        n_p = actions.n_participants
+        participant = actions.session_participant
         v, unflatten = _person_block(z)
-        matrix = self._affine_matrix(z, design, v, unflatten)  # [P, 6, 6]
+        matrix = self._affine_matrix(z, actions, v, unflatten)  # [P, 6, 6]
         delay = jnp.exp(theta[:, _DELAY])
         size = jax.random.uniform(k_size, (n_p,), minval=1 - JITTER, maxval=1 + JITTER)
         proposed = (
@@ -289,9 +289,9 @@ class AssignmentGibbs(MCMCKernel):
         target = jnp.zeros((n_p, 6)).at[:, _DELAY].set(step).at[:, 5].set(-step)
         v_new = v + jnp.linalg.solve(matrix, target[..., None])[..., 0]
         z_new = unflatten(v_new)
-        theta_new, log_shape_new, _, _, local_new = self._local(z_new, design)
+        theta_new, log_shape_new, _, _, local_new = self._local(z_new, actions)
         weights_new, recursion_new = self._filter(
-            design, data, theta_new, log_shape_new, kappa, stray_rate
+            actions, data, theta_new, log_shape_new, kappa, stray_rate
         )
 
         def per_person(r):
@@ -306,11 +306,11 @@ class AssignmentGibbs(MCMCKernel):
         )
         return z, weights, recursion, jnp.mean(accept.astype(float))
 
-    def _affine_matrix(self, z, design, v, unflatten):
+    def _affine_matrix(self, z, actions, v, unflatten):
         """∂(θ, log σ_δ)/∂(the person's sampled values) [P, 6, 6] (affine given the rest)."""
 
         def person(v_):
-            theta, log_shape, *_ = self._local(unflatten(v_), design)
+            theta, log_shape, *_ = self._local(unflatten(v_), actions)
             return jnp.concatenate([theta, log_shape[:, None]], -1)
 
         tangents = jnp.broadcast_to(jnp.eye(v.shape[-1])[:, None, :], (v.shape[-1], *v.shape))
@@ -360,13 +360,13 @@ def _select(use_second, first, second):
     )
 
 
-def median_spacing(design) -> Array:
+def median_spacing(actions) -> Array:
     """Each person's median time between consecutive action starts [P] (seconds; 1 for a
     person with no two consecutive actions), in JAX (sorted by person, then gap)."""
-    n_p = design.n_participants
-    valid = design.action_mask[:, 1:] & design.action_mask[:, :-1]
-    gap = jnp.diff(design.t_start, axis=1).ravel()
-    person = jnp.where(valid, design.session_participant[:, None], n_p).ravel()
+    n_p = actions.n_participants
+    valid = actions.action_mask[:, 1:] & actions.action_mask[:, :-1]
+    gap = jnp.diff(actions.t_start, axis=1).ravel()
+    person = jnp.where(valid, actions.session_participant[:, None], n_p).ravel()
     order = jnp.lexsort((gap, person))
     gap, person = gap[order], person[order]
     count = jax.ops.segment_sum(jnp.ones_like(gap), person, n_p + 1)[:n_p].astype(int)

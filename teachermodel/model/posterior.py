@@ -132,8 +132,8 @@ def assemble(
 
     from teachermodel.model.teacher_v2 import DIMS
 
-    design = data.design
-    coords = _coords(design)
+    actions = data.actions
+    coords = _coords(actions)
     # ArviZ's converter would trace the model once with values drawn from the prior (to
     # find observed sites), which compiles NumPyro's LKJ sampler (≈ 8 s CPU) for nothing:
     # we hand it an adapter without the model and add the log-likelihood ourselves.
@@ -148,8 +148,8 @@ def assemble(
 
     # each participant's feedback log-likelihood is the sum over their sessions
     per_session = sampled.session_log_likelihood
-    sessions_of = np.asarray(design.session_participant)[:, None] == np.arange(
-        design.n_participants
+    sessions_of = np.asarray(actions.session_participant)[:, None] == np.arange(
+        actions.n_participants
     )
     groups = {name: tree[name].to_dataset() for name in ("posterior", "sample_stats")}
     groups["posterior"] = groups["posterior"].drop_vars(_NOT_SAVED, errors="ignore")
@@ -165,7 +165,7 @@ def assemble(
     groups["prior_predictive"] = prior_predictive
     groups["posterior_predictive"] = posterior_predictive
     groups["observed_data"] = _observed_data(data, coords)
-    groups["constant_data"] = _constant_data(design, coords)
+    groups["constant_data"] = _constant_data(actions, coords)
     out = xr.DataTree.from_dict(groups)
     out.attrs = {
         "teachermodel_version": __version__,
@@ -301,14 +301,14 @@ def load(path: str | Path):
     return tree
 
 
-def _coords(design) -> dict:
-    n = design.n_actions
+def _coords(actions) -> dict:
+    n = actions.n_actions
     return {
-        "participant": list(design.participants),
+        "participant": list(actions.participants),
         "attribute": list(ATTRIBUTES),
         "attribute2": list(ATTRIBUTES),
-        "session": np.arange(len(design.sessions)),
-        "action": np.arange(design.rank.shape[-1]),
+        "session": np.arange(len(actions.sessions)),
+        "action": np.arange(actions.rank.shape[-1]),
         "rank_level": np.arange(n) / (n - 1),
         "outcome": ["+1", "-1", "none"],
     }
@@ -319,8 +319,8 @@ def _observed_data(data, coords):
 
     from teachermodel.study import arrays
 
-    design, presses, latest = data.design, data.presses, data.latest
-    stats = arrays.section4a_statistics(design, presses.time, presses.value, presses.mask)
+    actions, presses, latest = data.actions, data.presses, data.latest
+    stats = arrays.section4a_statistics(actions, presses.time, presses.value, presses.mask)
     p = ("participant",)
     data_vars = {name: (p, np.asarray(v)) for name, v in stats.items()}
     data_vars["latest_counts"] = (
@@ -332,29 +332,32 @@ def _observed_data(data, coords):
     data_vars["press_time"] = (("session", "press"), np.asarray(presses.time))
     data_vars["press_value"] = (("session", "press"), np.asarray(presses.value))
     data_vars["press_mask"] = (("session", "press"), np.asarray(presses.mask))
-    if design.has_reports:
+    if actions.has_reports:
         reports = np.where(
-            np.asarray(design.report_observed), np.asarray(design.report_value), np.nan
+            np.asarray(actions.report_observed), np.asarray(actions.report_value), np.nan
         )
         data_vars["self_report"] = (("participant", "attribute"), reports)
     keep = {k: coords[k] for k in ("participant", "attribute", "session", "rank_level", "outcome")}
     return xr.Dataset(data_vars, coords=keep)
 
 
-def _constant_data(design, coords):
+def _constant_data(actions, coords):
     import xarray as xr
 
     sa = ("session", "action")
-    participants = np.asarray(design.participants, dtype=object)
+    participants = np.asarray(actions.participants, dtype=object)
     data_vars = {
-        "rank": (sa, np.asarray(design.rank)),
-        "optimal": (sa, np.asarray(design.optimal)),
-        "t_start": (sa, np.asarray(design.t_start)),
-        "duration": (sa, np.asarray(design.duration)),
-        "action_mask": (sa, np.asarray(design.action_mask)),
-        "session_participant": (("session",), participants[np.asarray(design.session_participant)]),
-        "session_id": (("session",), np.asarray(design.sessions, dtype=object)),
-        "n_actions": ((), design.n_actions),
+        "rank": (sa, np.asarray(actions.rank)),
+        "optimal": (sa, np.asarray(actions.optimal)),
+        "t_start": (sa, np.asarray(actions.t_start)),
+        "duration": (sa, np.asarray(actions.duration)),
+        "action_mask": (sa, np.asarray(actions.action_mask)),
+        "session_participant": (
+            ("session",),
+            participants[np.asarray(actions.session_participant)],
+        ),
+        "session_id": (("session",), np.asarray(actions.sessions, dtype=object)),
+        "n_actions": ((), actions.n_actions),
     }
     keep = {k: coords[k] for k in ("session", "action")}
     return xr.Dataset(data_vars, coords=keep)

@@ -30,9 +30,9 @@ _CHUNK = 64  # draws simulated per call of the compiled simulator (one compile p
 
 
 @partial(jax.jit, static_argnames=("max_strays",))
-def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, max_strays):
+def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, actions, max_strays):
     """§4a statistics of presses simulated for a chunk of draws ([B] leading axis)."""
-    sp = design.session_participant
+    sp = actions.session_participant
 
     def one(key, attributes, kappa, delay_shape, stray_rate):
         a = feedback.Attributes(*(attributes[sp, k] for k in range(len(ATTRIBUTES))))
@@ -41,36 +41,36 @@ def _simulate_chunk(keys, attributes, kappa, delay_shape, stray_rate, design, ma
             a,
             kappa[sp],
             delay_shape[sp],
-            design.rank,
-            design.t_start,
-            design.n_actions,
+            actions.rank,
+            actions.t_start,
+            actions.n_actions,
             stray_rate,
-            mask=design.action_mask,
-            duration=design.duration,
+            mask=actions.action_mask,
+            duration=actions.duration,
             stray_plus=STRAY_PLUS,
             max_strays=max_strays,
         )
-        return arrays.section4a_statistics(design, presses.time, presses.value, presses.mask)
+        return arrays.section4a_statistics(actions, presses.time, presses.value, presses.mask)
 
     # lax.map, not vmap: the batched sampler takes 2–3× longer to compile, and compile
     # time, not run time, dominates here
     return jax.lax.map(lambda x: one(*x), (keys, attributes, kappa, delay_shape, stray_rate))
 
 
-def max_strays(design, *stray_rates) -> int:
+def max_strays(actions, *stray_rates) -> int:
     """Static room for stray presses per session: the 1e-9 upper quantile of the Poisson
     count at the largest rate drawn (as `feedback.sample_presses` does by default)."""
-    amask = np.asarray(design.action_mask)
-    t = np.asarray(design.t_start)
+    amask = np.asarray(actions.action_mask)
+    t = np.asarray(actions.t_start)
     last = np.maximum(amask.sum(-1) - 1, 0)
     rows = np.arange(t.shape[0])
-    span = t[rows, last] + np.asarray(design.duration)[rows, last] - t[:, 0]
+    span = t[rows, last] + np.asarray(actions.duration)[rows, last] - t[:, 0]
     mean = float(max(np.max(r) for r in stray_rates) * np.max(span))
     bound = int(math.ceil(mean + 6.0 * math.sqrt(mean) + 12.0))
     return 16 * math.ceil(bound / 16)  # round up: fewer distinct compiles
 
 
-def statistics(key, design, draws: dict, draw_index, max_strays: int):
+def statistics(key, actions, draws: dict, draw_index, max_strays: int):
     """Posterior/prior predictive §4a statistics for every (chain, draw) in ``draws``.
 
     Presses are simulated with `feedback.sample_presses` on the study's own action
@@ -89,7 +89,7 @@ def statistics(key, design, draws: dict, draw_index, max_strays: int):
     keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, 0)])
     parts = [
         _simulate_chunk(
-            keys[i : i + _CHUNK], *(x[i : i + _CHUNK] for x in flat), design, max_strays=max_strays
+            keys[i : i + _CHUNK], *(x[i : i + _CHUNK] for x in flat), actions, max_strays=max_strays
         )
         for i in range(0, n + pad, _CHUNK)
     ]
@@ -102,33 +102,33 @@ def statistics(key, design, draws: dict, draw_index, max_strays: int):
         coords={
             "chain": np.arange(shape[0]),
             "draw": np.asarray(draw_index),
-            "participant": list(design.participants),
+            "participant": list(actions.participants),
         },
     )
 
 
-def prior_draws(model, key, design, n: int, names=None) -> dict:
+def prior_draws(model, key, actions, n: int, names=None) -> dict:
     """``n`` prior draws of ``model``'s sites ``names`` (default: every latent and
-    deterministic site), shaped [1, n, ...]: ``prior_sampler(model, key, design, n)(names)``."""
-    return prior_sampler(model, key, design, n)(names)
+    deterministic site), shaped [1, n, ...]: ``prior_sampler(model, key, actions, n)(names)``."""
+    return prior_sampler(model, key, actions, n)(names)
 
 
-def prior_sampler(model, key, design, n: int):
+def prior_sampler(model, key, actions, n: int):
     """Trace the prior sampler now; returns ``draw(names=None)``, which compiles and runs it.
 
     One jitted, vectorised program (``Predictive(parallel=True)`` under `jax.jit`): half the
     time of running it op by op (mostly compiling NumPyro's LKJ sampler), and a compiled
     program that JAX's persistent cache keeps for the next fit of the same shapes.  The
-    design is an argument of the program, not a constant in it, so the program serves every
+    actions are an argument of the program, not a constant in it, so the program serves every
     study of those shapes (and prior mode), whatever its actions.  Tracing runs NumPyro's
     effect handlers, whose stack is global to the process, so it must not overlap another
     trace of a NumPyro model; ``draw`` runs none and may run in another thread.
     """
     sampler = Predictive(model, num_samples=n, parallel=True)
-    lowered = jax.jit(lambda k, d: sampler(k, d)).lower(key, design)
+    lowered = jax.jit(lambda k, d: sampler(k, d)).lower(key, actions)
 
     def draw(names=None) -> dict:
-        draws = lowered.compile()(key, design)
+        draws = lowered.compile()(key, actions)
         return {name: np.asarray(draws[name])[None] for name in (draws if names is None else names)}
 
     return draw
@@ -140,7 +140,7 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
     Parameters
     ----------
     study
-        A validated `teachermodel.study.logs.Study` (its actions are the design).
+        A validated `teachermodel.study.logs.Study` (its actions are the ones simulated).
     config
         `teachermodel.model.config.FitConfig` (its fit spec and prior mode; default population).
     seed
@@ -158,14 +158,14 @@ def prior(study, config=None, seed: int = 0, draws: int = 500):
 
     runtime.ensure_configured()
     config = FitConfig() if config is None else config
-    design = arrays.from_study(study).design
+    actions = arrays.from_study(study).actions
     k_prior, k_sim = jax.random.split(jax.random.key(seed))
     model = partial(teacher_v2, config=for_drawing(config.model), prior=config.prior)
     out = prior_draws(
-        model, k_prior, design, draws, ("attributes", "kappa", "delay_shape", "stray_rate")
+        model, k_prior, actions, draws, ("attributes", "kappa", "delay_shape", "stray_rate")
     )
     return out, statistics(
-        k_sim, design, out, np.arange(draws), max_strays(design, out["stray_rate"])
+        k_sim, actions, out, np.arange(draws), max_strays(actions, out["stray_rate"])
     )
 
 

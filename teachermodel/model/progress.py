@@ -26,6 +26,8 @@ import jax
 import numpy as np
 from numpyro.infer import NUTS
 
+from teachermodel import terminal
+
 __all__ = ["FitProgress", "ReportingNUTS"]
 
 #: off a terminal, the longest gap between two plain lines once iterations are reported (s)
@@ -84,32 +86,14 @@ class FitProgress:
         self._phase = "warm-up"
 
     def __enter__(self):
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
         self._start = time.monotonic()
-        console = Console(file=self._stream)
-        if console.is_terminal:
-            self._progress = Progress(
-                TextColumn(f"NUTS {self.chains} chains  {{task.fields[phase]}}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("step {task.fields[step]}"),
-                TextColumn("div {task.fields[div]}"),
-                TimeElapsedColumn(),
-                TextColumn("<"),
-                TimeRemainingColumn(),
-                console=console,
-                transient=False,
-            )
-            self._progress.start()
+        self._progress = terminal.bar(
+            self._stream,
+            f"NUTS {self.chains} chains  {{task.fields[phase]}}",
+            "step {task.fields[step]}",
+            "div {task.fields[div]}",
+        )
+        if self._progress is not None:
             self._task = self._progress.add_task(
                 "fit", total=self.total, phase="warm-up", step="-", div=0
             )

@@ -81,7 +81,7 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
     progress_bar
         Show the progress bar on stderr.
     """
-    design = data.design
+    actions = data.actions
     max_delay = config.model.attribution.max_delay
     sampler = (
         "assignment-gibbs"
@@ -106,7 +106,7 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
         if progress_bar
         else NUTS(model, **options)
     )
-    extra_fields, args = EXTRA_FIELDS, (design, observed)
+    extra_fields, args = EXTRA_FIELDS, (actions, observed)
     if sampler == "assignment-gibbs":
         # starts from the latest assignment's statistics; every iteration draws a new one
         kernel = AssignmentGibbs(kernel)
@@ -140,7 +140,7 @@ def sample(data, config, model, key, *, progress_bar: bool = True) -> Sampled:
 
 def _session_log_likelihood(samples, data, config) -> np.ndarray:
     """The feedback log-likelihood of each session at every posterior draw [C, D, S]."""
-    design = data.design
+    actions = data.actions
     observed = (
         data.session_statistics()
         if config.likelihood == "latest"
@@ -150,7 +150,7 @@ def _session_log_likelihood(samples, data, config) -> np.ndarray:
     @jax.jit
     def one(theta, kappa, delay_shape, stray_rate):
         return feedback_log_likelihood(
-            design,
+            actions,
             observed,
             theta,
             kappa,

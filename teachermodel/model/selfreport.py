@@ -50,14 +50,14 @@ def report_centre(value, config: ModelConfig):
     return link.at[..., _F].set(0.5 * (plus + minus)).at[..., _B].set(plus - minus)
 
 
-def log_likelihood(design, theta, alpha, beta, omega, config):
+def log_likelihood(actions, theta, alpha, beta, omega, config):
     """Per participant Σ_k log p(report_pk | θ_pk) of the calibrated measurement model.
 
     Reports at or beyond ``report_lower`` (``report_upper``) are left- (right-) censored at
     that bound's link value: log Φ((c − m)/ω) (log Φ((m − c)/ω)).
     """
     attrs_cfg = config.attributes
-    value = design.report_value
+    value = actions.report_value
     y = report_link(value, config)
     bound_lo = jnp.asarray(attrs_cfg.column("report_lower"), dtype=float)
     bound_hi = jnp.asarray(attrs_cfg.column("report_upper"), dtype=float)
@@ -70,7 +70,7 @@ def log_likelihood(design, theta, alpha, beta, omega, config):
         log_ndtr((lower - loc) / omega),
         jnp.where(right, log_ndtr((loc - upper) / omega), exact),
     )
-    return jnp.sum(jnp.where(design.report_observed, terms, 0.0), -1)
+    return jnp.sum(jnp.where(actions.report_observed, terms, 0.0), -1)
 
 
 def bias_link(eta, delta):
@@ -97,7 +97,7 @@ def bias_slot(eta, link):
     return sign * 2.0 * half
 
 
-def report_informed_bias(eta, loc, sd, xi, design, alpha, beta, omega, config: ModelConfig):
+def report_informed_bias(eta, loc, sd, xi, actions, alpha, beta, omega, config: ModelConfig):
     """Δ [P] from a standard normal ξ [P] through the bias report, and the log-density
     correction that keeps Δ's prior N(loc, sd) (the population normal given θ's other slots).
 
@@ -116,9 +116,9 @@ def report_informed_bias(eta, loc, sd, xi, design, alpha, beta, omega, config: M
     """
     k = _B
     lo, hi = (float(config.attributes.column(c)[k]) for c in ("report_lower", "report_upper"))
-    value = design.report_value[:, k]
-    exact = design.report_observed[:, k] & (value > lo) & (value < hi)
-    y = report_link(design.report_value, config)[:, k]
+    value = actions.report_value[:, k]
+    exact = actions.report_observed[:, k] & (value > lo) & (value < hi)
+    y = report_link(actions.report_value, config)[:, k]
     centre, slope = jax.jvp(lambda d: bias_link(eta, d), (loc,), (jnp.ones_like(loc),))
     precision = 1.0 / (sd * slope) ** 2 + jnp.where(exact, (beta / omega) ** 2, 0.0)
     pull = jnp.where(exact, beta * (y - alpha) / omega**2, 0.0)

@@ -189,7 +189,7 @@ def for_drawing(config: ModelConfig) -> ModelConfig:
 
 
 def teacher_v2(
-    design,
+    actions,
     feedback=None,
     *,
     config: ModelConfig,
@@ -200,7 +200,7 @@ def teacher_v2(
 
     Parameters
     ----------
-    design
+    actions
         `teachermodel.study.arrays.SessionActions` (ranks, times, self-reports).
     feedback
         The observations for ``likelihood`` (`feedback_log_likelihood`):
@@ -218,11 +218,11 @@ def teacher_v2(
         raise ValueError(f"unknown prior mode {prior!r}; choose from {PRIOR_MODES}")
     if likelihood not in LIKELIHOODS:
         raise ValueError(f"unknown likelihood {likelihood!r}; choose from {LIKELIHOODS}")
-    if prior != "population" and not design.has_reports:
+    if prior != "population" and not actions.has_reports:
         raise StudyError(f"prior mode '{prior}' needs self-reports; the study has none")
     config = for_prior(config, prior)
     attrs_cfg = config.attributes
-    n_p, n_k = design.n_participants, len(ATTRIBUTES)
+    n_p, n_k = actions.n_participants, len(ATTRIBUTES)
 
     with numpyro.plate("attribute", n_k):
         mu = numpyro.sample(
@@ -254,10 +254,10 @@ def teacher_v2(
             def bias(eta, loc, sd, xi):
                 k = _B
                 return selfreport.report_informed_bias(
-                    eta, loc, sd, xi, design, alpha[k], beta[k], omega[k], config
+                    eta, loc, sd, xi, actions, alpha[k], beta[k], omega[k], config
                 )
 
-    theta = hierarchy.theta(design, mu, tau[:, None] * chol, config, prior, bias)
+    theta = hierarchy.theta(actions, mu, tau[:, None] * chol, config, prior, bias)
     with numpyro.plate("participant", n_p):
         kappa_z = numpyro.sample("kappa_z", dist.Normal(0.0, 1.0))
         if d_cfg.parameterization == "centred":
@@ -277,13 +277,13 @@ def teacher_v2(
             numpyro.factor(
                 "self_report",
                 selfreport.log_likelihood(
-                    design, link_attributes(theta), alpha, beta, omega, config
+                    actions, link_attributes(theta), alpha, beta, omega, config
                 ),
             )
     if feedback is None:
         return
     ll = feedback_log_likelihood(
-        design,
+        actions,
         feedback,
         theta,
         kappa,
@@ -296,17 +296,17 @@ def teacher_v2(
         numpyro.factor("feedback", ll)
 
 
-def session_teachers(design, theta, kappa, delay_shape):
+def session_teachers(actions, theta, kappa, delay_shape):
     """Each session's teacher from the participants' θ [P, 5], κ [P], σ_δ [P]: the derived
     attributes, κ, σ_δ and the per-sign rates (logit ρ₊, logit ρ₋), each indexed by session."""
-    sp = design.session_participant
+    sp = actions.session_participant
     natural = to_natural(theta)
     attributes = fb.Attributes(*(natural[sp, k] for k in range(len(ATTRIBUTES))))
     return attributes, kappa[sp], delay_shape[sp], tuple(r[sp] for r in _rates(theta))
 
 
 def feedback_log_likelihood(
-    design,
+    actions,
     feedback,
     theta,
     kappa,
@@ -331,37 +331,27 @@ def feedback_log_likelihood(
       assignments (`teachermodel.study.arrays.StudyData.attribution`).
     """
     if isinstance(feedback, fb.AttributionData):
-        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa, delay_shape)
-        weights = fb.attribution_weights(
-            feedback,
-            attributes,
-            kappa,
-            delay_shape,
-            design.n_actions,
-            stray_rate=stray_rate,
-            stray_plus=STRAY_PLUS,
-            rates=rates,
-        )
+        attributes, kappa, delay_shape, rates = session_teachers(actions, theta, kappa, delay_shape)
+        teacher = (attributes, kappa, delay_shape, actions.n_actions)
+        weights = fb.attribution_weights(feedback, *teacher, **_strays(stray_rate), rates=rates)
         per = fb.forward_filter(feedback, weights, stray_rate).log_likelihood
         return (
             per
             if per_session
-            else jax.ops.segment_sum(per, design.session_participant, design.n_participants)
+            else jax.ops.segment_sum(per, actions.session_participant, actions.n_participants)
         )
     natural = to_natural(theta)
     attributes = fb.Attributes(*(natural[..., k] for k in range(len(ATTRIBUTES))))
     rates = _rates(theta)
     if per_session:
-        attributes, kappa, delay_shape, rates = session_teachers(design, theta, kappa, delay_shape)
+        attributes, kappa, delay_shape, rates = session_teachers(actions, theta, kappa, delay_shape)
     max_delay = config.attribution.max_delay if likelihood == "attribution" else np.inf
+    teacher = (attributes, kappa, delay_shape, actions.n_actions)
     return fb.log_density_latest_from_statistics(
-        feedback,
-        attributes,
-        kappa,
-        delay_shape,
-        design.n_actions,
-        stray_rate=stray_rate,
-        stray_plus=STRAY_PLUS,
-        rates=rates,
-        max_delay=max_delay,
+        feedback, *teacher, **_strays(stray_rate), rates=rates, max_delay=max_delay
     )
+
+
+def _strays(stray_rate) -> dict:
+    """The stray presses' keywords of feedback's likelihoods (rate λ, sign fixed at ½)."""
+    return {"stray_rate": stray_rate, "stray_plus": STRAY_PLUS}

@@ -119,12 +119,6 @@ class StudyData:
     presses: SessionPresses
     latest: feedback.LatestStatistics
 
-    @property
-    def design(self) -> SessionActions:
-        """The old name of `actions` (``design`` now means only `population.Design`); kept
-        while `teachermodel.model` still reads it."""
-        return self.actions
-
     def observations(self, likelihood: str, max_delay: float = math.inf):
         """The observed data the model's ``feedback`` argument takes for ``likelihood``:
         the `latest` statistics, or for ``"attribution"`` the sessions prepared for the exact

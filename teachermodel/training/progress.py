@@ -12,6 +12,8 @@ from __future__ import annotations
 import sys
 import time
 
+from teachermodel import terminal
+
 __all__ = ["TrainingProgress"]
 
 
@@ -41,29 +43,10 @@ class TrainingProgress:
     def __enter__(self):
         if not self.show:
             return self
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
+        self._bar = terminal.bar(
+            self.stream, "{task.description}", "runs  {task.fields[rate]} agent-steps/s"
         )
-
-        console = Console(file=self.stream)
-        if console.is_terminal:
-            self._bar = Progress(
-                "{task.description}",
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("runs  {task.fields[rate]} agent-steps/s"),
-                TimeElapsedColumn(),
-                TextColumn("<"),
-                TimeRemainingColumn(),
-                console=console,
-            )
-            self._bar.__enter__()
+        if self._bar is not None:
             self._task = self._bar.add_task(self.label, total=self.total, rate="-")
         return self
 

@@ -83,7 +83,7 @@ def test_the_log_likelihood_read_off_the_sampler_is_the_exact_marginal(fits, stu
             post[v].values[chain, draw] for v in ("theta", "kappa", "delay_shape", "stray_rate")
         ]
         expected = feedback_log_likelihood(
-            data.design,
+            data.actions,
             observed,
             *values,
             likelihood="attribution",

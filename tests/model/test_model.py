@@ -61,7 +61,7 @@ def prior_draws(data):
             cache[prior] = {
                 k: np.asarray(v)
                 for k, v in Predictive(_model(prior), num_samples=4000)(
-                    jax.random.key(0), data.design
+                    jax.random.key(0), data.actions
                 ).items()
             }
         return cache[prior]
@@ -72,7 +72,7 @@ def prior_draws(data):
 @pytest.mark.parametrize("prior", PRIOR_MODES)
 def test_prior_predictive_runs_and_respects_ranges(data, prior_draws, prior):
     draws = prior_draws(prior)
-    n_p = data.design.n_participants
+    n_p = data.actions.n_participants
     assert draws["attributes"].shape == (4000, n_p, 5)
     assert draws["theta"].shape == (4000, n_p, 5)
     assert draws["corr"].shape == (4000, 5, 5)
@@ -138,11 +138,11 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
     (F, D, S, B, A): the smooth coordinates are the same §4b teacher."""
     model = _model(likelihood=likelihood)
     obs = data.observations(likelihood, CONFIG.attribution.max_delay)
-    draws = Predictive(model, num_samples=3)(jax.random.key(2), data.design, obs)
-    ll = log_likelihood(model, draws, data.design, obs)
+    draws = Predictive(model, num_samples=3)(jax.random.key(2), data.actions, obs)
+    ll = log_likelihood(model, draws, data.actions, obs)
     assert set(ll) == {"feedback"}
-    assert ll["feedback"].shape == (3, data.design.n_participants)
-    d, presses = data.design, data.presses
+    assert ll["feedback"].shape == (3, data.actions.n_participants)
+    d, presses = data.actions, data.presses
     sp = np.asarray(d.session_participant)
     for i in range(3):
         a = np.asarray(draws["attributes"][i])
@@ -172,7 +172,7 @@ def test_log_likelihood_per_participant_matches_feedback_module(data, likelihood
 
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_session_log_likelihood_sums_to_the_participants(data, likelihood):
-    draws = Predictive(_model(), num_samples=2)(jax.random.key(4), data.design)
+    draws = Predictive(_model(), num_samples=2)(jax.random.key(4), data.actions)
     max_delay = CONFIG.attribution.max_delay
     obs = (
         data.session_statistics()
@@ -188,16 +188,16 @@ def test_session_log_likelihood_sums_to_the_participants(data, likelihood):
         )
         kw = dict(likelihood=likelihood, config=CONFIG)
         per_session = np.asarray(
-            feedback_log_likelihood(data.design, obs, *args, **kw, per_session=True)
+            feedback_log_likelihood(data.actions, obs, *args, **kw, per_session=True)
         )
         per_person = np.asarray(
             feedback_log_likelihood(
-                data.design, data.observations(likelihood, max_delay), *args, **kw
+                data.actions, data.observations(likelihood, max_delay), *args, **kw
             )
         )
-        assert per_session.shape == (len(data.design.sessions),)
+        assert per_session.shape == (len(data.actions.sessions),)
         np.testing.assert_allclose(
-            np.bincount(np.asarray(data.design.session_participant), weights=per_session),
+            np.bincount(np.asarray(data.actions.session_participant), weights=per_session),
             per_person,
             rtol=1e-9,
         )
@@ -205,10 +205,10 @@ def test_session_log_likelihood_sums_to_the_participants(data, likelihood):
 
 def test_self_report_mode_centres_reported_attributes(data, prior_draws):
     theta = prior_draws("self-report")["theta"]
-    observed = np.array(data.design.report_observed)
+    observed = np.array(data.actions.report_observed)
     both = observed[:, 0] & observed[:, 3]  # η and Δ need the frequency and the bias report
     observed[:, 0] = observed[:, 3] = both
-    centre = np.asarray(report_centre(data.design.report_value, CONFIG))
+    centre = np.asarray(report_centre(data.actions.report_value, CONFIG))
     width = np.array(CONFIG.attributes.column("report_width"))
     for p, k in zip(*np.nonzero(observed), strict=True):
         assert abs(theta[:, p, k].mean() - centre[p, k]) < 0.1
@@ -245,7 +245,7 @@ def test_report_link_clips_away_from_bounds():
 def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
     from teachermodel.model.selfreport import log_likelihood as _report_log_likelihood
 
-    d = data.design
+    d = data.actions
     theta = jnp.zeros((d.n_participants, 5)) + 0.3
     alpha, beta, omega = jnp.full(5, 0.2), jnp.full(5, 0.8), jnp.full(5, 0.7)
     got = np.asarray(_report_log_likelihood(d, theta, alpha, beta, omega, CONFIG))
@@ -267,11 +267,11 @@ def test_calibrated_report_terms_are_censored_at_slider_bounds(data):
 @pytest.mark.parametrize("prior", ["self-report", "calibrated"])
 def test_report_modes_need_self_reports(data_no_reports, prior):
     with pytest.raises(StudyError, match="needs self-reports"):
-        Predictive(_model(prior), num_samples=1)(jax.random.key(0), data_no_reports.design)
+        Predictive(_model(prior), num_samples=1)(jax.random.key(0), data_no_reports.actions)
 
 
 def test_studydata_arrays(data, tmp_path):
-    d = data.design
+    d = data.actions
     assert d.participants == ("a", "b", "c", "d")
     assert d.rank.shape == d.t_start.shape == d.action_mask.shape == (8, 15)
     np.testing.assert_array_equal(d.session_participant, np.repeat(np.arange(4), 2))
@@ -286,7 +286,7 @@ def test_section4a_statistics_match_extract(tmp_path):
     study = fitdata.study(tmp_path / "study", n_participants=3, seed=5)
     data = studydata.from_study(study)
     got = studydata.section4a_statistics(
-        data.design, data.presses.time, data.presses.value, data.presses.mask
+        data.actions, data.presses.time, data.presses.value, data.presses.mask
     )
     table = extract.extract(study).set_index("participant")
     for name, values in got.items():
@@ -308,9 +308,9 @@ def test_off_grid_ranks_are_a_study_error(tmp_path):
 def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
     centred = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(centred=ATTRIBUTES)})
     draws = Predictive(partial(teacher_v2, config=centred), num_samples=4000)(
-        jax.random.key(1), data.design
+        jax.random.key(1), data.actions
     )
-    assert "z" not in draws and draws["theta"].shape == (4000, data.design.n_participants, 5)
+    assert "z" not in draws and draws["theta"].shape == (4000, data.actions.n_participants, 5)
     for name in ("theta", "kappa", "delay_shape"):
         a = np.asarray(draws[name])[:, 0].reshape(4000, -1)
         b = prior_draws("population")[name][:, 0].reshape(4000, -1)
@@ -320,7 +320,7 @@ def test_centred_hierarchy_samples_the_same_prior(data, prior_draws):
     plain = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy()})
     got, expected = (
         Predictive(partial(teacher_v2, config=c, prior="self-report"), num_samples=2)(
-            jax.random.key(0), data.design
+            jax.random.key(0), data.actions
         )
         for c in (centred, plain)
     )
@@ -336,13 +336,13 @@ def test_partly_centred_hierarchy_samples_the_population_normal(data, centred):
     sampled centred (given the rest) and which non-centred."""
     spec = CONFIG.model_copy(update={"hierarchy": priors.Hierarchy(centred=centred)})
     model = partial(teacher_v2, config=spec)
-    hyper = Predictive(model, num_samples=1)(jax.random.key(8), data.design)
+    hyper = Predictive(model, num_samples=1)(jax.random.key(8), data.actions)
     n = 20000
     fixed = {k: np.repeat(np.asarray(hyper[k]), n, 0) for k in ("mu", "tau", "L")}
-    draws = Predictive(model, posterior_samples=fixed)(jax.random.key(9), data.design)
+    draws = Predictive(model, posterior_samples=fixed)(jax.random.key(9), data.actions)
     assert "z" not in draws and draws["theta_centred"].shape == (
         n,
-        data.design.n_participants,
+        data.actions.n_participants,
         len(centred),
     )
     scale = np.asarray(hyper["tau"][0])[:, None] * np.asarray(hyper["L"][0])
@@ -365,7 +365,7 @@ def test_delay_shape_parameterizations_sample_the_same_prior(data, prior_draws):
         }
     )
     draws = Predictive(partial(teacher_v2, config=spec), num_samples=4000)(
-        jax.random.key(6), data.design
+        jax.random.key(6), data.actions
     )
     assert "delay_shape_eta" in draws and "delay_shape_z" not in draws
     assert "delay_shape_z" in prior_draws("population")  # the default: non-centred
