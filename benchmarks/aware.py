@@ -76,6 +76,17 @@ def oracle_rows(outcome, window: int) -> list[str]:
     return rows
 
 
+def floor(env_id: str, n: int, episodes: int, level: float, window: int) -> float:
+    """The share of no-teacher runs on the ``n`` teachers' run seeds (seed 0) whose final
+    return is below the failure ``level``: the bar's own false-fail share."""
+    from teachermodel.training import engine, outcomes, robustness
+
+    seeds = [int(s) for s in robustness.run_seeds(0, 0, n)]
+    runs = engine.train(engine.task(env_id), [None] * n, seeds, episodes)
+    _, final, _ = outcomes.measure(runs.returns, level, window)
+    return float(np.mean(final < level))
+
+
 def main(argv=None) -> str:
     from teachermodel import envs
     from teachermodel.model import posterior
@@ -102,7 +113,7 @@ def main(argv=None) -> str:
     likelihood = f"{attrs.get('likelihood', 'latest')} likelihood"  # older files: latest
     if "sampler" in attrs:
         likelihood += f" ({attrs['sampler']} sampler)"
-    beta = QTamerConfig(rule="aware").aware_beta
+    beta, fade = QTamerConfig(rule="aware").aware_beta, QTamerConfig(rule="aware").aware_fade
     lines = [
         f"Posterior `{Path(a.fit).name}` ({attrs['prior_mode']} prior, {likelihood}, "
         f"{post.sizes['chain']} chains × {post.sizes['draw']} draws, "
@@ -114,10 +125,12 @@ def main(argv=None) -> str:
         "the population's mean teacher and `aware (oracle)` in the perfect oracle, "
         "against the same teachers and seeds (mis-specified beliefs).",
         "",
-        f"`aware` runs with β (`aware_beta`) = {beta:g}, a value tuned on this same "
-        "bundled study's population (development runs on CatchSphero, 32 teachers × 400 "
-        "episodes, 2026-12-18, from the earlier `latest`-likelihood fit: β = 1 failed 12%, "
-        "β = 3 34%, β = 10 84%): the aware rows are not an out-of-sample test of β.",
+        f"`aware` runs with β (`aware_beta`) = {beta:g} and H's weight fading as Q washes "
+        f"out its initial values (`aware_fade` = {fade}), both chosen on this same "
+        "posterior file's population with `--seed 1` (other teachers, other run seeds: "
+        "256 teachers × 2,000 episodes on Taxi and CatchSphero, "
+        "docs/notes/2026-12-25-aware.md); these rows use seed 0, so they test the choice "
+        "on new draws of the same population, not on a new population.",
         "",
     ]
     for env_id in a.envs.split(","):
@@ -156,11 +169,15 @@ def main(argv=None) -> str:
                 )
         window = min(100, a.episodes // 8)
         none = outcome.baselines[outcome.baselines["condition"] == "none"]
+        false = floor(env_id, sizes[-1], a.episodes, outcome.level, window)
         lines += [
             "",
             f"No teacher: final {none['final'].mean():.1f}, AUC "
             f"{none['auc'].mean():.1f} (10 seeds); the failure level "
-            f"{outcome.level:.1f}. The perfect oracle, 10 seeds (mean ± sd; to none: the "
+            f"{outcome.level:.1f}. No teacher on the {sizes[-1]} teachers' run seeds: "
+            f"{false:.1%} of its runs end below that level (the bar's own false-fail share; "
+            "a rule the teachers leave harmless fails about as many). "
+            "The perfect oracle, 10 seeds (mean ± sd; to none: the "
             f"first episode whose {window}-episode average reaches the no-teacher final "
             "return):",
             "",

@@ -49,13 +49,29 @@ distribution: ``c[d] = P(lag = d)``, lag = ``floor(δ / step_seconds)``).
   0 before any feedback).
 
 ## Policy and Q
-As action biasing: ε-greedy in ``Q + β·H`` with β = ``QTamerConfig.aware_beta`` (default 1:
-the teacher decides where Q's values lie within about a step's cost of each other, Q
-elsewhere); Q learns from the env reward only, so a wrong belief can steer exploration and
-near-ties but never what Q converges to. (Development runs on CatchSphero, 32 teachers of the
-bundled fit × 400 episodes, 2026-12-18: β = 1 failed 12% of them, β = 3 34%, β = 10 84%;
-the benchmark at 1,000 teachers and the oracle comparison are in ``benchmarks/RESULTS.md``,
-"Teacher-aware Q-TAMER against the fitted population".)
+As action biasing, with a weight that fades: ε-greedy in ``Q(s, ·) + β·w(s)·H(s, ·)``, β =
+``QTamerConfig.aware_beta`` (default 2), and Q learns from the env reward only. With
+``QTamerConfig.aware_fade`` (default) the weight is
+
+    ``w(s) = mean_a fresh(s, a)``,  ``fresh(s, a) = (1 - alpha) ** N(s, a)``,
+
+``N(s, a)`` the number of Q updates of ``(s, a)`` (:func:`weight`). Under Q-learning's constant
+step size, ``Q_N = (1 - alpha)^N q0 + Σ_i alpha (1 - alpha)^(N - i) target_i``: ``fresh`` is
+the share of ``Q(s, a)`` that is still its initial value, and ``w(s)`` that share over the
+row ``Q(s, ·)`` the policy compares. The teacher's evidence is a prior on the actions' ranks;
+it weighs as much as Q's own prior still does, and Q's experience supersedes it at the rate
+it supersedes ``q0``. So the teacher steers while Q knows little (β = 2: a perfect teacher's
+verdicts, H = 1 - 1/K against -1/K, outweigh Q's optimistic initial values), and in every
+state that is visited on and on (ε-greedy tries each action there on and on) ``w → 0``: the
+policy ends greedy in Q alone, and a wrong belief or a misleading teacher can steer
+exploration but cannot bias what the agent ends with. Without the fade (``aware_fade=False``,
+v1) ``w = 1``: the teacher's H keeps pushing the greedy policy after Q has learned, which
+left the final return of about 1 teacher in 9 just below the failure bar of
+:mod:`teachermodel.training.robustness` at 2,000 episodes (docs/notes/2026-12-18-aware.md),
+and β = 1 was then needed (β = 1.5 without the fade failed 16% of 256 Taxi teachers against
+3% with β = 1, where the fade keeps 2% at β = 2; development runs on seed 1, 2026-12-25,
+docs/notes/2026-12-25-aware.md). Measured against 1,000 teachers: ``benchmarks/RESULTS.md``,
+"Teacher-aware Q-TAMER against the fitted population".
 
 All arithmetic here is in plain Python floats, term by term in a fixed order: the JAX engine
 (:mod:`teachermodel.training.engine.loop`) computes the same sums in the same order, and its
@@ -63,6 +79,8 @@ tests replay these functions bit for bit.
 
 ## Version History
 - v1: initial version.
+- v2: H's weight fades as Q washes out its initial values (``aware_fade``, default on);
+  ``aware_beta`` 1 → 2.
 """
 
 from __future__ import annotations
@@ -83,6 +101,7 @@ __all__ = [
     "population_mean",
     "press",
     "silence",
+    "weight",
 ]
 
 BELIEFS = ("teacher", "oracle")
@@ -207,3 +226,13 @@ def silence(posterior: np.ndarray, h: np.ndarray, entry: Sequence, table: np.nda
         ],
         table[3],
     )
+
+
+def weight(beta: float, fresh: np.ndarray) -> float:
+    """H's weight in the policy at one state (module docstring, "Policy and Q"):
+    ``beta · mean_a fresh[a]``, ``fresh [A]`` each Q value's share of its initial value (the
+    mean summed in order, as the JAX engine)."""
+    total = 0.0
+    for x in fresh:
+        total += float(x)
+    return beta * (total / len(fresh))

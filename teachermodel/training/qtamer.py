@@ -55,12 +55,15 @@ class QTamerConfig:
       ``"sharing"``: with probability ``share`` the policy follows ``argmax H(s, .)``;
       ``"aware"``: H is the posterior probability that the action is optimal (less 1/|A|)
       from the teacher model the agent believes in (:mod:`teachermodel.training.aware`),
-      the policy maximises ``Q(s, .) + aware_beta * H(s, .)``, Q learns from ``r``.
+      the policy maximises ``Q(s, .) + aware_beta * w(s) * H(s, .)``, Q learns from ``r``.
     - ``beta``: weight of H in shaping and biasing (default 10: a verdict outweighs the
       step cost of 1, so the teacher's ±1 dominates what Q learns early).
-    - ``aware_beta``: weight of H under ``"aware"`` (default 1: H is a probability, the
-      teacher breaks near-ties of Q; larger values fail more teachers, see
-      :mod:`teachermodel.training.aware`).
+    - ``aware_beta``: weight of H under ``"aware"`` (default 2: a perfect teacher's
+      verdicts outweigh Q's initial values; H is a probability).
+    - ``aware_fade``: under ``"aware"``, whether H's weight fades as Q washes out its
+      initial values (default ``True``): ``w(s)`` is the mean over the actions of
+      ``(1 - alpha) ** (Q updates of (s, a))``, the share of ``Q(s, ·)`` that is still
+      ``q0``; ``False``: ``w = 1`` (:mod:`teachermodel.training.aware`, "Policy and Q").
     - ``share``: control-sharing probability ``p`` (default 0.5; only for ``"sharing"``).
     - ``alpha``, ``gamma``, ``epsilon``, ``q0``: Q-learning's step size (0.1), discount
       (0.99), exploration rate (0.1, constant) and initial value (0).
@@ -90,11 +93,14 @@ class QTamerConfig:
     credit: Literal["window", "delay"] = "delay"
     window: int = 1
     belief: str | SimulatedTeacher = "teacher"
-    aware_beta: float = 1.0
+    aware_beta: float = 2.0
+    aware_fade: bool = True
 
     def __post_init__(self):
         if self.rule not in RULES:
             raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        if not isinstance(self.aware_fade, bool):
+            raise ValueError(f"aware_fade must be True or False, got {self.aware_fade!r}")
         if self.credit not in CREDITS:
             raise ValueError(f"credit must be one of {CREDITS}, got {self.credit!r}")
         for name in ("alpha", "gamma", "epsilon", "share", "h_alpha"):
@@ -193,7 +199,7 @@ class QTamer(QLearner):
     ## Parameters
     - ``n_states``, ``n_actions``: table sizes; ``rng``: the agent's generator.
     - ``config``: a :class:`QTamerConfig` (rule, beta, share, alpha, gamma, epsilon, q0,
-      h_alpha, credit, window).
+      h_alpha, credit, window, belief, aware_beta, aware_fade).
     - ``credit``: the kernel ``c[0..w]`` (default :func:`credit_weights` ``(config)``, which
       for ``credit="delay"`` knows no teacher and gives ``[1]``: pass
       ``credit_weights(config, teacher)``).
@@ -212,7 +218,9 @@ class QTamer(QLearner):
     - **control sharing**: Q learns from ``r``; the non-exploring policy follows
       ``argmax H(s, ·)`` with probability p, ``argmax Q(s, ·)`` otherwise.
     - **teacher-aware** (``"aware"``): Q learns from ``r``; the policy is ε-greedy in
-      ``Q + aware_beta·H`` where H is the posterior probability that the action is optimal
+      ``Q + aware_beta·w(s)·H``, ``w(s)`` the mean of ``(1 - alpha) ** N(s, a)`` over the
+      actions (``N``: the entry's Q updates so far; ``w = 1`` without ``aware_fade``), where
+      H is the posterior probability that the action is optimal
       (less 1/|A|) under a posterior over each action's rank, updated by Bayes' rule with
       the believed teacher's outcome probabilities and delay distribution
       (:mod:`teachermodel.training.aware`; its feedback semantics replace the
@@ -241,6 +249,7 @@ class QTamer(QLearner):
     ## Version History
     - v1: initial version (three rules, delay and window kernels, mean-of-arrivals update).
     - v2: the teacher-aware rule ``"aware"`` and :meth:`end_episode`.
+    - v3: under ``"aware"`` H's weight fades with Q's updates (``aware_fade``), β 1 → 2.
     """
 
     def __init__(
@@ -271,10 +280,15 @@ class QTamer(QLearner):
                 raise ValueError("the aware rule needs its outcome table [4, n_actions]")
             self.table = np.asarray(table, dtype=float)
             self.posterior = np.full((n_states, n_actions, n_actions), 1.0 / n_actions)
+            self.fresh = np.ones((n_states, n_actions))  # Q's share of its initial value
+            self._fade = 1.0 - config.alpha if config.aware_fade else 1.0
 
     def action_values(self, state: int) -> np.ndarray:
-        """Q(s, ·), plus the biasing weight times H(s, ·) under action biasing."""
-        return self.q[state] + self._biasing * self.h[state]
+        """Q(s, ·), plus the biasing weight times H(s, ·) under action biasing and
+        ``"aware"`` (there the weight fades, :func:`aware.weight`)."""
+        if self.table is None:
+            return self.q[state] + self._biasing * self.h[state]
+        return self.q[state] + aware.weight(self._biasing, self.fresh[state]) * self.h[state]
 
     def act(self, state: int, epsilon: float = 0.0) -> int:
         """An ε-greedy action (ties broken at random; control sharing may follow H)."""
@@ -325,4 +339,6 @@ class QTamer(QLearner):
         self._recent.appendleft([state, action, 0.0])  # the step, and its answered mass
         self.learn_feedback(feedback)
         shaped = reward + self._shaping * self.h[state, action]
+        if self.table is not None:
+            self.fresh[state, action] *= self._fade
         return self.update(state, action, shaped, next_state, terminated)

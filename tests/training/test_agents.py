@@ -347,3 +347,32 @@ def test_aware_credit_follows_the_belief_and_beliefs_are_checked():
         aware.belief_teacher(SimulatedTeacher.perfect(4), slow)
     with pytest.raises(ValueError, match="outcome table"):
         QTamer(2, 5, np.random.default_rng(0), config)
+
+
+@pytest.mark.parametrize("fade", [True, False])
+def test_aware_rule_fades_h_as_q_washes_out_its_initial_values(fade):
+    """The policy's values against the rule written out: ``Q + beta * w * H`` with ``w`` the
+    mean over the state's actions of ``(1 - alpha) ** (the entry's Q updates)``."""
+    teacher = SimulatedTeacher(feedback.Attributes(0.9, 0.0, 0.6, 0.3, 0.9), n_actions=4, kappa=9.0)
+    config = QTamerConfig(rule="aware", aware_beta=2.5, alpha=0.3, aware_fade=fade)
+    table = aware.outcome_table(teacher, 4)
+    agent = QTamer(2, 4, np.random.default_rng(0), config, [1.0], table)
+    steps = [(0, 1, [1]), (0, 3, []), (0, 2, [-1]), (1, 3, [1]), (0, 1, [1]), (0, 0, [])]
+    count = np.zeros((2, 4))
+    agent.begin_episode()
+    for s, a, presses in steps:
+        agent.observe(s, a, -1.0, 1 - s, False, feedback=presses)
+        count[s, a] += 1
+    weight = ((1.0 - 0.3) ** count).mean(axis=1, keepdims=True) if fade else np.ones((2, 1))
+    expected = agent.q + 2.5 * weight * agent.h
+    for s in (0, 1):
+        np.testing.assert_allclose(agent.action_values(s), expected[s], rtol=1e-12, atol=1e-15)
+    assert (np.abs(agent.h[0]) > 0).sum() >= 2 and (weight < 1).any() == fade
+    # Q's own experience supersedes the teacher's: a washed-out state follows Q alone
+    for _ in range(200):
+        for a in range(4):
+            agent.observe(1, a, -1.0, 1, False)
+    limit = 0.0 if fade else 2.5 * agent.h[1]
+    np.testing.assert_allclose(agent.action_values(1) - agent.q[1], limit, atol=1e-12)
+    with pytest.raises(ValueError, match="aware_fade"):
+        QTamerConfig(rule="aware", aware_fade="state")

@@ -113,6 +113,10 @@ CASES = [
         ),
     ),
     (envs.taxi_id(), "lenient", QTamerConfig(rule="aware", belief="oracle", aware_beta=3.0)),
+    # H's weight fading fast (alpha 0.5), and not at all
+    (envs.taxi_id(), "typical", QTamerConfig(rule="aware", aware_beta=5.0, alpha=0.5)),
+    (CATCH, "lenient", QTamerConfig(rule="aware", aware_beta=4.0, alpha=0.4)),
+    (envs.taxi_id(), "perfect", QTamerConfig(rule="aware", aware_fade=False)),
 ]
 
 

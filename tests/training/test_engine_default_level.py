@@ -47,4 +47,4 @@ def test_replay_is_exact_at_the_default_optimisation_level():
         timeout=900,
     )
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
-    assert "9 passed" in run.stdout, run.stdout[-2000:]
+    assert "12 passed" in run.stdout, run.stdout[-2000:]

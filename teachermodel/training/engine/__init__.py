@@ -13,21 +13,21 @@ as NumPy rounds them (:func:`teachermodel.training.engine.loop.rounded`); only t
 computed by ``respond`` in XLA, may differ from NumPy's in its last bit, which moves a press to
 another step only when δ / step_seconds lies within that bit of an integer.
 
-How it is fast (the loop is :mod:`teachermodel.training.engine.loop`, the batches
-:mod:`teachermodel.training.engine.batch`). One run is a
-``lax.while_loop`` over chunks of ``chunk`` steps, each a ``lax.scan`` whose inputs are all the
-agent-independent random numbers of the chunk (agent and env uniforms, the teacher's answer
-to every rank and the lag of a press), drawn in bulk; a group of runs is a ``lax.map``
-(sequential runs keep each run's tables in place; ``vmap`` measured slower). Per step only
-a handful of table entries change (one Q entry, ``w + 1`` H entries, two slots of the queue
-of delayed presses); teachers without delay get a loop without that queue. Runs are dealt
-out to all CPU devices, one ``shard_map`` program compiled once: call
-``teachermodel.configure(cpu_devices=os.cpu_count())`` before JAX starts (the CLI does) to
-get one device per core.
+How it is fast (the loop is :mod:`teachermodel.training.engine.loop`, its inputs
+:mod:`teachermodel.training.engine.inputs`, the batches :mod:`teachermodel.training.engine.batch`).
+One run is a ``lax.while_loop`` over chunks of ``chunk`` steps, each a ``lax.scan`` whose inputs
+are all the agent-independent random numbers of the chunk (agent and env uniforms, the teacher's
+answer to every rank and the lag of a press), drawn in bulk; a group of runs is a ``lax.map``
+(sequential runs keep each run's tables in place; ``vmap`` measured slower). Per step only a
+handful of table entries change (one Q entry, ``w + 1`` H entries, two slots of the queue of
+delayed presses); teachers without delay get a loop without that queue. Runs are dealt out to all
+CPU devices, one ``shard_map`` program compiled once: call
+``teachermodel.configure(cpu_devices=os.cpu_count())`` before JAX starts (the CLI does) to get one
+device per core.
 
 Randomness: run ``r`` draws from the Philox4x32-10 stream keyed by ``seed_r`` only
 (:mod:`teachermodel.training.engine.philox`; step ``g``'s numbers are the two blocks of counter
-``(g, 0…1, 0, 0)``, uniforms of 32 bits, see :func:`teachermodel.training.engine.loop.draw`), so
+``(g, 0…1, 0, 0)``, uniforms of 32 bits, see :func:`teachermodel.training.engine.inputs.draw`), so
 runs with the same seed share their env, agent and teacher noise across conditions (common random
 numbers). The numbers are not those of the reference loop (which uses NumPy generators), and the
 teacher's sign comes from one uniform against the probabilities of

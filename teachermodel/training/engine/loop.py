@@ -2,9 +2,10 @@
 
 ``group`` trains a group of runs one after another (``lax.map``); each run is a
 ``lax.while_loop`` over chunks of steps, each chunk a ``lax.scan`` of ``make_step`` over
-bulk-drawn, agent-independent noise (``draw``). The semantics are those of
-:class:`teachermodel.training.qtamer.QTamer` in :func:`teachermodel.training.reference.train`; the
-engine's docstring says how they are kept identical.
+bulk-drawn, agent-independent inputs (:mod:`teachermodel.training.engine.inputs`). The
+semantics are those of :class:`teachermodel.training.qtamer.QTamer` in
+:func:`teachermodel.training.reference.train`; the engine's docstring says how they are kept
+identical.
 """
 
 from __future__ import annotations
@@ -15,20 +16,16 @@ import jax.numpy as jnp
 from jax import lax
 
 from teachermodel import feedback
-from teachermodel.training.engine import believe, philox
+from teachermodel.training.engine import believe
+from teachermodel.training.engine.inputs import (
+    draw,
+    drawn_signs,
+    first_above,
+    initial_uniform,
+    prepare,
+)
 
-__all__ = [
-    "Params",
-    "draw",
-    "drawn_signs",
-    "first_above",
-    "group",
-    "initial_carry",
-    "initial_uniform",
-    "make_step",
-    "prepare",
-    "responded_signs",
-]
+__all__ = ["Params", "group", "initial_carry", "make_step", "maximum", "rounded", "tie_pick"]
 
 
 class Params(NamedTuple):
@@ -48,13 +45,7 @@ class Params(NamedTuple):
     zero: object  # int 0, unknown to the compiler (see `rounded`)
     outcome: object  # [4, |A|] the aware rule's `aware.outcome_table` (zeros otherwise)
     n_credit: object  # int, the aware rule's kernel length n (its window)
-
-
-def first_above(cum, u):
-    """``numpy.argmax(cum > u)``: first index whose cumulative probability exceeds ``u``
-    (0 when none does, as ``categorical_sample``)."""
-    i = jnp.searchsorted(cum, u, side="right")
-    return jnp.where(i >= cum.shape[0], 0, i)
+    fade: object  # the aware rule's factor of a Q value's initial share per update
 
 
 def rounded(x, zero):
@@ -87,98 +78,6 @@ def tie_pick(values, u):
     return pick
 
 
-def draw(key, n, start):
-    """The agent-independent noise of steps ``start … start + n - 1`` (``n`` even) of the run
-    of ``key`` (``uint32 [2]``), in bulk: per step two Philox blocks (counter ``(step, block,
-    0, 0)``), eight uniforms. Returns ``u [7, n]`` (explore, random action, tie, sharing: the
-    agent's; the env outcome and the reset; the teacher's answer) and ``z [n]``, standard
-    normals by Box-Muller from the eighth uniforms of steps ``2m`` and ``2m + 1``."""
-    step = jnp.asarray(start, dtype=jnp.uint32) + jnp.arange(n, dtype=jnp.uint32)
-    blocks = jnp.arange(2, dtype=jnp.uint32)[:, None]
-    # the barrier keeps the four words of a block one computation (else each user redoes it)
-    words = lax.optimization_barrier(philox.philox4x32((step, blocks, 0, 0), key))
-    u = philox.to_unit(jnp.concatenate(words))
-    radius = jnp.sqrt(-2.0 * jnp.log1p(-u[7, 0::2]))
-    angle = (2.0 * jnp.pi) * u[7, 1::2]
-    z = jnp.stack([radius * jnp.cos(angle), radius * jnp.sin(angle)], axis=1).reshape(n)
-    return u[:7], z
-
-
-def initial_uniform(key):
-    """The uniform of a run's first reset (counter ``(0, 0, 1, 0)``, apart from the steps)."""
-    return philox.to_unit(philox.philox4x32((0, 0, 1, 0), key)[0])
-
-
-def _pack(code):
-    """Per step the signs + 1 of all ranks ``[n, |A|]`` as one integer, two bits a rank."""
-    return (code.astype(jnp.int64) << (2 * jnp.arange(code.shape[1]))).sum(axis=1)
-
-
-def drawn_signs(u, params: Params, n_actions):
-    """The teacher's sign for each rank ``k / (|A| - 1)`` of the acted action, from one
-    uniform a step (``[n]``), packed (:func:`_pack`): +1 if ``u < P(+1)``, -1 if
-    ``u < P(+1) + P(-1)``, else 0, with the probabilities of
-    :func:`teachermodel.feedback.outcome_probabilities`. The step uses one rank's sign, whose
-    law is that of :func:`teachermodel.feedback.respond` (the ranks of one step are coupled
-    otherwise, which no step sees)."""
-    grid = jnp.arange(n_actions) / (n_actions - 1)
-    p_plus, p_minus, _ = feedback.outcome_probabilities(
-        params.attributes, grid, params.kappa, n_actions
-    )
-    plus = u[:, None] < p_plus
-    minus = ~plus & (u[:, None] < p_plus + p_minus)
-    return _pack(1 + plus.astype(jnp.int64) - minus)
-
-
-def responded_signs(noise, params: Params, n_actions):
-    """The signs of :func:`teachermodel.feedback.respond` on ``noise`` (``[n]`` each) for
-    every rank, packed as :func:`drawn_signs` (the replay of the reference's numbers)."""
-    grid = jnp.arange(n_actions) / (n_actions - 1)
-    wide = feedback.Noise(*(x[:, None] for x in noise))
-    sign, _ = feedback.respond(
-        wide, params.attributes, grid[None, :], params.kappa, params.delay_shape, n_actions
-    )
-    return _pack(sign + 1)
-
-
-def prepare(
-    tables, params: Params, agent, env, signs, z, *, n_actions, limit, step_seconds, delayed
-):
-    """The scan inputs of ``n`` steps, computed in bulk: everything that does not depend on
-    what the agent does, one row ``[7]`` (float64, integers exact) a step.
-
-    From the agent's uniforms ``agent [4, n]`` and the env's ``env [2, n]`` (outcome, reset):
-    the random action if the step explores (``floor(u_a |A|)`` where ``u_e < epsilon``, else
-    -1), the tie and sharing uniforms, the env outcome uniform, the state a reset after this
-    step would draw (as ``categorical_sample``); the packed signs (:func:`drawn_signs`); with
-    ``delayed`` the lag of a press from the normals ``z`` (``floor(delay / step_seconds)``
-    clipped to ``limit``: any lag past the episode's end means "at the end"), else 0. A
-    press's delay does not depend on its sign or rank: it comes from one ``respond`` a step
-    whose teacher always presses (frequency 1, bias 1/2).
-    """
-    explore = jnp.where(agent[0] < params.epsilon, jnp.floor(agent[1] * n_actions), -1.0)
-    lag = jnp.zeros_like(z)
-    if delayed:
-        always = params.attributes._replace(frequency=1.0, bias=0.5)
-        silent = jnp.zeros_like(z)
-        noise = feedback.Noise(silent, silent, silent, silent, z)
-        _, delay = feedback.respond(noise, always, 1.0, params.kappa, params.delay_shape, n_actions)
-        lag = jnp.floor(jnp.minimum(delay / step_seconds, limit))
-    reset = first_above(tables[4], env[1])
-    return jnp.stack(
-        [
-            explore,
-            agent[2],
-            agent[3],
-            env[0],
-            reset.astype(jnp.float64),
-            signs.astype(jnp.float64),
-            lag,
-        ],
-        axis=1,
-    )
-
-
 _PLUS, _COUNT, _KEY = 0, 12, 24  # bit fields of a ring-buffer slot (see `make_step`)
 _EPISODE, _HIST = 2, 6  # in a run's integer vector (see `initial_carry`)
 
@@ -187,9 +86,9 @@ def make_step(
     tables, params: Params, *, n_actions, limit, width, delayed, episodes, trace, aware=False
 ):
     """The scan body of one run (closes over the env tables and the run's parameters); its
-    inputs per step are those of :func:`prepare`. ``aware``: the teacher-aware rule
-    (:mod:`teachermodel.training.engine.believe`) in place of the mean-of-arrivals update of
-    H."""
+    inputs per step are those of :func:`~teachermodel.training.engine.inputs.prepare`.
+    ``aware``: the teacher-aware rule (:mod:`teachermodel.training.engine.believe`) in place
+    of the mean-of-arrivals update of H."""
     cum_prob, next_state, reward, terminated, _, rank_index = tables
     n_out = cum_prob.shape[1]
     a_n = n_actions
@@ -210,8 +109,12 @@ def make_step(
         qs = lax.dynamic_slice(q, (row,), (a_n,))
         hs = lax.dynamic_slice(h, (row,), (a_n,))
         share = u_share < p.sharing
+        weight = p.biasing
+        if aware:  # H's weight fades as Q's initial values wash out (`aware`, "Policy and Q")
+            fs = lax.dynamic_slice(c["fresh"], (row,), (a_n,))
+            weight = p.biasing * (sum(fs[j] for j in range(a_n)) / a_n)
         values = [
-            jnp.where(share, hs[j], qs[j] + rounded(p.biasing * hs[j], zero)) for j in range(a_n)
+            jnp.where(share, hs[j], qs[j] + rounded(weight * hs[j], zero)) for j in range(a_n)
         ]
         a = jnp.where(explore >= 0, explore.astype(jnp.int64), tie_pick(values, u_tie))
         # one value, computed once: unrolled, XLA would copy its ops into every user (some
@@ -273,7 +176,9 @@ def make_step(
                 zero,
                 rounded,
             )
-            c.update(post=post, got=got)
+            fresh = c["fresh"]
+            kept = jnp.where(active, fresh[i] * p.fade, fresh[i])
+            c.update(post=post, got=got, fresh=fresh.at[i].set(kept))
         else:
             net = arr_sum / jnp.maximum(arr_cnt, 1)
             credit = active & (arr_cnt > 0)
@@ -320,7 +225,8 @@ def initial_carry(
     current episode's return, and one integer vector (state, step, episode, presses, pending
     presses and their +1s, then the ``width`` most recent table indices: one loop value, not
     nine), with the queue of delayed presses if ``delayed``, and with ``aware`` the rank
-    posteriors (uniform) and the window's answered masses."""
+    posteriors (uniform), the window's answered masses and each Q value's share of its
+    initial value (1)."""
     n = n_states * n_actions
     ints = jnp.zeros(_HIST + width, dtype=jnp.int64).at[0].set(s0)
     carry = {
@@ -335,6 +241,7 @@ def initial_carry(
     if aware:
         carry["post"] = jnp.full((n, n_actions), 1.0 / n_actions)
         carry["got"] = jnp.zeros(width)
+        carry["fresh"] = jnp.ones(n)
     return carry
 
 

@@ -67,5 +67,6 @@ def run_parameters(
         np.int64(0),
         table,
         np.int64(kernel.size),
+        1.0 - config.alpha if config.aware_fade else 1.0,
     )
     return params, delayed

@@ -16,7 +16,7 @@ import numpy as np
 from jax import lax
 
 from teachermodel import feedback, runtime
-from teachermodel.training.engine import loop
+from teachermodel.training.engine import inputs, loop
 from teachermodel.training.engine.batch import Runs
 from teachermodel.training.engine.parameters import credit, run_parameters, uses_aware
 from teachermodel.training.engine.tables import Task, device_tables
@@ -81,7 +81,7 @@ def replay(
 
     @jax.jit  # the tables and parameters are arguments: constants would be folded
     def run(tables, params, initial, xs):
-        s0 = loop.first_above(tables[4], initial)
+        s0 = inputs.first_above(tables[4], initial)
         carry = loop.initial_carry(tables, params, s0, **static)
         step = loop.make_step(
             tables,
@@ -95,8 +95,8 @@ def replay(
             aware=aware,
         )
         agent, env, teacher = xs
-        signs = loop.responded_signs(teacher, params, t.n_actions)
-        xs = loop.prepare(
+        signs = inputs.responded_signs(teacher, params, t.n_actions)
+        xs = inputs.prepare(
             tables,
             params,
             agent,
