@@ -4,12 +4,11 @@ Each replication draws a population and ``--participants`` people from teacher_v
 prior (`numpyro.infer.Predictive`, population prior), simulates their presses with the one
 §4b sampler (`teachermodel.feedback.sample_presses`) on a fixed design (one session of
 ``--actions`` actions per person, ranks drawn once on the 5-level grid), fits the `latest`
-likelihood with NUTS (``--chains`` × (``--warmup`` + ``--draws``), compiled once for all
-replications) and records the rank of each person's true attribute (F, D, S, B, A) among
-``--thin`` evenly spaced posterior draws.  If the inference is right, the ranks are uniform
-on 0..thin.  NumPyro compiles NUTS anew on every ``MCMC.run`` (≈ 30–70 s here); the
-replications share one program through JAX's persistent compilation cache
-(`teachermodel.runtime`), so only the first pays it.
+likelihood with NUTS (``--chains`` × (``--warmup`` + ``--draws``)) and records the rank of
+each person's true attribute (F, D, S, B, A) among ``--thin`` evenly spaced posterior
+draws.  If the inference is right, the ranks are uniform on 0..thin.  One compiled program
+(`sampler`, the replication's data as its arguments) fits every replication: only the first
+pays the compiling (≈ 60–80 s here), each further one ≈ 4 s.
 
 `latest` is exact only while a delay stays shorter than the gap to the next action and no
 stray press lands before an answer, so its design spaces actions ``--spacing`` seconds apart
@@ -19,14 +18,14 @@ calibrates the posterior given λ, which is what the per-person attributes need.
 
 ``--likelihood attribution`` checks the default fit where it matters: actions 1.3 s apart
 (``--spacing 1.3``), so that delays reach the next action, fitted by the assignment sampler
-(`teachermodel.model.kernel.AssignmentGibbs`, the data as arguments of one compiled
-program).  The simulator's delays are independent, so a later action is now and then
-answered first, and a delay can exceed ``max_delay``; the FIFO likelihood leaves those out
-(docs/model.md §8), which this calibration includes.
+(`teachermodel.model.kernel.AssignmentGibbs`).  The simulator's delays are independent, so
+a later action is now and then answered first, and a delay can exceed ``max_delay``; the
+FIFO likelihood leaves those out (docs/model.md §8), which this calibration includes.
 
-Writes ``benchmarks/figures/sbc.png`` (rank histograms per attribute with a 99% band of
-uniform counts) and the section "Simulation-based calibration" of RESULTS.md (a χ² test of
-uniformity per attribute over ``--bins`` bins).  Usage::
+Writes ``benchmarks/figures/sbc.png`` (``sbc_attribution.png``; rank histograms per
+attribute with a 99% band of uniform counts) and the section "Simulation-based calibration"
+("Calibration where delays reach the next action") of RESULTS.md (a χ² test of uniformity
+per attribute over ``--bins`` bins).  Usage::
 
     python benchmarks/sbc.py [--replications 100] [--participants 8] [--actions 40]
         [--likelihood latest|attribution] [--spacing S]
@@ -70,12 +69,67 @@ def design(participants: int, actions: int, spacing: float, seed: int):
     )
 
 
+def sampler(kernel, args):
+    """One compiled program for every replication: ``fit(key, *model_args)`` → the draws
+    of the attributes [chains × draws, participants, 5], chain after chain.
+
+    What `MCMC.run` does for one chain — ``kernel.init``, then ``warmup + draws``
+    iterations of ``kernel.sample`` in `numpyro.util.fori_collect`, keeping the constrained
+    values of the last ``draws`` — with the model's arguments as arguments of the program,
+    mapped over the chains by one `jax.pmap` (`jax.vmap` with fewer devices than chains).
+    `MCMC.run` cannot serve: with parallel chains it maps a new ``functools.partial`` that
+    holds the arguments as constants, so every run traces, lowers and compiles the whole
+    program again (``jit_model_args`` only makes them arguments of the inner loop), and the
+    persistent cache cannot hit across replications (the constants differ).  The draws are
+    `MCMC.run`'s up to rounding (the two compiled programs round differently in the last
+    bits, which the chains amplify; docs/notes/2026-12-25-sbc.md).
+
+    Parameters
+    ----------
+    kernel
+        The NUTS or `teachermodel.model.kernel.AssignmentGibbs` kernel of the model.
+    args
+        The command line's ``chains``, ``warmup`` and ``draws``.
+
+    Returns
+    -------
+    callable
+        ``fit(key, *model_args)``, jitted once for all data of the same shapes.
+    """
+    import jax
+    from numpyro.util import fori_collect
+
+    def chain(key, model_args):
+        state = kernel.init(key, args.warmup, None, model_args, {})
+        constrain = kernel.postprocess_fn(model_args, {})
+        return fori_collect(
+            args.warmup,
+            args.warmup + args.draws,
+            lambda s: kernel.sample(s, model_args, {}),
+            state,
+            transform=lambda s: constrain(s.z)["attributes"],
+            progbar=False,
+        )
+
+    if jax.local_device_count() >= args.chains:
+        mapped = jax.pmap(chain, in_axes=(0, None))
+    else:
+        mapped = jax.jit(jax.vmap(chain, in_axes=(0, None)))
+
+    def fit(key, *model_args):
+        draws = mapped(jax.random.split(key, args.chains), model_args)
+        return draws.reshape(-1, *draws.shape[2:])
+
+    return fit
+
+
 def ranks(args) -> tuple:
-    """[replications, participants, 5] ranks of the true attributes, and the wall time."""
+    """[replications, participants, 5] ranks of the true attributes, and the seconds per
+    replication [replications] (the first includes compiling)."""
     import jax
     import numpy as np
     from numpyro.handlers import condition
-    from numpyro.infer import MCMC, NUTS, Predictive, init_to_median
+    from numpyro.infer import NUTS, Predictive, init_to_median
 
     from teachermodel import feedback
     from teachermodel.model.kernel import AssignmentGibbs
@@ -89,81 +143,78 @@ def ranks(args) -> tuple:
     model = condition(
         partial(teacher_v2, config=spec, likelihood=args.likelihood), {"stray_rate": STRAY_RATE}
     )
-    prior = Predictive(model, num_samples=1)
+    prior = jax.jit(Predictive(model, num_samples=1))
     kernel = NUTS(model, init_strategy=init_to_median(num_samples=15), target_accept_prob=0.9)
     max_delay = spec.attribution.max_delay
     # the widest band any press could need on this design (a press just after an action)
     band = feedback.attribution_band(d.t_start, d.t_start + 1e-9, max_delay=max_delay)
     if args.likelihood == "attribution":
         kernel = AssignmentGibbs(kernel)
-    mcmc = MCMC(
-        kernel,
-        num_warmup=args.warmup,
-        num_samples=args.draws,
-        num_chains=args.chains,
-        chain_method="parallel" if jax.local_device_count() >= args.chains else "sequential",
-        progress_bar=False,
-        jit_model_args=True,
-    )
+    fit = sampler(kernel, args)
     keep = np.linspace(0, args.chains * args.draws - 1, args.thin).round().astype(int)
     out = np.zeros((args.replications, args.participants, 5), dtype=int)
-    start = time.perf_counter()
+    seconds = np.zeros(args.replications)
     for r in range(args.replications):
+        start = time.perf_counter()
         k_prior, k_sim, k_fit = jax.random.split(
             jax.random.fold_in(jax.random.key(args.seed), r), 3
         )
-        truth = prior(k_prior, d)
-        attrs = np.asarray(truth["attributes"])[0]
-        presses = feedback.sample_presses(
-            k_sim,
-            feedback.Attributes(*attrs.T),
-            truth["kappa"][0],
-            truth["delay_shape"][0],
-            d.rank,
-            d.t_start,
-            5,
-            0.0,
-            mask=d.action_mask,
-            duration=d.duration,
-        )
-        stats = feedback.latest_statistics(
-            d.rank,
-            d.t_start,
-            presses.time,
-            presses.value,
-            5,
-            action_mask=d.action_mask,
-            press_mask=presses.mask,
-        )
-        extra = (
-            ()
-            if args.likelihood == "latest"
-            else (
-                feedback.prepare_attribution(
-                    d.rank,
-                    d.t_start,
-                    presses.time,
-                    presses.value,
-                    action_mask=d.action_mask,
-                    press_mask=presses.mask,
-                    max_delay=max_delay,
-                    band=band,
-                ),
-            )
-        )
-        mcmc.run(k_fit, d, stats, *extra)
-        draws = np.asarray(mcmc.get_samples()["attributes"])[keep]
+        attrs, model_args = replication(k_prior, k_sim, d, prior, args.likelihood, band, max_delay)
+        draws = np.asarray(fit(k_fit, *model_args))[keep]
         out[r] = (draws < attrs[None]).sum(0)
-        # every run leaves its compiled programs mapped in memory; after ≈ 45 runs LLVM could
-        # not map more (vm.max_map_count) and the process died. The next run reloads them
-        # from the persistent cache instead.
-        jax.clear_caches()
-        if (r + 1) % 10 == 0:
+        seconds[r] = time.perf_counter() - start
+        if (r + 1) % 10 == 0 or r < 3:
             print(
-                f"replication {r + 1}/{args.replications}, {time.perf_counter() - start:.0f} s",
+                f"replication {r + 1}/{args.replications}: {seconds[r]:.1f} s "
+                f"({seconds.sum():.0f} s in all)",
                 flush=True,
             )
-    return out, time.perf_counter() - start
+    return out, seconds
+
+
+def replication(k_prior, k_sim, d, prior, likelihood: str, band: int, max_delay: float):
+    """One replication's true attributes [participants, 5] (NumPy) and the fit's model
+    arguments: truth from the prior, presses from `teachermodel.feedback.sample_presses`."""
+    import numpy as np
+
+    from teachermodel import feedback
+
+    truth = prior(k_prior, d)
+    attrs = np.asarray(truth["attributes"])[0]
+    presses = feedback.sample_presses(
+        k_sim,
+        feedback.Attributes(*attrs.T),
+        truth["kappa"][0],
+        truth["delay_shape"][0],
+        d.rank,
+        d.t_start,
+        5,
+        0.0,
+        mask=d.action_mask,
+        duration=d.duration,
+    )
+    stats = feedback.latest_statistics(
+        d.rank,
+        d.t_start,
+        presses.time,
+        presses.value,
+        5,
+        action_mask=d.action_mask,
+        press_mask=presses.mask,
+    )
+    if likelihood == "latest":
+        return attrs, (d, stats)
+    data = feedback.prepare_attribution(
+        d.rank,
+        d.t_start,
+        presses.time,
+        presses.value,
+        action_mask=d.action_mask,
+        press_mask=presses.mask,
+        max_delay=max_delay,
+        band=band,
+    )
+    return attrs, (d, stats, data)
 
 
 def draw(ranks_, thin: int, bins: int, path: Path, likelihood: str) -> Path:
@@ -221,16 +272,16 @@ def main(argv=None) -> None:
     parser.add_argument("--thin", type=int, default=99)
     parser.add_argument("--bins", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--no-write", action="store_true", help="print only (no figure)")
     args = parser.parse_args(argv)
     if args.spacing is None:
         args.spacing = 30.0 if args.likelihood == "latest" else 1.3
 
-    result, wall = ranks(args)
+    result, seconds = ranks(args)
     suffix = "" if args.likelihood == "latest" else f"_{args.likelihood}"
-    figure = draw(
-        result, args.thin, args.bins, HERE / "figures" / f"sbc{suffix}.png", args.likelihood
-    )
+    figure = HERE / "figures" / f"sbc{suffix}.png"
+    if not args.no_write:
+        figure = draw(result, args.thin, args.bins, figure, args.likelihood)
     edges = np.linspace(0, args.thin + 1, args.bins + 1)
     lines = [
         f"{args.replications} replications × {args.participants} people × {args.actions} "
@@ -238,7 +289,9 @@ def main(argv=None) -> None:
         f"`{args.likelihood}`{' (the assignment sampler)' * (args.likelihood != 'latest')}, "
         f"{args.chains} × ({args.warmup} + {args.draws}), ranks among {args.thin} evenly "
         f"spaced draws; χ² test of uniform ranks over {args.bins} bins, pooled over people. "
-        f"Wall time {wall:.0f} s. Figure: `{figure.relative_to(HERE)}`.\n",
+        f"Wall time {seconds.sum():.0f} s (the first replication {seconds[0]:.0f} s with "
+        f"compiling, then a median {np.median(seconds[1:]) if len(seconds) > 1 else np.nan:.1f} s"
+        f" each). Figure: `{figure.relative_to(HERE)}`.\n",
         "| attribute | ranks | χ² | p |",
         "|---|---|---|---|",
     ]
