@@ -5,15 +5,19 @@ people drawn from the bundled study's population posterior), one robustness run
 (`teachermodel.training.robustness.train_population`) with the rules shaping, biasing,
 sharing and aware side by side, the aware agent believing in each run's own teacher (the
 posterior draw that teaches it); then the aware rule again with a wrong belief: the
-population's mean teacher (`aware.population_mean`) and the perfect oracle, against the same
+population's mean teacher (`aware.population_mean`) and the perfect teacher, against the same
 teachers and seeds. Reports per rule the share of teachers that fail (95% Wilson interval)
-and the median final return; the perfect oracle under shaping and under aware (its learning
-speed: AUC and the episodes to the no-teacher level, 10 seeds); the report of the largest run
-per env goes to ``benchmarks/figures/aware_<env>_{outcomes,curves}.png``. Publishes its
-section of ``benchmarks/RESULTS.md``.
+and the median final return; the perfect teacher under shaping and under aware (its learning
+speed: AUC and the episodes to the no-teacher level); the report of the largest run per env
+goes to ``benchmarks/figures/aware_<env>_{outcomes,curves}.png``. Publishes its section of
+``benchmarks/RESULTS.md``.
+
+The failure bar (the no-teacher mean final return less twice its sd) and the perfect teacher's
+rows come from ``--baselines`` seeds (default 100): from 10 seeds, the bar itself failed 10.7%
+of no-teacher runs on CatchSphero (2026-12-25, seed 0), an estimate too noisy for a 10% goal.
 
 Run: ``.venv/bin/python benchmarks/aware.py [--fit FILE] [--teachers 64,1000] [--episodes E]
-[--no-write]``.
+[--baselines 100] [--no-write]``.
 """
 
 from __future__ import annotations
@@ -41,12 +45,13 @@ import report  # noqa: E402
 RULES = ("shaping", "biasing", "sharing", "aware")
 
 
-def run(tree, env_id: str, n: int, episodes: int, rules, belief: str, out: Path):
-    """One robustness run and its report: (outcome, paths, seconds)."""
+def run(tree, env_id: str, n: int, episodes: int, rules, belief: str, out: Path, baselines: int):
+    """One robustness run (``baselines`` seeds of no teacher and of the perfect teacher) and
+    its report: (outcome, paths, seconds)."""
     from teachermodel.plots import report as robustnessreport
     from teachermodel.training import robustness
 
-    plan = robustness.Plan(env_id, n, episodes, tuple(rules), belief=belief)
+    plan = robustness.Plan(env_id, n, episodes, tuple(rules), belief=belief, baselines=baselines)
     start = time.perf_counter()
     outcome = robustness.train_population(tree, plan, out, progress=False)
     seconds = time.perf_counter() - start
@@ -54,7 +59,7 @@ def run(tree, env_id: str, n: int, episodes: int, rules, belief: str, out: Path)
 
 
 def oracle_rows(outcome, window: int) -> list[str]:
-    """The perfect oracle under shaping and under aware: AUC, final return, and the first
+    """The perfect teacher under shaping and under aware: AUC, final return, and the first
     episode whose ``window``-episode average reaches the no-teacher mean final return."""
     from teachermodel.training import outcomes
 
@@ -98,6 +103,12 @@ def main(argv=None) -> str:
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--envs", default=f"{envs.taxi_id()},{envs.CATCH_SPHERO_ID}")
     parser.add_argument("--figures", default=str(HERE / "figures"))
+    parser.add_argument(
+        "--baselines",
+        type=int,
+        default=100,
+        help="seeds of no teacher (the failure bar) and of the perfect teacher",
+    )
     parser.add_argument("--no-write", action="store_true")
     a = parser.parse_args(argv)
     if not Path(a.fit).is_file():
@@ -121,9 +132,9 @@ def main(argv=None) -> str:
         f"with seed {attrs.get('seed', '?')}); new people from the population, "
         f"{a.episodes} episodes each; a run fails when its final return (mean of the last "
         f"{min(100, a.episodes // 8)} episodes) is below the no-teacher mean less twice its "
-        "sd over 10 seeds. `aware` believes in each run's own teacher; `aware (mean)` in "
-        "the population's mean teacher and `aware (oracle)` in the perfect oracle, "
-        "against the same teachers and seeds (mis-specified beliefs).",
+        f"sd over {a.baselines} seeds. `aware` believes in each run's own teacher; "
+        "`aware (mean)` in the population's mean teacher and `aware (oracle)` in the perfect "
+        "teacher, against the same teachers and seeds (mis-specified beliefs).",
         "",
         f"`aware` runs with β (`aware_beta`) = {beta:g} and H's weight fading as Q washes "
         f"out its initial values (`aware_fade` = {fade}), both chosen on this same "
@@ -143,7 +154,9 @@ def main(argv=None) -> str:
         ]
         for n in sizes:
             out = tmp / f"{name}-{n}"
-            outcome, paths, seconds = run(tree, env_id, n, a.episodes, RULES, "teacher", out)
+            outcome, paths, seconds = run(
+                tree, env_id, n, a.episodes, RULES, "teacher", out, a.baselines
+            )
             rows = [
                 (r.rule, r)
                 for r in robustnessreport.summarize(
@@ -152,7 +165,14 @@ def main(argv=None) -> str:
             ]
             for belief in ("mean", "oracle"):
                 wrong, _, s = run(
-                    tree, env_id, n, a.episodes, ("aware",), belief, tmp / f"{name}-{n}-{belief}"
+                    tree,
+                    env_id,
+                    n,
+                    a.episodes,
+                    ("aware",),
+                    belief,
+                    tmp / f"{name}-{n}-{belief}",
+                    a.baselines,
                 )
                 seconds += s
                 rows += [
@@ -173,11 +193,11 @@ def main(argv=None) -> str:
         lines += [
             "",
             f"No teacher: final {none['final'].mean():.1f}, AUC "
-            f"{none['auc'].mean():.1f} (10 seeds); the failure level "
+            f"{none['auc'].mean():.1f} ({a.baselines} seeds); the failure level "
             f"{outcome.level:.1f}. No teacher on the {sizes[-1]} teachers' run seeds: "
             f"{false:.1%} of its runs end below that level (the bar's own false-fail share; "
             "a rule the teachers leave harmless fails about as many). "
-            "The perfect oracle, 10 seeds (mean ± sd; to none: the "
+            f"The perfect teacher, {a.baselines} seeds (mean ± sd; to none: the "
             f"first episode whose {window}-episode average reaches the no-teacher final "
             "return):",
             "",

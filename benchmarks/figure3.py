@@ -92,7 +92,7 @@ def claims(s: pd.DataFrame) -> list[str]:
         ok = monotone(attribute, increasing)
         shown = _pairs(values, auc)
         out.append(
-            f"| {words} | auc by value ({shown}); perfect oracle {po.auc_mean:.1f} | "
+            f"| {words} | auc by value ({shown}); perfect teacher {po.auc_mean:.1f} | "
             f"{'holds' if ok else 'differs'} (auc {'monotone' if ok else 'not monotone'}"
             f" in the value) |"
         )
@@ -103,7 +103,7 @@ def claims(s: pd.DataFrame) -> list[str]:
     graded = bool(np.all(np.diff(auc) > 0))
     unable = bool(reached[0] == 0 and final[0] < none.final_mean)
     out.append(
-        f"| the perfect oracle (strictness 1) is significantly better than any lower strictness"
+        f"| the perfect teacher (strictness 1) is significantly better than any lower strictness"
         f" | auc {po.auc_mean:.1f} vs {_pairs(values, auc)} | {'holds' if better else 'differs'} |"
     )
     out.append(
@@ -118,13 +118,13 @@ def claims(s: pd.DataFrame) -> list[str]:
     _, early = series("bias", "early_mean")
     _, final_sd = series("bias", "final_sd")
     middle = [i for i, v in enumerate(values) if 0.0 < v < 1.0]
-    gap = abs(po.auc_mean - none.auc_mean)  # what the perfect oracle adds over no teacher
+    gap = abs(po.auc_mean - none.auc_mean)  # what the perfect teacher adds over no teacher
     little = bool(np.all(np.abs(auc[middle] - po.auc_mean) < 0.25 * gap))
     last = len(values) - 1
     hurt = bool(values[last] == 1.0 and final[last] < min(final[middle]) - 1.0)
     zero_ok = bool(values[0] == 0.0 and abs(auc[0] - po.auc_mean) < 0.25 * gap)
     out.append(
-        f"| bias matters little ... | auc by bias {_pairs(values, auc)} (perfect oracle "
+        f"| bias matters little ... | auc by bias {_pairs(values, auc)} (perfect teacher "
         f"{po.auc_mean:.1f}, no teacher {none.auc_mean:.1f}) | "
         f"{'holds' if little else 'differs'} for 0 < b < 1; "
         f"{'holds' if zero_ok else 'differs'} for b = 0 |"
@@ -247,7 +247,7 @@ def main(argv=None) -> str:
         plots.learning_curves(
             curves,
             args.figure,
-            title=f"Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
+            title=f"Q-TAMER on {taxi}: one attribute changed from the perfect teacher "
             f"({args.seeds} seeds, mean ± sd)",
         )
     )
@@ -282,8 +282,8 @@ def main(argv=None) -> str:
         plots.learning_curves(
             aware_curves,
             args.aware_figure,
-            title=f"Teacher-aware Q-TAMER on {taxi}: one attribute changed from the perfect oracle "
-            f"({args.seeds} seeds, mean ± sd)",
+            title=f"Teacher-aware Q-TAMER on {taxi}: one attribute changed from the perfect "
+            f"teacher ({args.seeds} seeds, mean ± sd)",
         )
     )
     aware_summary = summarize(aware_curves, level=0.0, window=100)

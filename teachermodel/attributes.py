@@ -14,7 +14,6 @@ __all__ = [
     "IS_LOGIT",
     "LINKS",
     "LOGIT",
-    "PERFECT_ORACLE",
     "PERFECT_TEACHER",
 ]
 
@@ -41,9 +40,6 @@ ATTRIBUTES: tuple[str, ...] = Attributes._fields
 
 PERFECT_TEACHER = Attributes(frequency=1.0, delay=0.0, strictness=1.0, bias=0.5, accuracy=1.0)
 """The perfect teacher (use with ``kappa = inf``): +1 at once for rank-1 actions, -1 otherwise."""
-
-PERFECT_ORACLE = PERFECT_TEACHER
-"""The old name of `PERFECT_TEACHER`, kept while `teachermodel.training` still reads it."""
 
 LINKS = {
     "frequency": "logit",

@@ -18,7 +18,7 @@ Modelling choices (details in each docstring):
   ``max_delay`` (attribution >= latest when the latest delays are within it).
 """
 
-from teachermodel.attributes import PERFECT_ORACLE, PERFECT_TEACHER, Attributes
+from teachermodel.attributes import PERFECT_TEACHER, Attributes
 from teachermodel.feedback.assignment import (
     Assignment,
     assignment_statistics,
@@ -62,7 +62,6 @@ from teachermodel.feedback.statistics import (
 __all__ = [
     "Attributes",
     "PERFECT_TEACHER",
-    "PERFECT_ORACLE",
     "Noise",
     "Presses",
     "LatestStatistics",

@@ -7,7 +7,7 @@ reads the teacher model: `aware`), run step by step by `reference` or vectorised
 `cluster` train against many posterior teachers, here or on Ray.
 
 Words, one meaning each in training/: the *perfect teacher* is `SimulatedTeacher.perfect`
-(attributes `teachermodel.feedback.PERFECT_ORACLE`); *oracle* survives only as the belief
+(attributes `teachermodel.feedback.PERFECT_TEACHER`); *oracle* survives only as the belief
 ``"oracle"`` of the teacher-aware rule (``--belief oracle``: believe in the perfect teacher).
 The *reference* is the reference loop `teachermodel.training.reference` (and the NumPy rule
 of `aware` it runs), the implementation the engine is held against; the comparison runs of a

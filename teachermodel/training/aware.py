@@ -11,7 +11,7 @@ policy towards actions of high expected rank.
 
 - ``"teacher"`` (default): the run's own teacher (for a posterior teacher, the very draw that
   teaches: the agent knows its teacher);
-- ``"oracle"``: the perfect oracle (F = 1, D = 0, S = 1, A = 1, κ = ∞);
+- ``"oracle"``: the perfect teacher (F = 1, D = 0, S = 1, A = 1, κ = ∞);
 - a :class:`~teachermodel.training.teacher.SimulatedTeacher`, e.g. the population mean of a
   fit (:func:`population_mean`) while the teachers are individual draws (a mis-specified
   belief).
@@ -113,7 +113,7 @@ LAPSE = 1e-3
 
 def belief_teacher(belief, teacher: SimulatedTeacher | None) -> SimulatedTeacher | None:
     """The teacher model the agent believes in: ``"teacher"`` → ``teacher`` itself,
-    ``"oracle"`` → the perfect oracle for ``teacher``'s actions, a `SimulatedTeacher` →
+    ``"oracle"`` → the perfect teacher for ``teacher``'s actions, a `SimulatedTeacher` →
     itself (``None`` teacher: no presses, no belief needed: ``None``)."""
     if teacher is None:
         return None

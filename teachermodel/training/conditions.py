@@ -252,7 +252,7 @@ def attribute_sweep(
     if attribute not in ATTRIBUTES:
         raise StudyError(f"unknown attribute {attribute!r}; one of {', '.join(ATTRIBUTES)}")
     perfect = isinstance(base, SimulatedTeacher) and tuple(base.attributes) == tuple(
-        feedback.PERFECT_ORACLE
+        feedback.PERFECT_TEACHER
     )
     conditions = [Condition("perfect" if perfect else "base", base), Condition("none", None)]
     try:

@@ -213,10 +213,10 @@ class SimulatedTeacher:
     @classmethod
     def perfect(cls, n_actions: int) -> SimulatedTeacher:
         """The perfect teacher for a task of ``n_actions``: attributes
-        :data:`teachermodel.feedback.PERFECT_ORACLE` (answers every action at once, +1 exactly
+        :data:`teachermodel.feedback.PERFECT_TEACHER` (answers every action at once, +1 exactly
         for the optimal ones), ``kappa = inf``, no delay spread, named ``"perfect"`` (the
         ``perfect`` preset holds the same values)."""
-        return cls(attributes=feedback.PERFECT_ORACLE, n_actions=n_actions, name="perfect")
+        return cls(attributes=feedback.PERFECT_TEACHER, n_actions=n_actions, name="perfect")
 
     @classmethod
     def from_posterior(

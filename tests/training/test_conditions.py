@@ -16,7 +16,7 @@ def test_figure3_grid_varies_one_attribute_at_a_time():
     grid = conditions.figure3(6)
     assert [c.name for c in grid[:2]] == ["perfect", "none"]
     assert len(grid) == 2 + 5 * 5 and grid[1].teacher is None
-    perfect = dict(feedback.PERFECT_ORACLE._asdict())
+    perfect = dict(feedback.PERFECT_TEACHER._asdict())
     for c in grid[2:]:
         changed = {k: v for k, v in c.teacher.attributes._asdict().items() if v != perfect[k]}
         assert changed == {c.attribute: c.value}

@@ -52,7 +52,7 @@ def test_each_preset_loads_with_values_in_range(name):
 
 def test_perfect_preset_is_the_perfect_teacher():
     t = SimulatedTeacher.from_preset("perfect", n_actions=6)
-    assert t.attributes == feedback.PERFECT_ORACLE and math.isinf(t.kappa)
+    assert t.attributes == feedback.PERFECT_TEACHER and math.isinf(t.kappa)
     assert t == SimulatedTeacher.perfect(6)
 
 
@@ -123,12 +123,12 @@ def test_invalid_toml_is_a_study_error(tmp_path):
         {"kappa": 0.0},
         {"kappa": math.nan},
         {"delay_shape": -0.1},
-        {"attributes": feedback.PERFECT_ORACLE._replace(bias=1.2)},
-        {"attributes": feedback.PERFECT_ORACLE._replace(delay=-1.0)},
+        {"attributes": feedback.PERFECT_TEACHER._replace(bias=1.2)},
+        {"attributes": feedback.PERFECT_TEACHER._replace(delay=-1.0)},
     ],
 )
 def test_constructor_rejects_out_of_range_values(kwargs):
-    base = {"attributes": feedback.PERFECT_ORACLE, "n_actions": 6}
+    base = {"attributes": feedback.PERFECT_TEACHER, "n_actions": 6}
     with pytest.raises(ValueError):
         SimulatedTeacher(**(base | kwargs))
 

@@ -18,7 +18,7 @@ from teachermodel.training.teacher import SimulatedTeacher
 
 __all__ = ["SILENT", "credit", "run_parameters", "uses_aware"]
 
-SILENT = feedback.PERFECT_ORACLE._replace(frequency=0.0)
+SILENT = feedback.PERFECT_TEACHER._replace(frequency=0.0)
 """The attributes of the teacher of a run without one: it never presses."""
 
 
