@@ -340,3 +340,10 @@ def test_the_code_passes_ruff(command):
         text=True,
     )
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_test_files_have_unique_names():
+    """pytest imports test files by their basename (rootdir mode, no ``__init__``): two
+    ``test_x.py`` in different folders fail to collect, so every name is used once."""
+    names = [p.name for p in (ROOT / "tests").rglob("test_*.py")]
+    assert sorted({n for n in names if names.count(n) > 1}) == []
