@@ -193,27 +193,12 @@ def replication(k_prior, k_sim, d, prior, likelihood: str, band: int, max_delay:
         mask=d.action_mask,
         duration=d.duration,
     )
-    stats = feedback.latest_statistics(
-        d.rank,
-        d.t_start,
-        presses.time,
-        presses.value,
-        5,
-        action_mask=d.action_mask,
-        press_mask=presses.mask,
-    )
+    sessions = (d.rank, d.t_start, presses.time, presses.value)
+    masks = {"action_mask": d.action_mask, "press_mask": presses.mask}
+    stats = feedback.latest_statistics(*sessions, 5, **masks)
     if likelihood == "latest":
         return attrs, (d, stats)
-    data = feedback.prepare_attribution(
-        d.rank,
-        d.t_start,
-        presses.time,
-        presses.value,
-        action_mask=d.action_mask,
-        press_mask=presses.mask,
-        max_delay=max_delay,
-        band=band,
-    )
+    data = feedback.prepare_attribution(*sessions, **masks, max_delay=max_delay, band=band)
     return attrs, (d, stats, data)
 
 
